@@ -1,0 +1,62 @@
+#!/usr/bin/env bash
+# Make this checkout ready to run: a .venv with the pinned ROS 2 Jazzy wheels and the
+# project's dependencies, the CMake include-path fix those wheels need, and a colcon build.
+# Idempotent: each step is skipped when its inputs have not changed since it last succeeded.
+set -euo pipefail
+
+root="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
+venv="$root/.venv"
+python="${PYTHON:-python3}"
+
+log() { printf '[setup] %s\n' "$*" >&2; }
+
+requirements_digest() {
+  cat "$root/requirements.txt" "$root/constraints.txt" | sha256sum | cut -d' ' -f1
+  "$python" -c 'import sys; print(sys.version)'
+}
+
+ensure_venv() {
+  if ! "$venv/bin/python" -c 'import sys' 2>/dev/null; then
+    log "creating $venv"
+    rm -rf "$venv"
+    "$python" -m venv "$venv"
+  fi
+  local stamp="$venv/.uwb-requirements" wanted
+  wanted="$(requirements_digest)"
+  if [[ -f "$stamp" && "$(cat "$stamp")" == "$wanted" ]]; then
+    return
+  fi
+  log "installing pinned requirements (about a minute on a new venv)"
+  "$venv/bin/python" -m pip install --quiet --disable-pip-version-check \
+    -r "$root/requirements.txt" -c "$root/constraints.txt"
+  "$venv/bin/python" "$root/scripts/fix_wheel_cmake_paths.py" "$venv"
+  printf '%s\n' "$wanted" > "$stamp"
+}
+
+build_needed() {
+  local stamp="$root/install/.uwb-build"
+  [[ -f "$stamp" ]] || return 0
+  [[ "$venv/.uwb-requirements" -nt "$stamp" ]] && return 0
+  [[ "$root/colcon.meta" -nt "$stamp" ]] && return 0
+  # --symlink-install links Python sources, so only build inputs count: package manifests,
+  # interfaces, setup files, and config/ (installed into the packages' share directories).
+  [[ -n "$(find "$root/src" "$root/config" -newer "$stamp" -type f \
+      \( -name setup.py -o \( -not -name '*.py' -not -name '*.pyc' \) \) -print -quit)" ]]
+}
+
+ensure_build() {
+  build_needed || return 0
+  log "colcon build"
+  # The venv is the underlay: it holds the ROS wheels' share/ and CMake configs.
+  (
+    cd "$root"
+    export AMENT_PREFIX_PATH="$venv" CMAKE_PREFIX_PATH="$venv"
+    export PATH="$venv/bin:$PATH" VIRTUAL_ENV="$venv"
+    colcon --log-level error build --base-paths src --symlink-install \
+      --event-handlers console_cohesion- console_stderr+ status- summary+ >&2
+  )
+  touch "$root/install/.uwb-build"
+}
+
+ensure_venv
+ensure_build

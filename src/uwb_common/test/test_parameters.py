@@ -1,0 +1,74 @@
+"""Parameters declared with descriptors: ranges enforced, validators give reasons."""
+
+import pytest
+import rclpy
+from rclpy.context import Context
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+
+from uwb_common.core.errors import ConfigurationError
+from uwb_common.ros.parameters import ParameterSpec, declare_parameters
+
+SPECS = (
+    ParameterSpec("rate_hz", 100.0, "Output rate (Hz).", float_range=(1.0, 1000.0)),
+    ParameterSpec("depth", 10, "Queue depth.", integer_range=(1, 100)),
+    ParameterSpec("frame_id", "map", "Frame.", validator=lambda value: None if value else "must not be empty"),
+)
+
+
+@pytest.fixture
+def make_node():
+    context = Context()
+    rclpy.init(context=context)
+    nodes = []
+
+    def make(overrides=()):
+        node = Node("parameter_test", context=context, parameter_overrides=list(overrides))
+        nodes.append(node)
+        return node
+
+    yield make
+    for node in nodes:
+        node.destroy_node()
+    rclpy.try_shutdown(context=context)
+
+
+def test_declared_values_are_returned_with_descriptions(make_node):
+    node = make_node()
+    values = declare_parameters(node, SPECS)
+    assert values == {"rate_hz": 100.0, "depth": 10, "frame_id": "map"}
+    assert node.describe_parameter("rate_hz").description == "Output rate (Hz)."
+
+
+def test_out_of_range_change_is_refused(make_node):
+    node = make_node()
+    declare_parameters(node, SPECS)
+    result = node.set_parameters([Parameter("rate_hz", value=5000.0)])[0]
+    assert not result.successful
+    assert node.get_parameter("rate_hz").value == 100.0
+
+
+def test_validator_refusal_carries_its_reason(make_node):
+    node = make_node()
+    declare_parameters(node, SPECS)
+    result = node.set_parameters([Parameter("frame_id", value="")])[0]
+    assert not result.successful
+    assert result.reason == "frame_id: must not be empty"
+
+
+def test_valid_change_is_accepted(make_node):
+    node = make_node()
+    declare_parameters(node, SPECS)
+    assert node.set_parameters([Parameter("depth", value=20)])[0].successful
+
+
+def test_bad_start_up_value_raises_configuration_error_naming_parameter(make_node):
+    node = make_node([Parameter("frame_id", value="")])
+    with pytest.raises(ConfigurationError, match="parameter 'frame_id' = '': must not be empty"):
+        declare_parameters(node, SPECS)
+
+
+def test_out_of_range_start_up_value_raises_configuration_error(make_node):
+    node = make_node([Parameter("depth", value=0)])
+    with pytest.raises(ConfigurationError, match="parameter 'depth'"):
+        declare_parameters(node, SPECS)

@@ -1,0 +1,1 @@
+"""ROS-free core: importable and testable without rclpy or a ROS graph."""

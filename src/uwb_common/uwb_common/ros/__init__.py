@@ -1,0 +1,1 @@
+"""Thin rclpy layer shared by the nodes: parameters, start-up, message conversions."""

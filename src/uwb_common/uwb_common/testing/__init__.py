@@ -1,0 +1,9 @@
+"""pytest harness for ROS tests: a private loopback DDS domain, node processes, a probe node.
+
+Enable it from a conftest.py with `pytest_plugins = ["uwb_common.testing.plugin"]`.
+"""
+
+from uwb_common.testing.node_process import NodeProcess, executable_path
+from uwb_common.testing.probe import RosProbe
+
+__all__ = ["NodeProcess", "RosProbe", "executable_path"]

@@ -1,0 +1,92 @@
+"""Start an installed node executable as a child process with a params file."""
+
+from __future__ import annotations
+
+import os
+import pathlib
+import signal
+import subprocess
+import time
+from collections.abc import Mapping, Sequence
+from typing import Any
+
+import yaml
+from ament_index_python.packages import get_package_prefix
+
+from uwb_common.core.ros_environment import require_loopback
+
+
+def executable_path(package: str, executable: str) -> pathlib.Path:
+    """Where colcon installed `executable` of `package` (where `ros2 run` looks)."""
+    path = pathlib.Path(get_package_prefix(package)) / "lib" / package / executable
+    if not path.is_file():
+        raise FileNotFoundError(f"{package} has no installed executable '{executable}' at {path}")
+    return path
+
+
+def write_params_file(path: pathlib.Path, parameters: Mapping[str, Any], node_name: str = "/**") -> pathlib.Path:
+    """Write `parameters` as a ROS params file applying to `node_name` (default: every node)."""
+    path.write_text(yaml.safe_dump({node_name: {"ros__parameters": dict(parameters)}}, sort_keys=False))
+    return path
+
+
+class NodeProcess:
+    """One node executable running in its own process, its output kept in a log file."""
+
+    def __init__(
+        self,
+        package: str,
+        executable: str,
+        log_path: pathlib.Path,
+        params_files: Sequence[pathlib.Path] = (),
+        ros_arguments: Sequence[str] = (),
+        arguments: Sequence[str] = (),
+    ) -> None:
+        require_loopback()
+        command = [str(executable_path(package, executable)), *arguments, "--ros-args"]
+        for params_file in params_files:
+            command += ["--params-file", str(params_file)]
+        command += list(ros_arguments)
+        self.command = command
+        self.log_path = log_path
+        self._log = open(log_path, "wb")  # noqa: SIM115 - the child writes to it until stop()
+        # A session of its own so that stop() reaches the re-executed interpreter too.
+        self._process = subprocess.Popen(
+            command, stdout=self._log, stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL,
+            start_new_session=True, env=dict(os.environ, PYTHONUNBUFFERED="1"),
+        )
+
+    @property
+    def returncode(self) -> int | None:
+        return self._process.poll()
+
+    def output(self) -> str:
+        if not self._log.closed:
+            self._log.flush()
+        return self.log_path.read_text(errors="replace")
+
+    def wait(self, timeout_s: float) -> int:
+        return self._process.wait(timeout=timeout_s)
+
+    def wait_for_output(self, text: str, timeout_s: float = 10.0) -> None:
+        """Block until `text` appears in the node's output; AssertionError with the log if not."""
+        deadline = time.monotonic() + timeout_s
+        while time.monotonic() < deadline:
+            if text in self.output():
+                return
+            if self.returncode is not None:
+                break
+            time.sleep(0.05)
+        raise AssertionError(f"'{text}' not seen from {self.command[0]}; its output:\n{self.output()}")
+
+    def stop(self, timeout_s: float = 10.0) -> int:
+        """Ctrl-C the node (as a terminal would), kill it if it does not exit in time."""
+        if self._process.poll() is None:
+            os.killpg(self._process.pid, signal.SIGINT)
+            try:
+                self._process.wait(timeout=timeout_s)
+            except subprocess.TimeoutExpired:
+                os.killpg(self._process.pid, signal.SIGKILL)
+                self._process.wait()
+        self._log.close()
+        return self._process.returncode

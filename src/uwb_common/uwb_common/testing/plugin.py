@@ -1,0 +1,73 @@
+"""pytest plugin: every test process gets loopback-only DDS and a ROS_DOMAIN_ID of its own.
+
+Fixtures:
+- `ros_probe`: a RosProbe (test-side node) torn down after the test.
+- `launch_node(package, executable, parameters=None, params_files=(), ...)`: starts an
+  installed executable with the given parameters written to a params file; every process
+  is stopped after the test and its output is printed when the test failed.
+"""
+
+from __future__ import annotations
+
+import pathlib
+
+import pytest
+
+from uwb_common.core.ros_environment import enforce_loopback_environment, require_loopback
+from uwb_common.testing.node_process import NodeProcess, write_params_file
+from uwb_common.testing.probe import RosProbe
+
+
+def pytest_configure(config: pytest.Config) -> None:
+    # Before any test imports rclpy or starts a child process, both of which read these.
+    domain_id = enforce_loopback_environment()
+    config.stash[_DOMAIN_KEY] = domain_id
+
+
+def pytest_report_header(config: pytest.Config) -> str:
+    return f"ROS: ROS_DOMAIN_ID={config.stash[_DOMAIN_KEY]}, discovery range LOCALHOST"
+
+
+_DOMAIN_KEY = pytest.StashKey[int]()
+
+
+@pytest.fixture
+def ros_probe():
+    require_loopback()
+    probe = RosProbe()
+    yield probe
+    probe.close()
+
+
+@pytest.fixture
+def launch_node(tmp_path: pathlib.Path, request: pytest.FixtureRequest):
+    processes: list[NodeProcess] = []
+
+    def launch(package, executable, parameters=None, params_files=(), ros_arguments=(), arguments=()):
+        files = [pathlib.Path(path) for path in params_files]
+        if parameters:
+            files.append(write_params_file(tmp_path / f"{executable}_{len(processes)}.params.yaml", parameters))
+        process = NodeProcess(
+            package, executable, tmp_path / f"{executable}_{len(processes)}.log",
+            params_files=files, ros_arguments=ros_arguments, arguments=arguments,
+        )
+        processes.append(process)
+        return process
+
+    yield launch
+    failed = request.node.stash.get(_FAILED_KEY, False)
+    for process in processes:
+        process.stop()
+        if failed:
+            print(f"--- output of {' '.join(process.command)} ---\n{process.output()}")
+
+
+_FAILED_KEY = pytest.StashKey[bool]()
+
+
+@pytest.hookimpl(wrapper=True, tryfirst=True)
+def pytest_runtest_makereport(item: pytest.Item, call: pytest.CallInfo):
+    report = yield
+    if report.when == "call" and report.failed:
+        item.stash[_FAILED_KEY] = True
+    return report

@@ -1,0 +1,20 @@
+from setuptools import find_packages, setup
+
+package_name = "uwb_eskf"
+
+setup(
+    name=package_name,
+    version="0.1.0",
+    packages=find_packages(exclude=["test"]),
+    data_files=[
+        ("share/ament_index/resource_index/packages", [f"resource/{package_name}"]),
+        (f"share/{package_name}", ["package.xml"]),
+    ],
+    install_requires=["setuptools"],
+    zip_safe=True,
+    maintainer="UWB TDOA maintainers",
+    maintainer_email="maintainers@uwb-tdoa.org",
+    description="Error-state Kalman filter fusing UWB TDOA and IMU, and offline replay of recorded flights.",
+    license="BSD-3-Clause",
+    entry_points={"console_scripts": []},
+)

@@ -1,0 +1,3 @@
+"""UWB anchor placement: the TDOA accuracy bound with NLOS bias, the placement optimiser,
+RMSE heatmaps, a service node and a CLI.
+"""
