@@ -33,20 +33,16 @@ ensure_venv() {
   printf '%s\n' "$wanted" > "$stamp"
 }
 
-build_needed() {
-  local stamp="$root/install/.uwb-build"
-  [[ -f "$stamp" ]] || return 0
-  [[ "$venv/.uwb-requirements" -nt "$stamp" ]] && return 0
-  [[ "$root/colcon.meta" -nt "$stamp" ]] && return 0
+build_inputs_digest() {
   # --symlink-install links Python sources, so only build inputs count: package manifests,
   # interfaces, setup files, and config/ (installed into the packages' share directories).
-  [[ -n "$(find "$root/src" "$root/config" -newer "$stamp" -type f \
-      \( -name setup.py -o \( -not -name '*.py' -not -name '*.pyc' \) \) -print -quit)" ]]
+  # Names, sizes and times, so that added, changed and deleted inputs all trigger a build.
+  cat "$venv/.uwb-requirements" "$root/colcon.meta"
+  find "$root/src" "$root/config" -type f \( -name setup.py -o \( -not -name '*.py' -not -name '*.pyc' \) \) \
+    -printf '%p %s %T@\n' | sort
 }
 
-ensure_build() {
-  build_needed || return 0
-  log "colcon build"
+colcon_build() {
   # The venv is the underlay: it holds the ROS wheels' share/ and CMake configs.
   (
     cd "$root"
@@ -55,7 +51,22 @@ ensure_build() {
     colcon --log-level error build --base-paths src --symlink-install \
       --event-handlers console_cohesion- console_stderr+ status- summary+ >&2
   )
-  touch "$root/install/.uwb-build"
+}
+
+ensure_build() {
+  local stamp="$root/install/.uwb-build" wanted
+  wanted="$(build_inputs_digest | sha256sum | cut -d' ' -f1)"
+  if [[ -f "$stamp" && "$(cat "$stamp")" == "$wanted" ]]; then
+    return
+  fi
+  log "colcon build"
+  if ! colcon_build; then
+    # Incremental CMake state can go stale (e.g. an interface file removed): start clean.
+    log "incremental build failed; building again from a clean build/ and install/"
+    rm -rf "$root/build" "$root/install"
+    colcon_build
+  fi
+  printf '%s\n' "$wanted" > "$stamp"
 }
 
 ensure_venv
