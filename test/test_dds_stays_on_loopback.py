@@ -6,7 +6,6 @@ none anywhere else. Raw sockets need root (as CI and developer sessions run); el
 test is skipped with that reason.
 """
 
-import pathlib
 import socket
 import struct
 import threading
@@ -18,7 +17,6 @@ import pytest
 from uwb_common.ros.qos import LATCHED
 from uwb_tdoa_msgs.msg import AnchorArray
 
-CONFIG = pathlib.Path(__file__).resolve().parents[1] / "config"
 ETH_P_ALL = 0x0003
 RTPS_MAGIC = b"RTPS"
 
@@ -73,8 +71,8 @@ def rtps_capture():
         capture.stop()
 
 
-def test_discovery_and_data_stay_on_loopback(rtps_capture, launch_node, ros_probe):
-    launch_node("uwb_common", "anchor_publisher", params_files=[CONFIG / "anchor_publisher.yaml"])
+def test_discovery_and_data_stay_on_loopback(rtps_capture, launch_node, ros_probe, config_dir):
+    launch_node("uwb_common", "anchor_publisher", params_files=[config_dir / "anchor_publisher.yaml"])
     ros_probe.collect(AnchorArray, "anchors", LATCHED, count=1, timeout_s=10)
     time.sleep(1.0)  # a few more discovery announcements
     counts = rtps_capture.stop()

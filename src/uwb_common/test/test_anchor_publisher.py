@@ -1,7 +1,5 @@
 """anchor_publisher as an installed executable, over DDS, with a params file."""
 
-import pathlib
-
 import numpy as np
 from visualization_msgs.msg import MarkerArray
 
@@ -10,22 +8,20 @@ from uwb_common.ros.anchor_msgs import from_anchor_array
 from uwb_common.ros.qos import LATCHED
 from uwb_tdoa_msgs.msg import AnchorArray
 
-CONFIG = pathlib.Path(__file__).resolve().parents[3] / "config"
 
-
-def test_shipped_config_publishes_the_util_constellation_latched(launch_node, ros_probe):
-    node = launch_node("uwb_common", "anchor_publisher", params_files=[CONFIG / "anchor_publisher.yaml"])
+def test_shipped_config_publishes_the_util_constellation_latched(launch_node, ros_probe, config_dir):
+    node = launch_node("uwb_common", "anchor_publisher", params_files=[config_dir / "anchor_publisher.yaml"])
     node.wait_for_output("publishing 8 anchors")
     # Subscribing only after publication proves the topic is latched.
     message = ros_probe.collect(AnchorArray, "anchors", LATCHED, count=1, timeout_s=10)[0]
     received = from_anchor_array(message)
-    expected = load_anchors(CONFIG / "anchors" / "util_0426.yaml")
+    expected = load_anchors(config_dir / "anchors" / "util_0426.yaml")
     assert (received.frame_id, received.ids) == (expected.frame_id, expected.ids)
     np.testing.assert_allclose(received.positions_m, expected.positions_m)
 
 
-def test_markers_hold_a_sphere_and_a_label_per_anchor(launch_node, ros_probe):
-    launch_node("uwb_common", "anchor_publisher", params_files=[CONFIG / "anchor_publisher.yaml"])
+def test_markers_hold_a_sphere_and_a_label_per_anchor(launch_node, ros_probe, config_dir):
+    launch_node("uwb_common", "anchor_publisher", params_files=[config_dir / "anchor_publisher.yaml"])
     markers = ros_probe.collect(MarkerArray, "anchor_markers", LATCHED, count=1, timeout_s=10)[0].markers
     assert len(markers) == 16
     assert sorted(marker.text for marker in markers if marker.text) == [str(i) for i in range(8)]

@@ -1,13 +1,14 @@
 """The shared anchor file format: what loads, and the errors that name file and entry."""
 
-import pathlib
-
 import numpy as np
 import pytest
 
 from uwb_common.core.anchors import AnchorConstellation, AnchorFileError, dump_anchors, load_anchors
 
-UTIL_ANCHORS = pathlib.Path(__file__).resolve().parents[3] / "config" / "anchors" / "util_0426.yaml"
+
+@pytest.fixture
+def util_anchors(config_dir):
+    return config_dir / "anchors" / "util_0426.yaml"
 
 
 def write(tmp_path, text):
@@ -22,22 +23,22 @@ def load_error(tmp_path, text) -> str:
     return str(error.value)
 
 
-def test_util_constellation_loads_with_surveyed_positions():
-    constellation = load_anchors(UTIL_ANCHORS)
+def test_util_constellation_loads_with_surveyed_positions(util_anchors):
+    constellation = load_anchors(util_anchors)
     assert constellation.frame_id == "map"
     assert constellation.ids == tuple(range(8))
     np.testing.assert_allclose(constellation.position_m(3), [4.0313, -4.3533, 3.1841])
 
 
-def test_positions_are_read_only():
-    constellation = load_anchors(UTIL_ANCHORS)
+def test_positions_are_read_only(util_anchors):
+    constellation = load_anchors(util_anchors)
     with pytest.raises(ValueError):
         constellation.positions_m[0, 0] = 1.0
 
 
-def test_unknown_anchor_lookup_names_the_id_and_file():
+def test_unknown_anchor_lookup_names_the_id_and_file(util_anchors):
     with pytest.raises(KeyError, match=r"anchor 42 is not in .*util_0426.yaml"):
-        load_anchors(UTIL_ANCHORS).index_of(42)
+        load_anchors(util_anchors).index_of(42)
 
 
 def test_dumped_file_loads_back_identically(tmp_path):
@@ -99,3 +100,9 @@ def test_id_outside_uint8_is_rejected(tmp_path, value):
 def test_misspelt_key_is_rejected_not_ignored(tmp_path):
     message = load_error(tmp_path, "frame_id: map\nanchors:\n  - {id: 0, positon: [0, 0, 0]}\n")
     assert "anchors[0]: unknown key(s) positon" in message
+
+
+def test_shipped_util_constellation_matches_the_dataset_survey(util_anchors, util_data_dir):
+    shipped, surveyed = load_anchors(util_anchors), load_anchors(util_data_dir / "anchors_0426.yaml")
+    assert shipped.ids == surveyed.ids
+    np.testing.assert_array_equal(shipped.positions_m, surveyed.positions_m)
