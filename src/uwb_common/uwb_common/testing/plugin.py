@@ -17,18 +17,25 @@ from uwb_common.core.ros_environment import enforce_loopback_environment, requir
 from uwb_common.testing.node_process import NodeProcess, write_params_file
 from uwb_common.testing.probe import RosProbe
 
+_DOMAIN_KEY = pytest.StashKey[int]()
+_FAILED_KEY = pytest.StashKey[bool]()
+
 
 def pytest_configure(config: pytest.Config) -> None:
     # Before any test imports rclpy or starts a child process, both of which read these.
-    domain_id = enforce_loopback_environment()
-    config.stash[_DOMAIN_KEY] = domain_id
+    config.stash[_DOMAIN_KEY] = enforce_loopback_environment()
 
 
 def pytest_report_header(config: pytest.Config) -> str:
     return f"ROS: ROS_DOMAIN_ID={config.stash[_DOMAIN_KEY]}, discovery range LOCALHOST"
 
 
-_DOMAIN_KEY = pytest.StashKey[int]()
+@pytest.hookimpl(wrapper=True, tryfirst=True)
+def pytest_runtest_makereport(item: pytest.Item, call: pytest.CallInfo):
+    report = yield
+    if report.when == "call" and report.failed:
+        item.stash[_FAILED_KEY] = True
+    return report
 
 
 @pytest.fixture
@@ -60,14 +67,3 @@ def launch_node(tmp_path: pathlib.Path, request: pytest.FixtureRequest):
         process.stop()
         if failed:
             print(f"--- output of {' '.join(process.command)} ---\n{process.output()}")
-
-
-_FAILED_KEY = pytest.StashKey[bool]()
-
-
-@pytest.hookimpl(wrapper=True, tryfirst=True)
-def pytest_runtest_makereport(item: pytest.Item, call: pytest.CallInfo):
-    report = yield
-    if report.when == "call" and report.failed:
-        item.stash[_FAILED_KEY] = True
-    return report
