@@ -69,5 +69,8 @@ ensure_build() {
   printf '%s\n' "$wanted" > "$stamp"
 }
 
+# One setup at a time per checkout: parallel test runs must not build into the same tree.
+exec 9>"$root/.setup.lock"
+flock 9
 ensure_venv
 ensure_build
