@@ -1,0 +1,33 @@
+# A cafeteria (12 × 10 m) joined to a narrow hallway (15.5 × 2 m) through a 2 m opening:
+# 27.5 m end to end, 3 m high. A fridge, a counter and a vending machine are metal. Anchors
+# go on the rooms' boundary walls (0.3-2.8 m high). The trajectory runs from the
+# cafeteria's centre to the hallway's end, 22 points 1 m apart at 1.2 m (the reference
+# study needed 16 anchors in 8 pairs for a 20 cm average bound along it).
+name: cafeteria_hallway
+frame_id: map
+rooms:
+  - {name: cafeteria, min: [0.0, 0.0, 0.0], max: [12.0, 10.0, 3.0]}
+  - {name: hallway, min: [12.0, 4.0, 0.0], max: [27.5, 6.0, 3.0]}
+walls:   # only where a link can leave the rooms; each lies outside the free space
+  - {name: cafeteria_east_south, from: [12.1, -0.2], to: [12.1, 3.8], z: [0.0, 3.0], thickness_m: 0.2}
+  - {name: cafeteria_east_north, from: [12.1, 6.2], to: [12.1, 10.2], z: [0.0, 3.0], thickness_m: 0.2}
+  - {name: hallway_south, from: [12.0, 3.9], to: [27.7, 3.9], z: [0.0, 3.0], thickness_m: 0.2}
+  - {name: hallway_north, from: [12.0, 6.1], to: [27.7, 6.1], z: [0.0, 3.0], thickness_m: 0.2}
+obstacles:
+  - {name: fridge, min: [0.2, 8.9, 0.0], max: [1.2, 9.8, 1.9], material: metal}
+  - {name: counter, min: [3.0, 7.0, 0.0], max: [8.0, 7.8, 1.0], material: metal}
+  - {name: vending_machine, min: [10.7, 8.9, 0.0], max: [11.8, 9.8, 1.8], material: metal}
+mounting:
+  - {name: cafeteria_walls, kind: room_walls, room: cafeteria, z: [0.3, 2.8], spacing_m: 0.5, clearance_m: 0.1}
+  - {name: hallway_walls, kind: room_walls, room: hallway, z: [0.3, 2.8], spacing_m: 0.5, clearance_m: 0.1}
+samples:
+  trajectory:
+    kind: trajectory
+    waypoints: [[6.0, 5.0, 1.2], [27.0, 5.0, 1.2]]
+    spacing_m: 1.0
+  floor:
+    kind: grid
+    region: [0.0, 27.5, 0.0, 10.0]
+    height_m: 1.2
+    resolution_m: 0.5
+default_samples: trajectory

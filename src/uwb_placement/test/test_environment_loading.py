@@ -1,0 +1,103 @@
+"""Environment files load into the model, and every problem is named with file and entry."""
+
+import pytest
+import yaml
+
+from uwb_placement.core.environment import EnvironmentFileError, load_environment, parse_environment
+
+from .conftest import minimal_document
+
+
+@pytest.mark.parametrize("name", ["util_arena", "cafeteria_hallway", "staircase"])
+def test_shipped_environments_load(environments_dir, name):
+    environment = load_environment(environments_dir / f"{name}.yaml")
+    assert environment.name == name
+    assert len(environment.samples()) > 0
+
+
+def test_cafeteria_trajectory_has_22_points_from_the_centre_to_the_hallway_end(cafeteria):
+    points = cafeteria.samples("trajectory")
+    assert len(points) == 22
+    assert cafeteria.in_rooms(points[:1]).all() and points[0][0] == pytest.approx(6.0)
+    assert points[-1][0] == pytest.approx(27.0)
+
+
+def test_cafeteria_spans_more_than_25_m(cafeteria):
+    low, high = cafeteria.bounds_m()
+    assert high[0] - low[0] > 25.0
+
+
+def test_staircase_has_two_floors(environments_dir):
+    staircase = load_environment(environments_dir / "staircase.yaml")
+    floors = {room.min_m[2] for room in staircase.rooms}
+    assert len(floors) >= 2
+
+
+def test_material_override_replaces_the_default(make_environment):
+    environment = make_environment(materials={"metal": {"tag_excess_delay_m": 0.5, "blocks": True}})
+    assert environment.materials["metal"].tag_link.excess_delay_m == 0.5
+    assert environment.materials["metal"].blocks
+    assert environment.materials["metal"].tag_link.std_m == pytest.approx(0.353)
+
+
+def test_oriented_wall_becomes_a_rotated_thin_box(make_environment):
+    environment = make_environment(walls=[{"name": "diagonal", "from": [1, 1], "to": [3, 3], "z": [0, 3],
+                                           "thickness_m": 0.2}])
+    wall = environment.obstructions[0]
+    assert wall.yaw_rad == pytest.approx(0.7853981634)
+    assert wall.half_extents_m[0] == pytest.approx(2**0.5)
+    assert wall.material == "concrete_wall"
+
+
+@pytest.mark.parametrize(
+    ("overrides", "message"),
+    [
+        ({"obstacles": [{"name": "fridge", "min": [1, 1, 0], "max": [2, 2, 2], "material": "steel"}]},
+         "test.yaml: obstacles[0] (fridge): unknown material 'steel'"),
+        ({"obstacles": [{"name": "box", "min": [2, 1, 0], "max": [1, 2, 2], "material": "metal"}]},
+         "test.yaml: obstacles[0] (box): min [2.0, 1.0, 0.0] must be below max"),
+        ({"mounting": [{"name": "m", "kind": "room_walls", "room": "kitchen", "z": [0, 1], "spacing_m": 1,
+                        "clearance_m": 0}]},
+         "test.yaml: mounting[0] (m): unknown room 'kitchen'"),
+        ({"mounting": [{"name": "m", "kind": "floor", "spacing_m": 1, "clearance_m": 0}]},
+         "test.yaml: mounting[0] (m): kind must be one of room_walls, ceiling, wall"),
+        ({"samples": {"s": {"kind": "points", "points": [[20.0, 4.0, 1.0]]}}},
+         "test.yaml: samples.s: point 0 [20.0, 4.0, 1.0] is outside every room"),
+        ({"samples": {"s": {"kind": "trajectory", "waypoints": [[1, 1, 1]], "spacing_m": 1}}},
+         "test.yaml: samples.s: waypoints: a trajectory needs at least 2 waypoints"),
+        ({"samples": {}}, "test.yaml: samples: needs at least one sample set"),
+        ({"rooms": [{"name": "room", "min": [0, 0, 0], "max": [10, 8, 3], "colour": "red"}]},
+         "test.yaml: rooms[0] (room): unknown key(s) colour"),
+        ({"default_samples": "nowhere"}, "test.yaml: default_samples: no sample set 'nowhere'"),
+    ],
+    ids=["unknown-material", "inverted-box", "unknown-room", "unknown-mounting-kind", "sample-outside",
+         "short-trajectory", "no-samples", "unknown-key", "unknown-default"],
+)
+def test_invalid_entry_is_named_with_its_problem(overrides, message):
+    with pytest.raises(EnvironmentFileError) as error:
+        parse_environment(minimal_document(**overrides), "test.yaml")
+    assert message in str(error.value)
+
+
+def test_sample_point_inside_an_obstacle_is_rejected():
+    document = minimal_document(obstacles=[{"name": "fridge", "min": [4, 3, 0], "max": [6, 5, 2], "material": "metal"}])
+    with pytest.raises(EnvironmentFileError, match=r"samples.centre: point 0 .* is inside an obstacle or wall"):
+        parse_environment(document, "test.yaml")
+
+
+def test_missing_file_is_named(tmp_path):
+    with pytest.raises(EnvironmentFileError, match=r"nothing\.yaml: cannot read environment file"):
+        load_environment(tmp_path / "nothing.yaml")
+
+
+def test_invalid_yaml_is_named(tmp_path):
+    path = tmp_path / "broken.yaml"
+    path.write_text("rooms: [unclosed\n")
+    with pytest.raises(EnvironmentFileError, match=r"broken\.yaml: not valid YAML"):
+        load_environment(path)
+
+
+def test_file_round_trip_through_yaml(tmp_path):
+    path = tmp_path / "room.yaml"
+    path.write_text(yaml.safe_dump(minimal_document()))
+    assert load_environment(path).source == str(path)

@@ -1,0 +1,76 @@
+"""BCM and the anchor-count search."""
+
+import numpy as np
+import pytest
+
+from uwb_placement.core.mounting import mounting_candidates
+from uwb_placement.core.optimizer import (
+    OptimiserSettings,
+    PlacementModel,
+    coordinate_descent,
+    optimise_placement,
+)
+from uwb_placement.core.pairs import pair_indices, pairs_for
+
+DISJOINT_8 = pair_indices(pairs_for("disjoint", range(8)), range(8))
+
+
+@pytest.fixture(scope="module")
+def cafeteria_model(cafeteria):
+    return PlacementModel(cafeteria, cafeteria.samples(), mounting_candidates(cafeteria), sigma_m=0.1, cap_m=5.0)
+
+
+def test_incremental_scores_equal_the_objective_recomputed_from_scratch(cafeteria_model):
+    layout = np.random.default_rng(1).choice(len(cafeteria_model.candidates_m), 8, replace=False)
+    options = np.arange(0, len(cafeteria_model.candidates_m), 37)[:, None]
+    scores = cafeteria_model.score_variants(layout, DISJOINT_8, [3], options)
+    for option, score in zip(options[:, 0], scores, strict=True):
+        moved = layout.copy()
+        moved[3] = option
+        expected = np.inf if option in np.delete(layout, 3) else cafeteria_model.objective(moved, DISJOINT_8)
+        assert score == pytest.approx(expected)
+
+
+def test_coordinate_descent_never_increases_the_objective(cafeteria_model):
+    start = np.random.default_rng(2).choice(len(cafeteria_model.candidates_m), 8, replace=False)
+    before = cafeteria_model.objective(start, DISJOINT_8)
+    layout, after = coordinate_descent(cafeteria_model, start, DISJOINT_8, OptimiserSettings(max_sweeps=2))
+    assert after <= before
+    assert after == pytest.approx(cafeteria_model.objective(layout, DISJOINT_8))
+    assert len(set(layout.tolist())) == 8
+
+
+def test_cafeteria_optimisation_meets_20_cm_and_beats_corners_and_midpoints(cafeteria):
+    result = optimise_placement(cafeteria, cafeteria.samples(), OptimiserSettings(target_rmse_m=0.20))
+    assert result.target_met and result.objective_m <= 0.20
+    assert result.objective_m < result.baseline_objective_m
+    assert result.history[-1].pairs == len(result.pairs)
+    assert cafeteria.in_rooms(result.positions_m, 1e-6).all()
+
+
+def test_same_seed_gives_the_same_layout(util_arena):
+    settings = OptimiserSettings(pair_kind="ring", target_rmse_m=1.0, restarts=1, seed=5)
+    samples = util_arena.samples("flight_volume_corners")
+    first = optimise_placement(util_arena, samples, settings)
+    second = optimise_placement(util_arena, samples, settings)
+    np.testing.assert_array_equal(first.positions_m, second.positions_m)
+
+
+def test_unreachable_target_is_reported_with_the_best_bound(util_arena):
+    settings = OptimiserSettings(pair_kind="ring", target_rmse_m=0.001, max_anchors=5, restarts=0)
+    result = optimise_placement(util_arena, util_arena.samples("flight_volume_corners"), settings)
+    assert not result.target_met
+    assert [step.anchors for step in result.history] == [4, 5]
+    assert result.objective_m == pytest.approx(result.history[-1].objective_m)
+
+
+def test_progress_is_reported(util_arena):
+    messages = []
+    settings = OptimiserSettings(pair_kind="ring", target_rmse_m=1.0, restarts=0)
+    optimise_placement(util_arena, util_arena.samples("flight_volume_corners"), settings, progress=messages.append)
+    assert any("mean bound" in message for message in messages)
+
+
+def test_max_anchors_below_four_pairs_is_refused():
+    with pytest.raises(ValueError, match="below the minimum of 8 anchors"):
+        OptimiserSettings(pair_kind="disjoint", max_anchors=6)

@@ -1,0 +1,126 @@
+"""The TDOA accuracy bound with NLOS bias, vectorised over points.
+
+For point p and anchors a_k, a pair (i, j) contributes the row h_ij = (u_j − u_i)ᵀ with
+u_k = (p − a_k)/‖p − a_k‖, the noise variance σ_ij² = σ² + s²(i,tag) + s²(j,tag) + s²(i,j)
+and the bias δ_ij = μ(j,tag) − μ(i,tag) (links and materials: links.py). Rows whose links
+are blocked are dropped. With weights w = 1/σ_ij²:
+
+- Fisher information J = Σ w h hᵀ (3×3), bias of a LOS-assuming estimator (first order)
+  b = J⁻¹ Σ w h δ;
+- *(choice)* M(p) = Tr(J⁻¹) + ‖b‖², RMSE bound √M. The uniform CRB (bias gradient) is not
+  included: δ is piecewise constant in p, so the gradient vanishes almost everywhere.
+- *(choice)* Rows are independent (R diagonal), also for ring and all-pairs sets where
+  pairs share an anchor; the correlation through a common arrival time is ignored.
+- *(choice)* δ comes from the anchor–tag links only; the anchor–anchor link adds variance.
+- A point is unobservable when J is (numerically) singular: fewer than three usable rows
+  or coplanar gradients. Its bound is reported as infinite.
+
+The 3×3 inverse is in closed form (cofactors / determinant) over all points at once.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from uwb_placement.core.environment import Environment
+from uwb_placement.core.links import LinkStats, anchor_link_stats, tag_link_stats
+
+# J is treated as singular when det(J) / (Tr J / 3)³ falls below this (≈ condition number 1e8).
+SINGULAR_RELATIVE_DETERMINANT = 1e-8
+
+
+@dataclass(frozen=True)
+class PairRows:
+    """Per point and pair: gradient rows (..., M, 3), weights (..., M), biases (..., M)."""
+
+    gradients: np.ndarray
+    weights_per_m2: np.ndarray
+    bias_m: np.ndarray
+
+
+@dataclass(frozen=True)
+class BoundResult:
+    """Per point: RMSE bound √M (m, inf when unobservable), its parts, observability."""
+
+    rmse_m: np.ndarray
+    std_m: np.ndarray  # √Tr J⁻¹
+    bias_m: np.ndarray  # (N, 3)
+    observable: np.ndarray
+
+
+def unit_vectors(points_m: np.ndarray, anchors_m: np.ndarray) -> np.ndarray:
+    """(N, K, 3) unit vectors from each anchor to each point."""
+    offsets = np.asarray(points_m, float)[:, None, :] - np.asarray(anchors_m, float)[None, :, :]
+    distances = np.linalg.norm(offsets, axis=2, keepdims=True)
+    return offsets / np.maximum(distances, 1e-9)
+
+
+def pair_rows(units: np.ndarray, tag: LinkStats, anchor: LinkStats, pairs: np.ndarray, sigma_m: float) -> PairRows:
+    """Rows of every pair (i, j) = pairs[m] at every point, from per-link statistics.
+
+    `units` (N, K, 3), `tag` (N, K), `anchor` (K, K), `pairs` (M, 2) anchor rows.
+    """
+    i, j = pairs[:, 0], pairs[:, 1]
+    variance = sigma_m**2 + tag.variance_m2[:, i] + tag.variance_m2[:, j] + anchor.variance_m2[i, j]
+    usable = ~(tag.blocked[:, i] | tag.blocked[:, j] | anchor.blocked[i, j])
+    return PairRows(
+        gradients=units[:, j] - units[:, i],
+        weights_per_m2=np.where(usable, 1.0 / variance, 0.0),
+        bias_m=tag.excess_delay_m[:, j] - tag.excess_delay_m[:, i],
+    )
+
+
+def information(rows: PairRows) -> tuple[np.ndarray, np.ndarray]:
+    """J = Σ w h hᵀ (..., 3, 3) and g = Σ w h δ (..., 3), summed over the pair axis."""
+    weighted = rows.gradients * rows.weights_per_m2[..., None]
+    fisher = np.einsum("...ma,...mb->...ab", weighted, rows.gradients)
+    bias_projection = np.einsum("...ma,...m->...a", weighted, rows.bias_m)
+    return fisher, bias_projection
+
+
+def bound_from_information(fisher: np.ndarray, bias_projection: np.ndarray) -> BoundResult:
+    """√(Tr J⁻¹ + ‖J⁻¹ g‖²) for arrays of symmetric J (..., 3, 3) and g (..., 3)."""
+    a, b, c = fisher[..., 0, 0], fisher[..., 0, 1], fisher[..., 0, 2]
+    d, e, f = fisher[..., 1, 1], fisher[..., 1, 2], fisher[..., 2, 2]
+    cofactors = (d * f - e * e, c * e - b * f, b * e - c * d, a * f - c * c, b * c - a * e, a * d - b * b)
+    c00, c01, c02, c11, c12, c22 = cofactors
+    determinant = a * c00 + b * c01 + c * c02
+    scale = ((a + d + f) / 3.0) ** 3
+    observable = determinant > SINGULAR_RELATIVE_DETERMINANT * np.maximum(scale, 1e-300)
+    safe_determinant = np.where(observable, determinant, 1.0)
+    trace_inverse = (c00 + c11 + c22) / safe_determinant
+    g0, g1, g2 = bias_projection[..., 0], bias_projection[..., 1], bias_projection[..., 2]
+    bias = np.stack((c00 * g0 + c01 * g1 + c02 * g2, c01 * g0 + c11 * g1 + c12 * g2,
+                     c02 * g0 + c12 * g1 + c22 * g2), axis=-1) / safe_determinant[..., None]
+    mse = trace_inverse + np.einsum("...a,...a->...", bias, bias)
+    return BoundResult(
+        rmse_m=np.where(observable, np.sqrt(np.maximum(mse, 0.0)), np.inf),
+        std_m=np.where(observable, np.sqrt(np.maximum(trace_inverse, 0.0)), np.inf),
+        bias_m=np.where(observable[..., None], bias, np.nan),
+        observable=observable,
+    )
+
+
+def evaluate_bound(environment: Environment, points_m: np.ndarray, anchors_m: np.ndarray, pairs: np.ndarray,
+                   sigma_m: float) -> BoundResult:
+    """The bound at every point for anchors (K, 3) and pairs (M, 2) of anchor rows."""
+    points, anchors = np.asarray(points_m, float).reshape(-1, 3), np.asarray(anchors_m, float).reshape(-1, 3)
+    rows = pair_rows(unit_vectors(points, anchors), tag_link_stats(environment, points, anchors),
+                     anchor_link_stats(environment, anchors), np.asarray(pairs, int).reshape(-1, 2), sigma_m)
+    return bound_from_information(*information(rows))
+
+
+def summarise(result: BoundResult) -> dict:
+    """Mean bound over observable points, its distribution, unobservable count (for reports)."""
+    finite = result.rmse_m[result.observable]
+    percentiles = np.percentile(finite, [5, 25, 50, 75, 95]) if finite.size else np.full(5, np.nan)
+    return {
+        "points": int(result.rmse_m.size),
+        "unobservable_points": int((~result.observable).sum()),
+        "mean_rmse_m": float(finite.mean()) if finite.size else None,
+        "max_rmse_m": float(finite.max()) if finite.size else None,
+        "percentiles_rmse_m": {f"p{q}": (float(v) if finite.size else None)
+                               for q, v in zip((5, 25, 50, 75, 95), percentiles, strict=True)},
+    }

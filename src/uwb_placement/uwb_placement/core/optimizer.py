@@ -1,0 +1,229 @@
+"""Anchor placement by block coordinate-wise minimisation (BCM) and the anchor-count search.
+
+Objective over the sample points Φ: 𝓜 = (1/N) Σ min(√M(p), cap); an unobservable point
+counts as `cap_m` (default 5 m) so one bad point cannot dominate the mean.
+
+*(choice)* BCM, consistent with the paper's abstract:
+- a block is one anchor's position, chosen among the mounting candidates (mounting.py);
+  one step scores every free candidate for that anchor in one vectorised call, with the
+  rows of the pairs that do not contain it summed once, and keeps the best (the current
+  position is a candidate, so 𝓜 never increases);
+- sweeps over all anchors until a sweep gains less than `tolerance_m` or `max_sweeps`;
+- starts: the corners-and-midpoints layout, the previous count's best layout grown by the
+  greedy best new anchors, and `restarts` random layouts; the best result is kept.
+- LOS/NLOS of every (candidate, sample point) and (candidate, candidate) link is computed
+  once when the model is built.
+
+Anchor count: start at 4 pairs (8 anchors for disjoint pairs, 4 for ring or all pairs);
+while 𝓜 > target add one pair (two anchors for disjoint pairs, one otherwise, placed at the
+best of up to `new_anchor_samples` candidate choices), re-run BCM; stop at the target or at
+`max_anchors` (then the target is reported infeasible with the best 𝓜 reached).
+Deterministic for a given seed.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from uwb_placement.core.bound import (
+    BoundResult,
+    PairRows,
+    bound_from_information,
+    information,
+    pair_rows,
+    unit_vectors,
+)
+from uwb_placement.core.environment import Environment
+from uwb_placement.core.links import anchor_link_stats, tag_link_stats
+from uwb_placement.core.mounting import corner_midpoint_layout, mounting_candidates
+from uwb_placement.core.pairs import PAIR_SET_KINDS, pair_indices, pairs_for
+
+MINIMUM_PAIRS = 4
+# Work arrays of one vectorised scoring call stay below this many float64 values.
+_CHUNK_VALUES = 3_000_000
+
+Progress = Callable[[str], None]
+
+
+@dataclass(frozen=True)
+class OptimiserSettings:
+    sigma_m: float = 0.1
+    pair_kind: str = "disjoint"
+    target_rmse_m: float = 0.20
+    max_anchors: int = 16
+    min_anchors: int | None = None  # default: 4 pairs' worth
+    restarts: int = 3
+    max_sweeps: int = 8
+    tolerance_m: float = 1e-4
+    cap_m: float = 5.0
+    new_anchor_samples: int = 2000
+    seed: int = 0
+
+    def __post_init__(self) -> None:
+        if self.pair_kind not in PAIR_SET_KINDS:
+            raise ValueError(
+                f"pair kind must be one of {', '.join(PAIR_SET_KINDS)} to optimise, got {self.pair_kind!r}"
+            )
+        if self.first_count() > self.max_anchors:
+            raise ValueError(f"max_anchors {self.max_anchors} is below the minimum of {self.first_count()} anchors "
+                             f"({MINIMUM_PAIRS} {self.pair_kind} pairs)")
+
+    @property
+    def growth(self) -> int:
+        """Anchors added per extra pair."""
+        return 2 if self.pair_kind == "disjoint" else 1
+
+    def first_count(self) -> int:
+        minimum = 2 * MINIMUM_PAIRS if self.pair_kind == "disjoint" else MINIMUM_PAIRS
+        return max(minimum, self.min_anchors or 0)
+
+
+class PlacementModel:
+    """Link tables between mounting candidates and sample points, and the objective on them."""
+
+    def __init__(self, environment: Environment, samples_m: np.ndarray, candidates_m: np.ndarray,
+                 sigma_m: float, cap_m: float) -> None:
+        self.environment = environment
+        self.samples_m = np.asarray(samples_m, float).reshape(-1, 3)
+        self.candidates_m = np.asarray(candidates_m, float).reshape(-1, 3)
+        if not len(self.samples_m):
+            raise ValueError("the sample set is empty")
+        self.sigma_m, self.cap_m = sigma_m, cap_m
+        self.units = unit_vectors(self.samples_m, self.candidates_m)
+        self.tag_links = tag_link_stats(environment, self.samples_m, self.candidates_m)
+        self.anchor_links = anchor_link_stats(environment, self.candidates_m)
+
+    def rows(self, candidate_pairs: np.ndarray) -> PairRows:
+        """Rows for pairs of candidate rows, any leading shape (..., 2) → (N, ..., )."""
+        shape = (len(self.samples_m), *candidate_pairs.shape[:-1])
+        rows = pair_rows(self.units, self.tag_links, self.anchor_links, candidate_pairs.reshape(-1, 2), self.sigma_m)
+        return PairRows(rows.gradients.reshape(*shape, 3), rows.weights_per_m2.reshape(shape),
+                        rows.bias_m.reshape(shape))
+
+    def bound(self, layout: np.ndarray, pairs: np.ndarray) -> BoundResult:
+        return bound_from_information(*information(self.rows(layout[pairs])))
+
+    def objective(self, layout: np.ndarray, pairs: np.ndarray) -> float:
+        return float(np.minimum(self.bound(layout, pairs).rmse_m, self.cap_m).mean())
+
+    def score_variants(self, layout: np.ndarray, pairs: np.ndarray, moving: list[int], options: np.ndarray):
+        """𝓜 for each row of `options` (S, len(moving)) put in place of the `moving` anchors.
+
+        Options that put two anchors on one candidate score inf.
+        """
+        involves = np.isin(pairs, moving).any(axis=1)
+        fixed_pairs, moving_pairs = pairs[~involves], pairs[involves]
+        fixed_fisher, fixed_projection = information(self.rows(layout[fixed_pairs]))
+        variants = np.repeat(layout[None], len(options), axis=0)
+        variants[:, moving] = options
+        scores = np.empty(len(options))
+        chunk = max(1, _CHUNK_VALUES // (len(self.samples_m) * max(len(moving_pairs), 1) * 9))
+        for start in range(0, len(options), chunk):
+            block = variants[start:start + chunk]
+            fisher, projection = information(self.rows(block[:, moving_pairs]))
+            result = bound_from_information(fisher + fixed_fisher[:, None], projection + fixed_projection[:, None])
+            scores[start:start + chunk] = np.minimum(result.rmse_m, self.cap_m).mean(axis=0)
+        sorted_variants = np.sort(variants, axis=1)
+        scores[(np.diff(sorted_variants, axis=1) == 0).any(axis=1)] = np.inf
+        return scores
+
+
+@dataclass(frozen=True)
+class CountStep:
+    anchors: int
+    pairs: int
+    objective_m: float
+    baseline_objective_m: float
+
+
+@dataclass(frozen=True)
+class PlacementResult:
+    positions_m: np.ndarray  # (K, 3), anchor ids 0..K-1
+    pairs: list[tuple[int, int]]
+    objective_m: float
+    baseline_objective_m: float  # corners-and-midpoints layout, same count and pairs
+    target_rmse_m: float
+    target_met: bool
+    bound: BoundResult  # at the sample points
+    history: list[CountStep] = field(default_factory=list)
+    candidates: int = 0
+
+
+def coordinate_descent(model: PlacementModel, layout: np.ndarray, pairs: np.ndarray, settings: OptimiserSettings,
+                       progress: Progress | None = None) -> tuple[np.ndarray, float]:
+    """BCM from `layout` (candidate rows); returns the improved layout and its 𝓜."""
+    layout = layout.copy()
+    current = model.objective(layout, pairs)
+    all_candidates = np.arange(len(model.candidates_m))[:, None]
+    for sweep in range(settings.max_sweeps):
+        at_sweep_start = current
+        for anchor in range(len(layout)):
+            scores = model.score_variants(layout, pairs, [anchor], all_candidates)
+            best = int(np.argmin(scores))
+            if scores[best] < current:
+                layout[anchor], current = best, float(scores[best])
+        if progress:
+            progress(f"  sweep {sweep + 1}: mean bound {current:.4f} m")
+        if at_sweep_start - current < settings.tolerance_m:
+            break
+    return layout, current
+
+
+def _grow(model: PlacementModel, layout: np.ndarray, count: int, settings: OptimiserSettings,
+          rng: np.random.Generator) -> np.ndarray:
+    """`layout` plus the greedy best new anchors for `count` anchors in total."""
+    moving = list(range(len(layout), count))
+    grown = np.concatenate((layout, np.full(len(moving), -1)))
+    pairs = pair_indices(pairs_for(settings.pair_kind, range(count)), range(count))
+    candidates = len(model.candidates_m)
+    if len(moving) == 1:
+        options = np.arange(candidates)[:, None]
+    else:
+        options = np.stack([rng.choice(candidates, len(moving), replace=False)
+                            for _ in range(settings.new_anchor_samples)])
+    scores = model.score_variants(grown, pairs, moving, options)
+    grown[moving] = options[int(np.argmin(scores))]
+    return grown
+
+
+def optimise_placement(environment: Environment, samples_m: np.ndarray, settings: OptimiserSettings,
+                       progress: Progress | None = None) -> PlacementResult:
+    """Find the anchor count and positions meeting `settings.target_rmse_m` (or the best reachable)."""
+    rng = np.random.default_rng(settings.seed)
+    candidates_m = mounting_candidates(environment)
+    model = PlacementModel(environment, samples_m, candidates_m, settings.sigma_m, settings.cap_m)
+    if progress:
+        progress(f"{len(candidates_m)} mounting candidates, {len(model.samples_m)} sample points")
+    history: list[CountStep] = []
+    best_layout: np.ndarray | None = None
+    count = settings.first_count()
+    while True:
+        pairs = pair_indices(pairs_for(settings.pair_kind, range(count)), range(count))
+        baseline = corner_midpoint_layout(environment, candidates_m, count)
+        starts = [baseline] + [rng.choice(len(candidates_m), count, replace=False) for _ in range(settings.restarts)]
+        if best_layout is not None:
+            starts.insert(1, _grow(model, best_layout, count, settings, rng))
+        best_objective = np.inf
+        for number, start in enumerate(starts):
+            if progress:
+                progress(f"{count} anchors / {len(pairs)} pairs, start {number + 1} of {len(starts)}")
+            layout, objective = coordinate_descent(model, start, pairs, settings, progress)
+            if objective < best_objective:
+                best_layout, best_objective = layout, objective
+        baseline_objective = model.objective(baseline, pairs)
+        history.append(CountStep(count, len(pairs), best_objective, baseline_objective))
+        if progress:
+            progress(f"{count} anchors / {len(pairs)} pairs: mean bound {best_objective:.4f} m "
+                     f"(corners and midpoints {baseline_objective:.4f} m)")
+        if best_objective <= settings.target_rmse_m or count + settings.growth > settings.max_anchors:
+            break
+        count += settings.growth
+    return PlacementResult(
+        positions_m=candidates_m[best_layout], pairs=[tuple(map(int, pair)) for pair in pairs],
+        objective_m=best_objective, baseline_objective_m=baseline_objective,
+        target_rmse_m=settings.target_rmse_m, target_met=best_objective <= settings.target_rmse_m,
+        bound=model.bound(best_layout, pairs), history=history, candidates=len(candidates_m),
+    )

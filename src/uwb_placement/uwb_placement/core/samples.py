@@ -1,0 +1,62 @@
+"""Sample sets: the points where the bound is evaluated and the objective averaged.
+
+Three kinds: explicit points, a trajectory (a polyline sampled every `spacing_m` from its
+first waypoint, its last waypoint always included), and a region grid at one height
+(cell centres every `resolution_m`; cells outside the rooms or inside obstacles are left
+out by the environment, see `Environment.free_space_mask`).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+
+@dataclass(frozen=True)
+class PointSamples:
+    points_m: np.ndarray  # (N, 3)
+
+    def points(self) -> np.ndarray:
+        return np.asarray(self.points_m, float).reshape(-1, 3)
+
+
+@dataclass(frozen=True)
+class TrajectorySamples:
+    waypoints_m: np.ndarray  # (W, 3), W ≥ 2
+    spacing_m: float
+
+    def points(self) -> np.ndarray:
+        waypoints = np.asarray(self.waypoints_m, float).reshape(-1, 3)
+        leg_lengths = np.linalg.norm(np.diff(waypoints, axis=0), axis=1)
+        arc_at_waypoint = np.concatenate(([0.0], np.cumsum(leg_lengths)))
+        total = arc_at_waypoint[-1]
+        arcs = np.arange(0.0, total, self.spacing_m)
+        if total - arcs[-1] > 1e-9 * max(total, 1.0):
+            arcs = np.append(arcs, total)
+        return np.stack([np.interp(arcs, arc_at_waypoint, waypoints[:, axis]) for axis in range(3)], axis=1)
+
+
+@dataclass(frozen=True)
+class GridSamples:
+    region_m: tuple[float, float, float, float]  # x_min, x_max, y_min, y_max
+    height_m: float
+    resolution_m: float
+
+    def axes(self) -> tuple[np.ndarray, np.ndarray]:
+        """Cell-centre x and y coordinates."""
+        x_min, x_max, y_min, y_max = self.region_m
+        columns = max(1, int(np.floor((x_max - x_min) / self.resolution_m + 1e-9)))
+        rows = max(1, int(np.floor((y_max - y_min) / self.resolution_m + 1e-9)))
+        xs = x_min + (np.arange(columns) + 0.5) * self.resolution_m
+        ys = y_min + (np.arange(rows) + 0.5) * self.resolution_m
+        return xs, ys
+
+    def points(self) -> np.ndarray:
+        """All cell centres, row-major (y outer, x inner), shape (rows·columns, 3)."""
+        xs, ys = self.axes()
+        grid_x, grid_y = np.meshgrid(xs, ys)
+        return np.stack((grid_x.ravel(), grid_y.ravel(), np.full(grid_x.size, self.height_m)), axis=1)
+
+
+SampleSpec = PointSamples | TrajectorySamples | GridSamples
