@@ -1,3 +1,5 @@
+from glob import glob
+
 from setuptools import find_packages, setup
 
 package_name = "uwb_placement"
@@ -9,6 +11,9 @@ setup(
     data_files=[
         ("share/ament_index/resource_index/packages", [f"resource/{package_name}"]),
         (f"share/{package_name}", ["package.xml"]),
+        # The workspace's config/ is the one copy of every parameter and environment file.
+        (f"share/{package_name}/config", ["../../config/placement.yaml"]),
+        (f"share/{package_name}/config/environments", glob("../../config/environments/*.yaml")),
     ],
     install_requires=["setuptools"],
     zip_safe=True,
@@ -16,5 +21,10 @@ setup(
     maintainer_email="maintainers@uwb-tdoa.org",
     description="UWB anchor placement: TDOA bound with NLOS bias, optimiser, heatmaps, service and CLI.",
     license="BSD-3-Clause",
-    entry_points={"console_scripts": []},
+    entry_points={
+        "console_scripts": [
+            "placement = uwb_placement.cli:main",
+            "placement_node = uwb_placement.ros.placement_node:main",
+        ],
+    },
 )

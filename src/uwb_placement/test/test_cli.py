@@ -1,0 +1,54 @@
+"""The installed `placement` executable: evaluate and optimize write usable files."""
+
+import json
+import subprocess
+
+import pytest
+
+from uwb_common.core.anchors import load_anchors
+from uwb_common.testing import executable_path
+
+
+def run_placement(*arguments):
+    return subprocess.run([str(executable_path("uwb_placement", "placement")), *map(str, arguments)],
+                          capture_output=True, text=True, timeout=120)
+
+
+def test_evaluate_writes_report_and_png(tmp_path, environments_dir, util_data_dir):
+    report, png = tmp_path / "report.json", tmp_path / "heatmap.png"
+    result = run_placement("evaluate", "--environment", environments_dir / "util_arena.yaml",
+                           "--anchors", util_data_dir / "anchors_0426.yaml", "--pairs", "ring", "--resolution", "0.25",
+                           "--region=-3,4,-4.3,3.7", "--report", report, "--png", png)
+    assert result.returncode == 0, result.stderr
+    data = json.loads(report.read_text())
+    assert 0.05 < data["mean_rmse_m"] < 0.2
+    assert data["unobservable_cells"] == 0
+    assert data["heatmap"]["cells"] == 28 * 32
+    assert data["pairs"][-1] == [7, 0]
+    assert png.stat().st_size > 1000
+
+
+def test_optimize_writes_anchors_the_shared_loader_reads(tmp_path, environments_dir):
+    output, report = tmp_path / "anchors.yaml", tmp_path / "report.json"
+    result = run_placement("optimize", "--environment", environments_dir / "cafeteria_hallway.yaml",
+                           "--target", "0.20", "--seed", "1", "--resolution", "0.5", "--output", output,
+                           "--report", report)
+    assert result.returncode == 0, result.stderr
+    data = json.loads(report.read_text())
+    constellation = load_anchors(output)
+    assert len(constellation) == len(data["anchors"]) == 2 * data["pairs_needed"]
+    assert data["target_met"] and data["mean_rmse_m"] <= 0.20
+    assert data["improvement_vs_baseline_percent"] > 0
+    assert data["bound_vs_pairs"][-1]["pairs"] == data["pairs_needed"]
+
+
+@pytest.mark.parametrize(
+    ("arguments", "message"),
+    [(["--pairs", "0-9"], "names anchor 9"), (["--pairs", "ring", "--samples", "nowhere"], "no sample set 'nowhere'")],
+)
+def test_bad_input_exits_2_with_the_reason(tmp_path, environments_dir, util_data_dir, arguments, message):
+    result = run_placement("evaluate", "--environment", environments_dir / "util_arena.yaml",
+                           "--anchors", util_data_dir / "anchors_0426.yaml", *arguments,
+                           "--report", tmp_path / "report.json")
+    assert result.returncode == 2
+    assert message in result.stderr

@@ -1,0 +1,164 @@
+"""`placement`: evaluate an anchor layout or optimise one, from the command line (no ROS).
+
+```
+placement evaluate --environment ENV.yaml --anchors ANCHORS.yaml --pairs ring|disjoint|all|0-1,2-3
+                   [--sigma 0.1] [--height 1.5] [--resolution 0.1] [--region=XMIN,XMAX,YMIN,YMAX]
+                   [--samples NAME] --report REPORT.json [--png HEATMAP.png]
+placement optimize --environment ENV.yaml [--target 0.20] [--max-anchors N] [--seed S]
+                   [--pairs disjoint|ring|all] [--samples NAME] --output ANCHORS.yaml
+                   --report REPORT.json [--png HEATMAP.png]
+```
+
+Reports (JSON): `mean_rmse_m` is the mean bound over the heatmap grid's observable cells for
+`evaluate` and the optimised objective over the sample set for `optimize`; both carry the
+sample set's per-point bounds and distribution, and the heatmap's unobservable cells;
+`optimize` adds the anchors, pairs and the bound against the number of pairs.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import pathlib
+import sys
+import time
+
+import numpy as np
+
+from uwb_common.core.anchors import AnchorConstellation, dump_anchors, load_anchors
+from uwb_common.core.errors import ConfigurationError
+from uwb_placement.core.bound import evaluate_bound, summarise
+from uwb_placement.core.environment import Environment, load_environment
+from uwb_placement.core.heatmap import Heatmap, compute_heatmap, render_heatmap_png
+from uwb_placement.core.optimizer import OptimiserSettings, optimise_placement
+from uwb_placement.core.pairs import PAIR_SET_KINDS, PairSpecError, pair_indices, pairs_for
+
+EXIT_BAD_INPUT = 2
+
+
+def _region(text: str) -> tuple[float, float, float, float]:
+    try:
+        values = tuple(float(v) for v in text.split(","))
+    except ValueError:
+        values = ()
+    if len(values) != 4 or not (values[0] < values[1] and values[2] < values[3]):
+        raise argparse.ArgumentTypeError(f"expected XMIN,XMAX,YMIN,YMAX with min < max, got '{text}'")
+    return values
+
+
+def _positive(text: str) -> float:
+    value = float(text)
+    if not value > 0:
+        raise argparse.ArgumentTypeError(f"must be > 0, got {text}")
+    return value
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog="placement", description=__doc__.split("\n")[0])
+    commands = parser.add_subparsers(dest="command", required=True)
+    for name, help_text in (("evaluate", "bound and heatmap of a given anchor layout"),
+                            ("optimize", "choose anchor count and positions for a target bound")):
+        command = commands.add_parser(name, help=help_text)
+        command.add_argument("--environment", required=True, type=pathlib.Path, help="environment YAML")
+        command.add_argument("--sigma", type=_positive, default=0.1, help="LOS TDOA noise std (m), default 0.1")
+        command.add_argument("--height", type=float, default=1.5, help="heatmap height (m), default 1.5")
+        command.add_argument("--resolution", type=_positive, default=0.1, help="heatmap cell size (m), default 0.1")
+        command.add_argument("--region", type=_region, help="heatmap region XMIN,XMAX,YMIN,YMAX (default: rooms)")
+        command.add_argument("--samples", help="sample set of the environment (default: its default_samples)")
+        command.add_argument("--report", required=True, type=pathlib.Path, help="JSON report to write")
+        command.add_argument("--png", type=pathlib.Path, help="heatmap picture to write")
+        if name == "evaluate":
+            command.add_argument("--anchors", required=True, type=pathlib.Path, help="anchor constellation YAML")
+            command.add_argument("--pairs", required=True, help=f"{'|'.join(PAIR_SET_KINDS)} or ids like 0-1,2-3")
+        else:
+            command.add_argument("--pairs", choices=PAIR_SET_KINDS, default="disjoint", help="pair set kind")
+            command.add_argument("--target", type=_positive, default=0.20, help="target mean bound (m), default 0.20")
+            command.add_argument("--max-anchors", type=int, default=16, help="most anchors to use, default 16")
+            command.add_argument("--restarts", type=int, default=3, help="random restarts per anchor count")
+            command.add_argument("--seed", type=int, default=0, help="random seed (results are deterministic)")
+            command.add_argument("--output", required=True, type=pathlib.Path, help="anchor YAML to write")
+    return parser
+
+
+def _heatmap_section(heatmap: Heatmap, region) -> dict:
+    return {"height_m": heatmap.height_m, "resolution_m": heatmap.resolution_m,
+            "region_m": list(heatmap.extent_m()) if region is None else list(region), **heatmap.summary()}
+
+
+def _samples_section(environment: Environment, name: str | None, points: np.ndarray, result) -> dict:
+    return {"name": name or environment.default_samples, **summarise(result),
+            "points_m": np.round(points, 4).tolist(),
+            "rmse_m": [None if not np.isfinite(v) else round(float(v), 5) for v in result.rmse_m]}
+
+
+def _evaluate(arguments: argparse.Namespace) -> dict:
+    environment = load_environment(arguments.environment)
+    constellation = load_anchors(arguments.anchors)
+    pairs = pair_indices(pairs_for(arguments.pairs, constellation.ids), constellation.ids)
+    points = environment.samples(arguments.samples)
+    samples_result = evaluate_bound(environment, points, constellation.positions_m, pairs, arguments.sigma)
+    heatmap = compute_heatmap(environment, constellation.positions_m, pairs, arguments.sigma, arguments.height,
+                              arguments.resolution, arguments.region)
+    if arguments.png:
+        render_heatmap_png(heatmap, environment, constellation.positions_m, constellation.ids, pairs, arguments.png)
+    heatmap_section = _heatmap_section(heatmap, arguments.region)
+    return {
+        "command": "evaluate", "environment": environment.name, "anchors_file": str(arguments.anchors),
+        "pairs": [list(pair) for pair in pairs_for(arguments.pairs, constellation.ids)], "sigma_m": arguments.sigma,
+        "mean_rmse_m": heatmap_section["mean_rmse_m"], "unobservable_cells": heatmap_section["unobservable_cells"],
+        "heatmap": heatmap_section, "samples": _samples_section(environment, arguments.samples, points, samples_result),
+    }
+
+
+def _optimize(arguments: argparse.Namespace) -> dict:
+    environment = load_environment(arguments.environment)
+    settings = OptimiserSettings(sigma_m=arguments.sigma, pair_kind=arguments.pairs, target_rmse_m=arguments.target,
+                                 max_anchors=arguments.max_anchors, restarts=arguments.restarts, seed=arguments.seed)
+    points = environment.samples(arguments.samples)
+    started = time.perf_counter()
+    result = optimise_placement(environment, points, settings, progress=lambda line: print(line, file=sys.stderr))
+    elapsed_s = time.perf_counter() - started
+    ids = tuple(range(len(result.positions_m)))
+    constellation = AnchorConstellation(environment.frame_id, ids, result.positions_m, str(arguments.output))
+    verdict = "meets" if result.target_met else "cannot meet (infeasible with these limits)"
+    dump_anchors(constellation, arguments.output,
+                 f"placement optimize: {environment.name}, {len(ids)} anchors, {arguments.pairs} pairs\n"
+                 f"mean bound {result.objective_m:.4f} m over '{arguments.samples or environment.default_samples}', "
+                 f"{verdict} the {arguments.target} m target")
+    pairs = np.array(result.pairs)
+    heatmap = compute_heatmap(environment, result.positions_m, pairs, arguments.sigma, arguments.height,
+                              arguments.resolution, arguments.region)
+    if arguments.png:
+        render_heatmap_png(heatmap, environment, result.positions_m, ids, pairs, arguments.png)
+    heatmap_section = _heatmap_section(heatmap, arguments.region)
+    return {
+        "command": "optimize", "environment": environment.name, "sigma_m": arguments.sigma, "seed": arguments.seed,
+        "target_rmse_m": arguments.target, "target_met": result.target_met, "mean_rmse_m": result.objective_m,
+        "pairs_needed": len(result.pairs) if result.target_met else None,
+        "baseline_corners_midpoints_rmse_m": result.baseline_objective_m,
+        "improvement_vs_baseline_percent": 100.0 * (1.0 - result.objective_m / result.baseline_objective_m),
+        "anchors": [{"id": k, "position": np.round(p, 4).tolist()} for k, p in zip(ids, result.positions_m,
+                                                                                       strict=True)],
+        "pairs": [list(pair) for pair in result.pairs], "pair_kind": arguments.pairs,
+        "bound_vs_pairs": [{"anchors": step.anchors, "pairs": step.pairs, "mean_rmse_m": step.objective_m,
+                            "baseline_rmse_m": step.baseline_objective_m} for step in result.history],
+        "mounting_candidates": result.candidates, "optimisation_time_s": elapsed_s,
+        "unobservable_cells": heatmap_section["unobservable_cells"], "heatmap": heatmap_section,
+        "samples": _samples_section(environment, arguments.samples, points, result.bound),
+    }
+
+
+def main(argv: list[str] | None = None) -> int:
+    arguments = build_parser().parse_args(argv)
+    try:
+        report = _evaluate(arguments) if arguments.command == "evaluate" else _optimize(arguments)
+    except (ConfigurationError, PairSpecError, ValueError) as error:
+        print(f"placement {arguments.command}: {error}", file=sys.stderr)
+        return EXIT_BAD_INPUT
+    arguments.report.write_text(json.dumps(report, indent=2) + "\n")
+    print(f"mean bound {report['mean_rmse_m']:.4f} m; report written to {arguments.report}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

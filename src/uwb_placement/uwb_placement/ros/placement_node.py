@@ -1,0 +1,234 @@
+"""placement_node: the EvaluatePlacement and OptimizePlacement services over the core.
+
+A bad request (unknown environment, empty sample set, fewer than 4 anchors, bad pairs, too
+large a heatmap) is answered with success = false and the reason, never a crash. Each
+successful result is published, latched, for RViz: `placement_markers` (anchors, pair
+lines, heatmap cells as a coloured cube list), `placement_anchors` (AnchorArray) and
+`placement_heatmap` (PlacementHeatmap, when one was computed).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from geometry_msgs.msg import Point
+from matplotlib import colormaps
+from rclpy.node import Node
+from std_msgs.msg import ColorRGBA, Header
+from visualization_msgs.msg import Marker, MarkerArray
+
+from uwb_common.core.anchors import AnchorConstellation
+from uwb_common.core.errors import ConfigurationError
+from uwb_common.ros.anchor_msgs import from_anchor_array, to_anchor_array, to_anchor_markers
+from uwb_common.ros.node_main import spin_node
+from uwb_common.ros.parameters import ParameterSpec, declare_parameters
+from uwb_common.ros.paths import resolve_path
+from uwb_common.ros.qos import LATCHED
+from uwb_placement.core.bound import evaluate_bound, summarise
+from uwb_placement.core.environment import Environment, load_environment
+from uwb_placement.core.heatmap import Heatmap, compute_heatmap
+from uwb_placement.core.optimizer import OptimiserSettings, optimise_placement
+from uwb_placement.core.pairs import PAIR_SET_KINDS, PairSpecError, pair_indices, pairs_for
+from uwb_tdoa_msgs.msg import AnchorArray, PlacementHeatmap
+from uwb_tdoa_msgs.srv import EvaluatePlacement, OptimizePlacement
+
+EXPLICIT_SAMPLES = "explicit"
+MINIMUM_ANCHORS = 4
+
+
+class RequestError(ValueError):
+    """A service request cannot be served; the message is the response's reason."""
+
+
+def _non_empty(value: str) -> str | None:
+    return None if value.strip() else "must name a directory of environment YAML files"
+
+
+def _pair_kind(value: str) -> str | None:
+    return None if value in PAIR_SET_KINDS else f"must be one of {', '.join(PAIR_SET_KINDS)}"
+
+
+PARAMETERS = (
+    ParameterSpec("environments_directory", "package://uwb_placement/config/environments",
+                  "Directory of environment YAML files that requests name (path or package://pkg/path).",
+                  validator=_non_empty, read_only=True),
+    ParameterSpec("sigma_m", 0.1, "LOS TDOA noise std (m) for requests that leave sigma at 0.",
+                  float_range=(1e-3, 2.0)),
+    ParameterSpec("pair_kind", "disjoint", "Optimiser pair set for requests that leave pairs empty.",
+                  validator=_pair_kind),
+    ParameterSpec("heatmap_resolution_m", 0.1, "Heatmap cell size (m) for requests that leave it at 0.",
+                  float_range=(0.01, 5.0)),
+    ParameterSpec("max_heatmap_cells", 250_000, "Largest heatmap a request may ask for (cells).",
+                  integer_range=(1, 10_000_000)),
+    ParameterSpec("restarts", 3, "Random restarts per anchor count in the optimiser.", integer_range=(0, 100)),
+    ParameterSpec("marker_scale_m", 0.25, "Anchor sphere diameter in RViz (m).", float_range=(0.01, 2.0)),
+)
+
+
+class PlacementNode(Node):
+    def __init__(self) -> None:
+        super().__init__("placement_node")
+        declare_parameters(self, PARAMETERS)
+        self._environments_directory = resolve_path(self._parameter("environments_directory"))
+        if not self._environments_directory.is_dir():
+            raise ConfigurationError(f"environments_directory {self._environments_directory} is not a directory")
+        self._markers_publisher = self.create_publisher(MarkerArray, "placement_markers", LATCHED)
+        self._anchors_publisher = self.create_publisher(AnchorArray, "placement_anchors", LATCHED)
+        self._heatmap_publisher = self.create_publisher(PlacementHeatmap, "placement_heatmap", LATCHED)
+        self.create_service(EvaluatePlacement, "evaluate_placement", self._on_evaluate)
+        self.create_service(OptimizePlacement, "optimize_placement", self._on_optimize)
+        self.get_logger().info(f"serving evaluate_placement and optimize_placement; environments in "
+                               f"{self._environments_directory}")
+
+    def _parameter(self, name: str):
+        return self.get_parameter(name).value
+
+    def _on_evaluate(self, request: EvaluatePlacement.Request, response: EvaluatePlacement.Response):
+        try:
+            environment = self._environment(request.environment)
+            constellation = from_anchor_array(AnchorArray(header=Header(frame_id=environment.frame_id),
+                                                          anchors=request.anchors), "request.anchors")
+            if len(constellation) < MINIMUM_ANCHORS:
+                raise RequestError(f"{len(constellation)} anchors given; at least {MINIMUM_ANCHORS} are needed")
+            pairs = pair_indices(pairs_for(request.pairs.strip(), constellation.ids), constellation.ids)
+            points = self._samples(environment, request.sample_set, request.points)
+            sigma_m = request.sigma if request.sigma > 0 else self._parameter("sigma_m")
+            result = evaluate_bound(environment, points, constellation.positions_m, pairs, sigma_m)
+            heatmap = self._heatmap(request, environment, constellation.positions_m, pairs, sigma_m)
+        except (RequestError, ConfigurationError, PairSpecError, ValueError) as error:
+            return self._refuse(response, "evaluate_placement", error)
+        summary = summarise(result)
+        response.success = True
+        response.points = [Point(x=float(x), y=float(y), z=float(z)) for x, y, z in points]
+        response.rmse = [float(v) for v in result.rmse_m]
+        response.mean_rmse = float(summary["mean_rmse_m"]) if summary["mean_rmse_m"] is not None else float("inf")
+        response.max_rmse = float(summary["max_rmse_m"]) if summary["max_rmse_m"] is not None else float("inf")
+        response.unobservable_points = summary["unobservable_points"]
+        response.message = (f"{environment.name}: mean bound {response.mean_rmse:.3f} m over {len(points)} points, "
+                            f"{response.unobservable_points} unobservable")
+        self._publish(environment, constellation, pairs, heatmap, response)
+        return response
+
+    def _on_optimize(self, request: OptimizePlacement.Request, response: OptimizePlacement.Response):
+        try:
+            environment = self._environment(request.environment)
+            points = self._samples(environment, request.sample_set, request.points)
+            settings = OptimiserSettings(
+                sigma_m=self._parameter("sigma_m"), pair_kind=request.pairs.strip() or self._parameter("pair_kind"),
+                target_rmse_m=request.target_rmse, max_anchors=request.max_anchors,
+                min_anchors=request.min_anchors or None, restarts=self._parameter("restarts"), seed=request.seed,
+            )
+            result = optimise_placement(environment, points, settings, progress=self.get_logger().debug)
+            pairs = np.array(result.pairs)
+            heatmap = self._heatmap(request, environment, result.positions_m, pairs, settings.sigma_m)
+        except (RequestError, ConfigurationError, ValueError) as error:
+            return self._refuse(response, "optimize_placement", error)
+        constellation = AnchorConstellation(environment.frame_id, tuple(range(len(result.positions_m))),
+                                            result.positions_m, f"optimize_placement({environment.name})")
+        response.success, response.target_met = True, result.target_met
+        response.anchors = to_anchor_array(constellation, self.get_clock().now().to_msg())
+        response.pair_first = [int(i) for i, _ in result.pairs]
+        response.pair_second = [int(j) for _, j in result.pairs]
+        response.mean_rmse, response.baseline_rmse = result.objective_m, result.baseline_objective_m
+        response.pairs_tried = [step.pairs for step in result.history]
+        response.mean_rmse_tried = [step.objective_m for step in result.history]
+        response.rmse = [float(v) for v in result.bound.rmse_m]
+        verdict = "meets" if result.target_met else "cannot meet (infeasible within max_anchors)"
+        response.message = (f"{environment.name}: {len(constellation)} anchors / {len(result.pairs)} pairs, mean bound "
+                            f"{result.objective_m:.3f} m {verdict} the {request.target_rmse} m target")
+        self._publish(environment, constellation, pairs, heatmap, response)
+        return response
+
+    def _refuse(self, response, service: str, error: Exception):
+        response.success = False
+        response.message = str(error)
+        self.get_logger().warning(f"{service} refused: {error}")
+        return response
+
+    def _environment(self, name: str) -> Environment:
+        name = name.strip()
+        if not name:
+            raise RequestError("no environment named in the request")
+        if name.startswith("package://") or "/" in name:
+            path = resolve_path(name)
+        else:
+            path = self._environments_directory / (name if name.endswith(".yaml") else f"{name}.yaml")
+        if not path.is_file():
+            known = ", ".join(sorted(p.stem for p in self._environments_directory.glob("*.yaml")))
+            raise RequestError(f"unknown environment '{name}': no file {path} (known: {known})")
+        return load_environment(path)
+
+    @staticmethod
+    def _samples(environment: Environment, sample_set: str, points: list[Point]) -> np.ndarray:
+        if sample_set.strip() != EXPLICIT_SAMPLES:
+            return environment.samples(sample_set.strip() or None)
+        if not points:
+            raise RequestError(f"empty sample set: sample_set is '{EXPLICIT_SAMPLES}' but no points were given")
+        return np.array([(p.x, p.y, p.z) for p in points], float)
+
+    def _heatmap(self, request, environment: Environment, anchors_m, pairs, sigma_m: float) -> Heatmap | None:
+        if not request.heatmap:
+            return None
+        resolution_m = request.heatmap_resolution if request.heatmap_resolution > 0 else \
+            self._parameter("heatmap_resolution_m")
+        low, high = environment.bounds_m()
+        cells = np.ceil((high[0] - low[0]) / resolution_m) * np.ceil((high[1] - low[1]) / resolution_m)
+        if cells > self._parameter("max_heatmap_cells"):
+            raise RequestError(f"a heatmap at {resolution_m} m has {int(cells)} cells, more than max_heatmap_cells "
+                               f"({self._parameter('max_heatmap_cells')})")
+        return compute_heatmap(environment, anchors_m, pairs, sigma_m, request.heatmap_height, resolution_m)
+
+    def _publish(self, environment: Environment, constellation: AnchorConstellation, pairs: np.ndarray,
+                 heatmap: Heatmap | None, response) -> None:
+        stamp = self.get_clock().now().to_msg()
+        header = Header(stamp=stamp, frame_id=environment.frame_id)
+        markers = to_anchor_markers(constellation, stamp, self._parameter("marker_scale_m"))
+        markers.markers.append(_pair_lines(header, constellation.positions_m, pairs))
+        if heatmap is not None:
+            message = _heatmap_message(header, heatmap)
+            response.heatmap_grid = message
+            markers.markers.append(_heatmap_cells(header, heatmap))
+            self._heatmap_publisher.publish(message)
+        self._markers_publisher.publish(markers)
+        self._anchors_publisher.publish(to_anchor_array(constellation, stamp))
+
+
+def _heatmap_message(header: Header, heatmap: Heatmap) -> PlacementHeatmap:
+    return PlacementHeatmap(
+        header=header, origin_x=heatmap.origin_xy_m[0], origin_y=heatmap.origin_xy_m[1], height=heatmap.height_m,
+        resolution=heatmap.resolution_m, columns=heatmap.columns, rows=heatmap.rows,
+        values=heatmap.rmse_m.astype(np.float32).ravel().tolist(),
+    )
+
+
+def _pair_lines(header: Header, anchors_m: np.ndarray, pairs: np.ndarray) -> Marker:
+    marker = Marker(header=header, ns="anchor_pairs", id=0, type=Marker.LINE_LIST, action=Marker.ADD)
+    marker.pose.orientation.w = 1.0
+    marker.scale.x = 0.03
+    marker.color = ColorRGBA(r=1.0, g=1.0, b=1.0, a=0.8)
+    marker.points = [Point(x=float(x), y=float(y), z=float(z)) for pair in pairs for x, y, z in anchors_m[pair]]
+    return marker
+
+
+def _heatmap_cells(header: Header, heatmap: Heatmap) -> Marker:
+    """Observable cells as one CUBE_LIST coloured by the bound (viridis, 0 to the 98th percentile)."""
+    marker = Marker(header=header, ns="rmse_heatmap", id=0, type=Marker.CUBE_LIST, action=Marker.ADD)
+    marker.pose.orientation.w = 1.0
+    marker.scale.x = marker.scale.y = heatmap.resolution_m
+    marker.scale.z = 0.01
+    rows, columns = np.nonzero(np.isfinite(heatmap.rmse_m))
+    values = heatmap.rmse_m[rows, columns]
+    top = float(np.percentile(values, 98)) if values.size else 1.0
+    colours = colormaps["viridis"](np.clip(values / max(top, 1e-9), 0.0, 1.0))
+    x0, y0 = heatmap.origin_xy_m
+    marker.points = [Point(x=x0 + (c + 0.5) * heatmap.resolution_m, y=y0 + (r + 0.5) * heatmap.resolution_m,
+                           z=heatmap.height_m) for r, c in zip(rows.tolist(), columns.tolist(), strict=True)]
+    marker.colors = [ColorRGBA(r=float(r), g=float(g), b=float(b), a=0.8) for r, g, b, _ in colours]
+    return marker
+
+
+def main(args: list[str] | None = None) -> int:
+    return spin_node(PlacementNode, args)
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
