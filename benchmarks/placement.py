@@ -1,0 +1,134 @@
+"""Placement benchmark: heatmap speed, cafeteria/hallway optimisation time and quality.
+
+    source env.sh && python benchmarks/placement.py [--output out/benchmarks/placement.json]
+
+Figures (targets from issue 4):
+- heatmap of a 25 m × 10 m floor at 0.1 m (25,000 cells), 16 anchors, 20 obstacles: ≤ 0.5 s;
+- cafeteria/hallway optimisation for a 20 cm mean bound over its trajectory: ≤ 60 s, the
+  pairs it needed, and the improvement over the corners-and-midpoints layout;
+- the bound against the number of pairs down to 10 cm, and the UTIL 0426 constellation's
+  mean bound in its arena (system paper: 12 cm for an 8-anchor tripod constellation).
+The machine may be shared: the load average before and after is recorded with the figures.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import pathlib
+import platform
+import statistics
+import time
+
+import numpy as np
+
+from uwb_common.core.anchors import load_anchors
+from uwb_placement.core.bound import evaluate_bound, summarise
+from uwb_placement.core.environment import load_environment, parse_environment
+from uwb_placement.core.heatmap import compute_heatmap
+from uwb_placement.core.optimizer import OptimiserSettings, optimise_placement
+from uwb_placement.core.pairs import pair_indices, pairs_for
+
+ROOT = pathlib.Path(__file__).resolve().parents[1]
+ENVIRONMENTS = ROOT / "config" / "environments"
+MATERIALS = ("metal", "wood_shelf", "wooden_cabinet", "plastic")
+
+
+def cluttered_floor(obstacles: int = 20, seed: int = 0):
+    """A 25 × 10 × 3 m floor with `obstacles` furniture boxes of mixed materials."""
+    rng = np.random.default_rng(seed)
+    boxes = []
+    for k in range(obstacles):
+        centre, size = rng.uniform((1.5, 1.5), (23.5, 8.5)), rng.uniform(0.4, 1.6, 2)
+        boxes.append({"name": f"obstacle_{k}", "center": [*map(float, centre), 0.9], "size": [*map(float, size), 1.8],
+                      "yaw_deg": float(rng.uniform(0, 90)), "material": MATERIALS[k % len(MATERIALS)]})
+    return parse_environment({
+        "name": "cluttered_floor", "rooms": [{"name": "floor", "min": [0, 0, 0], "max": [25, 10, 3]}],
+        "obstacles": boxes, "samples": {"centre": {"kind": "points", "points": [[12.5, 5.0, 1.5]]}},
+    }, "benchmark:cluttered_floor")
+
+
+def heatmap_benchmark(repeats: int = 5) -> dict:
+    environment = cluttered_floor()
+    xs = np.linspace(0.1, 24.9, 8)
+    # Anchor 2k on the south wall, 2k + 1 across the floor on the north wall, heights alternating.
+    anchors = np.array([[x, y, z] for k, x in enumerate(xs)
+                        for y, z in (((0.1, 0.4), (9.9, 2.8)) if k % 2 else ((0.1, 2.8), (9.9, 0.4)))])
+    pairs = pair_indices(pairs_for("disjoint", range(16)), range(16))
+    times_s = []
+    for _ in range(repeats):
+        started = time.perf_counter()
+        heatmap = compute_heatmap(environment, anchors, pairs, 0.1, 1.5, 0.1)
+        times_s.append(time.perf_counter() - started)
+    return {"cells": int(heatmap.rmse_m.size), "anchors": len(anchors), "obstacles": len(environment.obstructions),
+            "best_s": min(times_s), "median_s": statistics.median(times_s), "target_s": 0.5,
+            "meets_target": min(times_s) <= 0.5, **heatmap.summary()}
+
+
+def optimisation_benchmark(target_m: float) -> dict:
+    environment = load_environment(ENVIRONMENTS / "cafeteria_hallway.yaml")
+    started = time.perf_counter()
+    result = optimise_placement(environment, environment.samples(), OptimiserSettings(target_rmse_m=target_m))
+    elapsed_s = time.perf_counter() - started
+    return {
+        "environment": environment.name, "samples": len(environment.samples()), "target_rmse_m": target_m,
+        "time_s": elapsed_s, "time_target_s": 60.0, "target_met": result.target_met,
+        "anchors": len(result.positions_m), "pairs_needed": len(result.pairs) if result.target_met else None,
+        "mean_rmse_m": result.objective_m, "baseline_corners_midpoints_rmse_m": result.baseline_objective_m,
+        "improvement_vs_baseline_percent": 100.0 * (1.0 - result.objective_m / result.baseline_objective_m),
+        "bound_vs_pairs": [{"pairs": s.pairs, "anchors": s.anchors, "mean_rmse_m": s.objective_m,
+                            "baseline_rmse_m": s.baseline_objective_m,
+                            "improvement_percent": 100.0 * (1.0 - s.objective_m / s.baseline_objective_m)}
+                           for s in result.history],
+    }
+
+
+def util_constellation() -> dict:
+    environment = load_environment(ENVIRONMENTS / "util_arena.yaml")
+    constellation = load_anchors(ROOT / "config" / "anchors" / "util_0426.yaml")
+    figures = {}
+    for kind in ("ring", "all"):
+        pairs = pair_indices(pairs_for(kind, constellation.ids), constellation.ids)
+        summary = summarise(evaluate_bound(environment, environment.samples(), constellation.positions_m, pairs, 0.1))
+        figures[f"{kind}_mean_rmse_m"] = summary["mean_rmse_m"]
+    return {"environment": environment.name, "samples": "flight_space grid at 1.5 m", **figures}
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    parser.add_argument("--output", type=pathlib.Path, default=ROOT / "out" / "benchmarks" / "placement.json")
+    arguments = parser.parse_args()
+    load_before = os.getloadavg()
+    report = {
+        "machine": {"cpus": os.cpu_count(), "python": platform.python_version(), "numpy": np.__version__,
+                    "load_average_before": load_before},
+        "heatmap_25x10m_0.1m": heatmap_benchmark(),
+        "cafeteria_hallway_20cm": optimisation_benchmark(0.20),
+        "cafeteria_hallway_10cm": optimisation_benchmark(0.10),
+        "util_0426_constellation": util_constellation(),
+    }
+    report["machine"]["load_average_after"] = os.getloadavg()
+    arguments.output.parent.mkdir(parents=True, exist_ok=True)
+    arguments.output.write_text(json.dumps(report, indent=2) + "\n")
+    heat, opt, curve = report["heatmap_25x10m_0.1m"], report["cafeteria_hallway_20cm"], report["cafeteria_hallway_10cm"]
+    print(f"load average before {load_before}, after {report['machine']['load_average_after']} "
+          f"({os.cpu_count()} CPUs)")
+    print(f"heatmap {heat['cells']} cells, {heat['anchors']} anchors, {heat['obstacles']} obstacles: "
+          f"best {heat['best_s']:.3f} s, median {heat['median_s']:.3f} s (target ≤ 0.5 s)")
+    print(f"cafeteria/hallway, 20 cm target: {opt['time_s']:.2f} s (target ≤ 60 s), met={opt['target_met']}, "
+          f"{opt['pairs_needed']} pairs / {opt['anchors']} anchors, mean bound {opt['mean_rmse_m']:.3f} m vs "
+          f"corners-and-midpoints {opt['baseline_corners_midpoints_rmse_m']:.3f} m "
+          f"({opt['improvement_vs_baseline_percent']:.0f}% better)")
+    print(f"cafeteria/hallway, 10 cm target: {curve['time_s']:.2f} s, met={curve['target_met']}; bound vs pairs:")
+    for step in curve["bound_vs_pairs"]:
+        print(f"  {step['pairs']:2d} pairs: {step['mean_rmse_m']:.3f} m "
+              f"(corners and midpoints {step['baseline_rmse_m']:.3f} m, {step['improvement_percent']:.0f}% better)")
+    util = report["util_0426_constellation"]
+    print(f"UTIL 0426 constellation in its arena: ring {util['ring_mean_rmse_m']:.3f} m, "
+          f"all pairs {util['all_mean_rmse_m']:.3f} m")
+    print(f"written to {arguments.output}")
+
+
+if __name__ == "__main__":
+    main()
