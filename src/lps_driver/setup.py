@@ -9,6 +9,8 @@ setup(
     data_files=[
         ("share/ament_index/resource_index/packages", [f"resource/{package_name}"]),
         (f"share/{package_name}", ["package.xml"]),
+        # The workspace's config/ is the one copy of every parameter file.
+        (f"share/{package_name}/config", ["../../config/lps_driver.yaml"]),
     ],
     install_requires=["setuptools"],
     zip_safe=True,
@@ -16,5 +18,10 @@ setup(
     maintainer_email="maintainers@uwb-tdoa.org",
     description="Bitcraze Loco Positioning node (sniffer) and LSM9DS1 driver: TDOA and IMU topics.",
     license="BSD-3-Clause",
-    entry_points={"console_scripts": []},
+    entry_points={
+        "console_scripts": [
+            "lps_driver_node = lps_driver.ros.lps_driver_node:main",
+            "lps_emulator = lps_driver.emulator.main:main",
+        ],
+    },
 )

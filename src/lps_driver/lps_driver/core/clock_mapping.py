@@ -1,0 +1,101 @@
+"""Map the sniffer's 40-bit DW1000 clock to host (ROS) time.
+
+`SnifferClockUnwrapper` turns the wrapping 40-bit RX timestamps into an unbounded tick
+count. `SnifferToHostClock` fits host_time = offset + ticks / rate through the *earliest*
+host reading of each interval (a lower envelope), because a frame is read some time after
+it arrived but never before: the fit then says when a packet reached the sniffer, not
+when the host got around to reading it. The rate is refitted over a sliding window so
+crystal drift (tens of ppm, changing with temperature) is tracked.
+"""
+
+from __future__ import annotations
+
+from collections import deque
+
+from lps_driver.core.dw1000 import SNIFFER_TIMESTAMP_BITS, TICK_FREQUENCY_HZ
+
+_MODULUS = 1 << SNIFFER_TIMESTAMP_BITS
+
+
+class SnifferClockUnwrapper:
+    """40-bit timestamps -> monotonic ticks, assuming consecutive frames are < 2^39 ticks (8.6 s) apart."""
+
+    def __init__(self) -> None:
+        self._last: int | None = None
+
+    def reset(self) -> None:
+        self._last = None
+
+    def unwrap(self, timestamp_ticks: int) -> int:
+        if self._last is None:
+            self._last = timestamp_ticks
+            return timestamp_ticks
+        step = (timestamp_ticks - self._last) % _MODULUS
+        if step >= _MODULUS // 2:  # slightly older than the last frame (reordered within a read)
+            step -= _MODULUS
+        self._last += step
+        return self._last
+
+
+class SnifferToHostClock:
+    def __init__(self, bucket_s: float = 0.5, window_s: float = 30.0, max_offset_ppm: float = 200.0) -> None:
+        self._bucket_ticks = bucket_s * TICK_FREQUENCY_HZ
+        self._max_buckets = max(3, round(window_s / bucket_s))
+        self._max_rate_error = max_offset_ppm * 1e-6
+        self._minima: deque[tuple[int, float]] = deque()  # per bucket: (ticks, host s) of the least delayed
+        self._rate_hz = TICK_FREQUENCY_HZ
+        self._origin: tuple[int, float] | None = None  # the least delayed reading: a point on the line
+
+    @property
+    def ready(self) -> bool:
+        return self._origin is not None
+
+    @property
+    def drift_ppm(self) -> float:
+        """How much faster the sniffer's clock runs than the host's, in ppm."""
+        return (self._rate_hz / TICK_FREQUENCY_HZ - 1.0) * 1e6
+
+    def reset(self) -> None:
+        self._minima.clear()
+        self._rate_hz = TICK_FREQUENCY_HZ
+        self._origin = None
+
+    def add(self, ticks: int, host_time_s: float) -> None:
+        """One observation: the frame stamped `ticks` had arrived by `host_time_s`."""
+        if self._minima and ticks // self._bucket_ticks == self._minima[-1][0] // self._bucket_ticks:
+            if self._delay(ticks, host_time_s) >= self._delay(*self._minima[-1]):
+                return
+            self._minima[-1] = (ticks, host_time_s)
+        else:
+            self._minima.append((ticks, host_time_s))
+            if len(self._minima) > self._max_buckets:
+                self._minima.popleft()
+            self._fit_rate()
+        self._origin = min(self._minima, key=lambda point: self._delay(*point))
+
+    def host_time_s(self, ticks: int) -> float:
+        if self._origin is None:
+            raise RuntimeError("no observation yet")
+        origin_ticks, origin_host_s = self._origin
+        return origin_host_s + (ticks - origin_ticks) / self._rate_hz
+
+    def _delay(self, ticks: int, host_time_s: float) -> float:
+        """How late a reading is relative to the current rate (up to a common constant), s."""
+        return host_time_s - ticks / self._rate_hz
+
+    def _fit_rate(self) -> None:
+        # Least squares through the closed buckets' minima (the open one may still improve),
+        # relative to the first point so the numbers stay small.
+        closed = list(self._minima)[:-1]
+        if len(closed) < 3:
+            return
+        ticks0, host0 = closed[0]
+        xs = [(ticks - ticks0) / TICK_FREQUENCY_HZ for ticks, _ in closed]
+        ys = [host - host0 for _, host in closed]
+        mean_x, mean_y = sum(xs) / len(xs), sum(ys) / len(ys)
+        sxx = sum((x - mean_x) ** 2 for x in xs)
+        if sxx <= 0.0:
+            return
+        slope = sum((x - mean_x) * (y - mean_y) for x, y in zip(xs, ys, strict=True)) / sxx  # host s per nominal s
+        if abs(1.0 / slope - 1.0) <= self._max_rate_error:
+            self._rate_hz = TICK_FREQUENCY_HZ / slope

@@ -1,0 +1,70 @@
+"""Driver health as plain status reports; the node turns them into diagnostic_msgs/DiagnosticArray."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+from lps_driver.core.imu_stream import ImuStreamStats
+from lps_driver.core.serial_link import LinkStats
+from lps_driver.core.sniffer_pipeline import PipelineHealth
+
+OK, WARN, ERROR = 0, 1, 2  # the levels of diagnostic_msgs/DiagnosticStatus
+
+
+@dataclass(frozen=True)
+class StatusReport:
+    name: str
+    level: int
+    message: str
+    values: dict[str, str] = field(default_factory=dict)
+
+
+def link_report(port: str, link: LinkStats) -> StatusReport:
+    values = {"port": port, "connected": str(link.connected), "connects": str(link.connects),
+              "disconnects": str(link.disconnects), "bytes read": str(link.bytes_read), "last error": link.last_error}
+    if link.connected:
+        message = "connected" if link.disconnects == 0 else f"connected again after {link.disconnects} disconnect(s)"
+        return StatusReport("lps_driver: serial link", OK, message, values)
+    return StatusReport("lps_driver: serial link", ERROR, f"device not available, retrying: {link.last_error}", values)
+
+
+def sniffer_report(health: PipelineHealth, connected: bool) -> StatusReport:
+    values = {
+        "frame rate (Hz)": f"{health.frame_rate_hz:.1f}", "tdoa rate (Hz)": f"{health.tdoa_rate_hz:.1f}",
+        "frames": str(health.frames), "resyncs": str(health.resyncs), "bytes skipped": str(health.bytes_skipped),
+        "sniffer clock drift vs host (ppm)": _ppm(health.sniffer_drift_ppm),
+    }
+    values.update({f"malformed: {reason}": str(count) for reason, count in health.malformed.items()})
+    values.update({f"rejected: {reason}": str(count) for reason, count in health.rejections.items()})
+    if connected and health.frame_rate_hz == 0.0:
+        return StatusReport("lps_driver: sniffer", WARN,
+                            "connected but no frames: is the node in sniffer mode and are anchors powered?", values)
+    if health.frame_rate_hz > 0.0 and health.tdoa_rate_hz == 0.0:
+        return StatusReport("lps_driver: sniffer", WARN, "frames arrive but no TDOA is computed", values)
+    return StatusReport("lps_driver: sniffer", OK, f"{health.tdoa_rate_hz:.0f} TDOA/s", values)
+
+
+def anchor_reports(health: PipelineHealth, silent_timeout_s: float) -> list[StatusReport]:
+    reports = []
+    for anchor_id, anchor in health.anchors.items():
+        values = {"packet rate (Hz)": f"{anchor.packet_rate_hz:.1f}", "silent for (s)": f"{anchor.silent_for_s:.1f}",
+                  "clock offset (ppm)": _ppm(anchor.clock_offset_ppm)}
+        silent = anchor.silent_for_s > silent_timeout_s
+        reports.append(StatusReport(
+            f"lps_driver: anchor {anchor_id}", WARN if silent else OK,
+            f"silent for {anchor.silent_for_s:.1f} s" if silent else f"{anchor.packet_rate_hz:.1f} packets/s", values))
+    return reports
+
+
+def imu_report(stats: ImuStreamStats | None, rate_hz: float) -> StatusReport:
+    if stats is None:
+        return StatusReport("lps_driver: imu", OK, "imu_source is none: another node provides the IMU")
+    values = {"rate (Hz)": f"{rate_hz:.1f}", "samples": str(stats.samples), "bus errors": str(stats.bus_errors),
+              "last error": stats.last_error}
+    if rate_hz == 0.0:
+        return StatusReport("lps_driver: imu", ERROR, "no IMU samples", values)
+    return StatusReport("lps_driver: imu", OK, f"{rate_hz:.0f} samples/s", values)
+
+
+def _ppm(value: float | None) -> str:
+    return "unknown" if value is None else f"{value:.2f}"

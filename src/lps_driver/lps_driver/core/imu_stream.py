@@ -1,0 +1,59 @@
+"""Poll the LSM9DS1 at its output data rate in a thread of its own and hand out SI samples."""
+
+from __future__ import annotations
+
+import threading
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+
+from lps_driver.core.lsm9ds1 import ImuSample, Lsm9ds1
+
+
+@dataclass(slots=True)
+class ImuStreamStats:
+    samples: int = 0
+    bus_errors: int = 0
+    last_error: str = ""
+
+
+class ImuStream:
+    """Calls `on_sample(sample, host_time_s)` for each new sample; I2C errors are counted, not fatal."""
+
+    def __init__(self, imu: Lsm9ds1, on_sample: Callable[[ImuSample, float], None],
+                 clock: Callable[[], float] = time.time) -> None:
+        self._imu = imu
+        self._on_sample = on_sample
+        self._clock = clock
+        self._period_s = 1.0 / imu.config.rate_hz
+        self._stop = threading.Event()
+        self._thread: threading.Thread | None = None
+        self.stats = ImuStreamStats()
+
+    def start(self) -> None:
+        self._stop.clear()
+        self._thread = threading.Thread(target=self._run, name="lsm9ds1", daemon=True)
+        self._thread.start()
+
+    def stop(self) -> None:
+        self._stop.set()
+        if self._thread is not None:
+            self._thread.join()
+            self._thread = None
+
+    def _run(self) -> None:
+        next_poll_s = time.monotonic()
+        while not self._stop.is_set():
+            # Poll at the data rate; a late poll is not made up, so a busy host never bursts the bus.
+            next_poll_s = max(next_poll_s + self._period_s, time.monotonic())
+            self._stop.wait(max(0.0, next_poll_s - time.monotonic()))
+            try:
+                if not self._imu.data_ready():
+                    continue
+                sample = self._imu.read()
+            except OSError as error:
+                self.stats.bus_errors += 1
+                self.stats.last_error = str(error)
+                continue
+            self.stats.samples += 1
+            self._on_sample(sample, self._clock())

@@ -1,0 +1,120 @@
+"""lps_emulator: play an LPS node in sniffer mode on a pseudo-terminal, in real time.
+
+    lps_emulator --link /tmp/lps0 --anchors config/anchors/util_0426.yaml --protocol tdoa3 --truth truth.jsonl
+
+The driver opens the --link path like a USB port. The truth file (JSON lines) starts with
+the scenario (anchors, clock offsets) and has one line per frame delivered complete in
+binary mode: host time of reception, anchor, tag position. SIGUSR1 unplugs and replugs
+the device at the same path.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import signal
+import sys
+import threading
+import time
+
+from lps_driver.emulator.pty_device import PtyDevice
+from lps_driver.emulator.radio import CircleTrajectory, RadioScenario, RadioWorld
+from lps_driver.emulator.sniffer_node import SnifferNodeEmulator
+from uwb_common.core.anchors import load_anchors
+from uwb_common.core.errors import ConfigurationError
+
+
+def parse_arguments(argv: list[str] | None) -> argparse.Namespace:
+    parser = argparse.ArgumentParser(prog="lps_emulator", description=__doc__.split("\n\n")[0])
+    parser.add_argument("--link", required=True, help="path the driver opens (a symlink to the pty)")
+    parser.add_argument("--anchors", required=True, help="anchor constellation YAML")
+    parser.add_argument("--protocol", choices=("tdoa2", "tdoa3"), default="tdoa2")
+    parser.add_argument("--duration-s", type=float, default=3600.0)
+    parser.add_argument("--truth", help="write the truth (JSON lines) here")
+    parser.add_argument("--radius-m", type=float, default=1.0, help="radius of the tag's circle")
+    parser.add_argument("--speed-m-s", type=float, default=0.1, help="tag speed along the circle")
+    parser.add_argument("--height-m", type=float, default=1.0, help="tag height")
+    parser.add_argument("--anchor-ppm", type=float, default=25.0, help="anchor clock offsets drawn from ±this")
+    parser.add_argument("--sniffer-ppm", type=float, default=12.0, help="sniffer clock offset")
+    parser.add_argument("--noise-m", type=float, default=0.0, help="range noise standard deviation")
+    parser.add_argument("--nlos", action="append", default=[], metavar="ID:METRES", help="NLOS bias of one anchor")
+    parser.add_argument("--packet-loss", type=float, default=0.0, help="probability the sniffer misses a packet")
+    parser.add_argument("--garbage-probability", type=float, default=0.0, help="garbage bytes before a frame")
+    parser.add_argument("--cut-probability", type=float, default=0.0, help="a frame cut short")
+    parser.add_argument("--no-banner", action="store_true", help="no boot text when the port appears")
+    parser.add_argument("--seed", type=int, default=0)
+    return parser.parse_args(argv)
+
+
+def build_world(args: argparse.Namespace) -> RadioWorld:
+    constellation = load_anchors(args.anchors)
+    positions = {anchor_id: tuple(map(float, constellation.position_m(anchor_id))) for anchor_id in constellation.ids}
+    center = constellation.positions_m.mean(axis=0)
+    nlos = {int(anchor): float(bias) for anchor, bias in (item.split(":") for item in args.nlos)}
+    return RadioWorld(RadioScenario(
+        anchor_positions_m=positions,
+        trajectory=CircleTrajectory((float(center[0]), float(center[1]), args.height_m), args.radius_m,
+                                    args.speed_m_s),
+        protocol=args.protocol, anchor_clock_ppm_limit=args.anchor_ppm, sniffer_clock_ppm=args.sniffer_ppm,
+        noise_stddev_m=args.noise_m, nlos_bias_m=nlos, tag_packet_loss=args.packet_loss, seed=args.seed,
+    ))
+
+
+def scenario_record(world: RadioWorld) -> dict:
+    return {
+        "kind": "scenario",
+        "protocol": world.scenario.protocol,
+        "anchors": {str(a.anchor_id): list(a.position_m) for a in world.anchors.values()},
+        "anchor_clock_ppm": {str(a.anchor_id): a.clock.offset_ppm for a in world.anchors.values()},
+        "sniffer_clock_ppm": world.sniffer_clock.offset_ppm,
+    }
+
+
+def run(world: RadioWorld, node: SnifferNodeEmulator, duration_s: float, truth, stop: threading.Event,
+        replug: threading.Event) -> None:
+    """Emit every reception at its time on the host clock (`time.time()`), writing the truth."""
+    start_s = time.time()
+    for reception in world.receptions(duration_s):
+        delay_s = start_s + reception.time_s - time.time()
+        if delay_s > 0 and stop.wait(delay_s):
+            return
+        if stop.is_set():
+            return
+        if replug.is_set():
+            replug.clear()
+            node.replug()
+        if node.emit(reception) and truth is not None:
+            truth.write(json.dumps({
+                "kind": "rx", "host_time_s": start_s + reception.time_s, "anchor": reception.anchor_id,
+                "position_m": reception.tag_position_m,
+            }) + "\n")
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = parse_arguments(argv)
+    try:
+        world = build_world(args)
+    except (ConfigurationError, ValueError) as error:
+        print(f"lps_emulator: {error}", file=sys.stderr)
+        return 2
+    stop, replug = threading.Event(), threading.Event()
+    signal.signal(signal.SIGTERM, lambda *_: stop.set())
+    signal.signal(signal.SIGINT, lambda *_: stop.set())
+    signal.signal(signal.SIGUSR1, lambda *_: replug.set())
+    device = PtyDevice(args.link)
+    node = SnifferNodeEmulator(device, args.garbage_probability, args.cut_probability, not args.no_banner, args.seed)
+    truth = open(args.truth, "w", buffering=1) if args.truth else None  # noqa: SIM115 - closed below
+    try:
+        if truth is not None:
+            truth.write(json.dumps(scenario_record(world)) + "\n")
+        print(f"ready {device.link_path}", flush=True)
+        run(world, node, args.duration_s, truth, stop, replug)
+    finally:
+        device.close()
+        if truth is not None:
+            truth.close()
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

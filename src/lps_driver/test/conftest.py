@@ -1,0 +1,27 @@
+"""Fixtures for the lps_driver unit tests: emulated radio worlds over the UTIL constellation."""
+
+import pathlib
+
+import pytest
+
+from lps_driver.emulator.radio import CircleTrajectory, RadioScenario, RadioWorld
+from uwb_common.core.anchors import load_anchors
+
+UTIL_ANCHORS = pathlib.Path(__file__).resolve().parents[3] / "config" / "anchors" / "util_0426.yaml"
+
+
+@pytest.fixture(scope="session")
+def anchors_m() -> dict[int, tuple[float, float, float]]:
+    constellation = load_anchors(UTIL_ANCHORS)
+    return {anchor_id: tuple(map(float, constellation.position_m(anchor_id))) for anchor_id in constellation.ids}
+
+
+@pytest.fixture
+def make_world(anchors_m):
+    """make_world(protocol, **RadioScenario fields): a tag circling slowly inside the constellation."""
+
+    def make(protocol: str, **scenario) -> RadioWorld:
+        scenario.setdefault("trajectory", CircleTrajectory((0.3, -0.2, 1.2), 1.0, 0.1))
+        return RadioWorld(RadioScenario(anchor_positions_m=anchors_m, protocol=protocol, **scenario))
+
+    return make

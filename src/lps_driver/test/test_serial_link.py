@@ -1,0 +1,78 @@
+"""The serial link streams a real pty, sends only `b`, and survives the device vanishing."""
+
+import time
+
+import pytest
+
+from lps_driver.core.serial_link import SerialLink
+from lps_driver.emulator.pty_device import PtyDevice
+
+
+def wait_for(condition, timeout_s: float = 5.0) -> None:
+    deadline = time.monotonic() + timeout_s
+    while not condition():
+        if time.monotonic() > deadline:
+            raise AssertionError("timed out")
+        time.sleep(0.01)
+
+
+@pytest.fixture
+def device(tmp_path):
+    device = PtyDevice(tmp_path / "ttyLPS")
+    yield device
+    device.close()
+
+
+@pytest.fixture
+def link_to(request):
+    links = []
+
+    def start(path, received):
+        link = SerialLink(str(path), lambda chunk, _: received.extend(chunk), backoff_initial_s=0.02,
+                          backoff_max_s=0.1)
+        link.start()
+        links.append(link)
+        return link
+
+    yield start
+    for link in links:
+        link.stop()
+
+
+def test_link_sends_exactly_b_when_it_opens(device, link_to):
+    link = link_to(device.link_path, bytearray())
+    wait_for(lambda: link.stats.connected)
+    time.sleep(0.1)
+    assert device.read_from_host() == b"b"
+
+
+def test_link_delivers_the_bytes_the_device_writes(device, link_to):
+    received = bytearray()
+    link = link_to(device.link_path, received)
+    wait_for(lambda: link.stats.connected)
+    device.write(bytes(range(256)) * 4)
+    wait_for(lambda: len(received) == 1024)
+    assert bytes(received) == bytes(range(256)) * 4
+
+
+def test_link_reconnects_after_unplug_and_replug(device, link_to):
+    received = bytearray()
+    link = link_to(device.link_path, received)
+    wait_for(lambda: link.stats.connected)
+    device.unplug()
+    wait_for(lambda: link.stats.disconnects == 1)
+    device.replug()
+    wait_for(lambda: link.stats.connects == 2 and link.stats.connected)
+    device.write(b"after")
+    wait_for(lambda: received.endswith(b"after"))
+
+
+def test_link_keeps_retrying_until_the_port_appears(tmp_path, link_to):
+    link = link_to(tmp_path / "later", bytearray())
+    time.sleep(0.2)
+    assert not link.stats.connected and "later" in link.stats.last_error
+    device = PtyDevice(tmp_path / "later")
+    try:
+        wait_for(lambda: link.stats.connected)
+    finally:
+        device.close()
