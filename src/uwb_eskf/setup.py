@@ -9,6 +9,8 @@ setup(
     data_files=[
         ("share/ament_index/resource_index/packages", [f"resource/{package_name}"]),
         (f"share/{package_name}", ["package.xml"]),
+        # The workspace's config/ is the one copy of every parameter file.
+        (f"share/{package_name}/config", ["../../config/eskf.yaml"]),
     ],
     install_requires=["setuptools"],
     zip_safe=True,
@@ -16,5 +18,9 @@ setup(
     maintainer_email="maintainers@uwb-tdoa.org",
     description="Error-state Kalman filter fusing UWB TDOA and IMU, and offline replay of recorded flights.",
     license="BSD-3-Clause",
-    entry_points={"console_scripts": []},
+    entry_points={
+        "console_scripts": [
+            "replay = uwb_eskf.replay:main",
+        ],
+    },
 )

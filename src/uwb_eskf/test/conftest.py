@@ -1,0 +1,127 @@
+"""Fixtures shared by the uwb_eskf tests: the UTIL constellation and simulated flights."""
+
+import dataclasses
+
+import numpy as np
+import pytest
+from rosbags.rosbag2 import StoragePlugin, Writer
+from rosbags.typesys import get_types_from_msg
+
+from uwb_common.core.anchors import load_anchors
+from uwb_eskf.core.config import EskfConfig
+from uwb_eskf.core.simulator import FlightPlan, TdoaSpec, simulate_flight
+from uwb_eskf.output_bag import estimate_typestore, uwb_tdoa_msgs_definition
+
+IMU_TYPE, TDOA_TYPE, POSE_TYPE = "sensor_msgs/msg/Imu", "uwb_tdoa_msgs/msg/Tdoa", "geometry_msgs/msg/PoseStamped"
+
+
+@pytest.fixture(scope="session")
+def anchors(config_dir):
+    return load_anchors(config_dir / "anchors" / "util_0426.yaml")
+
+
+@pytest.fixture(scope="session")
+def anchor_positions(anchors):
+    return {anchor_id: anchors.position_m(anchor_id) for anchor_id in anchors.ids}
+
+
+@pytest.fixture
+def config():
+    return EskfConfig()
+
+
+@pytest.fixture
+def simulate(anchor_positions, config):
+    """simulate(seed, plan=..., tdoa=...) → SimulatedFlight with the config's IMU noise."""
+
+    def run(seed: int = 0, plan: FlightPlan | None = None, tdoa: TdoaSpec | None = None, **kwargs):
+        return simulate_flight(anchor_positions, plan or FlightPlan(), tdoa or TdoaSpec(), config.imu_noise(),
+                               config.lever_arm_m, np.random.default_rng(seed), **kwargs)
+
+    return run
+
+
+@pytest.fixture
+def split():
+    """split(flight, at_s) → (before, from_at): the flight's IMU and TDOA cut at `at_s`."""
+
+    def run(flight, at_s: float):
+        def part(keep_imu, keep_tdoa):
+            return dataclasses.replace(flight, imu=flight.imu[keep_imu], tdoa=flight.tdoa[keep_tdoa])
+
+        imu_early, tdoa_early = flight.imu[:, 0] < at_s, flight.tdoa[:, 0] < at_s
+        return part(imu_early, tdoa_early), part(~imu_early, ~tdoa_early)
+
+    return run
+
+
+@pytest.fixture
+def feed():
+    """feed(estimator, flight) pushes IMU and TDOA in stamp order; returns positions per IMU sample."""
+
+    def run(estimator, flight):
+        imu, tdoa = flight.imu, flight.tdoa
+        stamps = np.concatenate([imu[:, 0], tdoa[:, 0]])
+        positions = np.full((len(imu), 3), np.nan)
+        for index in np.argsort(stamps, kind="stable").tolist():
+            if index < len(imu):
+                row = imu[index]
+                estimator.process_imu(row[0], tuple(row[1:4]), tuple(row[4:7]))
+                if estimator.phase.value == "tracking":
+                    positions[index] = estimator.filter.position_m
+            else:
+                t, a, b, d, v = tdoa[index - len(imu)]
+                estimator.process_tdoa(t, int(a), int(b), d, v)
+        return positions
+
+    return run
+
+
+@pytest.fixture
+def write_project_bag():
+    """write_project_bag(path, flight, storage="mcap") → a ROS 2 bag with the project's topics:
+    /uwb/tdoa (uwb_tdoa_msgs/Tdoa), /imu/data (SI sensor_msgs/Imu), /truth (PoseStamped).
+
+    `tdoa_definition` replaces the Tdoa definition (same type name, other fields) to test
+    that a layout the decoder does not know is refused."""
+
+    def write(path, flight, storage: str = "mcap", tdoa_definition: str | None = None):
+        typestore = estimate_typestore()
+        typestore.register(get_types_from_msg(tdoa_definition or uwb_tdoa_msgs_definition("Tdoa"), TDOA_TYPE))
+        types = typestore.types
+        header, stamp = types["std_msgs/msg/Header"], types["builtin_interfaces/msg/Time"]
+        vector, quaternion = types["geometry_msgs/msg/Vector3"], types["geometry_msgs/msg/Quaternion"]
+        point, pose = types["geometry_msgs/msg/Point"], types["geometry_msgs/msg/Pose"]
+        imu_type, tdoa_type, pose_type = types[IMU_TYPE], types[TDOA_TYPE], types[POSE_TYPE]
+
+        def make_header(t):
+            seconds = int(t)
+            return header(stamp=stamp(sec=seconds, nanosec=round((t - seconds) * 1e9)), frame_id="map")
+
+        zeros = np.zeros(9)
+        records = [(t, "/imu/data", imu_type(
+            header=make_header(t), orientation=quaternion(x=0.0, y=0.0, z=0.0, w=1.0), orientation_covariance=zeros,
+            angular_velocity=vector(x=wx, y=wy, z=wz), angular_velocity_covariance=zeros,
+            linear_acceleration=vector(x=ax, y=ay, z=az), linear_acceleration_covariance=zeros), IMU_TYPE)
+            for t, ax, ay, az, wx, wy, wz in flight.imu.tolist()]
+        fields = {field for field, _ in tdoa_type.__dataclass_fields__.items()}
+        for t, a, b, diff, variance in flight.tdoa.tolist():
+            values = {"anchor_a": int(a), "anchor_b": int(b), "distance_diff": diff, "variance": variance}
+            records.append((t, "/uwb/tdoa", tdoa_type(header=make_header(t), **{
+                key: value for key, value in values.items() if key in fields}), TDOA_TYPE))
+        for k in range(0, len(flight.truth_time_s), 4):
+            t = float(flight.truth_time_s[k])
+            (x, y, z), (w, qx, qy, qz) = flight.truth_position_m[k], flight.truth_quaternion[k]
+            records.append((t, "/truth", pose_type(header=make_header(t), pose=pose(
+                position=point(x=x, y=y, z=z), orientation=quaternion(x=qx, y=qy, z=qz, w=w))), POSE_TYPE))
+        records.sort(key=lambda record: record[0])
+        plugin = StoragePlugin.MCAP if storage == "mcap" else StoragePlugin.SQLITE3
+        with Writer(path, version=9, storage_plugin=plugin) as writer:
+            connections = {topic: writer.add_connection(topic, msgtype, typestore=typestore)
+                           for topic, msgtype in (("/imu/data", IMU_TYPE), ("/uwb/tdoa", TDOA_TYPE),
+                                                  ("/truth", POSE_TYPE))}
+            for t, topic, message, msgtype in records:
+                writer.write(connections[topic], round(t * 1e9), typestore.serialize_cdr(message, msgtype))
+        return path
+
+    return write

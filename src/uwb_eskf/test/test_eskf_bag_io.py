@@ -1,0 +1,54 @@
+"""Reading flights: ROS 2 MCAP and sqlite3 bags, the real UTIL ROS 1 bags, clear errors."""
+
+import numpy as np
+import pytest
+
+from uwb_eskf.bag_io import UTIL_LAYOUT, BagError, project_layout, read_flight
+from uwb_eskf.core.simulator import FlightPlan
+
+LAYOUT = project_layout(truth_topic="/truth")
+SHORT = FlightPlan(duration_s=1.0)
+
+
+@pytest.mark.parametrize("storage", ["mcap", "sqlite3"])
+def test_project_bag_reads_back_what_was_written(tmp_path, simulate, write_project_bag, storage):
+    flight = simulate(0, plan=SHORT)
+    flight.tdoa[::3, 4] = 0.04  # some messages carry their own variance
+    bag = write_project_bag(tmp_path / "bag", flight, storage)
+    read = read_flight([bag], LAYOUT)
+    assert np.allclose(read.imu, flight.imu, atol=1e-9)
+    assert np.allclose(read.tdoa, flight.tdoa, atol=1e-9)
+    assert np.allclose(read.truth[:, 1:], flight.truth_position_m[::4], atol=1e-12)
+
+
+def test_util_bag_is_converted_to_si_units(util_data_dir):
+    flight = read_flight([util_data_dir / "0426-traj1.bag"], UTIL_LAYOUT)
+    assert (len(flight.imu), len(flight.tdoa), len(flight.truth)) == (54964, 15735, 15567)
+    still_accel = np.linalg.norm(flight.imu[:100, 1:4], axis=1).mean()
+    assert still_accel == pytest.approx(9.78, abs=0.05)
+    assert np.abs(flight.imu[:100, 4:7]).max() < 0.2  # rad/s, not deg/s
+
+
+def test_missing_bag_is_named(tmp_path):
+    with pytest.raises(BagError, match=r"bag not found: .*absent\.bag"):
+        read_flight([tmp_path / "absent.bag"], UTIL_LAYOUT)
+
+
+def test_missing_topic_error_lists_what_the_bag_holds(tmp_path, simulate, write_project_bag):
+    bag = write_project_bag(tmp_path / "bag", simulate(0, plan=SHORT))
+    expected = r"missing topic\(s\) /imu_data, /tdoa_data; the bag holds: /imu/data \(sensor_msgs/msg/Imu\)"
+    with pytest.raises(BagError, match=expected):
+        read_flight([bag], UTIL_LAYOUT)
+
+
+def test_unexpected_message_type_is_named(tmp_path, simulate, write_project_bag):
+    bag = write_project_bag(tmp_path / "bag", simulate(0, plan=SHORT))
+    with pytest.raises(BagError, match="/truth has type geometry_msgs/msg/PoseStamped, expected one of"):
+        read_flight([bag], project_layout(tdoa_topic="/truth", truth_topic=None))
+
+
+def test_message_with_an_unknown_field_layout_is_refused(tmp_path, simulate, write_project_bag):
+    other_layout = "std_msgs/Header header\nfloat64 distance_diff\nuint8 anchor_a\nuint8 anchor_b\nfloat64 variance\n"
+    bag = write_project_bag(tmp_path / "bag", simulate(0, plan=SHORT), tdoa_definition=other_layout)
+    with pytest.raises(BagError, match="does not have the expected field layout"):
+        read_flight([bag], LAYOUT)

@@ -1,0 +1,154 @@
+"""The ESKF core: propagation, the TDOA Jacobian, the update, the gate convention."""
+
+import math
+
+import numpy as np
+import pytest
+
+from uwb_eskf.core.eskf import (
+    GRAVITY_M_S2,
+    ErrorStateKalmanFilter,
+    ImuNoise,
+    quaternion_from_roll_pitch_yaw,
+    quaternion_multiply,
+    quaternion_to_matrix,
+    rotation_vector_to_quaternion,
+)
+
+LEVER_ARM_M = (-0.01245, 0.00127, 0.0908)
+ANCHOR_A = (-3.1, -4.0, 0.2)
+ANCHOR_B = (4.0, 3.7, 3.1)
+
+
+def make_filter(quaternion=(1.0, 0.0, 0.0, 0.0), variance=0.01):
+    filt = ErrorStateKalmanFilter(ImuNoise(0.05, 0.005, 0.01, 0.0005), LEVER_ARM_M)
+    filt.reset((0.5, -0.2, 1.2), (0.0, 0.0, 0.0), quaternion, (0, 0, 0), (0, 0, 0), np.eye(15) * variance)
+    return filt
+
+
+def predicted_tdoa(position, quaternion):
+    rotation = np.array(quaternion_to_matrix(*quaternion)).reshape(3, 3)
+    antenna = np.asarray(position) + rotation @ LEVER_ARM_M
+    return np.linalg.norm(antenna - ANCHOR_B) - np.linalg.norm(antenna - ANCHOR_A)
+
+
+def test_level_still_imu_keeps_the_state_still():
+    filt = make_filter()
+    for _ in range(1000):
+        filt.predict((0.0, 0.0, GRAVITY_M_S2), (0.0, 0.0, 0.0), 0.001)
+    assert np.allclose(filt.position_m, (0.5, -0.2, 1.2), atol=1e-9)
+    assert np.allclose(filt.velocity_m_s, 0.0, atol=1e-9)
+
+
+def test_constant_body_acceleration_integrates_to_half_a_t_squared():
+    filt = make_filter()
+    for _ in range(1000):
+        filt.predict((1.0, 0.0, GRAVITY_M_S2), (0.0, 0.0, 0.0), 0.001)
+    assert filt.velocity_m_s[0] == pytest.approx(1.0, abs=1e-9)
+    assert filt.position_m[0] == pytest.approx(0.5 + 0.5, abs=1e-6)
+
+
+def test_constant_rate_rotates_by_rate_times_time():
+    filt = make_filter()
+    for _ in range(1000):
+        filt.predict((0.0, 0.0, GRAVITY_M_S2), (0.0, 0.0, 0.5), 0.001)
+    w, _, _, z = filt.quaternion
+    assert 2 * math.atan2(z, w) == pytest.approx(0.5, abs=1e-9)
+
+
+def test_propagated_covariance_matches_the_linearised_transition():
+    """One step against an explicitly built F (Solà §7.2) and Q."""
+    filt = make_filter(quaternion_from_roll_pitch_yaw(0.1, -0.2, 0.7))
+    rng = np.random.default_rng(1)
+    start = rng.normal(size=(15, 15))
+    filt.covariance = start @ start.T
+    before = filt.covariance.copy()
+    rotation = np.array(quaternion_to_matrix(*filt.quaternion)).reshape(3, 3)
+    accel, gyro, dt = np.array([0.3, -0.2, 9.7]), np.array([0.2, 0.1, -0.3]), 0.002
+    filt.predict(tuple(accel), tuple(gyro), dt)
+
+    def skew(v):
+        return np.array([[0, -v[2], v[1]], [v[2], 0, -v[0]], [-v[1], v[0], 0]])
+
+    transition = np.eye(15)
+    transition[0:3, 3:6] = np.eye(3) * dt
+    transition[3:6, 6:9] = -rotation @ skew(accel) * dt
+    transition[3:6, 9:12] = -rotation * dt
+    increment = np.array(quaternion_to_matrix(*rotation_vector_to_quaternion(*(gyro * dt)))).reshape(3, 3)
+    transition[6:9, 6:9] = increment.T
+    transition[6:9, 12:15] = -np.eye(3) * dt
+    noise = np.repeat(np.square([0.0, 0.05, 0.005, 0.01, 0.0005]), 3) * dt
+    assert np.allclose(filt.covariance, transition @ before @ transition.T + np.diag(noise), atol=1e-12)
+
+
+@pytest.mark.parametrize("quaternion", [(1.0, 0.0, 0.0, 0.0), quaternion_from_roll_pitch_yaw(0.3, -0.4, 1.1)])
+def test_tdoa_jacobian_matches_finite_differences_including_the_lever_arm(quaternion):
+    filt = make_filter(quaternion, variance=1e-12)
+    # With a tiny prior the gain is ≈ 0: read H off P Hᵀ for a unit covariance instead.
+    filt.covariance = np.eye(15)
+    outcome = filt.update_tdoa(ANCHOR_A, ANCHOR_B, 0.0, 1e12, rejection_threshold=1e9)
+    jacobian_norm_squared = outcome.innovation_variance_m2 - 1e12
+    step = 1e-6
+    numeric = []
+    for axis in range(3):
+        delta = np.zeros(3)
+        delta[axis] = step
+        numeric.append((predicted_tdoa(np.array(filt.position_m) + delta, quaternion)
+                        - predicted_tdoa(np.array(filt.position_m) - delta, quaternion)) / (2 * step))
+    for axis in range(3):
+        delta = np.zeros(3)
+        delta[axis] = step
+        plus = quaternion_multiply(quaternion, rotation_vector_to_quaternion(*delta))
+        minus = quaternion_multiply(quaternion, rotation_vector_to_quaternion(*-delta))
+        numeric.append((predicted_tdoa(filt.position_m, plus) - predicted_tdoa(filt.position_m, minus)) / (2 * step))
+    assert jacobian_norm_squared == pytest.approx(float(np.dot(numeric, numeric)), rel=1e-4)
+    attitude_part = np.dot(numeric[3:], numeric[3:])
+    assert attitude_part > 1e-5  # the lever arm makes attitude observable at all
+
+
+def test_update_moves_the_prediction_towards_the_measurement():
+    filt = make_filter()
+    measured = predicted_tdoa(filt.position_m, filt.quaternion) + 0.3
+    outcome = filt.update_tdoa(ANCHOR_A, ANCHOR_B, measured, 0.01, rejection_threshold=5.0)
+    after = predicted_tdoa(filt.position_m, filt.quaternion)
+    assert outcome.accepted
+    assert abs(measured - after) < 0.3 * 0.5
+
+
+def test_update_keeps_the_covariance_symmetric_positive_definite():
+    filt = make_filter()
+    rng = np.random.default_rng(3)
+    for _ in range(500):
+        filt.predict((0.1, 0.0, GRAVITY_M_S2), (0.01, 0.02, 0.0), 0.001)
+        measured = predicted_tdoa(filt.position_m, filt.quaternion) + rng.normal(0, 0.1)
+        assert filt.update_tdoa(ANCHOR_A, ANCHOR_B, measured, 0.01, rejection_threshold=5.0).accepted
+    assert np.array_equal(filt.covariance, filt.covariance.T)
+    assert np.linalg.eigvalsh(filt.covariance).min() > 0
+
+
+@pytest.mark.parametrize(("sigmas", "accepted"), [(2.99, True), (3.01, False)])
+def test_gate_compares_the_mahalanobis_distance_with_the_threshold(sigmas, accepted):
+    filt = make_filter()
+    probe = filt.update_tdoa(ANCHOR_A, ANCHOR_B, 0.0, 0.01, rejection_threshold=0.0)
+    predicted = 0.0 - probe.innovation_m
+    measured = predicted + sigmas * math.sqrt(probe.innovation_variance_m2)
+    outcome = filt.update_tdoa(ANCHOR_A, ANCHOR_B, measured, 0.01, rejection_threshold=3.0)
+    assert outcome.accepted is accepted
+    assert math.sqrt(outcome.normalised_innovation_squared) == pytest.approx(sigmas)
+
+
+def test_rejected_update_leaves_the_state_untouched():
+    filt = make_filter()
+    position, covariance = list(filt.position_m), filt.covariance.copy()
+    outcome = filt.update_tdoa(ANCHOR_A, ANCHOR_B, 50.0, 0.01, rejection_threshold=3.0)
+    assert not outcome.accepted
+    assert filt.position_m == position
+    assert np.array_equal(filt.covariance, covariance)
+
+
+def test_reset_refuses_a_non_finite_covariance():
+    filt = make_filter()
+    bad = np.eye(15)
+    bad[2, 2] = np.nan
+    with pytest.raises(ValueError, match="finite 15×15"):
+        filt.reset((0, 0, 0), (0, 0, 0), (1, 0, 0, 0), (0, 0, 0), (0, 0, 0), bad)

@@ -1,0 +1,51 @@
+"""Lock-out detection and recovery: re-initialise from a fix, else widen, always recorded."""
+
+import dataclasses
+
+import numpy as np
+
+from uwb_eskf.core.estimator import Phase, UwbImuEstimator
+from uwb_eskf.core.simulator import FlightPlan
+
+PLAN = FlightPlan(duration_s=12.0, hold_s=1.0)
+LOCK_OUT_AT_S = 6.0
+
+
+def lock_out(estimator, offset_m):
+    """Move the estimate by `offset_m` and make it confident: every TDOA now fails the gate."""
+    assert estimator.phase is Phase.TRACKING
+    for axis in range(3):
+        estimator.filter.position_m[axis] += offset_m[axis]
+    estimator.filter.covariance[:6, :6] *= 1e-4
+
+
+def test_lock_out_is_detected_and_the_position_re_initialised(config, anchors, simulate, feed, split):
+    flight = simulate(5, plan=PLAN)
+    before, after = split(flight, LOCK_OUT_AT_S)
+    estimator = UwbImuEstimator(config, anchors)
+    feed(estimator, before)
+    lock_out(estimator, (2.0, -1.5, 0.5))
+    positions = feed(estimator, after)
+    event = estimator.recoveries[0]
+    assert ("rejected" in event.cause or "NIS" in event.cause) and "re-initialised" in event.action
+    assert LOCK_OUT_AT_S <= event.time_s < LOCK_OUT_AT_S + 1.0
+    assert np.linalg.norm(positions[-1] - flight.truth_position_m[-1]) < 0.3
+
+
+def test_without_a_usable_fix_the_covariance_is_widened(config, anchors, simulate, feed, split):
+    flight = simulate(6, plan=PLAN)
+    before, after = split(flight, LOCK_OUT_AT_S)
+    estimator = UwbImuEstimator(config, anchors)
+    feed(estimator, before)
+    estimator.config = dataclasses.replace(config, fix_min_inlier_fraction=1.0, fix_inlier_threshold_m=1e-6)
+    lock_out(estimator, (1.5, 1.5, 1.5))
+    positions = feed(estimator, after)
+    assert "widened" in estimator.recoveries[0].action
+    assert np.linalg.norm(positions[-1] - flight.truth_position_m[-1]) < 0.3
+
+
+def test_clean_flight_needs_no_recovery(config, anchors, simulate, feed):
+    estimator = UwbImuEstimator(config, anchors)
+    feed(estimator, simulate(7, plan=PLAN))
+    assert estimator.recoveries == []
+    assert estimator.counters.tdoa_rejected < 0.02 * estimator.counters.tdoa_accepted

@@ -1,0 +1,190 @@
+"""Read flights from ROS 1 `.bag` and ROS 2 (sqlite3 / MCAP) bags into plain arrays.
+
+rosbags' generic deserialisation costs ≈10 µs a message, most of the replay budget for
+a 90k-message flight; the few message types the replay needs have fixed layouts after the
+header, so they are unpacked with `struct`. Each connection's first message is also
+decoded by rosbags and compared, so a type whose layout differs fails loudly instead of
+producing garbage.
+"""
+
+from __future__ import annotations
+
+import math
+import pathlib
+import struct
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+from rosbags.highlevel import AnyReader, AnyReaderError
+from rosbags.typesys import Stores, get_typestore
+
+G_TO_M_S2 = 9.80665
+DEG_TO_RAD = math.pi / 180.0
+
+
+class BagError(RuntimeError):
+    """The bag cannot be replayed; the message says why and what the bag holds."""
+
+
+@dataclass(frozen=True)
+class TopicLayout:
+    tdoa_topic: str
+    imu_topic: str
+    truth_topic: str | None
+    accel_scale: float  # to m/s²
+    gyro_scale: float  # to rad/s
+
+
+UTIL_LAYOUT = TopicLayout("/tdoa_data", "/imu_data", "/pose_data", G_TO_M_S2, DEG_TO_RAD)
+
+
+def project_layout(tdoa_topic: str = "/uwb/tdoa", imu_topic: str = "/imu/data",
+                   truth_topic: str | None = None) -> TopicLayout:
+    """The project's own topics: uwb_tdoa_msgs/Tdoa and SI sensor_msgs/Imu."""
+    return TopicLayout(tdoa_topic, imu_topic, truth_topic, 1.0, 1.0)
+
+
+@dataclass(frozen=True)
+class Flight:
+    imu: np.ndarray  # (n, 7): stamp s, specific force m/s² (3), rate rad/s (3), body frame
+    tdoa: np.ndarray  # (m, 5): stamp s, anchor a, anchor b, distance_diff m, variance m² (0 = configured)
+    truth: np.ndarray | None  # (k, 4): stamp s, position m (3)
+    n_messages: int
+
+
+def _header_end_ros1(raw, offset: int = 0) -> int:
+    (length,) = struct.unpack_from("<I", raw, offset + 12)
+    return offset + 16 + length
+
+
+def _header_end_cdr(raw) -> int:
+    (length,) = struct.unpack_from("<I", raw, 12)
+    return 16 + length
+
+
+def _align(offset: int, size: int, is_cdr: bool) -> int:
+    if not is_cdr:
+        return offset
+    # CDR aligns relative to the end of the 4-byte encapsulation header.
+    return offset + (-(offset - 4)) % size
+
+
+def _stamp(raw, is_cdr: bool) -> float:
+    sec, nanosec = struct.unpack_from("<iI" if is_cdr else "<II", raw, 4)
+    return sec + nanosec * 1e-9
+
+
+def _decode_imu(raw, is_cdr: bool) -> tuple[float, ...]:
+    end = _header_end_cdr(raw) if is_cdr else _header_end_ros1(raw)
+    start = _align(end, 8, is_cdr)
+    gyro = struct.unpack_from("<3d", raw, start + 13 * 8)
+    accel = struct.unpack_from("<3d", raw, start + 25 * 8)
+    return (_stamp(raw, is_cdr), *accel, *gyro)
+
+
+def _decode_cf_tdoa(raw, is_cdr: bool) -> tuple[float, ...]:
+    end = _header_end_cdr(raw) if is_cdr else _header_end_ros1(raw)
+    anchor_a, anchor_b, distance = struct.unpack_from("<iif", raw, _align(end, 4, is_cdr))
+    return (_stamp(raw, is_cdr), anchor_a, anchor_b, distance, 0.0)
+
+
+def _decode_uwb_tdoa(raw, is_cdr: bool) -> tuple[float, ...]:
+    end = _header_end_cdr(raw) if is_cdr else _header_end_ros1(raw)
+    anchor_a, anchor_b = struct.unpack_from("<BB", raw, end)
+    distance, variance = struct.unpack_from("<dd", raw, _align(end + 2, 8, is_cdr))
+    return (_stamp(raw, is_cdr), anchor_a, anchor_b, distance, variance)
+
+
+def _decode_pose(raw, is_cdr: bool) -> tuple[float, ...]:
+    end = _header_end_cdr(raw) if is_cdr else _header_end_ros1(raw)
+    return (_stamp(raw, is_cdr), *struct.unpack_from("<3d", raw, _align(end, 8, is_cdr)))
+
+
+def _reference_imu(msg) -> tuple[float, ...]:
+    a, w = msg.linear_acceleration, msg.angular_velocity
+    return (_msg_stamp(msg), a.x, a.y, a.z, w.x, w.y, w.z)
+
+
+def _reference_cf_tdoa(msg) -> tuple[float, ...]:
+    return (_msg_stamp(msg), msg.idA, msg.idB, msg.data, 0.0)
+
+
+def _reference_uwb_tdoa(msg) -> tuple[float, ...]:
+    return (_msg_stamp(msg), msg.anchor_a, msg.anchor_b, msg.distance_diff, msg.variance)
+
+
+def _reference_pose(msg) -> tuple[float, ...]:
+    pose = msg.pose.pose if hasattr(msg.pose, "pose") else msg.pose
+    return (_msg_stamp(msg), pose.position.x, pose.position.y, pose.position.z)
+
+
+def _msg_stamp(msg) -> float:
+    return msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9
+
+
+# message type → (fast decoder, reference from the deserialised message)
+_IMU_TYPES = {"sensor_msgs/msg/Imu": (_decode_imu, _reference_imu)}
+_TDOA_TYPES = {
+    "cf_msgs/msg/Tdoa": (_decode_cf_tdoa, _reference_cf_tdoa),
+    "uwb_tdoa_msgs/msg/Tdoa": (_decode_uwb_tdoa, _reference_uwb_tdoa),
+}
+_TRUTH_TYPES = {
+    "geometry_msgs/msg/PoseWithCovarianceStamped": (_decode_pose, _reference_pose),
+    "geometry_msgs/msg/PoseStamped": (_decode_pose, _reference_pose),
+}
+
+
+def read_flight(paths: Sequence[str | pathlib.Path], layout: TopicLayout) -> Flight:
+    """All IMU, TDOA and (when the layout names one and it is present) truth messages."""
+    paths = [pathlib.Path(path) for path in paths]
+    missing = [str(path) for path in paths if not path.exists()]
+    if missing:
+        raise BagError(f"bag not found: {', '.join(missing)}")
+    try:
+        with AnyReader(paths, default_typestore=get_typestore(Stores.ROS2_JAZZY)) as reader:
+            return _read(reader, layout, ", ".join(map(str, paths)))
+    except AnyReaderError as error:
+        raise BagError(f"cannot read {', '.join(map(str, paths))}: {error}") from None
+
+
+def _read(reader: AnyReader, layout: TopicLayout, source: str) -> Flight:
+    available = {connection.topic: connection.msgtype for connection in reader.connections}
+    listing = ", ".join(f"{topic} ({msgtype})" for topic, msgtype in sorted(available.items())) or "nothing"
+    wanted = {layout.imu_topic: _IMU_TYPES, layout.tdoa_topic: _TDOA_TYPES}
+    if layout.truth_topic is not None and layout.truth_topic in available:
+        wanted[layout.truth_topic] = _TRUTH_TYPES
+    absent = [topic for topic in (layout.imu_topic, layout.tdoa_topic) if topic not in available]
+    if absent:
+        raise BagError(f"{source}: missing topic(s) {', '.join(absent)}; the bag holds: {listing}")
+    for topic, types in wanted.items():
+        if available[topic] not in types:
+            raise BagError(f"{source}: topic {topic} has type {available[topic]}, "
+                           f"expected one of {', '.join(sorted(types))}")
+    connections = [connection for connection in reader.connections if connection.topic in wanted]
+    rows: dict[str, list] = {topic: [] for topic in wanted}
+    is_cdr = reader.is2
+    checked: set[int] = set()
+    count = 0
+    for connection, _, raw in reader.messages(connections=connections):
+        decode, reference = wanted[connection.topic][connection.msgtype]
+        values = decode(raw, is_cdr)
+        if id(connection) not in checked:
+            _check_layout(values, reference(reader.deserialize(raw, connection.msgtype)), connection, source)
+            checked.add(id(connection))
+        rows[connection.topic].append(values)
+        count += 1
+    imu = np.array(rows[layout.imu_topic], dtype=float).reshape(-1, 7)
+    imu[:, 1:4] *= layout.accel_scale
+    imu[:, 4:7] *= layout.gyro_scale
+    tdoa = np.array(rows[layout.tdoa_topic], dtype=float).reshape(-1, 5)
+    truth = None
+    if rows.get(layout.truth_topic):
+        truth = np.array(rows[layout.truth_topic], dtype=float).reshape(-1, 4)
+    return Flight(imu, tdoa, truth, count)
+
+
+def _check_layout(fast: tuple, reference: tuple, connection, source: str) -> None:
+    if not np.allclose(np.array(fast, float), np.array(reference, float), rtol=1e-6, atol=1e-9, equal_nan=True):
+        raise BagError(f"{source}: {connection.topic} ({connection.msgtype}) does not have the expected "
+                       f"field layout: decoded {fast}, expected {reference}")

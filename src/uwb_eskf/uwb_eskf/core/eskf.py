@@ -1,0 +1,240 @@
+"""16-state nominal / 15-state error ESKF for IMU + UWB TDOA (Solà 2017, §5–7).
+
+Nominal state: position p and velocity v in the world frame (z up, m, m/s), orientation q
+(Hamilton, body→world, w-first), accelerometer bias b_a (m/s²), gyro bias b_ω (rad/s).
+Error state (15): δp, δv, δθ (local: q_true = q ⊗ Exp(δθ)), δb_a, δb_ω.
+
+The cost of a small filter in Python is call overhead, not arithmetic: the nominal state is
+kept in Python floats, only the covariance lives in numpy, F is preallocated and only its
+changing entries are written, the process noise is added to the diagonal, and TDOA updates
+are scalar with a 6-entry Jacobian. The ESKF reset Jacobian G is taken as identity (its
+correction is second order in δθ, Solà §6.3).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+GRAVITY_M_S2 = 9.80665
+STATE_SIZE = 15
+# Rows/columns of the error state that a TDOA measurement touches: δp and δθ.
+_TDOA_STATES = np.array([0, 1, 2, 6, 7, 8])
+_DIAGONAL = slice(None, None, STATE_SIZE + 1)
+
+
+@dataclass(frozen=True)
+class ImuNoise:
+    """Continuous-time IMU noise densities; the per-step variance is density² · Δt."""
+
+    accel_noise_density: float  # m/s²/√Hz
+    gyro_noise_density: float  # rad/s/√Hz
+    accel_bias_random_walk: float  # m/s³/√Hz
+    gyro_bias_random_walk: float  # rad/s²/√Hz
+
+    def diagonal_per_second(self) -> np.ndarray:
+        """Q/Δt on the diagonal of the 15-state error covariance."""
+        blocks = (0.0, self.accel_noise_density, self.gyro_noise_density,
+                  self.accel_bias_random_walk, self.gyro_bias_random_walk)
+        return np.repeat(np.square(blocks), 3)
+
+
+@dataclass(frozen=True)
+class TdoaOutcome:
+    """What one TDOA update did: innovation r (m), its prior variance S (m²), accepted?"""
+
+    innovation_m: float
+    innovation_variance_m2: float
+    accepted: bool
+
+    @property
+    def normalised_innovation_squared(self) -> float:
+        return self.innovation_m * self.innovation_m / self.innovation_variance_m2
+
+
+def quaternion_to_matrix(w: float, x: float, y: float, z: float) -> tuple[float, ...]:
+    """Row-major 3×3 rotation matrix (9 floats) of a unit quaternion."""
+    xx, yy, zz = x * x, y * y, z * z
+    xy, xz, yz = x * y, x * z, y * z
+    wx, wy, wz = w * x, w * y, w * z
+    return (1 - 2 * (yy + zz), 2 * (xy - wz), 2 * (xz + wy),
+            2 * (xy + wz), 1 - 2 * (xx + zz), 2 * (yz - wx),
+            2 * (xz - wy), 2 * (yz + wx), 1 - 2 * (xx + yy))
+
+
+def rotation_vector_to_quaternion(rx: float, ry: float, rz: float) -> tuple[float, float, float, float]:
+    """Exp of a rotation vector (rad) as a unit quaternion (closed form, small-angle safe)."""
+    angle = math.sqrt(rx * rx + ry * ry + rz * rz)
+    if angle < 1e-9:
+        return (1.0, 0.5 * rx, 0.5 * ry, 0.5 * rz)
+    scale = math.sin(0.5 * angle) / angle
+    return (math.cos(0.5 * angle), rx * scale, ry * scale, rz * scale)
+
+
+def quaternion_multiply(a: tuple[float, ...], b: tuple[float, ...]) -> tuple[float, float, float, float]:
+    aw, ax, ay, az = a
+    bw, bx, by, bz = b
+    w = aw * bw - ax * bx - ay * by - az * bz
+    x = aw * bx + ax * bw + ay * bz - az * by
+    y = aw * by - ax * bz + ay * bw + az * bx
+    z = aw * bz + ax * by - ay * bx + az * bw
+    norm = math.sqrt(w * w + x * x + y * y + z * z)
+    return (w / norm, x / norm, y / norm, z / norm)
+
+
+def quaternion_from_roll_pitch_yaw(roll_rad: float, pitch_rad: float, yaw_rad: float) -> tuple[float, ...]:
+    """Body→world quaternion of ZYX Euler angles."""
+    cr, sr = math.cos(0.5 * roll_rad), math.sin(0.5 * roll_rad)
+    cp, sp = math.cos(0.5 * pitch_rad), math.sin(0.5 * pitch_rad)
+    cy, sy = math.cos(0.5 * yaw_rad), math.sin(0.5 * yaw_rad)
+    return (cr * cp * cy + sr * sp * sy, sr * cp * cy - cr * sp * sy,
+            cr * sp * cy + sr * cp * sy, cr * cp * sy - sr * sp * cy)
+
+
+class ErrorStateKalmanFilter:
+    """IMU propagation and scalar TDOA updates with an IMU→antenna lever arm (body frame, m)."""
+
+    def __init__(self, imu_noise: ImuNoise, lever_arm_m: tuple[float, float, float]) -> None:
+        self.lever_arm_m = tuple(float(value) for value in lever_arm_m)
+        self._noise_per_second = imu_noise.diagonal_per_second()
+        self.position_m = [0.0, 0.0, 0.0]
+        self.velocity_m_s = [0.0, 0.0, 0.0]
+        self.quaternion = (1.0, 0.0, 0.0, 0.0)
+        self.accel_bias_m_s2 = [0.0, 0.0, 0.0]
+        self.gyro_bias_rad_s = [0.0, 0.0, 0.0]
+        self.covariance = np.eye(STATE_SIZE)
+        self._transition = np.eye(STATE_SIZE)
+        self._transition_flat = self._transition.reshape(-1)
+        self._scratch = np.empty((STATE_SIZE, STATE_SIZE))
+        self._transition_entries = _changing_transition_entries()
+
+    def reset(self, position_m, velocity_m_s, quaternion, accel_bias_m_s2, gyro_bias_rad_s,
+              covariance: np.ndarray) -> None:
+        """Set the whole state; `covariance` is the 15×15 error covariance."""
+        covariance = np.array(covariance, dtype=float)
+        if covariance.shape != (STATE_SIZE, STATE_SIZE) or not np.all(np.isfinite(covariance)):
+            raise ValueError("covariance must be a finite 15×15 matrix")
+        self.position_m = [float(value) for value in position_m]
+        self.velocity_m_s = [float(value) for value in velocity_m_s]
+        w, x, y, z = (float(value) for value in quaternion)
+        norm = math.sqrt(w * w + x * x + y * y + z * z)
+        self.quaternion = (w / norm, x / norm, y / norm, z / norm)
+        self.accel_bias_m_s2 = [float(value) for value in accel_bias_m_s2]
+        self.gyro_bias_rad_s = [float(value) for value in gyro_bias_rad_s]
+        self.covariance = 0.5 * (covariance + covariance.T)
+
+    def predict(self, accel_m_s2: tuple[float, float, float], gyro_rad_s: tuple[float, float, float],
+                dt_s: float) -> None:
+        """Propagate over `dt_s` with one IMU sample (specific force m/s², rate rad/s, body)."""
+        ax = accel_m_s2[0] - self.accel_bias_m_s2[0]
+        ay = accel_m_s2[1] - self.accel_bias_m_s2[1]
+        az = accel_m_s2[2] - self.accel_bias_m_s2[2]
+        r00, r01, r02, r10, r11, r12, r20, r21, r22 = quaternion_to_matrix(*self.quaternion)
+        world_ax = r00 * ax + r01 * ay + r02 * az
+        world_ay = r10 * ax + r11 * ay + r12 * az
+        world_az = r20 * ax + r21 * ay + r22 * az - GRAVITY_M_S2
+        p, v = self.position_m, self.velocity_m_s
+        half_dt2 = 0.5 * dt_s * dt_s
+        p[0] += v[0] * dt_s + world_ax * half_dt2
+        p[1] += v[1] * dt_s + world_ay * half_dt2
+        p[2] += v[2] * dt_s + world_az * half_dt2
+        v[0] += world_ax * dt_s
+        v[1] += world_ay * dt_s
+        v[2] += world_az * dt_s
+        rx = (gyro_rad_s[0] - self.gyro_bias_rad_s[0]) * dt_s
+        ry = (gyro_rad_s[1] - self.gyro_bias_rad_s[1]) * dt_s
+        rz = (gyro_rad_s[2] - self.gyro_bias_rad_s[2]) * dt_s
+        increment = rotation_vector_to_quaternion(rx, ry, rz)
+        self.quaternion = quaternion_multiply(self.quaternion, increment)
+
+        # -R[a]×Δt, -RΔt and Exp(ωΔt)ᵀ are the only blocks of F that change (Solà §7.2).
+        e00, e01, e02, e10, e11, e12, e20, e21, e22 = quaternion_to_matrix(*increment)
+        self._transition_flat[self._transition_entries] = (
+            dt_s, dt_s, dt_s,
+            (r01 * az - r02 * ay) * -dt_s, (r02 * ax - r00 * az) * -dt_s, (r00 * ay - r01 * ax) * -dt_s,
+            (r11 * az - r12 * ay) * -dt_s, (r12 * ax - r10 * az) * -dt_s, (r10 * ay - r11 * ax) * -dt_s,
+            (r21 * az - r22 * ay) * -dt_s, (r22 * ax - r20 * az) * -dt_s, (r20 * ay - r21 * ax) * -dt_s,
+            -r00 * dt_s, -r01 * dt_s, -r02 * dt_s,
+            -r10 * dt_s, -r11 * dt_s, -r12 * dt_s,
+            -r20 * dt_s, -r21 * dt_s, -r22 * dt_s,
+            e00, e10, e20, e01, e11, e21, e02, e12, e22,
+            -dt_s, -dt_s, -dt_s,
+        )
+        np.matmul(self._transition, self.covariance, out=self._scratch)
+        np.matmul(self._scratch, self._transition.T, out=self.covariance)
+        self.covariance.reshape(-1)[_DIAGONAL] += self._noise_per_second * dt_s
+
+    def antenna_position_m(self) -> tuple[float, float, float]:
+        """World position of the UWB antenna: p + R l."""
+        r00, r01, r02, r10, r11, r12, r20, r21, r22 = quaternion_to_matrix(*self.quaternion)
+        lx, ly, lz = self.lever_arm_m
+        p = self.position_m
+        return (p[0] + r00 * lx + r01 * ly + r02 * lz,
+                p[1] + r10 * lx + r11 * ly + r12 * lz,
+                p[2] + r20 * lx + r21 * ly + r22 * lz)
+
+    def update_tdoa(self, anchor_a_m, anchor_b_m, distance_diff_m: float, variance_m2: float,
+                    rejection_threshold: float) -> TdoaOutcome:
+        """Scalar update with d = ‖t − a_b‖ − ‖t − a_a‖ (a_a the reference anchor).
+
+        Gate: rejected when the Mahalanobis distance |r|/√S exceeds `rejection_threshold`,
+        i.e. when r²/S > threshold² (the robot_localization `*_rejection_threshold` meaning).
+        """
+        r00, r01, r02, r10, r11, r12, r20, r21, r22 = quaternion_to_matrix(*self.quaternion)
+        lx, ly, lz = self.lever_arm_m
+        p = self.position_m
+        tx = p[0] + r00 * lx + r01 * ly + r02 * lz
+        ty = p[1] + r10 * lx + r11 * ly + r12 * lz
+        tz = p[2] + r20 * lx + r21 * ly + r22 * lz
+        ax, ay, az = tx - anchor_a_m[0], ty - anchor_a_m[1], tz - anchor_a_m[2]
+        bx, by, bz = tx - anchor_b_m[0], ty - anchor_b_m[1], tz - anchor_b_m[2]
+        range_a = math.sqrt(ax * ax + ay * ay + az * az)
+        range_b = math.sqrt(bx * bx + by * by + bz * bz)
+        innovation = distance_diff_m - (range_b - range_a)
+        gx, gy, gz = bx / range_b - ax / range_a, by / range_b - ay / range_a, bz / range_b - az / range_a
+        # ∂d/∂δθ = -(Rᵀg)ᵀ[l]× = (l × Rᵀg)ᵀ
+        wx = r00 * gx + r10 * gy + r20 * gz
+        wy = r01 * gx + r11 * gy + r21 * gz
+        wz = r02 * gx + r12 * gy + r22 * gz
+        jacobian = np.array((gx, gy, gz, ly * wz - lz * wy, lz * wx - lx * wz, lx * wy - ly * wx))
+        covariance = self.covariance
+        p_ht = covariance[:, _TDOA_STATES] @ jacobian
+        innovation_variance = float(jacobian @ p_ht[_TDOA_STATES]) + variance_m2
+        accepted = innovation * innovation <= rejection_threshold * rejection_threshold * innovation_variance
+        if accepted:
+            gain = p_ht / innovation_variance
+            covariance -= np.outer(gain, p_ht)
+            covariance += covariance.T
+            covariance *= 0.5
+            self._inject((gain * innovation).tolist())
+        return TdoaOutcome(innovation, innovation_variance, bool(accepted))
+
+    def widen(self, states: slice, min_variance: float) -> None:
+        """Raise the variances of `states` to at least `min_variance` and drop their
+        correlations: after a lock-out those correlations are wrong, and updates through
+        them would corrupt the attitude and biases along with the position."""
+        variances = np.maximum(np.diag(self.covariance)[states], min_variance)
+        self.covariance[states, :] = 0.0
+        self.covariance[:, states] = 0.0
+        block = self.covariance[states, states]
+        block[np.diag_indices_from(block)] = variances
+
+    def _inject(self, dx: list[float]) -> None:
+        for axis in range(3):
+            self.position_m[axis] += dx[axis]
+            self.velocity_m_s[axis] += dx[3 + axis]
+            self.accel_bias_m_s2[axis] += dx[9 + axis]
+            self.gyro_bias_rad_s[axis] += dx[12 + axis]
+        self.quaternion = quaternion_multiply(self.quaternion, rotation_vector_to_quaternion(*dx[6:9]))
+
+
+def _changing_transition_entries() -> np.ndarray:
+    """Flat indices into F written by `predict`, in the order it writes them."""
+    def block(row: int, col: int) -> list[int]:
+        return [(row + i) * STATE_SIZE + col + j for i in range(3) for j in range(3)]
+
+    identity_dt = [i * STATE_SIZE + 3 + i for i in range(3)]
+    gyro_bias = [(6 + i) * STATE_SIZE + 12 + i for i in range(3)]
+    return np.array(identity_dt + block(3, 6) + block(3, 9) + block(6, 6) + gyro_bias)

@@ -1,0 +1,79 @@
+"""Robust, bounded TDOA multilateration: the position fix that (re)initialises the filter.
+
+Unbounded least squares on TDOA can settle on a mirror solution far outside the anchors
+(z = 9 m was seen on real data), and ground-phase data is off by metres; so the solve is
+bounded to a workspace box, uses a soft-L1 loss, starts from several points, and the fix
+says how many measurements it explains so that the caller can refuse a bad one.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.optimize import least_squares
+
+
+@dataclass(frozen=True)
+class PositionFix:
+    position_m: np.ndarray  # (3,)
+    residuals_m: np.ndarray  # measured − predicted, one per measurement
+    inlier_fraction: float  # share of |residual| ≤ inlier_threshold_m
+    inlier_rms_m: float
+    n_pairs: int  # distinct anchor pairs among the inliers
+    covariance_m2: np.ndarray  # (3, 3), from the inliers' Jacobian and the noise variance
+
+
+def tdoa_residuals_m(position_m: np.ndarray, anchor_a_m: np.ndarray, anchor_b_m: np.ndarray,
+                     distance_diff_m: np.ndarray) -> np.ndarray:
+    predicted = np.linalg.norm(position_m - anchor_b_m, axis=1) - np.linalg.norm(position_m - anchor_a_m, axis=1)
+    return distance_diff_m - predicted
+
+
+def multilaterate(anchor_a_m: np.ndarray, anchor_b_m: np.ndarray, distance_diff_m: np.ndarray,
+                  pair_ids: np.ndarray, workspace_min_m: np.ndarray, workspace_max_m: np.ndarray,
+                  inlier_threshold_m: float, noise_std_m: float) -> PositionFix | None:
+    """Best bounded fix of n ≥ 4 TDOA measurements, or None when there are too few.
+
+    `pair_ids` (n,) labels each measurement's anchor pair (any hashable int code).
+    """
+    if len(distance_diff_m) < 4:
+        return None
+    low, high = np.asarray(workspace_min_m, float), np.asarray(workspace_max_m, float)
+    centre, half = 0.5 * (low + high), 0.5 * (high - low)
+
+    def residuals(position: np.ndarray) -> np.ndarray:
+        return tdoa_residuals_m(position, anchor_a_m, anchor_b_m, distance_diff_m)
+
+    best = None
+    for offset in _START_OFFSETS:
+        start = np.clip(centre + offset * half, low + 1e-6, high - 1e-6)
+        solution = least_squares(residuals, start, bounds=(low, high), loss="soft_l1",
+                                 f_scale=inlier_threshold_m, method="trf", max_nfev=50)
+        if best is None or solution.cost < best.cost:
+            best = solution
+    position = best.x
+    final = residuals(position)
+    inliers = np.abs(final) <= inlier_threshold_m
+    n_inliers = int(inliers.sum())
+    return PositionFix(
+        position_m=position,
+        residuals_m=final,
+        inlier_fraction=n_inliers / len(final),
+        inlier_rms_m=float(np.sqrt(np.mean(final[inliers] ** 2))) if n_inliers else float("inf"),
+        n_pairs=len(np.unique(pair_ids[inliers])),
+        covariance_m2=_fix_covariance(best.jac[inliers], noise_std_m),
+    )
+
+
+def _fix_covariance(jacobian: np.ndarray, noise_std_m: float) -> np.ndarray:
+    information = jacobian.T @ jacobian
+    if jacobian.shape[0] < 3 or np.linalg.cond(information) > 1e8:
+        return np.eye(3) * 1e2
+    return np.linalg.inv(information) * noise_std_m * noise_std_m
+
+
+# Centre, and halfway towards each side of the box at mid-height and up high.
+_START_OFFSETS = np.array([
+    [0.0, 0.0, 0.0], [0.5, 0.5, -0.5], [-0.5, 0.5, -0.5], [0.5, -0.5, -0.5], [-0.5, -0.5, -0.5],
+])

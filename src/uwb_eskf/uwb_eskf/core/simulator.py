@@ -1,0 +1,191 @@
+"""Flight simulator for tests: a smooth trajectory, IMU synthesis, TDOA with outliers.
+
+The vehicle rests on the ground for `hold_s`, then eases (C² quintic) into a figure-eight
+with small roll/pitch oscillations and a slow yaw swing. Derivatives come from central
+differences of smooth functions (error ~1e-8 m/s²), so the IMU is exactly what the motion
+implies. The IMU carries white noise and random-walk biases with the same densities as the
+filter's ImuNoise; TDOA carries Gaussian noise and, when asked, NLOS biases, gross outliers
+and the metre-level errors that real data shows while on the ground.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from uwb_eskf.core.eskf import GRAVITY_M_S2, ImuNoise
+
+_STEP_S = 1e-4  # central-difference step
+
+
+@dataclass(frozen=True)
+class FlightPlan:
+    duration_s: float = 20.0
+    hold_s: float = 2.0  # on the ground before take-off
+    ramp_s: float = 2.0  # easing into the pattern
+    start_m: tuple[float, float, float] = (0.0, 0.0, 0.05)
+    pattern_size_m: tuple[float, float, float] = (1.5, 1.0, 0.8)  # figure-eight x/y amplitude, climb
+    period_s: float = 10.0
+    tilt_amplitude_rad: float = 0.1
+    yaw_amplitude_rad: float = 0.3
+    initial_yaw_rad: float = 0.0
+
+
+@dataclass(frozen=True)
+class TdoaSpec:
+    rate_hz: float = 100.0
+    std_m: float = 0.1
+    pairs: tuple[tuple[int, int], ...] | None = None  # None: every ordered pair of anchors
+    nlos_probability: float = 0.0
+    nlos_bias_m: tuple[float, float] = (0.2, 0.6)  # uniform positive bias range
+    outlier_probability: float = 0.0
+    outlier_magnitude_m: tuple[float, float] = (1.0, 5.0)
+    ground_error_std_m: float = 0.0  # extra error while the vehicle is below ground_height_m
+    ground_height_m: float = 0.3
+
+
+@dataclass(frozen=True)
+class SimulatedFlight:
+    imu: np.ndarray  # (n, 7): stamp s, specific force m/s² (3), rate rad/s (3)
+    tdoa: np.ndarray  # (m, 5): stamp s, anchor a, anchor b, distance_diff m, variance 0
+    truth_time_s: np.ndarray  # (n,) = imu stamps
+    truth_position_m: np.ndarray  # (n, 3)
+    truth_velocity_m_s: np.ndarray  # (n, 3)
+    truth_quaternion: np.ndarray  # (n, 4) w-first, body→world
+    truth_accel_bias_m_s2: np.ndarray  # (n, 3)
+    truth_gyro_bias_rad_s: np.ndarray  # (n, 3)
+
+    def truth_rows(self) -> np.ndarray:
+        """(n, 4): stamp, position — the layout metrics.evaluate takes."""
+        return np.column_stack([self.truth_time_s, self.truth_position_m])
+
+
+def _ease(t: np.ndarray, plan: FlightPlan) -> np.ndarray:
+    x = np.clip((t - plan.hold_s) / plan.ramp_s, 0.0, 1.0)
+    return x * x * x * (10 - 15 * x + 6 * x * x)
+
+
+def _position(t: np.ndarray, plan: FlightPlan) -> np.ndarray:
+    ease = _ease(t, plan)
+    phase = 2 * np.pi * np.maximum(t - plan.hold_s, 0.0) / plan.period_s
+    sx, sy, sz = plan.pattern_size_m
+    offset = np.column_stack([sx * np.sin(phase), sy * np.sin(2 * phase), sz + 0.2 * sz * np.sin(phase)])
+    return np.asarray(plan.start_m) + ease[:, None] * offset
+
+
+def _euler(t: np.ndarray, plan: FlightPlan) -> np.ndarray:
+    ease = _ease(t, plan)
+    phase = 2 * np.pi * np.maximum(t - plan.hold_s, 0.0) / plan.period_s
+    roll = plan.tilt_amplitude_rad * np.sin(3 * phase)
+    pitch = plan.tilt_amplitude_rad * np.cos(2 * phase)
+    yaw = plan.yaw_amplitude_rad * np.sin(phase)
+    return np.column_stack([ease * roll, ease * pitch, plan.initial_yaw_rad + ease * yaw])
+
+
+def _rotation_matrices(euler: np.ndarray) -> np.ndarray:
+    roll, pitch, yaw = euler.T
+    cr, sr, cp, sp, cy, sy = np.cos(roll), np.sin(roll), np.cos(pitch), np.sin(pitch), np.cos(yaw), np.sin(yaw)
+    return np.stack([
+        np.stack([cy * cp, cy * sp * sr - sy * cr, cy * sp * cr + sy * sr], -1),
+        np.stack([sy * cp, sy * sp * sr + cy * cr, sy * sp * cr - cy * sr], -1),
+        np.stack([-sp, cp * sr, cp * cr], -1),
+    ], 1)
+
+
+def _quaternions(euler: np.ndarray) -> np.ndarray:
+    half = 0.5 * euler
+    cr, sr = np.cos(half[:, 0]), np.sin(half[:, 0])
+    cp, sp = np.cos(half[:, 1]), np.sin(half[:, 1])
+    cy, sy = np.cos(half[:, 2]), np.sin(half[:, 2])
+    return np.column_stack([cr * cp * cy + sr * sp * sy, sr * cp * cy - cr * sp * sy,
+                            cr * sp * cy + sr * cp * sy, cr * cp * sy - sr * sp * cy])
+
+
+def _body_rates(t: np.ndarray, plan: FlightPlan) -> np.ndarray:
+    """ω in the body frame from the ZYX Euler angle rates."""
+    roll, pitch, _ = _euler(t, plan).T
+    rates = (_euler(t + _STEP_S, plan) - _euler(t - _STEP_S, plan)) / (2 * _STEP_S)
+    droll, dpitch, dyaw = rates.T
+    return np.column_stack([
+        droll - dyaw * np.sin(pitch),
+        dpitch * np.cos(roll) + dyaw * np.cos(pitch) * np.sin(roll),
+        -dpitch * np.sin(roll) + dyaw * np.cos(pitch) * np.cos(roll),
+    ])
+
+
+def _random_walk(n: int, dt_s: float, density: float, initial: np.ndarray, rng: np.random.Generator) -> np.ndarray:
+    steps = rng.normal(0.0, density * np.sqrt(dt_s), (n, 3))
+    steps[0] = 0.0
+    return initial + np.cumsum(steps, axis=0)
+
+
+def simulate_flight(anchors_m: dict[int, np.ndarray], plan: FlightPlan, tdoa: TdoaSpec, imu_noise: ImuNoise,
+                    lever_arm_m, rng: np.random.Generator, imu_rate_hz: float = 200.0,
+                    accel_bias_m_s2=(0.0, 0.0, 0.0), gyro_bias_rad_s=(0.0, 0.0, 0.0)) -> SimulatedFlight:
+    dt_s = 1.0 / imu_rate_hz
+    t = np.arange(1, int(plan.duration_s * imu_rate_hz) + 1) * dt_s
+    n = len(t)
+    position = _position(t, plan)
+    velocity = (_position(t + _STEP_S, plan) - _position(t - _STEP_S, plan)) / (2 * _STEP_S)
+    acceleration = (_position(t + _STEP_S, plan) - 2 * position + _position(t - _STEP_S, plan)) / _STEP_S ** 2
+    euler = _euler(t, plan)
+    rotation = _rotation_matrices(euler)
+    accel_bias = _random_walk(n, dt_s, imu_noise.accel_bias_random_walk, np.asarray(accel_bias_m_s2, float), rng)
+    gyro_bias = _random_walk(n, dt_s, imu_noise.gyro_bias_random_walk, np.asarray(gyro_bias_rad_s, float), rng)
+    specific_force = np.einsum("nji,nj->ni", rotation, acceleration + np.array([0.0, 0.0, GRAVITY_M_S2]))
+    accel = specific_force + accel_bias + rng.normal(0.0, imu_noise.accel_noise_density / np.sqrt(dt_s), (n, 3))
+    gyro = _body_rates(t, plan) + gyro_bias + rng.normal(0.0, imu_noise.gyro_noise_density / np.sqrt(dt_s), (n, 3))
+    antenna = position + np.einsum("nij,j->ni", rotation, np.asarray(lever_arm_m, float))
+    return SimulatedFlight(
+        imu=np.column_stack([t, accel, gyro]),
+        tdoa=_simulate_tdoa(t, antenna, anchors_m, tdoa, rng),
+        truth_time_s=t, truth_position_m=position, truth_velocity_m_s=velocity,
+        truth_quaternion=_quaternions(euler), truth_accel_bias_m_s2=accel_bias, truth_gyro_bias_rad_s=gyro_bias,
+    )
+
+
+def _simulate_tdoa(imu_time_s: np.ndarray, antenna_m: np.ndarray, anchors_m: dict[int, np.ndarray],
+                   spec: TdoaSpec, rng: np.random.Generator) -> np.ndarray:
+    pairs = spec.pairs or tuple((a, b) for a in anchors_m for b in anchors_m if a != b)
+    stamps = np.arange(imu_time_s[0], imu_time_s[-1], 1.0 / spec.rate_hz)
+    # Stamped between IMU samples, as real data is; the antenna position is interpolated.
+    stamps = stamps + rng.uniform(0.0, 0.5 / spec.rate_hz, len(stamps))
+    stamps = stamps[stamps <= imu_time_s[-1]]
+    where = np.column_stack([np.interp(stamps, imu_time_s, antenna_m[:, k]) for k in range(3)])
+    chosen = np.array(pairs)[rng.integers(0, len(pairs), len(stamps))]
+    position_a = np.array([anchors_m[a] for a in chosen[:, 0]])
+    position_b = np.array([anchors_m[b] for b in chosen[:, 1]])
+    diff = np.linalg.norm(where - position_b, axis=1) - np.linalg.norm(where - position_a, axis=1)
+    diff += rng.normal(0.0, spec.std_m, len(stamps))
+    nlos = rng.random(len(stamps)) < spec.nlos_probability
+    diff[nlos] += rng.uniform(*spec.nlos_bias_m, nlos.sum())
+    outlier = rng.random(len(stamps)) < spec.outlier_probability
+    diff[outlier] += rng.choice([-1.0, 1.0], outlier.sum()) * rng.uniform(*spec.outlier_magnitude_m, outlier.sum())
+    if spec.ground_error_std_m > 0:
+        grounded = where[:, 2] < spec.ground_height_m
+        diff[grounded] += rng.normal(0.0, spec.ground_error_std_m, grounded.sum())
+    return np.column_stack([stamps, chosen, diff, np.zeros(len(stamps))])
+
+
+def state_error(flight: SimulatedFlight, index: int, filt) -> np.ndarray:
+    """15-dof error truth ⊖ estimate at truth sample `index` (δθ local: q_true = q ⊗ Exp(δθ))."""
+    w, x, y, z = filt.quaternion
+    tw, tx, ty, tz = flight.truth_quaternion[index]
+    # q_est⁻¹ ⊗ q_true
+    ew = w * tw + x * tx + y * ty + z * tz
+    ex = w * tx - x * tw - y * tz + z * ty
+    ey = w * ty + x * tz - y * tw - z * tx
+    ez = w * tz - x * ty + y * tx - z * tw
+    if ew < 0:
+        ew, ex, ey, ez = -ew, -ex, -ey, -ez
+    vector_norm = np.sqrt(ex * ex + ey * ey + ez * ez)
+    angle = 2 * np.arctan2(vector_norm, ew)
+    scale = angle / vector_norm if vector_norm > 1e-12 else 2.0
+    return np.concatenate([
+        flight.truth_position_m[index] - filt.position_m,
+        flight.truth_velocity_m_s[index] - filt.velocity_m_s,
+        np.array([ex, ey, ez]) * scale,
+        flight.truth_accel_bias_m_s2[index] - filt.accel_bias_m_s2,
+        flight.truth_gyro_bias_rad_s[index] - filt.gyro_bias_rad_s,
+    ])

@@ -1,0 +1,225 @@
+"""Replay recorded flights through the estimator, write the estimate as a ROS 2 bag and a
+JSON report (with accuracy figures when the bag holds truth), and optionally a plot.
+
+    replay BAG [BAG ...] --anchors ANCHORS.yaml [--params PARAMS.yaml] [--profile util]
+           --output OUT_BAG_DIR --report REPORT.json [--plot PLOT.png]
+
+Several BAGs are read as one recording (split ROS 1 bags). The output bag (MCAP) holds
+`nav_msgs/Odometry` on `/eskf/odometry` (full covariance, data time stamps) and every TDOA
+update with its innovation and gate decision on `/eskf/innovations`.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import pathlib
+import sys
+import time
+from dataclasses import asdict, dataclass
+
+import numpy as np
+import yaml
+
+from uwb_common.core.anchors import AnchorConstellation, load_anchors
+from uwb_common.core.errors import ConfigurationError
+from uwb_eskf.bag_io import UTIL_LAYOUT, BagError, Flight, project_layout, read_flight
+from uwb_eskf.core.config import PARAMS_FILE_NODE, EskfConfig
+from uwb_eskf.core.estimator import Phase, UwbImuEstimator
+from uwb_eskf.core.metrics import evaluate
+from uwb_eskf.output_bag import write_estimate_bag
+
+ESTIMATE_TOPIC = "/eskf/odometry"
+INNOVATION_TOPIC = "/eskf/innovations"
+
+
+@dataclass
+class Trajectory:
+    """Estimates sampled at the output rate, in the state's frames."""
+
+    time_s: np.ndarray  # (n,)
+    state: np.ndarray  # (n, 16): p (3), v (3), q w-first (4), b_a (3), b_ω (3)
+    covariance: np.ndarray  # (n, 15, 15)
+    rate_rad_s: np.ndarray  # (n, 3): the last IMU rate less the gyro bias, body frame
+
+
+def load_config(path: pathlib.Path | None) -> EskfConfig:
+    """EskfConfig from a ROS params file (`eskf_node: ros__parameters: ...`), or defaults."""
+    if path is None:
+        return EskfConfig()
+    try:
+        document = yaml.safe_load(path.read_text())
+    except OSError as error:
+        raise ConfigurationError(f"{path}: cannot read parameters: {error.strerror}") from None
+    except yaml.YAMLError as error:
+        raise ConfigurationError(f"{path}: not valid YAML: {error}") from None
+    try:
+        parameters = document[PARAMS_FILE_NODE]["ros__parameters"]
+    except (TypeError, KeyError):
+        raise ConfigurationError(f"{path}: expected '{PARAMS_FILE_NODE}: ros__parameters: ...'") from None
+    return EskfConfig.from_parameters(parameters, str(path))
+
+
+def run_estimator(flight: Flight, estimator: UwbImuEstimator, output_rate_hz: float) -> Trajectory:
+    """Feed IMU and TDOA in stamp order; sample the estimate at `output_rate_hz`."""
+    imu, tdoa = flight.imu, flight.tdoa
+    stamps = np.concatenate([imu[:, 0], tdoa[:, 0]])
+    # Stable sort: at equal stamps the IMU sample (listed first) propagates before the update.
+    order = np.argsort(stamps, kind="stable").tolist()
+    n_imu = len(imu)
+    imu_rows, tdoa_rows = imu.tolist(), tdoa.tolist()
+    period_s = 1.0 / output_rate_hz
+    next_output_s = -math.inf
+    times, states, covariances, rates = [], [], [], []
+    process_imu, process_tdoa, filt = estimator.process_imu, estimator.process_tdoa, estimator.filter
+    for index in order:
+        if index < n_imu:
+            t, ax, ay, az, wx, wy, wz = imu_rows[index]
+            process_imu(t, (ax, ay, az), (wx, wy, wz))
+            if t >= next_output_s and estimator.phase is Phase.TRACKING:
+                next_output_s = t + period_s
+                times.append(t)
+                states.append((*filt.position_m, *filt.velocity_m_s, *filt.quaternion,
+                               *filt.accel_bias_m_s2, *filt.gyro_bias_rad_s))
+                covariances.append(filt.covariance.copy())
+                bias = filt.gyro_bias_rad_s
+                rates.append((wx - bias[0], wy - bias[1], wz - bias[2]))
+        else:
+            t, anchor_a, anchor_b, distance_diff, variance = tdoa_rows[index - n_imu]
+            process_tdoa(t, int(anchor_a), int(anchor_b), distance_diff, variance)
+    return Trajectory(np.array(times), np.array(states).reshape(-1, 16),
+                      np.array(covariances).reshape(-1, 15, 15), np.array(rates).reshape(-1, 3))
+
+
+def build_report(flight: Flight, estimator: UwbImuEstimator, trajectory: Trajectory, wall_time_s: float) -> dict:
+    counters = estimator.counters
+    duration_s = _duration_s(flight)
+    pairs = sorted(set(counters.pair_accepted) | set(counters.pair_rejected))
+    report = {
+        "estimate_topic": ESTIMATE_TOPIC,
+        "innovation_topic": INNOVATION_TOPIC,
+        "n_imu": counters.imu,
+        "n_tdoa": counters.tdoa,
+        "n_tdoa_accepted": counters.tdoa_accepted,
+        "n_tdoa_rejected": counters.tdoa_rejected,
+        "n_estimates": len(trajectory.time_s),
+        "initialised_at_s": estimator.initialised_at_s,
+        "skipped": {
+            "imu_non_finite": counters.imu_non_finite,
+            "imu_duplicate_stamp": counters.imu_duplicate_stamp,
+            "imu_backwards_stamp": counters.imu_backwards_stamp,
+            "tdoa_non_finite": counters.tdoa_non_finite,
+            "tdoa_same_anchor": counters.tdoa_same_anchor,
+            "tdoa_stale": counters.tdoa_stale,
+            "tdoa_before_tracking": counters.tdoa_before_tracking,
+            "tdoa_unknown_anchor": {str(anchor): n for anchor, n in sorted(counters.tdoa_unknown_anchor.items())},
+        },
+        "imu_gaps": counters.imu_gaps,
+        "imu_time_jumps": counters.imu_time_jumps,
+        "pairs": {f"{a}-{b}": {"accepted": counters.pair_accepted[(a, b)], "rejected": counters.pair_rejected[(a, b)]}
+                  for a, b in pairs},
+        "recovery_events": [asdict(event) for event in estimator.recoveries],
+        "nis": _nis_stats(estimator),
+        "duration_s": duration_s,
+        "wall_time_s": wall_time_s,
+        "realtime_factor": duration_s / wall_time_s if wall_time_s > 0 else None,
+    }
+    if flight.truth is not None and len(trajectory.time_s):
+        report.update(evaluate(trajectory.time_s, trajectory.state[:, :3], trajectory.covariance[:, :3, :3],
+                               flight.truth))
+    return report
+
+
+def _nis_stats(estimator: UwbImuEstimator) -> dict:
+    if not estimator.innovations:
+        return {"mean": None, "median": None}
+    nis = np.array([i.innovation_m ** 2 / i.innovation_variance_m2 for i in estimator.innovations])
+    return {"mean": float(nis.mean()), "median": float(np.median(nis)), "dof": 1}
+
+
+def _duration_s(flight: Flight) -> float:
+    stamps = [array[:, 0] for array in (flight.imu, flight.tdoa) if len(array)]
+    if not stamps:
+        return 0.0
+    finite = np.concatenate(stamps)
+    finite = finite[np.isfinite(finite)]
+    return float(finite.max() - finite.min()) if finite.size else 0.0
+
+
+def replay(bags: list[pathlib.Path], anchors: AnchorConstellation, config: EskfConfig, layout,
+           output: pathlib.Path | None, output_rate_hz: float, child_frame_id: str) -> tuple[dict, Trajectory, Flight]:
+    """Read, estimate, and write the output bag; the report's wall time covers all three."""
+    start = time.perf_counter()
+    flight = read_flight(bags, layout)
+    estimator = UwbImuEstimator(config, anchors)
+    trajectory = run_estimator(flight, estimator, output_rate_hz)
+    if output is not None:
+        write_estimate_bag(output, trajectory, estimator.innovations, anchors.frame_id, child_frame_id,
+                           ESTIMATE_TOPIC, INNOVATION_TOPIC)
+    report = build_report(flight, estimator, trajectory, time.perf_counter() - start)
+    return report, trajectory, flight
+
+
+def parse_arguments(argv: list[str] | None) -> argparse.Namespace:
+    parser = argparse.ArgumentParser(prog="replay", description=__doc__.split("\n\n")[0])
+    parser.add_argument("bags", nargs="+", type=pathlib.Path, metavar="BAG")
+    parser.add_argument("--anchors", required=True, type=pathlib.Path, help="anchor constellation YAML")
+    parser.add_argument("--params", type=pathlib.Path, help="ROS params file with eskf_node parameters")
+    parser.add_argument("--profile", choices=("util", "project"), default="project",
+                        help="util: /tdoa_data cf_msgs/Tdoa, /imu_data in g and deg/s, /pose_data truth")
+    parser.add_argument("--tdoa-topic", default="/uwb/tdoa", help="project profile: uwb_tdoa_msgs/Tdoa topic")
+    parser.add_argument("--imu-topic", default="/imu/data", help="project profile: SI sensor_msgs/Imu topic")
+    parser.add_argument("--truth-topic", help="project profile: optional PoseStamped/PoseWithCovarianceStamped")
+    parser.add_argument("--output", required=True, type=pathlib.Path, help="output ROS 2 bag directory (MCAP)")
+    parser.add_argument("--report", required=True, type=pathlib.Path, help="JSON report path")
+    parser.add_argument("--plot", type=pathlib.Path, help="PNG: trajectory over the anchors, error with ±3σ")
+    parser.add_argument("--output-rate-hz", type=float, default=100.0, help="estimate rate in the output bag")
+    parser.add_argument("--child-frame-id", default="base_link")
+    return parser.parse_args(argv)
+
+
+def main(argv: list[str] | None = None) -> int:
+    arguments = parse_arguments(argv)
+    if arguments.profile == "util":
+        layout = UTIL_LAYOUT
+    else:
+        layout = project_layout(arguments.tdoa_topic, arguments.imu_topic, arguments.truth_topic)
+    if not (arguments.output_rate_hz > 0 and math.isfinite(arguments.output_rate_hz)):
+        print("replay: --output-rate-hz must be > 0", file=sys.stderr)
+        return 2
+    if arguments.output.exists():
+        print(f"replay: output {arguments.output} exists; choose a new directory", file=sys.stderr)
+        return 2
+    try:
+        anchors = load_anchors(arguments.anchors)
+        config = load_config(arguments.params)
+        report, trajectory, flight = replay(arguments.bags, anchors, config, layout, arguments.output,
+                                            arguments.output_rate_hz, arguments.child_frame_id)
+    except (ConfigurationError, BagError) as error:
+        print(f"replay: {error}", file=sys.stderr)
+        return 2
+    arguments.report.parent.mkdir(parents=True, exist_ok=True)
+    arguments.report.write_text(json.dumps(report, indent=2) + "\n")
+    if arguments.plot is not None:
+        from uwb_eskf.plot import plot_replay
+
+        plot_replay(arguments.plot, trajectory.time_s, trajectory.state[:, :3], trajectory.covariance[:, :3, :3],
+                    flight.truth, anchors)
+    _print_summary(report)
+    return 0
+
+
+def _print_summary(report: dict) -> None:
+    unknown = report["skipped"]["tdoa_unknown_anchor"]
+    if unknown:
+        print(f"replay: skipped TDOA with anchors absent from the anchors file: {unknown}", file=sys.stderr)
+    keys = ("n_imu", "n_tdoa", "n_tdoa_rejected", "rmse_m", "rmse_motion_m", "p95_error_m", "diverged",
+            "wall_time_s", "realtime_factor")
+    print(" ".join(f"{key}={report[key]:.3f}" if isinstance(report.get(key), float) else f"{key}={report.get(key)}"
+                   for key in keys))
+    print(f"recovery events: {len(report['recovery_events'])}")
+
+
+if __name__ == "__main__":
+    sys.exit(main())
