@@ -43,6 +43,9 @@ def test_evaluate_answers_with_bounds_and_a_heatmap(placement_node, ros_probe, u
     grid = response.heatmap_grid
     assert len(grid.values) == grid.rows * grid.columns > 0
     assert grid.header.frame_id == "map"
+    markers = ros_probe.collect(MarkerArray, "placement_markers", LATCHED, count=1, timeout_s=10)[0]
+    cells = next(marker for marker in markers.markers if marker.ns == "rmse_heatmap")
+    assert len(cells.points) == len(cells.colors) == sum(math.isfinite(v) for v in grid.values)
 
 
 def test_optimize_answers_and_publishes_markers(placement_node, ros_probe):

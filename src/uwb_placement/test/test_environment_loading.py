@@ -101,3 +101,10 @@ def test_file_round_trip_through_yaml(tmp_path):
     path = tmp_path / "room.yaml"
     path.write_text(yaml.safe_dump(minimal_document()))
     assert load_environment(path).source == str(path)
+
+
+def test_wall_mounting_line_of_zero_length_is_refused():
+    document = minimal_document(mounting=[{"name": "dot", "kind": "wall", "from": [1, 1], "to": [1, 1], "z": [0, 1],
+                                           "spacing_m": 0.5, "clearance_m": 0.1}])
+    with pytest.raises(EnvironmentFileError, match=r"mounting\[0\] \(dot\): 'from' and 'to' are the same point"):
+        parse_environment(document, "test.yaml")

@@ -60,11 +60,14 @@ class Room:
 
 @dataclass(frozen=True)
 class MountingSurface:
-    """Where anchors may go; `room` for room_walls/ceiling, `start_xy_m`/`end_xy_m` for wall."""
+    """Where anchors may go; `room` for room_walls/ceiling, `start_xy_m`/`end_xy_m` for wall.
+
+    A ceiling has no z range: its candidates sit `clearance_m` below the room's top.
+    """
 
     name: str
     kind: str
-    z_range_m: tuple[float, float]
+    z_range_m: tuple[float, float] | None
     spacing_m: float
     clearance_m: float
     room: str | None = None
@@ -249,6 +252,8 @@ def _parse_mounting(entry: object, where: str, room_names: set[str]) -> Mounting
     name = _string(fields["name"], f"{where}: name")
     if kind == "wall":
         start, end = _vector(fields.get("from"), f"{where}: from", 2), _vector(fields.get("to"), f"{where}: to", 2)
+        if start == end:
+            raise EnvironmentFileError(f"{where}: 'from' and 'to' are the same point")
         return MountingSurface(name, kind, _range(fields.get("z"), f"{where}: z"), spacing, clearance,
                                start_xy_m=start, end_xy_m=end)
     room = _string(fields.get("room"), f"{where}: room")
@@ -257,7 +262,7 @@ def _parse_mounting(entry: object, where: str, room_names: set[str]) -> Mounting
     if kind == "ceiling":
         if "z" in fields:
             raise EnvironmentFileError(f"{where}: a ceiling has no z range (it is the room's top minus clearance_m)")
-        return MountingSurface(name, kind, (math.nan, math.nan), spacing, clearance, room=room)
+        return MountingSurface(name, kind, None, spacing, clearance, room=room)
     return MountingSurface(name, kind, _range(fields.get("z"), f"{where}: z"), spacing, clearance, room=room)
 
 

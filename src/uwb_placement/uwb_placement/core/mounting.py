@@ -62,7 +62,7 @@ def _ceiling_candidates(environment: Environment, surface: MountingSurface) -> n
 
 def _wall_line_candidates(surface: MountingSurface) -> np.ndarray:
     start, end = np.array(surface.start_xy_m), np.array(surface.end_xy_m)
-    fractions = _levels(0.0, 1.0, surface.spacing_m / max(np.linalg.norm(end - start), 1e-9))
+    fractions = _levels(0.0, 1.0, surface.spacing_m / np.linalg.norm(end - start))
     heights = _levels(*surface.z_range_m, surface.spacing_m)
     return np.array([(*(start + f * (end - start)), z) for f in fractions for z in heights])
 
@@ -89,7 +89,7 @@ def mounting_candidates(environment: Environment) -> np.ndarray:
 
 def corner_midpoint_layout(environment: Environment, candidates_m: np.ndarray, count: int) -> np.ndarray:
     """Candidate rows of the trivial layout: room corners and side midpoints, heights alternating."""
-    heights = [surface.z_range_m for surface in environment.mounting if surface.kind != "ceiling"]
+    heights = [surface.z_range_m for surface in environment.mounting if surface.z_range_m is not None]
     z_low = min((low for low, _ in heights), default=float(candidates_m[:, 2].min()))
     z_high = max((high for _, high in heights), default=float(candidates_m[:, 2].max()))
     corners, midpoints = [], []

@@ -152,21 +152,19 @@ class PlacementResult:
     candidates: int = 0
 
 
-def coordinate_descent(model: PlacementModel, layout: np.ndarray, pairs: np.ndarray, settings: OptimiserSettings,
-                       progress: Progress | None = None) -> tuple[np.ndarray, float]:
+def coordinate_descent(model: PlacementModel, layout: np.ndarray, pairs: np.ndarray,
+                       settings: OptimiserSettings) -> tuple[np.ndarray, float]:
     """BCM from `layout` (candidate rows); returns the improved layout and its 𝓜."""
     layout = layout.copy()
     current = model.objective(layout, pairs)
     all_candidates = np.arange(len(model.candidates_m))[:, None]
-    for sweep in range(settings.max_sweeps):
+    for _sweep in range(settings.max_sweeps):
         at_sweep_start = current
         for anchor in range(len(layout)):
             scores = model.score_variants(layout, pairs, [anchor], all_candidates)
             best = int(np.argmin(scores))
             if scores[best] < current:
                 layout[anchor], current = best, float(scores[best])
-        if progress:
-            progress(f"  sweep {sweep + 1}: mean bound {current:.4f} m")
         if at_sweep_start - current < settings.tolerance_m:
             break
     return layout, current
@@ -210,7 +208,7 @@ def optimise_placement(environment: Environment, samples_m: np.ndarray, settings
         for number, start in enumerate(starts):
             if progress:
                 progress(f"{count} anchors / {len(pairs)} pairs, start {number + 1} of {len(starts)}")
-            layout, objective = coordinate_descent(model, start, pairs, settings, progress)
+            layout, objective = coordinate_descent(model, start, pairs, settings)
             if objective < best_objective:
                 best_layout, best_objective = layout, objective
         baseline_objective = model.objective(baseline, pairs)
