@@ -76,3 +76,11 @@ def test_link_keeps_retrying_until_the_port_appears(tmp_path, link_to):
         wait_for(lambda: link.stats.connected)
     finally:
         device.close()
+
+
+def test_second_reader_of_the_same_port_is_refused(device, link_to):
+    first = link_to(device.link_path, bytearray())
+    wait_for(lambda: first.stats.connected)
+    second = link_to(device.link_path, bytearray())
+    wait_for(lambda: "Could not exclusively lock" in second.stats.last_error)
+    assert not second.stats.connected

@@ -83,7 +83,8 @@ class SerialLink:
 
     def _open(self) -> serial.Serial | None:
         try:
-            device = serial.Serial(self.port, timeout=self._read_timeout_s)
+            # Exclusive: a second reader would steal bytes from this one and cut frames.
+            device = serial.Serial(self.port, timeout=self._read_timeout_s, exclusive=True)
         except (serial.SerialException, OSError) as error:
             self.stats.last_error = f"open {self.port}: {error}"
             return None

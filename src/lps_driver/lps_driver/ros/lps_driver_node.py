@@ -100,9 +100,9 @@ def to_diagnostic_status(report: StatusReport, hardware_id: str) -> DiagnosticSt
 
 
 class LpsDriverNode(LifecycleNode):
-    def __init__(self, open_i2c_bus=None) -> None:
-        """`open_i2c_bus(bus_number)` returns an smbus2-like bus; smbus2.SMBus unless a test gives another."""
-        super().__init__("lps_driver_node")
+    def __init__(self, open_i2c_bus=None, **node_options) -> None:
+        """`open_i2c_bus(bus_number)` returns an smbus2-like bus: smbus2.SMBus unless a test gives another."""
+        super().__init__("lps_driver_node", **node_options)
         self._parameters = declare_parameters(self, PARAMETERS)
         self._open_i2c_bus = open_i2c_bus or SMBus
         self._streaming = False

@@ -1,0 +1,63 @@
+"""lps_driver_node publishes the LSM9DS1 as sensor_msgs/Imu in SI units with covariances (register model on I2C)."""
+
+import math
+
+import pytest
+import rclpy
+from rclpy.context import Context
+from rclpy.executors import SingleThreadedExecutor
+from rclpy.parameter import Parameter
+from rclpy.qos import qos_profile_sensor_data
+from sensor_msgs.msg import Imu
+
+from lps_driver.emulator.lsm9ds1_model import Lsm9ds1RegisterModel
+from lps_driver.ros.lps_driver_node import LpsDriverNode
+
+
+@pytest.fixture
+def imu_messages(tmp_path):
+    """The first 50 Imu messages of a driver whose I2C bus is the register model."""
+    context = Context()
+    rclpy.init(context=context)
+    model = Lsm9ds1RegisterModel()
+    model.set_motion((0.1, -0.2, 9.81), (0.01, 0.02, math.radians(30)))
+    node = LpsDriverNode(
+        open_i2c_bus=lambda bus: model, context=context,
+        parameter_overrides=[Parameter("port", value=str(tmp_path / "no_device")),
+                             Parameter("imu_accel_range_g", value=2), Parameter("imu_rate_hz", value=238.0)])
+    executor = SingleThreadedExecutor(context=context)
+    executor.add_node(node)
+    received = []
+    node.create_subscription(Imu, "imu", received.append, qos_profile_sensor_data)
+    try:
+        deadline = 200
+        while len(received) < 50 and deadline:
+            executor.spin_once(timeout_sec=0.05)
+            deadline -= 1
+        yield received
+    finally:
+        executor.shutdown()
+        node.destroy_node()
+        rclpy.try_shutdown(context=context)
+
+
+def test_imu_is_in_si_units(imu_messages):
+    message = imu_messages[-1]
+    assert (message.linear_acceleration.x, message.linear_acceleration.z) == pytest.approx((0.1, 9.81), abs=0.001)
+    assert message.angular_velocity.z == pytest.approx(math.radians(30), abs=0.001)
+    assert message.header.frame_id == "imu_link"
+
+
+def test_imu_has_no_orientation_and_diagonal_covariances(imu_messages):
+    message = imu_messages[0]
+    assert message.orientation_covariance[0] == -1.0
+    accel, gyro = message.linear_acceleration_covariance, message.angular_velocity_covariance
+    assert accel[0] == accel[4] == accel[8] == pytest.approx(0.02**2, rel=0.01)
+    assert gyro[0] == pytest.approx(0.002**2, rel=0.01)
+    assert accel[1] == gyro[1] == 0.0
+
+
+def test_imu_rate_follows_the_configured_data_rate(imu_messages):
+    stamps = [m.header.stamp.sec + m.header.stamp.nanosec * 1e-9 for m in imu_messages]
+    rate_hz = (len(stamps) - 1) / (stamps[-1] - stamps[0])
+    assert 150 < rate_hz < 260  # 238 Hz, on a shared CI machine
