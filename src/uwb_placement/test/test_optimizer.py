@@ -74,3 +74,13 @@ def test_progress_is_reported(util_arena):
 def test_max_anchors_below_four_pairs_is_refused():
     with pytest.raises(ValueError, match="below the minimum of 8 anchors"):
         OptimiserSettings(pair_kind="disjoint", max_anchors=6)
+
+
+@pytest.mark.parametrize(
+    ("settings", "message"),
+    [({"target_rmse_m": 0.0}, "target_rmse_m must be > 0"), ({"max_anchors": 300}, "exceeds the 256 anchor ids"),
+     ({"restarts": -1}, "restarts must be ≥ 0"), ({"pair_kind": "0-1"}, "pair kind must be one of")],
+)
+def test_unusable_settings_are_refused_with_a_reason(settings, message):
+    with pytest.raises(ValueError, match=message):
+        OptimiserSettings(**settings)

@@ -42,6 +42,7 @@ from uwb_placement.core.mounting import corner_midpoint_layout, mounting_candida
 from uwb_placement.core.pairs import PAIR_SET_KINDS, pair_indices, pairs_for
 
 MINIMUM_PAIRS = 4
+MAX_ANCHORS = 256  # anchor ids are uint8
 # Work arrays of one vectorised scoring call stay below this many float64 values.
 _CHUNK_VALUES = 3_000_000
 
@@ -67,6 +68,13 @@ class OptimiserSettings:
             raise ValueError(
                 f"pair kind must be one of {', '.join(PAIR_SET_KINDS)} to optimise, got {self.pair_kind!r}"
             )
+        for name in ("sigma_m", "target_rmse_m", "cap_m"):
+            if not getattr(self, name) > 0:
+                raise ValueError(f"{name} must be > 0, got {getattr(self, name)}")
+        if self.restarts < 0 or self.max_sweeps < 1 or self.new_anchor_samples < 1:
+            raise ValueError("restarts must be ≥ 0, max_sweeps and new_anchor_samples ≥ 1")
+        if self.max_anchors > MAX_ANCHORS:
+            raise ValueError(f"max_anchors {self.max_anchors} exceeds the {MAX_ANCHORS} anchor ids (uint8)")
         if self.first_count() > self.max_anchors:
             raise ValueError(f"max_anchors {self.max_anchors} is below the minimum of {self.first_count()} anchors "
                              f"({MINIMUM_PAIRS} {self.pair_kind} pairs)")
