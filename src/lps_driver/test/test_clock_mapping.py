@@ -37,3 +37,34 @@ def test_reset_forgets_the_old_sniffer_session():
     clock.add(10_000, 5.0)
     clock.reset()
     assert not clock.ready
+
+
+def feed_regular(clock, start_tick: int, host_start_s: float, frames: int, latency_s: float = 0.001) -> None:
+    for k in range(frames):
+        clock.add(start_tick + round(k / 400.0 * TICK_FREQUENCY_HZ), host_start_s + k / 400.0 + latency_s)
+
+
+def test_one_wild_timestamp_leaves_the_mapping_alone():
+    clock = SnifferToHostClock()
+    feed_regular(clock, 10**12, 100.0, 2000)
+    before = clock.host_time_s(10**12)
+    clock.add(10**12 + round(1e4 * TICK_FREQUENCY_HZ), 105.0)  # a bogus frame claiming 10,000 s later
+    assert clock.host_time_s(10**12) == before
+    assert clock.ignored_readings == 1
+
+
+def test_sniffer_clock_restart_is_followed_after_a_few_frames():
+    clock = SnifferToHostClock()
+    feed_regular(clock, 10**12, 100.0, 2000)  # 5 s
+    feed_regular(clock, 0, 105.0, 10)  # the sniffer restarted from zero
+    assert clock.restarts == 1
+    assert abs(clock.host_time_s(round(0.02 * TICK_FREQUENCY_HZ)) - 105.021) < 0.001
+
+
+def test_a_stalled_host_reading_a_backlog_does_not_bend_the_rate():
+    clock = SnifferToHostClock()
+    for k in range(12000):  # 30 s; every 3 s the host stalls 0.4 s and then reads the backlog at once
+        arrival_s = k / 400.0
+        read_s = arrival_s + 0.001 if arrival_s % 3.0 > 0.4 else arrival_s - arrival_s % 3.0 + 0.401
+        clock.add(round(arrival_s * TICK_FREQUENCY_HZ * (1 + 20e-6)), 1000.0 + read_s)
+    assert abs(clock.drift_ppm - 20.0) < 0.5

@@ -1,5 +1,10 @@
 """The pipeline stamps TDOA with arrival times, learns anchor positions from LPP and reports its health."""
 
+import math
+
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+
 from lps_driver.core.sniffer_pipeline import SnifferPipeline
 from lps_driver.emulator.packets import encode_frame, encode_lpp_position
 
@@ -69,3 +74,35 @@ def test_restart_drops_the_partial_frame_and_the_old_clock(make_world):
     # A new session: the first packets of each anchor give no TDOA until its clock is learnt again.
     assert feed_world(pipeline, make_world("tdoa2", seed=5), 0.02) == []
     assert pipeline.health(HOST_EPOCH_S + 2.0).bytes_skipped >= 3
+
+
+_STREAMS = {}
+
+
+def recorded_stream(make_world, protocol: str) -> bytes:
+    if protocol not in _STREAMS:
+        _STREAMS[protocol] = b"".join(r.sniffer_frame() for r in make_world(protocol, seed=8).receptions(0.3))
+    return _STREAMS[protocol]
+
+
+@settings(max_examples=150, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
+@given(protocol=st.sampled_from(["tdoa2", "tdoa3"]),
+       corruptions=st.lists(st.tuples(st.integers(0, 10**6), st.integers(0, 255), st.sampled_from("xdi")),
+                            max_size=30),
+       chunk_size=st.integers(1, 700), host_times=st.lists(st.floats(-1e9, 1e10), min_size=1, max_size=5))
+def test_corrupted_streams_and_erratic_host_clocks_never_raise(make_world, protocol, corruptions, chunk_size,
+                                                                host_times):
+    stream = bytearray(recorded_stream(make_world, protocol))
+    for position, value, kind in corruptions:  # flip a byte, drop one, insert one
+        position %= len(stream)
+        if kind == "x":
+            stream[position] = value
+        elif kind == "d":
+            del stream[position]
+        else:
+            stream.insert(position, value)
+    pipeline = SnifferPipeline()
+    for index, start in enumerate(range(0, len(stream), chunk_size)):
+        for measurement in pipeline.feed(bytes(stream[start:start + chunk_size]), host_times[index % len(host_times)]):
+            assert math.isfinite(measurement.distance_diff_m) and math.isfinite(measurement.host_time_s)
+    pipeline.health(0.0)

@@ -2,10 +2,10 @@
 
 `SnifferClockUnwrapper` turns the wrapping 40-bit RX timestamps into an unbounded tick
 count. `SnifferToHostClock` fits host_time = offset + ticks / rate through the *earliest*
-host reading of each interval (a lower envelope), because a frame is read some time after
-it arrived but never before: the fit then says when a packet reached the sniffer, not
-when the host got around to reading it. The rate is refitted over a sliding window so
-crystal drift (tens of ppm, changing with temperature) is tracked.
+host readings (a lower envelope), because a frame is read some time after it arrived but
+never before: the fit then says when a packet reached the sniffer, not when the host got
+around to reading it. The rate is refitted over a sliding window so crystal drift (tens
+of ppm, changing with temperature) is tracked.
 """
 
 from __future__ import annotations
@@ -38,13 +38,28 @@ class SnifferClockUnwrapper:
 
 
 class SnifferToHostClock:
-    def __init__(self, bucket_s: float = 0.5, window_s: float = 30.0, max_offset_ppm: float = 200.0) -> None:
+    """Lower-envelope fit of host time against sniffer ticks.
+
+    The rate is the slope between the least delayed reading of the older half of the window
+    and that of the newer half: late readings (a busy host, a backlog) never take part. A
+    reading that disagrees with the fit by more than `max_jump_s` is ignored as a bogus
+    timestamp, unless `jump_confirmations` in a row do: then the sniffer's clock really
+    jumped (it restarted) and the fit starts again.
+    """
+
+    def __init__(self, bucket_s: float = 0.5, window_s: float = 30.0, max_offset_ppm: float = 200.0,
+                 max_jump_s: float = 0.5, jump_confirmations: int = 5) -> None:
         self._bucket_ticks = bucket_s * TICK_FREQUENCY_HZ
-        self._max_buckets = max(3, round(window_s / bucket_s))
+        self._max_buckets = max(4, round(window_s / bucket_s))
         self._max_rate_error = max_offset_ppm * 1e-6
+        self._max_jump_s = max_jump_s
+        self._jump_confirmations = jump_confirmations
         self._minima: deque[tuple[int, float]] = deque()  # per bucket: (ticks, host s) of the least delayed
         self._rate_hz = TICK_FREQUENCY_HZ
         self._origin: tuple[int, float] | None = None  # the least delayed reading: a point on the line
+        self._jumps_in_a_row = 0
+        self.ignored_readings = 0
+        self.restarts = 0
 
     @property
     def ready(self) -> bool:
@@ -59,9 +74,18 @@ class SnifferToHostClock:
         self._minima.clear()
         self._rate_hz = TICK_FREQUENCY_HZ
         self._origin = None
+        self._jumps_in_a_row = 0
 
     def add(self, ticks: int, host_time_s: float) -> None:
         """One observation: the frame stamped `ticks` had arrived by `host_time_s`."""
+        if self._origin is not None and abs(host_time_s - self.host_time_s(ticks)) > self._max_jump_s:
+            self._jumps_in_a_row += 1
+            if self._jumps_in_a_row < self._jump_confirmations:
+                self.ignored_readings += 1
+                return
+            self.reset()
+            self.restarts += 1
+        self._jumps_in_a_row = 0
         if self._minima and ticks // self._bucket_ticks == self._minima[-1][0] // self._bucket_ticks:
             if self._delay(ticks, host_time_s) >= self._delay(*self._minima[-1]):
                 return
@@ -84,18 +108,14 @@ class SnifferToHostClock:
         return host_time_s - ticks / self._rate_hz
 
     def _fit_rate(self) -> None:
-        # Least squares through the closed buckets' minima (the open one may still improve),
-        # relative to the first point so the numbers stay small.
-        closed = list(self._minima)[:-1]
-        if len(closed) < 3:
+        closed = list(self._minima)[:-1]  # the newest bucket may still improve
+        if len(closed) < 4:
             return
-        ticks0, host0 = closed[0]
-        xs = [(ticks - ticks0) / TICK_FREQUENCY_HZ for ticks, _ in closed]
-        ys = [host - host0 for _, host in closed]
-        mean_x, mean_y = sum(xs) / len(xs), sum(ys) / len(ys)
-        sxx = sum((x - mean_x) ** 2 for x in xs)
-        if sxx <= 0.0:
+        half = len(closed) // 2
+        older = min(closed[:half], key=lambda point: self._delay(*point))
+        newer = min(closed[half:], key=lambda point: self._delay(*point))
+        if newer[1] <= older[1]:
             return
-        slope = sum((x - mean_x) * (y - mean_y) for x, y in zip(xs, ys, strict=True)) / sxx  # host s per nominal s
-        if abs(1.0 / slope - 1.0) <= self._max_rate_error:
-            self._rate_hz = TICK_FREQUENCY_HZ / slope
+        rate_hz = (newer[0] - older[0]) / (newer[1] - older[1])
+        if abs(rate_hz / TICK_FREQUENCY_HZ - 1.0) <= self._max_rate_error:
+            self._rate_hz = rate_hz
