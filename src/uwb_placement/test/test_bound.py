@@ -5,6 +5,7 @@ import numpy as np
 import pytest
 
 from uwb_placement.core.bound import (
+    PACKED_INDEX,
     bound_from_information,
     evaluate_bound,
     information,
@@ -48,9 +49,12 @@ def test_closed_form_inverse_matches_numpy(util_arena):
     points = np.random.default_rng(0).uniform((-2, -3, 0.5), (3, 3, 2.5), (50, 3))
     rows = pair_rows(unit_vectors(points, CUBE_ANCHORS_M), tag_link_stats(util_arena, points, CUBE_ANCHORS_M),
                      anchor_link_stats(util_arena, CUBE_ANCHORS_M), ALL_PAIRS, SIGMA_M)
-    fisher, _ = information(rows)
+    packed, _ = information(rows)
+    fisher = np.empty((50, 3, 3))
+    for value, (a, b) in zip(packed, PACKED_INDEX, strict=True):
+        fisher[:, a, b] = fisher[:, b, a] = value
     expected = np.sqrt(np.trace(np.linalg.inv(fisher), axis1=1, axis2=2))
-    assert bound_from_information(fisher, np.zeros((50, 3))).rmse_m == pytest.approx(expected, rel=1e-9)
+    assert bound_from_information(packed, np.zeros((3, 50))).rmse_m == pytest.approx(expected, rel=1e-9)
 
 
 @pytest.mark.parametrize("point_m", [(0.5, -0.25, 1.5), (-1.5, 2.0, 1.0), (2.5, -2.5, 2.2)])

@@ -15,7 +15,8 @@ are blocked are dropped. With weights w = 1/σ_ij²:
 - A point is unobservable when J is (numerically) singular: fewer than three usable rows
   or coplanar gradients. Its bound is reported as infinite.
 
-The 3×3 inverse is in closed form (cofactors / determinant) over all points at once.
+The 3×3 inverse is in closed form (cofactors / determinant) over all points at once, on
+J's six distinct entries.
 """
 
 from __future__ import annotations
@@ -29,6 +30,8 @@ from uwb_placement.core.links import LinkStats, anchor_link_stats, tag_link_stat
 
 # J is treated as singular when det(J) / (Tr J / 3)³ falls below this (≈ condition number 1e8).
 SINGULAR_RELATIVE_DETERMINANT = 1e-8
+# Entries of the symmetric J kept by `information`, in order.
+PACKED_INDEX = ((0, 0), (0, 1), (0, 2), (1, 1), (1, 2), (2, 2))
 
 
 @dataclass(frozen=True)
@@ -73,28 +76,33 @@ def pair_rows(units: np.ndarray, tag: LinkStats, anchor: LinkStats, pairs: np.nd
 
 
 def information(rows: PairRows) -> tuple[np.ndarray, np.ndarray]:
-    """J = Σ w h hᵀ (..., 3, 3) and g = Σ w h δ (..., 3), summed over the pair axis."""
-    weighted = rows.gradients * rows.weights_per_m2[..., None]
-    fisher = np.einsum("...ma,...mb->...ab", weighted, rows.gradients)
-    bias_projection = np.einsum("...ma,...m->...a", weighted, rows.bias_m)
-    return fisher, bias_projection
+    """J = Σ w h hᵀ and g = Σ w h δ, summed over the pair axis.
+
+    J is packed as its upper triangle (6, ...) = (J00, J01, J02, J11, J12, J22) and g as
+    (3, ...): one contiguous array per component keeps the element-wise algebra fast.
+    """
+    gradients = np.moveaxis(rows.gradients, -1, 0)
+    weighted_bias = rows.weights_per_m2 * rows.bias_m
+    fisher = np.stack([(gradients[a] * gradients[b] * rows.weights_per_m2).sum(axis=-1) for a, b in PACKED_INDEX])
+    projection = np.stack([(gradients[a] * weighted_bias).sum(axis=-1) for a in range(3)])
+    return fisher, projection
 
 
-def bound_from_information(fisher: np.ndarray, bias_projection: np.ndarray) -> BoundResult:
-    """√(Tr J⁻¹ + ‖J⁻¹ g‖²) for arrays of symmetric J (..., 3, 3) and g (..., 3)."""
-    a, b, c = fisher[..., 0, 0], fisher[..., 0, 1], fisher[..., 0, 2]
-    d, e, f = fisher[..., 1, 1], fisher[..., 1, 2], fisher[..., 2, 2]
-    cofactors = (d * f - e * e, c * e - b * f, b * e - c * d, a * f - c * c, b * c - a * e, a * d - b * b)
-    c00, c01, c02, c11, c12, c22 = cofactors
+def bound_from_information(fisher: np.ndarray, projection: np.ndarray) -> BoundResult:
+    """√(Tr J⁻¹ + ‖J⁻¹ g‖²) for packed J (6, ...) and g (3, ...) (see `information`)."""
+    a, b, c, d, e, f = fisher
+    c00, c01, c02 = d * f - e * e, c * e - b * f, b * e - c * d
+    c11, c12, c22 = a * f - c * c, b * c - a * e, a * d - b * b
     determinant = a * c00 + b * c01 + c * c02
     scale = ((a + d + f) / 3.0) ** 3
     observable = determinant > SINGULAR_RELATIVE_DETERMINANT * np.maximum(scale, 1e-300)
-    safe_determinant = np.where(observable, determinant, 1.0)
-    trace_inverse = (c00 + c11 + c22) / safe_determinant
-    g0, g1, g2 = bias_projection[..., 0], bias_projection[..., 1], bias_projection[..., 2]
-    bias = np.stack((c00 * g0 + c01 * g1 + c02 * g2, c01 * g0 + c11 * g1 + c12 * g2,
-                     c02 * g0 + c12 * g1 + c22 * g2), axis=-1) / safe_determinant[..., None]
-    mse = trace_inverse + np.einsum("...a,...a->...", bias, bias)
+    inverse_determinant = 1.0 / np.where(observable, determinant, 1.0)
+    trace_inverse = (c00 + c11 + c22) * inverse_determinant
+    g0, g1, g2 = projection
+    bias = np.stack(((c00 * g0 + c01 * g1 + c02 * g2) * inverse_determinant,
+                     (c01 * g0 + c11 * g1 + c12 * g2) * inverse_determinant,
+                     (c02 * g0 + c12 * g1 + c22 * g2) * inverse_determinant), axis=-1)
+    mse = trace_inverse + (bias * bias).sum(axis=-1)
     return BoundResult(
         rmse_m=np.where(observable, np.sqrt(np.maximum(mse, 0.0)), np.inf),
         std_m=np.where(observable, np.sqrt(np.maximum(trace_inverse, 0.0)), np.inf),

@@ -132,7 +132,8 @@ class PlacementModel:
         for start in range(0, len(options), chunk):
             block = variants[start:start + chunk]
             fisher, projection = information(self.rows(block[:, moving_pairs]))
-            result = bound_from_information(fisher + fixed_fisher[:, None], projection + fixed_projection[:, None])
+            result = bound_from_information(fisher + fixed_fisher[:, :, None],
+                                            projection + fixed_projection[:, :, None])
             scores[start:start + chunk] = np.minimum(result.rmse_m, self.cap_m).mean(axis=0)
         sorted_variants = np.sort(variants, axis=1)
         scores[(np.diff(sorted_variants, axis=1) == 0).any(axis=1)] = np.inf
