@@ -15,8 +15,9 @@ from lifecycle_msgs.msg import Transition
 from lifecycle_msgs.srv import ChangeState
 from rclpy.qos import qos_profile_sensor_data
 
+from uwb_common.ros.qos import LATCHED
 from uwb_common.testing import executable_path
-from uwb_tdoa_msgs.msg import Tdoa
+from uwb_tdoa_msgs.msg import AnchorArray, Tdoa
 
 STAMP_MATCH_S = 0.005  # packets of one anchor are ≥ 15 ms apart: the nearest within 5 ms is the one
 
@@ -93,8 +94,10 @@ def errors_against_truth(messages, emulator: Emulator):
 @pytest.mark.parametrize("protocol", ["tdoa2", "tdoa3"])
 def test_published_tdoa_match_emulator_truth_within_1_cm_with_drifting_clocks(
         protocol, start_emulator, launch_node, ros_probe, config_dir):
-    # Anchor clocks within ±30 ppm and the sniffer at +15 ppm; boot text, garbage and cut frames too.
-    emulator = start_emulator("--protocol", protocol, "--anchor-ppm", "30", "--sniffer-ppm", "15",
+    # Anchor clocks within ±30 ppm drifting by up to 0.1 ppm/s, the sniffer at +15 ppm; boot
+    # text, garbage and cut frames too.
+    emulator = start_emulator("--protocol", protocol, "--anchor-ppm", "30", "--anchor-drift-ppm-per-s", "0.1",
+                              "--sniffer-ppm", "15",
                               "--garbage-probability", "0.01", "--cut-probability", "0.01", "--seed", "7")
     start_driver(launch_node, config_dir, emulator)
     messages = ros_probe.collect(Tdoa, "tdoa", qos_profile_sensor_data, count=800, timeout_s=30)
@@ -113,6 +116,21 @@ def test_stamps_give_the_arrival_time_not_the_read_time(start_emulator, launch_n
     time.sleep(0.1)
     stamp_errors_s = sorted(error for _, error in errors_against_truth(messages[100:], emulator))
     assert abs(stamp_errors_s[len(stamp_errors_s) // 2]) < 0.002  # median within 2 ms of the arrival
+
+
+def test_anchor_positions_announced_on_air_are_published_latched(start_emulator, launch_node, ros_probe, config_dir):
+    emulator = start_emulator("--protocol", "tdoa3")
+    start_driver(launch_node, config_dir, emulator, publish_anchor_positions="true")
+    scenario, _ = emulator.truth()
+    expected = {int(key): value for key, value in scenario["anchors"].items()}
+    arrays = []
+    subscription = ros_probe.node.create_subscription(AnchorArray, "anchors", arrays.append, LATCHED)
+    ros_probe.spin_until(lambda: arrays and len(arrays[-1].anchors) == len(expected), 15, "all 8 anchor positions")
+    ros_probe.node.destroy_subscription(subscription)
+    array = arrays[-1]
+    assert array.header.frame_id == "map"
+    for anchor in array.anchors:  # float32 on air
+        assert math.dist((anchor.position.x, anchor.position.y, anchor.position.z), expected[anchor.id]) < 1e-5
 
 
 def diagnostics_status(ros_probe, name: str, condition, timeout_s: float):

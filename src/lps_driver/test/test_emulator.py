@@ -9,6 +9,7 @@ import pytest
 from lps_driver.core.frames import FrameReader
 from lps_driver.core.packets import PacketDecoder
 from lps_driver.emulator.pty_device import PtyDevice
+from lps_driver.emulator.radio import DeviceClock
 from lps_driver.emulator.sniffer_node import BOOT_BANNER, SnifferNodeEmulator
 
 
@@ -69,3 +70,10 @@ def test_every_emitted_packet_decodes(make_world):
         (frame,) = FrameReader().feed(reception.sniffer_frame())
         assert decoder.decode(frame) is not None
     assert not decoder.stats.malformed
+
+
+def test_device_clock_inverts_its_drifting_time_base():
+    clock = DeviceClock(offset_ticks=123_456_789, offset_ppm=-17.0, drift_ppm_per_s=0.3)
+    for time_s in (0.0, 0.5, 10.0, 60.0):
+        assert abs(clock.time_s(clock.ticks(time_s)) - time_s) < 1e-12
+    assert clock.rate_ppm(10.0) == pytest.approx(-14.0)

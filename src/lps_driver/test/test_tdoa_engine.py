@@ -4,20 +4,22 @@ import math
 
 import pytest
 
-from lps_driver.core.dw1000 import ANCHOR_TIMESTAMP_MODULUS
+from lps_driver.core.clock_mapping import SnifferClockUnwrapper
+from lps_driver.core.dw1000 import ANCHOR_TIMESTAMP_MODULUS, TICK_FREQUENCY_HZ
 from lps_driver.core.frames import FrameReader
 from lps_driver.core.packets import TDOA3_TYPE, AnchorPacket, PacketDecoder, RemoteReport
 from lps_driver.core.tdoa_engine import TdoaEngine
+from lps_driver.emulator.radio import DeviceClock
 
 
 def run_engine(world, duration_s: float, engine: TdoaEngine | None = None):
     """(measurement, reception) pairs from feeding the world's frames through reader, decoder, engine."""
     engine = engine or TdoaEngine()
-    reader, decoder, results = FrameReader(), PacketDecoder(), []
+    reader, decoder, unwrapper, results = FrameReader(), PacketDecoder(), SnifferClockUnwrapper(), []
     for reception in world.receptions(duration_s):
         for frame in reader.feed(reception.sniffer_frame()):
             packet = decoder.decode(frame)
-            measurement = engine.process(packet, frame.rx_timestamp_ticks)
+            measurement = engine.process(packet, unwrapper.unwrap(frame.rx_timestamp_ticks))
             if measurement is not None:
                 results.append((measurement, reception))
     return engine, results
@@ -33,9 +35,19 @@ def rms_error_m(world, results) -> float:
 def test_distance_differences_match_truth_with_clocks_drifting_tens_of_ppm(make_world, protocol):
     # Anchors within ±30 ppm, the sniffer at +15 ppm: relative offsets up to 45 ppm. Three
     # seconds span 45 wraps of the anchors' 32-bit timestamps.
-    world = make_world(protocol, anchor_clock_ppm_limit=30.0, sniffer_clock_ppm=15.0, seed=4)
+    world = make_world(protocol, anchor_clock_ppm_limit=30.0, anchor_drift_ppm_per_s_limit=0.2,
+                       sniffer_clock_ppm=15.0, seed=4)
     _, results = run_engine(world, 3.0)
     assert len(results) > 900
+    assert rms_error_m(world, results) < 0.01
+
+
+def test_sniffer_40_bit_wrap_costs_no_measurement(make_world):
+    world = make_world("tdoa3", seed=9)
+    # The sniffer's 40-bit clock wraps one second into the run.
+    world.sniffer_clock = DeviceClock((1 << 40) - round(TICK_FREQUENCY_HZ), world.sniffer_clock.offset_ppm)
+    engine, results = run_engine(world, 2.0)
+    assert engine.rejections["clock correction not reliable yet"] == 16  # only each anchor's first two packets
     assert rms_error_m(world, results) < 0.01
 
 
@@ -91,6 +103,6 @@ def test_clock_offsets_are_reported_per_anchor_in_ppm(make_world):
     engine, _ = run_engine(world, 1.0)
     sniffer = world.sniffer_clock.offset_ppm
     for anchor_id, offset_ppm in engine.clock_offsets_ppm().items():
-        expected = ((1 + sniffer * 1e-6) / (1 + world.anchors[anchor_id].clock.offset_ppm * 1e-6) - 1) * 1e6
+        expected = ((1 + sniffer * 1e-6) / (1 + world.anchors[anchor_id].clock.rate_ppm(1.0) * 1e-6) - 1) * 1e6
         assert abs(offset_ppm - expected) < 0.05
 

@@ -35,6 +35,8 @@ def parse_arguments(argv: list[str] | None) -> argparse.Namespace:
     parser.add_argument("--speed-m-s", type=float, default=0.1, help="tag speed along the circle")
     parser.add_argument("--height-m", type=float, default=1.0, help="tag height")
     parser.add_argument("--anchor-ppm", type=float, default=25.0, help="anchor clock offsets drawn from ±this")
+    parser.add_argument("--anchor-drift-ppm-per-s", type=float, default=0.0,
+                        help="anchor clock rates change by up to ±this (warming up)")
     parser.add_argument("--sniffer-ppm", type=float, default=12.0, help="sniffer clock offset")
     parser.add_argument("--noise-m", type=float, default=0.0, help="range noise standard deviation")
     parser.add_argument("--nlos", action="append", default=[], metavar="ID:METRES", help="NLOS bias of one anchor")
@@ -55,7 +57,8 @@ def build_world(args: argparse.Namespace) -> RadioWorld:
         anchor_positions_m=positions,
         trajectory=CircleTrajectory((float(center[0]), float(center[1]), args.height_m), args.radius_m,
                                     args.speed_m_s),
-        protocol=args.protocol, anchor_clock_ppm_limit=args.anchor_ppm, sniffer_clock_ppm=args.sniffer_ppm,
+        protocol=args.protocol, anchor_clock_ppm_limit=args.anchor_ppm,
+        anchor_drift_ppm_per_s_limit=args.anchor_drift_ppm_per_s, sniffer_clock_ppm=args.sniffer_ppm,
         noise_stddev_m=args.noise_m, nlos_bias_m=nlos, tag_packet_loss=args.packet_loss, seed=args.seed,
     ))
 
@@ -66,6 +69,7 @@ def scenario_record(world: RadioWorld) -> dict:
         "protocol": world.scenario.protocol,
         "anchors": {str(a.anchor_id): list(a.position_m) for a in world.anchors.values()},
         "anchor_clock_ppm": {str(a.anchor_id): a.clock.offset_ppm for a in world.anchors.values()},
+        "anchor_drift_ppm_per_s": {str(a.anchor_id): a.clock.drift_ppm_per_s for a in world.anchors.values()},
         "sniffer_clock_ppm": world.sniffer_clock.offset_ppm,
     }
 

@@ -27,16 +27,28 @@ REMOTE_REPORT_MAX_AGE_S = 0.03  # TDoA3 anchors report what they heard in the la
 
 @dataclass(frozen=True)
 class DeviceClock:
-    """A DW1000 clock: ticks(t) = offset + (1 + ppm·1e-6)·f·t."""
+    """A DW1000 clock whose rate is off by `offset_ppm` at t = 0 and drifts by `drift_ppm_per_s` (warm-up).
+
+    ticks(t) = offset + f·t·(1 + 1e-6·(offset_ppm + drift_ppm_per_s·t/2))
+    """
 
     offset_ticks: int
     offset_ppm: float
+    drift_ppm_per_s: float = 0.0
 
     def ticks(self, time_s: float) -> float:
-        return self.offset_ticks + (1.0 + self.offset_ppm * 1e-6) * TICK_FREQUENCY_HZ * time_s
+        relative = 1e-6 * (self.offset_ppm + 0.5 * self.drift_ppm_per_s * time_s)
+        return self.offset_ticks + TICK_FREQUENCY_HZ * time_s * (1.0 + relative)
+
+    def rate_ppm(self, time_s: float) -> float:
+        return self.offset_ppm + self.drift_ppm_per_s * time_s
 
     def time_s(self, ticks: float) -> float:
-        return (ticks - self.offset_ticks) / ((1.0 + self.offset_ppm * 1e-6) * TICK_FREQUENCY_HZ)
+        time_s = (ticks - self.offset_ticks) / ((1.0 + self.offset_ppm * 1e-6) * TICK_FREQUENCY_HZ)
+        for _ in range(2):  # Newton: the drift term is tiny, two steps reach float precision
+            rate = TICK_FREQUENCY_HZ * (1.0 + 1e-6 * self.rate_ppm(time_s))
+            time_s -= (self.ticks(time_s) - ticks) / rate
+        return time_s
 
 
 @dataclass(frozen=True)
@@ -59,6 +71,7 @@ class RadioScenario:
     trajectory: CircleTrajectory
     protocol: str = "tdoa2"  # "tdoa2" (TDMA slots) or "tdoa3" (random rates)
     anchor_clock_ppm_limit: float = 25.0  # anchor clock offsets drawn from ±limit
+    anchor_drift_ppm_per_s_limit: float = 0.0  # and their drift (warming up) from ±this
     sniffer_clock_ppm: float = 12.0
     noise_stddev_m: float = 0.0  # added to the sniffer's range to each anchor
     nlos_bias_m: Mapping[int, float] = field(default_factory=dict)  # extra path to the sniffer, by anchor
@@ -103,7 +116,8 @@ class RadioWorld:
         limit = scenario.anchor_clock_ppm_limit
         self.anchors = {
             anchor_id: _Anchor(anchor_id, tuple(position), DeviceClock(
-                self._random.randrange(1 << 40), self._random.uniform(-limit, limit)))
+                self._random.randrange(1 << 40), self._random.uniform(-limit, limit),
+                self._random.uniform(-1.0, 1.0) * scenario.anchor_drift_ppm_per_s_limit))
             for anchor_id, position in sorted(scenario.anchor_positions_m.items())
         }
         self.sniffer_clock = DeviceClock(self._random.randrange(1 << 40), scenario.sniffer_clock_ppm)
@@ -147,7 +161,7 @@ class RadioWorld:
             if other is not anchor and self._random.random() >= self.scenario.anchor_packet_loss:
                 flight_s = math.dist(anchor.position_m, other.position_m) / SPEED_OF_LIGHT_M_S
                 rx_ticks = math.floor(other.clock.ticks(tx_time_s + flight_s))
-                tof_ticks = round(flight_s * TICK_FREQUENCY_HZ * (1.0 + other.clock.offset_ppm * 1e-6))
+                tof_ticks = round(flight_s * TICK_FREQUENCY_HZ * (1.0 + other.clock.rate_ppm(tx_time_s) * 1e-6))
                 other.heard[anchor.anchor_id] = (anchor.sequence, rx_ticks, tof_ticks, tx_time_s)
         anchor.sequence = (anchor.sequence + 1) % 128
         if self._random.random() < self.scenario.tag_packet_loss:
