@@ -38,6 +38,12 @@ def minimal_document(**overrides) -> dict:
 
 
 @pytest.fixture
+def environment_document():
+    """`minimal_document` as a fixture: call it with top-level keys to replace."""
+    return minimal_document
+
+
+@pytest.fixture
 def make_environment():
     def make(**overrides):
         return parse_environment(minimal_document(**overrides), "test.yaml")

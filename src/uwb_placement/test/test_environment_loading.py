@@ -5,8 +5,6 @@ import yaml
 
 from uwb_placement.core.environment import EnvironmentFileError, load_environment, parse_environment
 
-from .conftest import minimal_document
-
 
 @pytest.mark.parametrize("name", ["util_arena", "cafeteria_hallway", "staircase"])
 def test_shipped_environments_load(environments_dir, name):
@@ -73,14 +71,15 @@ def test_oriented_wall_becomes_a_rotated_thin_box(make_environment):
     ids=["unknown-material", "inverted-box", "unknown-room", "unknown-mounting-kind", "sample-outside",
          "short-trajectory", "no-samples", "unknown-key", "unknown-default"],
 )
-def test_invalid_entry_is_named_with_its_problem(overrides, message):
+def test_invalid_entry_is_named_with_its_problem(environment_document, overrides, message):
     with pytest.raises(EnvironmentFileError) as error:
-        parse_environment(minimal_document(**overrides), "test.yaml")
+        parse_environment(environment_document(**overrides), "test.yaml")
     assert message in str(error.value)
 
 
-def test_sample_point_inside_an_obstacle_is_rejected():
-    document = minimal_document(obstacles=[{"name": "fridge", "min": [4, 3, 0], "max": [6, 5, 2], "material": "metal"}])
+def test_sample_point_inside_an_obstacle_is_rejected(environment_document):
+    fridge = {"name": "fridge", "min": [4, 3, 0], "max": [6, 5, 2], "material": "metal"}
+    document = environment_document(obstacles=[fridge])
     with pytest.raises(EnvironmentFileError, match=r"samples.centre: point 0 .* is inside an obstacle or wall"):
         parse_environment(document, "test.yaml")
 
@@ -97,14 +96,14 @@ def test_invalid_yaml_is_named(tmp_path):
         load_environment(path)
 
 
-def test_file_round_trip_through_yaml(tmp_path):
+def test_file_round_trip_through_yaml(tmp_path, environment_document):
     path = tmp_path / "room.yaml"
-    path.write_text(yaml.safe_dump(minimal_document()))
+    path.write_text(yaml.safe_dump(environment_document()))
     assert load_environment(path).source == str(path)
 
 
-def test_wall_mounting_line_of_zero_length_is_refused():
-    document = minimal_document(mounting=[{"name": "dot", "kind": "wall", "from": [1, 1], "to": [1, 1], "z": [0, 1],
+def test_wall_mounting_line_of_zero_length_is_refused(environment_document):
+    document = environment_document(mounting=[{"name": "dot", "kind": "wall", "from": [1, 1], "to": [1, 1], "z": [0, 1],
                                            "spacing_m": 0.5, "clearance_m": 0.1}])
     with pytest.raises(EnvironmentFileError, match=r"mounting\[0\] \(dot\): 'from' and 'to' are the same point"):
         parse_environment(document, "test.yaml")
