@@ -15,30 +15,39 @@ from lps_driver.ros.lps_driver_node import LpsDriverNode
 
 
 @pytest.fixture
-def imu_messages(tmp_path):
-    """The first 50 Imu messages of a driver whose I2C bus is the register model."""
-    context = Context()
-    rclpy.init(context=context)
+def model():
     model = Lsm9ds1RegisterModel()
     model.set_motion((0.1, -0.2, 9.81), (0.01, 0.02, math.radians(30)))
+    return model
+
+
+@pytest.fixture
+def driver(tmp_path, model):
+    """A driver in this process whose I2C bus is the register model (and whose port does not exist)."""
+    context = Context()
+    rclpy.init(context=context)
     node = LpsDriverNode(
         open_i2c_bus=lambda bus: model, context=context,
         parameter_overrides=[Parameter("port", value=str(tmp_path / "no_device")),
                              Parameter("imu_accel_range_g", value=2), Parameter("imu_rate_hz", value=238.0)])
     executor = SingleThreadedExecutor(context=context)
     executor.add_node(node)
+    yield node, executor
+    executor.shutdown()
+    node.destroy_node()
+    rclpy.try_shutdown(context=context)
+
+
+@pytest.fixture
+def imu_messages(driver):
+    node, executor = driver
     received = []
     node.create_subscription(Imu, "imu", received.append, qos_profile_sensor_data)
-    try:
-        deadline = 200
-        while len(received) < 50 and deadline:
-            executor.spin_once(timeout_sec=0.05)
-            deadline -= 1
-        yield received
-    finally:
-        executor.shutdown()
-        node.destroy_node()
-        rclpy.try_shutdown(context=context)
+    for _ in range(200):
+        if len(received) >= 50:
+            break
+        executor.spin_once(timeout_sec=0.05)
+    return received
 
 
 def test_imu_is_in_si_units(imu_messages):
@@ -61,3 +70,11 @@ def test_imu_rate_follows_the_configured_data_rate(imu_messages):
     stamps = [m.header.stamp.sec + m.header.stamp.nanosec * 1e-9 for m in imu_messages]
     rate_hz = (len(stamps) - 1) / (stamps[-1] - stamps[0])
     assert 150 < rate_hz < 260  # 238 Hz, on a shared CI machine
+
+
+def test_cleanup_releases_the_i2c_bus(driver, model):
+    node, _ = driver
+    assert not model.closed
+    node.trigger_deactivate()
+    node.trigger_cleanup()
+    assert model.closed

@@ -36,10 +36,12 @@ class ImuStream:
         self._thread.start()
 
     def stop(self) -> None:
+        """Stop polling and release the I2C bus."""
         self._stop.set()
         if self._thread is not None:
             self._thread.join()
             self._thread = None
+        self._imu.close()
 
     def _run(self) -> None:
         next_poll_s = time.monotonic()

@@ -47,6 +47,7 @@ class I2cBus(Protocol):
     def read_byte_data(self, i2c_addr: int, register: int) -> int: ...
     def write_byte_data(self, i2c_addr: int, register: int, value: int) -> None: ...
     def read_i2c_block_data(self, i2c_addr: int, register: int, length: int) -> list[int]: ...
+    def close(self) -> None: ...
 
 
 @dataclass(frozen=True)
@@ -107,6 +108,9 @@ class Lsm9ds1:
         write(CTRL_REG5_XL, ACCEL_AXES_ENABLED)
         write(CTRL_REG1_G, odr | GYRO_SCALES_DPS[self.config.gyro_range_dps][0] << 3)
         write(CTRL_REG6_XL, odr | ACCEL_SCALES_G[self.config.accel_range_g][0] << 3)
+
+    def close(self) -> None:
+        self._bus.close()
 
     def data_ready(self) -> bool:
         status = self._bus.read_byte_data(self.config.address, STATUS_REG)

@@ -25,6 +25,7 @@ class Lsm9ds1RegisterModel:
         self.registers = bytearray(256)
         self.writes: list[tuple[int, int]] = []
         self._motion = ((0.0, 0.0, _GRAVITY), (0.0, 0.0, 0.0))
+        self.closed = False
         self._reset()
 
     def _reset(self) -> None:
@@ -35,7 +36,12 @@ class Lsm9ds1RegisterModel:
     def set_motion(self, acceleration_m_s2: tuple[float, float, float], rate_rad_s: tuple[float, float, float]) -> None:
         self._motion = (acceleration_m_s2, rate_rad_s)
 
+    def close(self) -> None:
+        self.closed = True
+
     def _check(self, address: int) -> None:
+        if self.closed:
+            raise OSError(9, "Bad file descriptor")
         if address != self.address:
             raise OSError(121, "Remote I/O error")  # what smbus2 raises when nothing acknowledges
 
