@@ -74,3 +74,10 @@ def test_bad_requests_get_a_reason_and_the_node_keeps_serving(placement_node, ro
                 EvaluatePlacement.Request(environment="util_arena", anchors=anchors, pairs="all"))
     assert good.success and math.isfinite(good.mean_rmse)
     assert placement_node.returncode is None
+
+
+def test_bad_parameter_stops_the_node_with_the_reason(launch_node, config_dir):
+    node = launch_node("uwb_placement", "placement_node", params_files=[config_dir / "placement.yaml"],
+                       parameters={"pair_kind": "triangle"})
+    assert node.wait(timeout_s=20) == 2
+    assert "parameter 'pair_kind' = 'triangle': must be one of disjoint, ring, all" in node.output()
