@@ -16,6 +16,7 @@ eskf_node:
     # Mahalanobis distance |r|/sqrt(S); a TDOA with r^2/S > threshold^2 is rejected.
     tdoa_rejection_threshold: 4.0
     tdoa_max_lag_s: 0.05
+    covariance_period_s: 0.005        # 200 Hz covariance propagation; the nominal state follows every IMU sample
     imu_gap_s: 0.01
     imu_max_gap_s: 0.5
     initial_yaw_rad: 0.0

@@ -57,7 +57,7 @@ def test_constant_rate_rotates_by_rate_times_time():
 
 
 def test_propagated_covariance_matches_the_linearised_transition():
-    """One step against an explicitly built F (Solà §7.2) and Q."""
+    """One step against an explicitly built F (Solà §7.2, with the ½Δt² position terms) and Q."""
     filt = make_filter(quaternion_from_roll_pitch_yaw(0.1, -0.2, 0.7))
     rng = np.random.default_rng(1)
     start = rng.normal(size=(15, 15))
@@ -72,8 +72,11 @@ def test_propagated_covariance_matches_the_linearised_transition():
 
     transition = np.eye(15)
     transition[0:3, 3:6] = np.eye(3) * dt
+    transition[0:3, 6:9] = -rotation @ skew(accel) * dt * dt / 2
+    transition[0:3, 9:12] = -rotation * dt * dt / 2
     transition[3:6, 6:9] = -rotation @ skew(accel) * dt
     transition[3:6, 9:12] = -rotation * dt
+    transition[3:6, 12:15] = rotation @ skew(accel) * dt * dt / 2
     increment = np.array(quaternion_to_matrix(*rotation_vector_to_quaternion(*(gyro * dt)))).reshape(3, 3)
     transition[6:9, 6:9] = increment.T
     transition[6:9, 12:15] = -np.eye(3) * dt
@@ -152,3 +155,18 @@ def test_reset_refuses_a_non_finite_covariance():
     bad[2, 2] = np.nan
     with pytest.raises(ValueError, match="finite 15×15"):
         filt.reset((0, 0, 0), (0, 0, 0), (1, 0, 0, 0), (0, 0, 0), (0, 0, 0), bad)
+
+
+def test_decimated_covariance_propagation_matches_per_sample_propagation():
+    rng = np.random.default_rng(4)
+    samples = [((0.5 * np.sin(0.01 * k), 0.3, GRAVITY_M_S2), (0.2, -0.1, 0.3 * np.cos(0.01 * k))) for k in range(1000)]
+    every_sample, decimated = make_filter(), make_filter()
+    decimated.covariance_period_s = 0.005
+    start = rng.normal(size=(15, 15)) * 0.1
+    every_sample.covariance = decimated.covariance = start @ start.T + np.eye(15) * 1e-3
+    for accel, gyro in samples:
+        every_sample.predict(accel, gyro, 0.001)
+        decimated.predict(accel, gyro, 0.001)
+    difference = np.abs(decimated.covariance - every_sample.covariance)
+    assert difference.max() <= 0.005 * np.abs(every_sample.covariance).max()
+    assert decimated.position_m == every_sample.position_m

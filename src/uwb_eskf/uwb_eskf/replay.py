@@ -92,9 +92,11 @@ def run_estimator(flight: Flight, estimator: UwbImuEstimator, output_rate_hz: fl
                       np.array(covariances).reshape(-1, 15, 15), np.array(rates).reshape(-1, 3))
 
 
-def build_report(flight: Flight, estimator: UwbImuEstimator, trajectory: Trajectory, wall_time_s: float) -> dict:
+def build_report(flight: Flight, estimator: UwbImuEstimator, trajectory: Trajectory,
+                 stage_times_s: dict[str, float]) -> dict:
     counters = estimator.counters
     duration_s = _duration_s(flight)
+    wall_time_s = sum(stage_times_s.values())
     pairs = sorted(set(counters.pair_accepted) | set(counters.pair_rejected))
     report = {
         "estimate_topic": ESTIMATE_TOPIC,
@@ -123,6 +125,7 @@ def build_report(flight: Flight, estimator: UwbImuEstimator, trajectory: Traject
         "nis": _nis_stats(estimator),
         "duration_s": duration_s,
         "wall_time_s": wall_time_s,
+        "stage_times_s": stage_times_s,
         "realtime_factor": duration_s / wall_time_s if wall_time_s > 0 else None,
     }
     if flight.truth is not None and len(trajectory.time_s):
@@ -150,15 +153,18 @@ def _duration_s(flight: Flight) -> float:
 def replay(bags: list[pathlib.Path], anchors: AnchorConstellation, config: EskfConfig, layout,
            output: pathlib.Path | None, output_rate_hz: float, child_frame_id: str) -> tuple[dict, Trajectory, Flight]:
     """Read, estimate, and write the output bag; the report's wall time covers all three."""
+    times = {}
     start = time.perf_counter()
     flight = read_flight(bags, layout)
+    times["read"] = time.perf_counter() - start
     estimator = UwbImuEstimator(config, anchors)
     trajectory = run_estimator(flight, estimator, output_rate_hz)
+    times["estimate"] = time.perf_counter() - start - times["read"]
     if output is not None:
         write_estimate_bag(output, trajectory, estimator.innovations, anchors.frame_id, child_frame_id,
                            ESTIMATE_TOPIC, INNOVATION_TOPIC)
-    report = build_report(flight, estimator, trajectory, time.perf_counter() - start)
-    return report, trajectory, flight
+    times["write"] = time.perf_counter() - start - times["read"] - times["estimate"]
+    return build_report(flight, estimator, trajectory, times), trajectory, flight
 
 
 def parse_arguments(argv: list[str] | None) -> argparse.Namespace:

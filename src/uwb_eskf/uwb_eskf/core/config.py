@@ -28,6 +28,8 @@ class EskfConfig:
     gyro_noise_density: float = 0.002  # rad/s/√Hz
     accel_bias_random_walk: float = 0.005  # m/s³/√Hz
     gyro_bias_random_walk: float = 0.0002  # rad/s²/√Hz
+    # Propagate the covariance at most this often (the nominal state follows every sample).
+    covariance_period_s: float = 0.0
     tdoa_std_m: float = 0.1
     # Γ, flat [a, b, ...]; pairs outside it get `outside_nominal_variance_m2` when Γ is set.
     nominal_pairs: tuple[int, ...] = ()
@@ -130,7 +132,7 @@ def _validate(config: EskfConfig) -> None:
         raise ConfigurationError("'fix_min_inlier_fraction' and 'lockout_rejection_fraction' must be in (0, 1]")
     if config.fix_min_pairs < 3 or config.lockout_window < 5:
         raise ConfigurationError("'fix_min_pairs' must be ≥ 3 and 'lockout_window' ≥ 5")
-    if config.workspace_margin_m < 0:
-        raise ConfigurationError("'workspace_margin_m' must be ≥ 0")
+    if config.workspace_margin_m < 0 or not 0 <= config.covariance_period_s <= 0.05:
+        raise ConfigurationError("'workspace_margin_m' must be ≥ 0 and 'covariance_period_s' in [0, 0.05]")
     if config.imu_max_gap_s <= config.imu_gap_s:
         raise ConfigurationError("'imu_max_gap_s' must exceed 'imu_gap_s'")

@@ -15,13 +15,12 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import NamedTuple
 
 import numpy as np
 
 GRAVITY_M_S2 = 9.80665
 STATE_SIZE = 15
-# Rows/columns of the error state that a TDOA measurement touches: δp and δθ.
-_TDOA_STATES = np.array([0, 1, 2, 6, 7, 8])
 _DIAGONAL = slice(None, None, STATE_SIZE + 1)
 
 
@@ -41,8 +40,7 @@ class ImuNoise:
         return np.repeat(np.square(blocks), 3)
 
 
-@dataclass(frozen=True)
-class TdoaOutcome:
+class TdoaOutcome(NamedTuple):
     """What one TDOA update did: innovation r (m), its prior variance S (m²), accepted?"""
 
     innovation_m: float
@@ -94,21 +92,46 @@ def quaternion_from_roll_pitch_yaw(roll_rad: float, pitch_rad: float, yaw_rad: f
 
 
 class ErrorStateKalmanFilter:
-    """IMU propagation and scalar TDOA updates with an IMU→antenna lever arm (body frame, m)."""
+    """IMU propagation and scalar TDOA updates with an IMU→antenna lever arm (body frame, m).
 
-    def __init__(self, imu_noise: ImuNoise, lever_arm_m: tuple[float, float, float]) -> None:
+    The nominal state follows every IMU sample. The covariance is propagated once every
+    `covariance_period_s` (0: every sample) over the accumulated interval, with F from the
+    interval's mean specific force and summed rotation: at 1 kHz IMU this saves most of the
+    matrix work at a first-order-equivalent covariance (the reference system ran its whole
+    ESKF at 420 Hz, PX4's EKF2 predicts its covariance from down-sampled IMU data likewise).
+    TDOA updates use the covariance as last propagated, at most `covariance_period_s` old;
+    reading `covariance` brings it up to date.
+    """
+
+    def __init__(self, imu_noise: ImuNoise, lever_arm_m: tuple[float, float, float],
+                 covariance_period_s: float = 0.0) -> None:
         self.lever_arm_m = tuple(float(value) for value in lever_arm_m)
+        self.covariance_period_s = covariance_period_s
         self._noise_per_second = imu_noise.diagonal_per_second()
         self.position_m = [0.0, 0.0, 0.0]
         self.velocity_m_s = [0.0, 0.0, 0.0]
         self.quaternion = (1.0, 0.0, 0.0, 0.0)
         self.accel_bias_m_s2 = [0.0, 0.0, 0.0]
         self.gyro_bias_rad_s = [0.0, 0.0, 0.0]
-        self.covariance = np.eye(STATE_SIZE)
+        self._covariance = np.eye(STATE_SIZE)
         self._transition = np.eye(STATE_SIZE)
         self._transition_flat = self._transition.reshape(-1)
         self._scratch = np.empty((STATE_SIZE, STATE_SIZE))
         self._transition_entries = _changing_transition_entries()
+        self._jacobian = np.zeros(STATE_SIZE)
+        self._clear_pending()
+
+    @property
+    def covariance(self) -> np.ndarray:
+        """The 15×15 error covariance, propagated up to the last IMU sample."""
+        if self._pending_s > 0.0:
+            self._propagate_covariance()
+        return self._covariance
+
+    @covariance.setter
+    def covariance(self, value: np.ndarray) -> None:
+        self._clear_pending()
+        self._covariance = np.array(value, dtype=float)
 
     def reset(self, position_m, velocity_m_s, quaternion, accel_bias_m_s2, gyro_bias_rad_s,
               covariance: np.ndarray) -> None:
@@ -131,7 +154,8 @@ class ErrorStateKalmanFilter:
         ax = accel_m_s2[0] - self.accel_bias_m_s2[0]
         ay = accel_m_s2[1] - self.accel_bias_m_s2[1]
         az = accel_m_s2[2] - self.accel_bias_m_s2[2]
-        r00, r01, r02, r10, r11, r12, r20, r21, r22 = quaternion_to_matrix(*self.quaternion)
+        rotation = quaternion_to_matrix(*self.quaternion)
+        r00, r01, r02, r10, r11, r12, r20, r21, r22 = rotation
         world_ax = r00 * ax + r01 * ay + r02 * az
         world_ay = r10 * ax + r11 * ay + r12 * az
         world_az = r20 * ax + r21 * ay + r22 * az - GRAVITY_M_S2
@@ -146,25 +170,56 @@ class ErrorStateKalmanFilter:
         rx = (gyro_rad_s[0] - self.gyro_bias_rad_s[0]) * dt_s
         ry = (gyro_rad_s[1] - self.gyro_bias_rad_s[1]) * dt_s
         rz = (gyro_rad_s[2] - self.gyro_bias_rad_s[2]) * dt_s
-        increment = rotation_vector_to_quaternion(rx, ry, rz)
-        self.quaternion = quaternion_multiply(self.quaternion, increment)
+        self.quaternion = quaternion_multiply(self.quaternion, rotation_vector_to_quaternion(rx, ry, rz))
 
-        # -R[a]×Δt, -RΔt and Exp(ωΔt)ᵀ are the only blocks of F that change (Solà §7.2).
-        e00, e01, e02, e10, e11, e12, e20, e21, e22 = quaternion_to_matrix(*increment)
+        if self._pending_s == 0.0:
+            self._pending_rotation_matrix = rotation
+        self._pending_s += dt_s
+        pending = self._pending_sums
+        pending[0] += ax * dt_s
+        pending[1] += ay * dt_s
+        pending[2] += az * dt_s
+        pending[3] += rx
+        pending[4] += ry
+        pending[5] += rz
+        if self._pending_s >= self.covariance_period_s:
+            self._propagate_covariance()
+
+    def _clear_pending(self) -> None:
+        self._pending_s = 0.0
+        self._pending_sums = [0.0] * 6  # ∫(a_m − b_a)dt (3), ∫(ω_m − b_ω)dt (3) over the interval
+        self._pending_rotation_matrix = None
+
+    def _propagate_covariance(self) -> None:
+        """P ← F P Fᵀ + Q over the pending interval T. F is Solà's (§7.2) plus the ½T²
+        terms (position: -½R[a]×T², -½RT²; velocity from gyro bias: ½R[a]×T²) that one step
+        over T needs to match the product of the per-sample steps it replaces."""
+        dt_s = self._pending_s
+        ax, ay, az, rx, ry, rz = self._pending_sums
+        ax, ay, az = ax / dt_s, ay / dt_s, az / dt_s
+        r00, r01, r02, r10, r11, r12, r20, r21, r22 = self._pending_rotation_matrix
+        e00, e01, e02, e10, e11, e12, e20, e21, e22 = quaternion_to_matrix(*rotation_vector_to_quaternion(rx, ry, rz))
+        # -R[a]× and -R, the velocity's sensitivity to attitude and accelerometer bias.
+        skew = ((r02 * ay - r01 * az), (r00 * az - r02 * ax), (r01 * ax - r00 * ay),
+                (r12 * ay - r11 * az), (r10 * az - r12 * ax), (r11 * ax - r10 * ay),
+                (r22 * ay - r21 * az), (r20 * az - r22 * ax), (r21 * ax - r20 * ay))
+        rotation = (-r00, -r01, -r02, -r10, -r11, -r12, -r20, -r21, -r22)
+        half_dt2 = 0.5 * dt_s * dt_s
         self._transition_flat[self._transition_entries] = (
             dt_s, dt_s, dt_s,
-            (r01 * az - r02 * ay) * -dt_s, (r02 * ax - r00 * az) * -dt_s, (r00 * ay - r01 * ax) * -dt_s,
-            (r11 * az - r12 * ay) * -dt_s, (r12 * ax - r10 * az) * -dt_s, (r10 * ay - r11 * ax) * -dt_s,
-            (r21 * az - r22 * ay) * -dt_s, (r22 * ax - r20 * az) * -dt_s, (r20 * ay - r21 * ax) * -dt_s,
-            -r00 * dt_s, -r01 * dt_s, -r02 * dt_s,
-            -r10 * dt_s, -r11 * dt_s, -r12 * dt_s,
-            -r20 * dt_s, -r21 * dt_s, -r22 * dt_s,
+            *[value * half_dt2 for value in skew], *[value * half_dt2 for value in rotation],
+            *[value * dt_s for value in skew], *[value * dt_s for value in rotation],
+            *[-value * half_dt2 for value in skew],
             e00, e10, e20, e01, e11, e21, e02, e12, e22,
             -dt_s, -dt_s, -dt_s,
         )
-        np.matmul(self._transition, self.covariance, out=self._scratch)
-        np.matmul(self._scratch, self._transition.T, out=self.covariance)
-        self.covariance.reshape(-1)[_DIAGONAL] += self._noise_per_second * dt_s
+        covariance = self._covariance
+        np.matmul(self._transition, covariance, out=self._scratch)
+        np.matmul(self._scratch, self._transition.T, out=covariance)
+        covariance.reshape(-1)[_DIAGONAL] += self._noise_per_second * dt_s
+        covariance += covariance.T  # F P Fᵀ in floating point is only nearly symmetric
+        covariance *= 0.5
+        self._clear_pending()
 
     def antenna_position_m(self) -> tuple[float, float, float]:
         """World position of the UWB antenna: p + R l."""
@@ -198,18 +253,20 @@ class ErrorStateKalmanFilter:
         wx = r00 * gx + r10 * gy + r20 * gz
         wy = r01 * gx + r11 * gy + r21 * gz
         wz = r02 * gx + r12 * gy + r22 * gz
-        jacobian = np.array((gx, gy, gz, ly * wz - lz * wy, lz * wx - lx * wz, lx * wy - ly * wx))
-        covariance = self.covariance
-        p_ht = covariance[:, _TDOA_STATES] @ jacobian
-        innovation_variance = float(jacobian @ p_ht[_TDOA_STATES]) + variance_m2
+        jacobian = self._jacobian  # 1×15 H with its six non-zeros written in place
+        jacobian[0], jacobian[1], jacobian[2] = gx, gy, gz
+        jacobian[6], jacobian[7], jacobian[8] = ly * wz - lz * wy, lz * wx - lx * wz, lx * wy - ly * wx
+        covariance = self._covariance
+        p_ht = covariance @ jacobian
+        innovation_variance = float(jacobian @ p_ht) + variance_m2
         accepted = innovation * innovation <= rejection_threshold * rejection_threshold * innovation_variance
         if accepted:
-            gain = p_ht / innovation_variance
-            covariance -= np.outer(gain, p_ht)
-            covariance += covariance.T
-            covariance *= 0.5
-            self._inject((gain * innovation).tolist())
-        return TdoaOutcome(innovation, innovation_variance, bool(accepted))
+            # P − P Hᵀ H P / S: the outer product of one vector is exactly symmetric.
+            downdate = np.outer(p_ht, p_ht)
+            downdate /= innovation_variance
+            covariance -= downdate
+            self._inject((p_ht * (innovation / innovation_variance)).tolist())
+        return TdoaOutcome(innovation, innovation_variance, accepted)
 
     def widen(self, states: slice, min_variance: float) -> None:
         """Raise the variances of `states` to at least `min_variance` and drop their
@@ -237,4 +294,5 @@ def _changing_transition_entries() -> np.ndarray:
 
     identity_dt = [i * STATE_SIZE + 3 + i for i in range(3)]
     gyro_bias = [(6 + i) * STATE_SIZE + 12 + i for i in range(3)]
-    return np.array(identity_dt + block(3, 6) + block(3, 9) + block(6, 6) + gyro_bias)
+    return np.array(identity_dt + block(0, 6) + block(0, 9) + block(3, 6) + block(3, 9) + block(3, 12)
+                    + block(6, 6) + gyro_bias)

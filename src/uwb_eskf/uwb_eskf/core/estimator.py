@@ -25,6 +25,7 @@ import enum
 import math
 from collections import Counter, deque
 from dataclasses import dataclass, field
+from typing import NamedTuple
 
 import numpy as np
 
@@ -40,6 +41,8 @@ from uwb_eskf.core.eskf import (
 )
 from uwb_eskf.core.multilateration import PositionFix, multilaterate
 
+_RECENT_TDOA_CAPACITY = 2048
+
 
 class Phase(enum.Enum):
     LEVELLING = "levelling"
@@ -54,8 +57,7 @@ class RecoveryEvent:
     action: str
 
 
-@dataclass(frozen=True)
-class Innovation:
+class Innovation(NamedTuple):
     """One TDOA update: kept for auditing (all of them, accepted or not)."""
 
     time_s: float
@@ -90,7 +92,7 @@ class UwbImuEstimator:
     def __init__(self, config: EskfConfig, anchors: AnchorConstellation) -> None:
         self.config = config
         self.anchors = anchors
-        self.filter = ErrorStateKalmanFilter(config.imu_noise(), config.lever_arm_m)
+        self.filter = ErrorStateKalmanFilter(config.imu_noise(), config.lever_arm_m, config.covariance_period_s)
         self.noise = config.noise_model()
         self.counters = Counters()
         self.recoveries: list[RecoveryEvent] = []
@@ -104,7 +106,8 @@ class UwbImuEstimator:
         self._attitude = (1.0, 0.0, 0.0, 0.0)  # before TRACKING: levelled, then gyro-integrated
         self._gyro_bias = (0.0, 0.0, 0.0)
         self._still = _StillDetector(config)
-        self._recent_tdoa: deque[tuple[float, int, int, float]] = deque()
+        # Enough for `fix_window_s` at any real TDOA rate; _fix keeps only the window's share.
+        self._recent_tdoa: deque[tuple[float, int, int, float]] = deque(maxlen=_RECENT_TDOA_CAPACITY)
         self._next_fix_s = -math.inf
         self._block_rejected = 0
         self._block_nis: list[float] = []
@@ -115,7 +118,9 @@ class UwbImuEstimator:
         """Propagate with one IMU sample; False when the sample was counted and skipped."""
         counters = self.counters
         counters.imu += 1
-        if not (math.isfinite(time_s) and all(map(math.isfinite, accel_m_s2)) and all(map(math.isfinite, gyro_rad_s))):
+        # One sum is finite exactly when every term is (barring overflow of absurd values).
+        if not math.isfinite(time_s + accel_m_s2[0] + accel_m_s2[1] + accel_m_s2[2]
+                             + gyro_rad_s[0] + gyro_rad_s[1] + gyro_rad_s[2]):
             counters.imu_non_finite += 1
             return False
         last = self._last_imu_s
@@ -163,7 +168,7 @@ class UwbImuEstimator:
         """Use one TDOA measurement; False when it was counted and skipped."""
         counters = self.counters
         counters.tdoa += 1
-        if not (math.isfinite(time_s) and math.isfinite(distance_diff_m)) or math.isnan(variance_m2):
+        if not math.isfinite(time_s + distance_diff_m) or math.isnan(variance_m2):
             counters.tdoa_non_finite += 1
             return False
         position_a = self._anchor_position.get(anchor_a)
@@ -179,7 +184,7 @@ class UwbImuEstimator:
         if self._last_imu_s is None or time_s < self._last_imu_s - self.config.tdoa_max_lag_s:
             counters.tdoa_stale += 1
             return False
-        self._remember(time_s, anchor_a, anchor_b, distance_diff_m)
+        self._recent_tdoa.append((time_s, anchor_a, anchor_b, distance_diff_m))
         if self.phase is not Phase.TRACKING:
             counters.tdoa_before_tracking += 1
             if self.phase is Phase.POSITIONING and time_s >= self._next_fix_s:
@@ -231,13 +236,6 @@ class UwbImuEstimator:
         self.recoveries.append(RecoveryEvent(time_s, cause, action))
 
     # ------------------------------------------------------------------ initialisation
-    def _remember(self, time_s, anchor_a, anchor_b, distance_diff_m) -> None:
-        recent = self._recent_tdoa
-        recent.append((time_s, anchor_a, anchor_b, distance_diff_m))
-        horizon = time_s - self.config.fix_window_s
-        while recent[0][0] < horizon:
-            recent.popleft()
-
     def _fix(self, time_s: float) -> PositionFix | None:
         """A multilateration fix of the recent TDOA that passes the acceptance tests, or None."""
         horizon = time_s - self.config.fix_window_s
