@@ -40,7 +40,7 @@ def test_node_prints_banner_then_text_until_the_host_sends_b(device, make_world)
         node.emit(next(receptions))
         text = read_port(port)
         assert text.startswith(BOOT_BANNER)
-        assert b"From 00 to FF @" in text
+        assert b"From 00 to ff @" in text
         os.write(port, b"b")
         assert node.emit(next(receptions)) is True
         (frame,) = FrameReader().feed(read_port(port))

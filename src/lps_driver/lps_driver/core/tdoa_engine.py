@@ -8,8 +8,9 @@ For a packet from anchor An received at tag time rxT(An), the engine
    both heard the same packet (the youngest such packet wins);
 3. computes Δtx = tof(Ar, An) + (txAn - rx_An(Ar)) in An's ticks, the interval between the
    two transmissions, and tdoa = rxT(An) - rxT(Ar) - cc·Δtx in tag ticks;
-4. rejects the result when |Δd| exceeds the anchor baseline (c·tof) plus a margin, or when
-   the reference packet is older than one 32-bit wrap.
+4. rejects the result when |Δd| exceeds the anchor baseline (c·tof less the antenna offset
+   the anchors' times of flight carry) plus a margin, or when the reference packet is older
+   than one 32-bit wrap.
 
 The distance difference is ‖p - a_An‖ - ‖p - a_Ar‖ (anchor_a = Ar, anchor_b = An). Tag
 times are the sniffer's 40-bit timestamps unwrapped to an unbounded tick count, so every
@@ -24,7 +25,13 @@ from collections import Counter, OrderedDict
 from dataclasses import dataclass, field
 
 from lps_driver.core.clock_correction import ClockCorrection
-from lps_driver.core.dw1000 import ANCHOR_TIMESTAMP_MODULUS, METRES_PER_TICK, TICK_FREQUENCY_HZ, unwrap_near
+from lps_driver.core.dw1000 import (
+    ANCHOR_TIMESTAMP_MODULUS,
+    ANTENNA_OFFSET_M,
+    METRES_PER_TICK,
+    TICK_FREQUENCY_HZ,
+    unwrap_near,
+)
 from lps_driver.core.packets import AnchorPacket
 
 TIME_OF_FLIGHT_VALIDITY_S = 2.0  # anchors do not move; a stored time of flight stays usable this long
@@ -52,10 +59,11 @@ class TdoaEngine:
     """Per-anchor contexts (least recently heard evicted beyond `max_anchors`) and the TDOA rules."""
 
     def __init__(self, max_anchors: int = 16, max_clock_offset_ppm: float = 50.0,
-                 baseline_margin_m: float = 0.2) -> None:
+                 baseline_margin_m: float = 0.2, antenna_offset_m: float = ANTENNA_OFFSET_M) -> None:
         self._max_anchors = max_anchors
         self._max_clock_offset_ppm = max_clock_offset_ppm
         self._baseline_margin_m = baseline_margin_m
+        self._antenna_offset_m = antenna_offset_m
         self._contexts: OrderedDict[int, _AnchorContext] = OrderedDict()
         self.rejections: Counter = Counter()
         self.measurements = 0
@@ -120,7 +128,8 @@ class TdoaEngine:
             return None
         anchor_interval = tof + unwrap_near(packet.tx_time_ticks - report.rx_time_ticks, tag_interval - tof)
         distance_diff_m = (tag_interval - context.clock.ratio * anchor_interval) * METRES_PER_TICK
-        if abs(distance_diff_m) > tof * METRES_PER_TICK + self._baseline_margin_m:
+        baseline_m = tof * METRES_PER_TICK - self._antenna_offset_m
+        if abs(distance_diff_m) > baseline_m + self._baseline_margin_m:
             self.rejections["distance difference beyond the anchor baseline"] += 1
             return None
         self.measurements += 1

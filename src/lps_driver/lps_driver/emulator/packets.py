@@ -29,8 +29,8 @@ def encode_frame(rx_timestamp_ticks: int, source_id: int, destination_id: int, p
 
 def text_line(rx_timestamp_ticks: int, source_id: int, destination_id: int, payload: bytes) -> bytes:
     """The node's default (non-binary) output for one packet."""
-    return (f"From {source_id:02X} to {destination_id:02X} @{rx_timestamp_ticks & _SNIFFER_MASK:010X}: "
-            f"{payload.hex().upper()}\r\n").encode()
+    return (f"From {source_id:02x} to {destination_id:02x} @{rx_timestamp_ticks & _SNIFFER_MASK:010x}: "
+            f"{payload.hex()}\r\n").encode()
 
 
 def encode_lpp_position(position_m: Sequence[float]) -> bytes:

@@ -3,8 +3,10 @@
 Everything is computed in true time (seconds, float64): each anchor schedules its
 transmissions, stamps them in its own clock (DW1000 delayed TX: 512-tick granularity), the
 other anchors and the sniffer receive them after the time of flight and stamp them in
-their clocks (truncated to whole ticks). Each `Reception` carries the truth: when the
-sniffer received the packet and where the tag was.
+their clocks (truncated to whole ticks). Timestamps are raw, as on Bitcraze anchors: the
+signal leaves half the antenna delay after its TX stamp and is stamped half the antenna
+delay after it arrives, and the reported times of flight include both halves. Each
+`Reception` carries the truth: when the sniffer received the packet and where the tag was.
 """
 
 from __future__ import annotations
@@ -15,7 +17,7 @@ import random
 from collections.abc import Iterator, Mapping
 from dataclasses import dataclass, field
 
-from lps_driver.core.dw1000 import SPEED_OF_LIGHT_M_S, TICK_FREQUENCY_HZ
+from lps_driver.core.dw1000 import ANTENNA_OFFSET_M, SPEED_OF_LIGHT_M_S, TICK_FREQUENCY_HZ
 from lps_driver.emulator.packets import BROADCAST_ID, encode_frame, encode_tdoa2, encode_tdoa3
 
 TDOA2_SLOT_TICKS = 1 << 27  # ≈ 2.1 ms
@@ -78,6 +80,7 @@ class RadioScenario:
     tag_packet_loss: float = 0.0  # probability the sniffer misses a packet
     anchor_packet_loss: float = 0.0  # probability an anchor misses another's packet
     send_positions: bool = True  # append the LPP anchor-position block
+    antenna_delay_m: float = ANTENNA_OFFSET_M  # TX + RX antenna delay of every device
     seed: int = 0
 
 
@@ -154,14 +157,16 @@ class RadioWorld:
 
     def _transmit(self, anchor: _Anchor, scheduled_s: float) -> Reception | None:
         granularity = DELAYED_TX_GRANULARITY_TICKS
+        half_delay_s = 0.5 * self.scenario.antenna_delay_m / SPEED_OF_LIGHT_M_S
         tx_ticks = math.ceil(anchor.clock.ticks(scheduled_s) / granularity) * granularity
-        tx_time_s = anchor.clock.time_s(tx_ticks)
+        tx_time_s = anchor.clock.time_s(tx_ticks) + half_delay_s  # when the signal leaves the antenna
         payload = self._payload(anchor, tx_ticks, tx_time_s)
         for other in self.anchors.values():
             if other is not anchor and self._random.random() >= self.scenario.anchor_packet_loss:
                 flight_s = math.dist(anchor.position_m, other.position_m) / SPEED_OF_LIGHT_M_S
-                rx_ticks = math.floor(other.clock.ticks(tx_time_s + flight_s))
-                tof_ticks = round(flight_s * TICK_FREQUENCY_HZ * (1.0 + other.clock.rate_ppm(tx_time_s) * 1e-6))
+                rx_ticks = math.floor(other.clock.ticks(tx_time_s + flight_s + half_delay_s))
+                tof_ticks = round((flight_s + 2 * half_delay_s) * TICK_FREQUENCY_HZ
+                                  * (1.0 + other.clock.rate_ppm(tx_time_s) * 1e-6))
                 other.heard[anchor.anchor_id] = (anchor.sequence, rx_ticks, tof_ticks, tx_time_s)
         anchor.sequence = (anchor.sequence + 1) % 128
         if self._random.random() < self.scenario.tag_packet_loss:
@@ -173,7 +178,7 @@ class RadioWorld:
         rx_time_s = tx_time_s + path_m / SPEED_OF_LIGHT_M_S
         return Reception(
             time_s=rx_time_s, anchor_id=anchor.anchor_id, destination_id=BROADCAST_ID, payload=payload,
-            rx_timestamp_ticks=math.floor(self.sniffer_clock.ticks(rx_time_s)),
+            rx_timestamp_ticks=math.floor(self.sniffer_clock.ticks(rx_time_s + half_delay_s)),
             tag_position_m=self.scenario.trajectory.position_m(rx_time_s),
         )
 
