@@ -130,3 +130,37 @@ def test_summary_counts_unobservable_points_and_averages_the_rest(util_arena):
     summary = summarise(evaluate_bound(util_arena, points, flat, ALL_PAIRS, SIGMA_M))
     assert summary["unobservable_points"] == 1
     assert summary["mean_rmse_m"] > 0
+
+
+def test_uniform_crb_equals_the_plain_bound_without_nlos(util_arena):
+    points = np.array([[0.5, -0.25, 1.5], [2.0, 1.0, 1.0]])
+    plain = evaluate_bound(util_arena, points, CUBE_ANCHORS_M, ALL_PAIRS, SIGMA_M)
+    uniform = evaluate_bound(util_arena, points, CUBE_ANCHORS_M, ALL_PAIRS, SIGMA_M, uniform=True)
+    np.testing.assert_allclose(uniform.rmse_m, plain.rmse_m, rtol=1e-9)
+
+
+def test_uniform_crb_adds_the_bias_gradient_to_the_covariance(make_environment):
+    environment = make_environment(
+        rooms=[{"name": "room", "min": [-3.5, -4.5, 0.0], "max": [4.5, 4.0, 3.5]}],
+        obstacles=[{"name": "cabinet", "center": [-1.0, -1.8, 0.9], "size": [0.6, 0.6, 1.0], "material": "metal"}],
+        samples={"tag": {"kind": "points", "points": [[0.5, -0.25, 1.5]]}},
+    )
+    point, step_m = np.array([[0.5, -0.25, 1.5]]), 1e-3
+    pairs = pair_indices(pairs_for("ring", range(8)), range(8))
+    plain = evaluate_bound(environment, point, CUBE_ANCHORS_M, pairs, SIGMA_M)
+
+    def bias_at(position):
+        return evaluate_bound(environment, position, CUBE_ANCHORS_M, pairs, SIGMA_M).bias_m[0]
+
+    gradient = np.stack([(bias_at(point + step) - bias_at(point - step)) / (2 * step_m)
+                         for step in np.eye(3) * step_m], axis=1)
+    rows = pair_rows(unit_vectors(point, CUBE_ANCHORS_M), tag_link_stats(environment, point, CUBE_ANCHORS_M),
+                     anchor_link_stats(environment, CUBE_ANCHORS_M), pairs, SIGMA_M)
+    weighted = rows.gradients[0] * rows.weights_per_m2[0][:, None]
+    sensitivity = np.eye(3) + gradient
+    covariance = sensitivity @ np.linalg.inv(weighted.T @ rows.gradients[0]) @ sensitivity.T
+    expected = np.sqrt(np.trace(covariance) + plain.bias_m[0] @ plain.bias_m[0])
+    uniform = evaluate_bound(environment, point, CUBE_ANCHORS_M, pairs, SIGMA_M, uniform=True)
+    assert np.abs(gradient).max() > 1e-3  # the bias does change with position here
+    assert uniform.rmse_m[0] == pytest.approx(expected, rel=1e-4)
+    assert uniform.rmse_m[0] != pytest.approx(plain.rmse_m[0], rel=1e-4)

@@ -3,7 +3,7 @@
 ```
 placement evaluate --environment ENV.yaml --anchors ANCHORS.yaml --pairs ring|disjoint|all|0-1,2-3
                    [--sigma 0.1] [--height 1.5] [--resolution 0.1] [--region=XMIN,XMAX,YMIN,YMAX]
-                   [--samples NAME] --report REPORT.json [--png HEATMAP.png]
+                   [--samples NAME] [--uniform-crb] --report REPORT.json [--png HEATMAP.png]
 placement optimize --environment ENV.yaml [--target 0.20] [--max-anchors N] [--seed S]
                    [--pairs disjoint|ring|all] [--samples NAME] --output ANCHORS.yaml
                    --report REPORT.json [--png HEATMAP.png]
@@ -70,6 +70,8 @@ def build_parser() -> argparse.ArgumentParser:
         if name == "evaluate":
             command.add_argument("--anchors", required=True, type=pathlib.Path, help="anchor constellation YAML")
             command.add_argument("--pairs", required=True, help=f"{'|'.join(PAIR_SET_KINDS)} or ids like 0-1,2-3")
+            command.add_argument("--uniform-crb", action="store_true",
+                                 help="use the uniform CRB (adds the bias gradient) instead of Tr J⁻¹ + ‖b‖²")
         else:
             command.add_argument("--pairs", choices=PAIR_SET_KINDS, default="disjoint", help="pair set kind")
             command.add_argument("--target", type=_positive, default=0.20, help="target mean bound (m), default 0.20")
@@ -96,15 +98,17 @@ def _evaluate(arguments: argparse.Namespace) -> dict:
     constellation = load_anchors(arguments.anchors)
     pairs = pair_indices(pairs_for(arguments.pairs, constellation.ids), constellation.ids)
     points = environment.samples(arguments.samples)
-    samples_result = evaluate_bound(environment, points, constellation.positions_m, pairs, arguments.sigma)
+    samples_result = evaluate_bound(environment, points, constellation.positions_m, pairs, arguments.sigma,
+                                    uniform=arguments.uniform_crb)
     heatmap = compute_heatmap(environment, constellation.positions_m, pairs, arguments.sigma, arguments.height,
-                              arguments.resolution, arguments.region)
+                              arguments.resolution, arguments.region, uniform=arguments.uniform_crb)
     if arguments.png:
         render_heatmap_png(heatmap, environment, constellation.positions_m, constellation.ids, pairs, arguments.png)
     heatmap_section = _heatmap_section(heatmap, arguments.region)
     return {
         "command": "evaluate", "environment": environment.name, "anchors_file": str(arguments.anchors),
         "pairs": [list(pair) for pair in pairs_for(arguments.pairs, constellation.ids)], "sigma_m": arguments.sigma,
+        "bound": "uniform_crb" if arguments.uniform_crb else "trace_inverse_fisher_plus_bias",
         "mean_rmse_m": heatmap_section["mean_rmse_m"], "unobservable_cells": heatmap_section["unobservable_cells"],
         "heatmap": heatmap_section, "samples": _samples_section(environment, arguments.samples, points, samples_result),
     }

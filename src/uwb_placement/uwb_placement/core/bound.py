@@ -7,8 +7,11 @@ are blocked are dropped. With weights w = 1/σ_ij²:
 
 - Fisher information J = Σ w h hᵀ (3×3), bias of a LOS-assuming estimator (first order)
   b = J⁻¹ Σ w h δ;
-- *(choice)* M(p) = Tr(J⁻¹) + ‖b‖², RMSE bound √M. The uniform CRB (bias gradient) is not
-  included: δ is piecewise constant in p, so the gradient vanishes almost everywhere.
+- *(choice)* M(p) = Tr(J⁻¹) + ‖b‖², RMSE bound √M, by default. The uniform CRB of Eldar,
+  M = Tr((I + D) J⁻¹ (I + D)ᵀ) + ‖b‖² with the bias gradient D = ∂b/∂p, is an option
+  (`uniform=True`): D by central differences with every link's LOS/NLOS state held as at
+  p (δ is piecewise constant; D only carries b's change through the geometry). The
+  optimiser always uses the default.
 - *(choice)* Rows are independent (R diagonal), also for ring and all-pairs sets where
   pairs share an anchor; the correlation through a common arrival time is ignored.
 - *(choice)* δ comes from the anchor–tag links only; the anchor–anchor link adds variance.
@@ -30,6 +33,8 @@ from uwb_placement.core.links import LinkStats, anchor_link_stats, tag_link_stat
 
 # J is treated as singular when det(J) / (Tr J / 3)³ falls below this (≈ condition number 1e8).
 SINGULAR_RELATIVE_DETERMINANT = 1e-8
+# Central-difference step of the bias gradient (m).
+BIAS_GRADIENT_STEP_M = 1e-4
 # Entries of the symmetric J kept by `information`, in order.
 PACKED_INDEX = ((0, 0), (0, 1), (0, 2), (1, 1), (1, 2), (2, 2))
 
@@ -48,7 +53,7 @@ class BoundResult:
     """Per point: RMSE bound √M (m, inf when unobservable), its parts, observability."""
 
     rmse_m: np.ndarray
-    std_m: np.ndarray  # √Tr J⁻¹
+    std_m: np.ndarray  # √ of the covariance part: √Tr J⁻¹, or √Tr((I + D) J⁻¹ (I + D)ᵀ) when uniform
     bias_m: np.ndarray  # (N, 3)
     observable: np.ndarray
 
@@ -88,8 +93,13 @@ def information(rows: PairRows) -> tuple[np.ndarray, np.ndarray]:
     return fisher, projection
 
 
-def bound_from_information(fisher: np.ndarray, projection: np.ndarray) -> BoundResult:
-    """√(Tr J⁻¹ + ‖J⁻¹ g‖²) for packed J (6, ...) and g (3, ...) (see `information`)."""
+def bound_from_information(fisher: np.ndarray, projection: np.ndarray,
+                           bias_gradient: np.ndarray | None = None) -> BoundResult:
+    """√(Tr J⁻¹ + ‖J⁻¹ g‖²) for packed J (6, ...) and g (3, ...) (see `information`).
+
+    With `bias_gradient` D (..., 3, 3), D[..., a, k] = ∂b_a/∂p_k, the trace term becomes
+    Tr((I + D) J⁻¹ (I + D)ᵀ) (the uniform CRB).
+    """
     a, b, c, d, e, f = fisher
     c00, c01, c02 = d * f - e * e, c * e - b * f, b * e - c * d
     c11, c12, c22 = a * f - c * c, b * c - a * e, a * d - b * b
@@ -102,6 +112,11 @@ def bound_from_information(fisher: np.ndarray, projection: np.ndarray) -> BoundR
     bias = np.stack(((c00 * g0 + c01 * g1 + c02 * g2) * inverse_determinant,
                      (c01 * g0 + c11 * g1 + c12 * g2) * inverse_determinant,
                      (c02 * g0 + c12 * g1 + c22 * g2) * inverse_determinant), axis=-1)
+    if bias_gradient is not None:
+        inverse = np.stack((np.stack((c00, c01, c02), -1), np.stack((c01, c11, c12), -1),
+                            np.stack((c02, c12, c22), -1)), -2) * inverse_determinant[..., None, None]
+        sensitivity = np.eye(3) + np.nan_to_num(bias_gradient)
+        trace_inverse = np.einsum("...ab,...bc,...ac->...", sensitivity, inverse, sensitivity)
     mse = trace_inverse + (bias * bias).sum(axis=-1)
     return BoundResult(
         rmse_m=np.where(observable, np.sqrt(np.maximum(mse, 0.0)), np.inf),
@@ -112,12 +127,26 @@ def bound_from_information(fisher: np.ndarray, projection: np.ndarray) -> BoundR
 
 
 def evaluate_bound(environment: Environment, points_m: np.ndarray, anchors_m: np.ndarray, pairs: np.ndarray,
-                   sigma_m: float) -> BoundResult:
-    """The bound at every point for anchors (K, 3) and pairs (M, 2) of anchor rows."""
+                   sigma_m: float, uniform: bool = False) -> BoundResult:
+    """The bound at every point for anchors (K, 3) and pairs (M, 2) of anchor rows.
+
+    `uniform`: the uniform CRB (bias gradient included, see the module docstring).
+    """
     points, anchors = np.asarray(points_m, float).reshape(-1, 3), np.asarray(anchors_m, float).reshape(-1, 3)
-    rows = pair_rows(unit_vectors(points, anchors), tag_link_stats(environment, points, anchors),
-                     anchor_link_stats(environment, anchors), np.asarray(pairs, int).reshape(-1, 2), sigma_m)
-    return bound_from_information(*information(rows))
+    pairs = np.asarray(pairs, int).reshape(-1, 2)
+    tag, anchor = tag_link_stats(environment, points, anchors), anchor_link_stats(environment, anchors)
+
+    def information_at(positions_m: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        return information(pair_rows(unit_vectors(positions_m, anchors), tag, anchor, pairs, sigma_m))
+
+    fisher, projection = information_at(points)
+    if not uniform:
+        return bound_from_information(fisher, projection)
+    steps = np.eye(3) * BIAS_GRADIENT_STEP_M
+    gradient = np.stack([(bound_from_information(*information_at(points + step)).bias_m
+                          - bound_from_information(*information_at(points - step)).bias_m)
+                         / (2.0 * BIAS_GRADIENT_STEP_M) for step in steps], axis=-1)
+    return bound_from_information(fisher, projection, bias_gradient=gradient)
 
 
 def summarise(result: BoundResult) -> dict:

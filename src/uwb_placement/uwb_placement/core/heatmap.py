@@ -57,9 +57,12 @@ class Heatmap:
 
 
 def compute_heatmap(environment: Environment, anchors_m: np.ndarray, pairs: np.ndarray, sigma_m: float,
-                    height_m: float, resolution_m: float,
-                    region_m: Sequence[float] | None = None) -> Heatmap:
-    """The bound over a grid at `height_m`; `region_m` = (x_min, x_max, y_min, y_max)."""
+                    height_m: float, resolution_m: float, region_m: Sequence[float] | None = None,
+                    uniform: bool = False) -> Heatmap:
+    """The bound over a grid at `height_m`; `region_m` = (x_min, x_max, y_min, y_max).
+
+    `uniform`: the uniform CRB instead of the default bound (see bound.py).
+    """
     if region_m is None:
         low, high = environment.bounds_m()
         region_m = (low[0], high[0], low[1], high[1])
@@ -68,7 +71,7 @@ def compute_heatmap(environment: Environment, anchors_m: np.ndarray, pairs: np.n
     points = grid.points()
     free = environment.free_space_mask(points)
     values = np.full(len(points), np.nan)
-    values[free] = evaluate_bound(environment, points[free], anchors_m, pairs, sigma_m).rmse_m
+    values[free] = evaluate_bound(environment, points[free], anchors_m, pairs, sigma_m, uniform).rmse_m
     return Heatmap((float(region_m[0]), float(region_m[2])), resolution_m, height_m, values.reshape(len(ys), len(xs)))
 
 
