@@ -104,8 +104,8 @@ def render_heatmap_png(heatmap: Heatmap, environment: Environment, anchors_m: np
     axes.set_xlabel("x (m)")
     axes.set_ylabel("y (m)")
     axes.set_aspect("equal")
-    axes.set_title(title or f"{environment.name}: RMSE bound at z = {heatmap.height_m:.2f} m "
-                            f"(red: unobservable, blank: outside or obstacle)", fontsize=9)
+    axes.set_title(title or f"{environment.name}: RMSE bound at z = {heatmap.height_m:.2f} m\n"
+                            f"red: unobservable, blank: outside the rooms or inside an obstacle", fontsize=9)
     figure.savefig(path, bbox_inches="tight")
 
 
