@@ -5,7 +5,7 @@ import dataclasses
 import numpy as np
 
 from uwb_eskf.core.estimator import Phase, UwbImuEstimator
-from uwb_eskf.core.simulator import FlightPlan
+from uwb_eskf.core.simulator import FlightPlan, TdoaSpec
 
 PLAN = FlightPlan(duration_s=12.0, hold_s=1.0)
 LOCK_OUT_AT_S = 6.0
@@ -32,16 +32,30 @@ def test_lock_out_is_detected_and_the_position_re_initialised(config, anchors, s
     assert np.linalg.norm(positions[-1] - flight.truth_position_m[-1]) < 0.3
 
 
-def test_without_a_usable_fix_the_covariance_is_widened(config, anchors, simulate, feed, split):
+def test_with_too_few_tdoa_for_a_fix_the_covariance_is_widened(config, anchors, simulate, feed, split):
     flight = simulate(6, plan=PLAN)
     before, after = split(flight, LOCK_OUT_AT_S)
     estimator = UwbImuEstimator(config, anchors)
     feed(estimator, before)
-    estimator.config = dataclasses.replace(config, fix_min_inlier_fraction=1.0, fix_inlier_threshold_m=1e-6)
+    estimator.config = dataclasses.replace(config, fix_min_pairs=10_000)
     lock_out(estimator, (1.5, 1.5, 1.5))
     positions = feed(estimator, after)
     assert "widened" in estimator.recoveries[0].action
     assert np.linalg.norm(positions[-1] - flight.truth_position_m[-1]) < 0.3
+
+
+def test_when_no_position_explains_the_tdoa_the_state_is_kept(config, anchors, simulate, feed, split):
+    clean = simulate(8, plan=PLAN)
+    corrupted = simulate(8, plan=PLAN, tdoa=TdoaSpec(ground_error_std_m=2.0, ground_height_m=100.0))
+    estimator = UwbImuEstimator(config, anchors)
+    feed(estimator, split(clean, LOCK_OUT_AT_S)[0])
+    # 1.5 s of TDOA off by metres (as on the ground): rejected, and not let in by a recovery.
+    after = split(dataclasses.replace(clean, tdoa=corrupted.tdoa), LOCK_OUT_AT_S)[1]
+    window = split(after, LOCK_OUT_AT_S + 1.5)[0]
+    positions = feed(estimator, window)
+    assert estimator.recoveries and all("state kept" in event.action for event in estimator.recoveries)
+    truth = clean.truth_position_m[np.searchsorted(clean.truth_time_s, window.imu[-1, 0])]
+    assert np.linalg.norm(positions[-1] - truth) < 0.5
 
 
 def test_clean_flight_needs_no_recovery(config, anchors, simulate, feed):

@@ -11,8 +11,9 @@ estimator goes through three phases:
 - TRACKING: IMU propagation and gated scalar TDOA updates. Blocks of `lockout_window`
   updates are judged; too many rejections or a median NIS far above χ²(1)'s means the
   filter is locked out or inconsistent: it re-initialises the position from a fix when one
-  passes, else widens the position/velocity covariance; every recovery is recorded with
-  its cause.
+  passes; when no position explains the recent TDOA the data are blamed and the state is
+  kept; when there are too few TDOA to tell, the position/velocity covariance is widened.
+  Every recovery is recorded with its cause and action.
 
 Bad input never raises: non-finite values, unknown anchors, duplicated, backwards or stale
 stamps and IMU gaps are counted in `counters` and skipped (or, for a time jump, make the
@@ -189,7 +190,7 @@ class UwbImuEstimator:
             counters.tdoa_before_tracking += 1
             if self.phase is Phase.POSITIONING and time_s >= self._next_fix_s:
                 self._next_fix_s = time_s + self.config.fix_interval_s
-                fix = self._fix(time_s)
+                fix, _ = self._fix(time_s)
                 if fix is not None:
                     self._start_tracking(time_s, fix)
             return True
@@ -226,32 +227,39 @@ class UwbImuEstimator:
             cause = f"median NIS {median_nis:.1f} over the last {self.config.lockout_window} TDOA"
         else:
             return
-        fix = self._fix(time_s)
+        fix, candidate = self._fix(time_s)
         if fix is not None:
             self._reset_position(fix)
             action = "position re-initialised from multilateration"
+        elif candidate is not None and candidate.inlier_fraction < self.config.fix_min_inlier_fraction:
+            # No position explains the recent TDOA: the data are the suspects (ground-phase
+            # multipath looks like this), and widening would let them in.
+            action = (f"state kept: no position explains the recent TDOA (best fix "
+                      f"{candidate.inlier_fraction:.0%} inliers)")
         else:
             self.filter.widen(slice(0, 6), self.config.recovery_std_m ** 2)
             action = f"position/velocity covariance widened to {self.config.recovery_std_m:g} m, m/s std"
         self.recoveries.append(RecoveryEvent(time_s, cause, action))
 
     # ------------------------------------------------------------------ initialisation
-    def _fix(self, time_s: float) -> PositionFix | None:
-        """A multilateration fix of the recent TDOA that passes the acceptance tests, or None."""
+    def _fix(self, time_s: float) -> tuple[PositionFix | None, PositionFix | None]:
+        """(fix, candidate): a multilateration fix of the recent TDOA when it passes the
+        acceptance tests, and the best candidate whether or not it passed (None when the
+        window held too few measurements to solve)."""
         horizon = time_s - self.config.fix_window_s
         window = [entry for entry in self._recent_tdoa if entry[0] >= horizon]
         if len(window) < self.config.fix_min_pairs:
-            return None
+            return None, None
         anchor_a = np.array([self._anchor_position[entry[1]] for entry in window])
         anchor_b = np.array([self._anchor_position[entry[2]] for entry in window])
         pair_ids = np.array([entry[1] * 256 + entry[2] for entry in window])
         measured = np.array([entry[3] for entry in window])
         config = self.config
-        fix = multilaterate(anchor_a, anchor_b, measured, pair_ids, *self._workspace,
-                            config.fix_inlier_threshold_m, config.tdoa_std_m)
-        if fix is None or fix.inlier_fraction < config.fix_min_inlier_fraction or fix.n_pairs < config.fix_min_pairs:
-            return None
-        return fix
+        candidate = multilaterate(anchor_a, anchor_b, measured, pair_ids, *self._workspace,
+                                  config.fix_inlier_threshold_m, config.tdoa_std_m)
+        passed = (candidate is not None and candidate.inlier_fraction >= config.fix_min_inlier_fraction
+                  and candidate.n_pairs >= config.fix_min_pairs)
+        return (candidate if passed else None), candidate
 
     def _start_tracking(self, time_s: float, fix: PositionFix) -> None:
         config = self.config
