@@ -26,8 +26,10 @@ def driver(tmp_path, model):
     """A driver in this process whose I2C bus is the register model (and whose port does not exist)."""
     context = Context()
     rclpy.init(context=context)
+    # A namespace of its own: later system tests in this process call the installed node's
+    # /lps_driver_node/change_state, which this node's (destroyed) services must not shadow.
     node = LpsDriverNode(
-        open_i2c_bus=lambda bus: model, context=context,
+        open_i2c_bus=lambda bus: model, context=context, namespace="in_process_test",
         parameter_overrides=[Parameter("port", value=str(tmp_path / "no_device")),
                              Parameter("imu_accel_range_g", value=2), Parameter("imu_rate_hz", value=238.0)])
     executor = SingleThreadedExecutor(context=context)

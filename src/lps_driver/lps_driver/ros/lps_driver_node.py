@@ -16,6 +16,7 @@ from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 from rclpy.lifecycle import Node as LifecycleNode
 from rclpy.lifecycle import State, TransitionCallbackReturn
 from rclpy.qos import qos_profile_sensor_data
+from rclpy.qos_overriding_options import QoSOverridingOptions
 from sensor_msgs.msg import Imu
 from smbus2 import SMBus
 from std_msgs.msg import Header
@@ -128,8 +129,12 @@ class LpsDriverNode(LifecycleNode):
             self._configure_error = f"IMU (imu_source lsm9ds1, I2C bus {p['i2c_bus']}): {error}"
             self.get_logger().error(self._configure_error)
             return TransitionCallbackReturn.FAILURE
-        self._tdoa_publisher = self.create_lifecycle_publisher(Tdoa, "tdoa", qos_profile_sensor_data)
-        self._imu_publisher = self.create_lifecycle_publisher(Imu, "imu", qos_profile_sensor_data)
+        # Sensor-data QoS by default; qos_overrides./tdoa.publisher.* in the params file changes it.
+        overridable = QoSOverridingOptions.with_default_policies()
+        self._tdoa_publisher = self.create_lifecycle_publisher(Tdoa, "tdoa", qos_profile_sensor_data,
+                                                               qos_overriding_options=overridable)
+        self._imu_publisher = self.create_lifecycle_publisher(Imu, "imu", qos_profile_sensor_data,
+                                                              qos_overriding_options=overridable)
         self._anchors_publisher = (self.create_lifecycle_publisher(AnchorArray, "anchors", LATCHED)
                                    if p["publish_anchor_positions"] else None)
         self._diagnostics_publisher = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
