@@ -80,7 +80,7 @@ def feed():
 @pytest.fixture
 def write_project_bag():
     """write_project_bag(path, flight, storage="mcap") → a ROS 2 bag with the project's topics:
-    /uwb/tdoa (uwb_tdoa_msgs/Tdoa), /imu/data (SI sensor_msgs/Imu), /truth (PoseStamped).
+    /tdoa (uwb_tdoa_msgs/Tdoa), /imu (SI sensor_msgs/Imu), /truth (PoseStamped).
 
     `tdoa_definition` replaces the Tdoa definition (same type name, other fields) to test
     that a layout the decoder does not know is refused."""
@@ -99,7 +99,7 @@ def write_project_bag():
             return header(stamp=stamp(sec=seconds, nanosec=round((t - seconds) * 1e9)), frame_id="map")
 
         zeros = np.zeros(9)
-        records = [(t, "/imu/data", imu_type(
+        records = [(t, "/imu", imu_type(
             header=make_header(t), orientation=quaternion(x=0.0, y=0.0, z=0.0, w=1.0), orientation_covariance=zeros,
             angular_velocity=vector(x=wx, y=wy, z=wz), angular_velocity_covariance=zeros,
             linear_acceleration=vector(x=ax, y=ay, z=az), linear_acceleration_covariance=zeros), IMU_TYPE)
@@ -107,7 +107,7 @@ def write_project_bag():
         fields = {field for field, _ in tdoa_type.__dataclass_fields__.items()}
         for t, a, b, diff, variance in flight.tdoa.tolist():
             values = {"anchor_a": int(a), "anchor_b": int(b), "distance_diff": diff, "variance": variance}
-            records.append((t, "/uwb/tdoa", tdoa_type(header=make_header(t), **{
+            records.append((t, "/tdoa", tdoa_type(header=make_header(t), **{
                 key: value for key, value in values.items() if key in fields}), TDOA_TYPE))
         for k in range(0, len(flight.truth_time_s), 4):
             t = float(flight.truth_time_s[k])
@@ -118,7 +118,7 @@ def write_project_bag():
         plugin = StoragePlugin.MCAP if storage == "mcap" else StoragePlugin.SQLITE3
         with Writer(path, version=9, storage_plugin=plugin) as writer:
             connections = {topic: writer.add_connection(topic, msgtype, typestore=typestore)
-                           for topic, msgtype in (("/imu/data", IMU_TYPE), ("/uwb/tdoa", TDOA_TYPE),
+                           for topic, msgtype in (("/imu", IMU_TYPE), ("/tdoa", TDOA_TYPE),
                                                   ("/truth", POSE_TYPE))}
             for t, topic, message, msgtype in records:
                 writer.write(connections[topic], round(t * 1e9), typestore.serialize_cdr(message, msgtype))

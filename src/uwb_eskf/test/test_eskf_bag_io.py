@@ -36,7 +36,7 @@ def test_missing_bag_is_named(tmp_path):
 
 def test_missing_topic_error_lists_what_the_bag_holds(tmp_path, simulate, write_project_bag):
     bag = write_project_bag(tmp_path / "bag", simulate(0, plan=SHORT))
-    expected = r"missing topic\(s\) /imu_data, /tdoa_data; the bag holds: /imu/data \(sensor_msgs/msg/Imu\)"
+    expected = r"missing topic\(s\) /imu_data, /tdoa_data; the bag holds: /imu \(sensor_msgs/msg/Imu\)"
     with pytest.raises(BagError, match=expected):
         read_flight([bag], UTIL_LAYOUT)
 

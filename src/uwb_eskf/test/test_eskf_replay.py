@@ -100,7 +100,7 @@ def test_missing_topics_exit_with_a_message_listing_the_bag(tmp_path, project_ba
     bag, _ = project_bag
     status, _, _ = run_replay(tmp_path, bag, config_dir / "anchors" / "util_0426.yaml", "--profile", "util")
     assert status == 2
-    assert "missing topic(s) /imu_data, /tdoa_data; the bag holds: /imu/data" in capsys.readouterr().err
+    assert "missing topic(s) /imu_data, /tdoa_data; the bag holds: /imu " in capsys.readouterr().err
 
 
 def test_existing_output_is_not_overwritten(tmp_path, project_bag, config_dir, capsys):

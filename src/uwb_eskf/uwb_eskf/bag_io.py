@@ -39,9 +39,9 @@ class TopicLayout:
 UTIL_LAYOUT = TopicLayout("/tdoa_data", "/imu_data", "/pose_data", G_TO_M_S2, DEG_TO_RAD)
 
 
-def project_layout(tdoa_topic: str = "/uwb/tdoa", imu_topic: str = "/imu/data",
+def project_layout(tdoa_topic: str = "/tdoa", imu_topic: str = "/imu",
                    truth_topic: str | None = None) -> TopicLayout:
-    """The project's own topics: uwb_tdoa_msgs/Tdoa and SI sensor_msgs/Imu."""
+    """The project's own topics (lps_driver_node publishes `tdoa` and `imu`): uwb_tdoa_msgs/Tdoa, SI Imu."""
     return TopicLayout(tdoa_topic, imu_topic, truth_topic, 1.0, 1.0)
 
 

@@ -174,8 +174,8 @@ def parse_arguments(argv: list[str] | None) -> argparse.Namespace:
     parser.add_argument("--params", type=pathlib.Path, help="ROS params file with eskf_node parameters")
     parser.add_argument("--profile", choices=("util", "project"), default="project",
                         help="util: /tdoa_data cf_msgs/Tdoa, /imu_data in g and deg/s, /pose_data truth")
-    parser.add_argument("--tdoa-topic", default="/uwb/tdoa", help="project profile: uwb_tdoa_msgs/Tdoa topic")
-    parser.add_argument("--imu-topic", default="/imu/data", help="project profile: SI sensor_msgs/Imu topic")
+    parser.add_argument("--tdoa-topic", default="/tdoa", help="project profile: uwb_tdoa_msgs/Tdoa topic")
+    parser.add_argument("--imu-topic", default="/imu", help="project profile: SI sensor_msgs/Imu topic")
     parser.add_argument("--truth-topic", help="project profile: optional PoseStamped/PoseWithCovarianceStamped")
     parser.add_argument("--output", required=True, type=pathlib.Path, help="output ROS 2 bag directory (MCAP)")
     parser.add_argument("--report", required=True, type=pathlib.Path, help="JSON report path")
