@@ -20,9 +20,9 @@ from collections.abc import Mapping
 from dataclasses import dataclass, field
 
 import numpy as np
-import yaml
 
 from uwb_common.core.errors import ConfigurationError
+from uwb_common.core.yaml_files import read_yaml_file
 
 MAX_ANCHOR_ID = 255
 _TOP_LEVEL_KEYS = {"frame_id", "anchors"}
@@ -71,16 +71,7 @@ class AnchorConstellation:
 
 def load_anchors(path: str | pathlib.Path) -> AnchorConstellation:
     """Read and validate an anchor constellation file."""
-    source = str(path)
-    try:
-        text = pathlib.Path(path).read_text()
-    except OSError as error:
-        raise AnchorFileError(f"{source}: cannot read anchor file: {error.strerror}") from None
-    try:
-        data = yaml.safe_load(text)
-    except yaml.YAMLError as error:
-        raise AnchorFileError(f"{source}: not valid YAML: {error}") from None
-    return parse_anchors(data, source)
+    return parse_anchors(read_yaml_file(path, "anchor file", AnchorFileError), str(path))
 
 
 def parse_anchors(data: object, source: str = "<memory>") -> AnchorConstellation:

@@ -34,9 +34,9 @@ from collections.abc import Mapping
 from dataclasses import dataclass
 
 import numpy as np
-import yaml
 
 from uwb_common.core.errors import ConfigurationError
+from uwb_common.core.yaml_files import read_yaml_file
 from uwb_placement.core.geometry import Box, BoxArrays, axis_aligned_contains
 from uwb_placement.core.materials import DEFAULT_MATERIALS, LinkError, Material
 from uwb_placement.core.samples import GridSamples, PointSamples, SampleSpec, TrajectorySamples
@@ -126,16 +126,7 @@ class Environment:
 
 def load_environment(path: str | pathlib.Path) -> Environment:
     """Read and validate an environment file."""
-    source = str(path)
-    try:
-        text = pathlib.Path(path).read_text()
-    except OSError as error:
-        raise EnvironmentFileError(f"{source}: cannot read environment file: {error.strerror}") from None
-    try:
-        data = yaml.safe_load(text)
-    except yaml.YAMLError as error:
-        raise EnvironmentFileError(f"{source}: not valid YAML: {error}") from None
-    return parse_environment(data, source)
+    return parse_environment(read_yaml_file(path, "environment file", EnvironmentFileError), str(path))
 
 
 def parse_environment(data: object, source: str = "<memory>") -> Environment:
