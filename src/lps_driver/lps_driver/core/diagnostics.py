@@ -33,6 +33,8 @@ def sniffer_report(health: PipelineHealth, connected: bool) -> StatusReport:
         "frame rate (Hz)": f"{health.frame_rate_hz:.1f}", "tdoa rate (Hz)": f"{health.tdoa_rate_hz:.1f}",
         "frames": str(health.frames), "resyncs": str(health.resyncs), "bytes skipped": str(health.bytes_skipped),
         "sniffer clock drift vs host (ppm)": _ppm(health.sniffer_drift_ppm),
+        "timestamps off the host-clock fit": str(health.clock_readings_ignored),
+        "sniffer clock restarts": str(health.clock_restarts),
     }
     values.update({f"malformed: {reason}": str(count) for reason, count in health.malformed.items()})
     values.update({f"rejected: {reason}": str(count) for reason, count in health.rejections.items()})

@@ -43,6 +43,8 @@ class PipelineHealth:
     malformed: dict[str, int]
     rejections: dict[str, int]
     sniffer_drift_ppm: float | None
+    clock_readings_ignored: int  # timestamps that disagreed with the host-clock fit by far
+    clock_restarts: int  # the sniffer's clock jumped for good (it restarted)
     anchors: dict[int, AnchorHealth] = field(default_factory=dict)
 
 
@@ -128,6 +130,8 @@ class SnifferPipeline:
                 malformed=dict(self._decoder.stats.malformed),
                 rejections=dict(self._engine.rejections),
                 sniffer_drift_ppm=self._host_clock.drift_ppm if self._host_clock.ready else None,
+                clock_readings_ignored=self._host_clock.ignored_readings,
+                clock_restarts=self._host_clock.restarts,
                 anchors=anchors,
             )
             self._snapshot = (now_s, frames, self._tdoa_count, Counter(self._packets_by_anchor))

@@ -66,7 +66,6 @@ class TdoaEngine:
         self._antenna_offset_m = antenna_offset_m
         self._contexts: OrderedDict[int, _AnchorContext] = OrderedDict()
         self.rejections: Counter = Counter()
-        self.measurements = 0
 
     def reset(self) -> None:
         """Forget every anchor (the sniffer restarted: its clock starts again)."""
@@ -132,7 +131,6 @@ class TdoaEngine:
         if abs(distance_diff_m) > baseline_m + self._baseline_margin_m:
             self.rejections["distance difference beyond the anchor baseline"] += 1
             return None
-        self.measurements += 1
         return TdoaMeasurement(reference_id, packet.anchor_id, distance_diff_m, rx_tag_ticks)
 
     @staticmethod

@@ -19,7 +19,6 @@ class PtyDevice:
         self.link_path = pathlib.Path(link_path)
         self._master = -1
         self._slave = -1
-        self.plugs = 0
         self._plug()
 
     def _plug(self) -> None:
@@ -31,7 +30,6 @@ class PtyDevice:
         temporary.unlink(missing_ok=True)
         temporary.symlink_to(os.ttyname(self._slave))
         os.replace(temporary, self.link_path)
-        self.plugs += 1
 
     def unplug(self) -> None:
         for fd in (self._master, self._slave):

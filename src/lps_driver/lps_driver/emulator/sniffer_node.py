@@ -32,8 +32,6 @@ class SnifferNodeEmulator:
         self._boot_banner = boot_banner
         self._random = random.Random(seed)
         self.binary_mode = False
-        self.received_from_host = bytearray()
-        self.frames_written = 0
         self.power_on()
 
     def power_on(self) -> None:
@@ -59,12 +57,8 @@ class SnifferNodeEmulator:
         if self._random.random() < self._cut_probability:
             self.device.write(frame[:self._random.randrange(1, len(frame))])
             return False
-        complete = self.device.write(frame) == len(frame)
-        self.frames_written += complete
-        return complete
+        return self.device.write(frame) == len(frame)
 
     def _read_host_commands(self) -> None:
-        received = self.device.read_from_host()
-        self.received_from_host += received
-        if BINARY_MODE_COMMAND in received:
+        if BINARY_MODE_COMMAND in self.device.read_from_host():
             self.binary_mode = True
