@@ -37,7 +37,7 @@ def test_duplicate_imu_stamp_is_counted_and_skipped(tracking):
 def test_backwards_imu_stamp_is_counted_and_skipped(tracking):
     estimator, flight = tracking
     row = last_imu(flight, estimator)
-    assert not estimator.process_imu(row[0] - 0.5, tuple(row[1:4]), tuple(row[4:7]))
+    assert not estimator.process_imu(row[0] - 0.2, tuple(row[1:4]), tuple(row[4:7]))
     assert estimator.counters.imu_backwards_stamp == 1
     # The next good sample propagates from the newest stamp, not the backwards one.
     assert estimator.process_imu(row[0] + 0.005, tuple(row[1:4]), tuple(row[4:7]))
@@ -60,6 +60,17 @@ def test_imu_time_jump_restarts_positioning_and_is_recorded(tracking):
     assert estimator.counters.imu_time_jumps == 1
     assert estimator.phase is Phase.POSITIONING
     assert "time jump" in estimator.recoveries[-1].cause
+
+
+def test_backwards_time_jump_restarts_on_the_new_time_base(tracking):
+    """A looped bag or a reset clock: later samples are used, not skipped as backwards."""
+    estimator, flight = tracking
+    row = last_imu(flight, estimator)
+    estimator.process_imu(row[0] - 4.0, tuple(row[1:4]), tuple(row[4:7]))
+    assert estimator.counters.imu_time_jumps == 1
+    assert estimator.phase is Phase.POSITIONING
+    assert estimator.process_imu(row[0] - 3.995, tuple(row[1:4]), tuple(row[4:7]))
+    assert estimator.counters.imu_backwards_stamp == 0
 
 
 @pytest.mark.parametrize("bad", [math.nan, math.inf])

@@ -221,15 +221,6 @@ class ErrorStateKalmanFilter:
         covariance *= 0.5
         self._clear_pending()
 
-    def antenna_position_m(self) -> tuple[float, float, float]:
-        """World position of the UWB antenna: p + R l."""
-        r00, r01, r02, r10, r11, r12, r20, r21, r22 = quaternion_to_matrix(*self.quaternion)
-        lx, ly, lz = self.lever_arm_m
-        p = self.position_m
-        return (p[0] + r00 * lx + r01 * ly + r02 * lz,
-                p[1] + r10 * lx + r11 * ly + r12 * lz,
-                p[2] + r20 * lx + r21 * ly + r22 * lz)
-
     def update_tdoa(self, anchor_a_m, anchor_b_m, distance_diff_m: float, variance_m2: float,
                     rejection_threshold: float) -> TdoaOutcome:
         """Scalar update with d = ‖t − a_b‖ − ‖t − a_a‖ (a_a the reference anchor).
@@ -288,7 +279,7 @@ class ErrorStateKalmanFilter:
 
 
 def _changing_transition_entries() -> np.ndarray:
-    """Flat indices into F written by `predict`, in the order it writes them."""
+    """Flat indices into F written by `_propagate_covariance`, in the order it writes them."""
     def block(row: int, col: int) -> list[int]:
         return [(row + i) * STATE_SIZE + col + j for i in range(3) for j in range(3)]
 

@@ -92,7 +92,6 @@ class Counters:
 class UwbImuEstimator:
     def __init__(self, config: EskfConfig, anchors: AnchorConstellation) -> None:
         self.config = config
-        self.anchors = anchors
         self.filter = ErrorStateKalmanFilter(config.imu_noise(), config.lever_arm_m, config.covariance_period_s)
         self.noise = config.noise_model()
         self.counters = Counters()
@@ -125,21 +124,24 @@ class UwbImuEstimator:
             counters.imu_non_finite += 1
             return False
         last = self._last_imu_s
-        self._last_imu_s = time_s if last is None else max(last, time_s)
         if last is None:
+            self._last_imu_s = time_s
             self._still.add(accel_m_s2, gyro_rad_s, 0.0)
             return True
         dt_s = time_s - last
+        if abs(dt_s) > self.config.imu_max_gap_s:
+            # Forwards: a long outage; backwards: a bag looped or the clock was reset.
+            counters.imu_time_jumps += 1
+            self._last_imu_s = time_s
+            self._restart_positioning(time_s, f"IMU time jump of {dt_s:+.3f} s")
+            return True
         if dt_s <= 0.0:
             if dt_s == 0.0:
                 counters.imu_duplicate_stamp += 1
             else:
                 counters.imu_backwards_stamp += 1
             return False
-        if dt_s > self.config.imu_max_gap_s:
-            counters.imu_time_jumps += 1
-            self._restart_positioning(time_s, f"IMU time jump of {dt_s:.3f} s")
-            return True
+        self._last_imu_s = time_s
         if dt_s > self.config.imu_gap_s:
             counters.imu_gaps += 1
         if self.phase is Phase.TRACKING:
