@@ -13,6 +13,8 @@ eskf_node:
     # Real TDOA errors are ~0.15 m with per-pair biases of up to 0.2 m: 0.25 m keeps the
     # filter from trusting them more than they deserve.
     tdoa_std_m: 0.25
+    # Nominal pairs (nominal_pairs / outside_nominal_variance_m2) are left unset: 0.25² m²
+    # already exceeds the 0.025 m² the reference system gave out-of-sequence TDoA2 pairs.
     # Mahalanobis distance |r|/sqrt(S); a TDOA with r^2/S > threshold^2 is rejected.
     tdoa_rejection_threshold: 4.0
     tdoa_max_lag_s: 0.05

@@ -6,7 +6,7 @@ import pytest
 
 from uwb_common.core.errors import ConfigurationError
 from uwb_eskf.core.config import EskfConfig
-from uwb_eskf.replay import load_config
+from uwb_eskf.replay import installed_params_file, load_config
 
 
 def test_shipped_params_file_loads(config_dir):
@@ -45,3 +45,7 @@ def test_params_file_without_the_node_key_is_refused(tmp_path: pathlib.Path):
 def test_missing_params_file_is_named(tmp_path: pathlib.Path):
     with pytest.raises(ConfigurationError, match="cannot read parameters"):
         load_config(tmp_path / "absent.yaml")
+
+
+def test_replay_defaults_to_the_installed_copy_of_the_workspace_params(config_dir):
+    assert installed_params_file().read_text() == (config_dir / "eskf.yaml").read_text()

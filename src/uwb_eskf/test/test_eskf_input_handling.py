@@ -104,6 +104,16 @@ def test_tdoa_between_the_same_anchor_is_counted_and_skipped(tracking):
     assert estimator.counters.tdoa_same_anchor == 1
 
 
+def test_repeated_tdoa_message_is_counted_and_fused_once(tracking):
+    estimator, flight = tracking
+    late = flight.tdoa[flight.tdoa[:, 0] >= 5.0][0]
+    accepted_before = estimator.counters.tdoa_accepted
+    assert estimator.process_tdoa(late[0], int(late[1]), int(late[2]), late[3])
+    assert not estimator.process_tdoa(late[0], int(late[1]), int(late[2]), late[3])
+    assert estimator.counters.tdoa_duplicate == 1
+    assert estimator.counters.tdoa_accepted == accepted_before + 1
+
+
 def test_tdoa_stamped_slightly_before_the_last_imu_sample_is_used(tracking):
     estimator, flight = tracking
     row = last_imu(flight, estimator)

@@ -21,6 +21,7 @@ from dataclasses import asdict, dataclass
 
 import numpy as np
 import yaml
+from ament_index_python.packages import PackageNotFoundError, get_package_share_directory
 
 from uwb_common.core.anchors import AnchorConstellation, load_anchors
 from uwb_common.core.errors import ConfigurationError
@@ -44,10 +45,16 @@ class Trajectory:
     rate_rad_s: np.ndarray  # (n, 3): the last IMU rate less the gyro bias, body frame
 
 
-def load_config(path: pathlib.Path | None) -> EskfConfig:
-    """EskfConfig from a ROS params file (`eskf_node: ros__parameters: ...`), or defaults."""
-    if path is None:
-        return EskfConfig()
+def installed_params_file() -> pathlib.Path:
+    """The params file installed with the package (the workspace's config/eskf.yaml)."""
+    try:
+        return pathlib.Path(get_package_share_directory("uwb_eskf")) / "config" / "eskf.yaml"
+    except PackageNotFoundError:
+        raise ConfigurationError("no --params given and package uwb_eskf is not installed") from None
+
+
+def load_config(path: pathlib.Path) -> EskfConfig:
+    """EskfConfig from a ROS params file (`eskf_node: ros__parameters: ...`)."""
     try:
         document = yaml.safe_load(path.read_text())
     except OSError as error:
@@ -113,6 +120,7 @@ def build_report(flight: Flight, estimator: UwbImuEstimator, trajectory: Traject
             "imu_backwards_stamp": counters.imu_backwards_stamp,
             "tdoa_non_finite": counters.tdoa_non_finite,
             "tdoa_same_anchor": counters.tdoa_same_anchor,
+            "tdoa_duplicate": counters.tdoa_duplicate,
             "tdoa_stale": counters.tdoa_stale,
             "tdoa_before_tracking": counters.tdoa_before_tracking,
             "tdoa_unknown_anchor": {str(anchor): n for anchor, n in sorted(counters.tdoa_unknown_anchor.items())},
@@ -171,7 +179,8 @@ def parse_arguments(argv: list[str] | None) -> argparse.Namespace:
     parser = argparse.ArgumentParser(prog="replay", description=__doc__.split("\n\n")[0])
     parser.add_argument("bags", nargs="+", type=pathlib.Path, metavar="BAG")
     parser.add_argument("--anchors", required=True, type=pathlib.Path, help="anchor constellation YAML")
-    parser.add_argument("--params", type=pathlib.Path, help="ROS params file with eskf_node parameters")
+    parser.add_argument("--params", type=pathlib.Path,
+                        help="ROS params file with eskf_node parameters (default: the installed config/eskf.yaml)")
     parser.add_argument("--profile", choices=("util", "project"), default="project",
                         help="util: /tdoa_data cf_msgs/Tdoa, /imu_data in g and deg/s, /pose_data truth")
     parser.add_argument("--tdoa-topic", default="/tdoa", help="project profile: uwb_tdoa_msgs/Tdoa topic")
@@ -199,7 +208,7 @@ def main(argv: list[str] | None = None) -> int:
         return 2
     try:
         anchors = load_anchors(arguments.anchors)
-        config = load_config(arguments.params)
+        config = load_config(arguments.params or installed_params_file())
         report, trajectory, flight = replay(arguments.bags, anchors, config, layout, arguments.output,
                                             arguments.output_rate_hz, arguments.child_frame_id)
     except (ConfigurationError, BagError) as error:

@@ -16,8 +16,8 @@ estimator goes through three phases:
   Every recovery is recorded with its cause and action.
 
 Bad input never raises: non-finite values, unknown anchors, duplicated, backwards or stale
-stamps and IMU gaps are counted in `counters` and skipped (or, for a time jump, make the
-position be initialised again).
+stamps, repeated TDOA messages and IMU gaps are counted in `counters` and skipped (or, for
+a time jump, make the position be initialised again).
 """
 
 from __future__ import annotations
@@ -80,6 +80,7 @@ class Counters:
     tdoa: int = 0
     tdoa_non_finite: int = 0
     tdoa_same_anchor: int = 0
+    tdoa_duplicate: int = 0
     tdoa_stale: int = 0
     tdoa_before_tracking: int = 0
     tdoa_accepted: int = 0
@@ -187,7 +188,11 @@ class UwbImuEstimator:
         if self._last_imu_s is None or time_s < self._last_imu_s - self.config.tdoa_max_lag_s:
             counters.tdoa_stale += 1
             return False
-        self._recent_tdoa.append((time_s, anchor_a, anchor_b, distance_diff_m))
+        measurement = (time_s, anchor_a, anchor_b, distance_diff_m)
+        if self._recent_tdoa and self._recent_tdoa[-1] == measurement:
+            counters.tdoa_duplicate += 1  # fusing a repeated message would count its information twice
+            return False
+        self._recent_tdoa.append(measurement)
         if self.phase is not Phase.TRACKING:
             counters.tdoa_before_tracking += 1
             if self.phase is Phase.POSITIONING and time_s >= self._next_fix_s:
