@@ -2,6 +2,8 @@
 
 import numpy as np
 import pytest
+from rosbags.convert import convert
+from rosbags.typesys import Stores, get_typestore
 
 from uwb_eskf.bag_io import UTIL_LAYOUT, BagError, project_layout, read_flight
 from uwb_eskf.core.simulator import FlightPlan
@@ -27,6 +29,16 @@ def test_util_bag_is_converted_to_si_units(util_data_dir):
     still_accel = np.linalg.norm(flight.imu[:100, 1:4], axis=1).mean()
     assert still_accel == pytest.approx(9.78, abs=0.05)
     assert np.abs(flight.imu[:100, 4:7]).max() < 0.2  # rad/s, not deg/s
+
+
+def test_util_bag_converted_to_ros2_reads_the_same(tmp_path, util_data_dir):
+    """The UTIL layout in a ROS 2 MCAP bag (CDR alignment, cf_msgs/Tdoa from the source)."""
+    source = util_data_dir / "0426-traj5.bag"
+    converted = tmp_path / "traj5"
+    convert([source], converted, "mcap", 9, None, "file", get_typestore(Stores.ROS2_JAZZY), None, [], [], [], [])
+    original, ros2 = read_flight([source], UTIL_LAYOUT), read_flight([converted], UTIL_LAYOUT)
+    for name in ("imu", "tdoa", "truth"):
+        assert np.array_equal(getattr(original, name), getattr(ros2, name)), name
 
 
 def test_missing_bag_is_named(tmp_path):
