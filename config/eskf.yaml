@@ -23,6 +23,12 @@ eskf_node:
     imu_max_gap_s: 0.5
     initial_yaw_rad: 0.0
     initial_yaw_std_rad: 0.2
+    # Zero-velocity updates while at rest: limits no block of a flying Crazyflie meets.
+    zero_velocity_updates: true
+    rest_max_gyro_rad_s: 0.04
+    rest_max_accel_deviation_m_s2: 0.1
+    zero_velocity_std_m_s: 0.02
+    rest_max_speed_m_s: 0.3           # the IMU alone cannot tell rest from smooth constant velocity
     fix_window_s: 0.3
     fix_inlier_threshold_m: 0.3
     fix_min_inlier_fraction: 0.8

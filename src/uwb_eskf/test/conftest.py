@@ -31,12 +31,22 @@ def config():
 
 
 @pytest.fixture
-def simulate(anchor_positions, config):
-    """simulate(seed, plan=..., tdoa=...) → SimulatedFlight with the config's IMU noise."""
+def simulate_with(anchor_positions):
+    """simulate_with(config, seed, plan=..., tdoa=...) → SimulatedFlight with that config's IMU noise."""
 
-    def run(seed: int = 0, plan: FlightPlan | None = None, tdoa: TdoaSpec | None = None, **kwargs):
+    def run(config, seed: int = 0, plan: FlightPlan | None = None, tdoa: TdoaSpec | None = None, **kwargs):
         return simulate_flight(anchor_positions, plan or FlightPlan(), tdoa or TdoaSpec(), config.imu_noise(),
                                config.lever_arm_m, np.random.default_rng(seed), **kwargs)
+
+    return run
+
+
+@pytest.fixture
+def simulate(simulate_with, config):
+    """simulate(seed, plan=..., tdoa=...) → SimulatedFlight with the default config's IMU noise."""
+
+    def run(seed: int = 0, **kwargs):
+        return simulate_with(config, seed, **kwargs)
 
     return run
 

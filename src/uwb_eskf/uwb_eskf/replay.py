@@ -127,6 +127,7 @@ def build_report(flight: Flight, estimator: UwbImuEstimator, trajectory: Traject
         },
         "imu_gaps": counters.imu_gaps,
         "imu_time_jumps": counters.imu_time_jumps,
+        "zero_velocity_updates": counters.zero_velocity_updates,
         "pairs": {f"{a}-{b}": {"accepted": counters.pair_accepted[(a, b)], "rejected": counters.pair_rejected[(a, b)]}
                   for a, b in pairs},
         "recovery_events": [asdict(event) for event in estimator.recoveries],

@@ -54,6 +54,13 @@ class EskfConfig:
     still_window_s: float = 0.2
     still_max_gyro_rad_s: float = 0.1
     still_max_accel_deviation_m_s2: float = 0.5
+    # At rest (zero-velocity updates while tracking): block limits like still_* but far
+    # stricter, met on the ground with motors off and by no block of the UTIL flights.
+    zero_velocity_updates: bool = True
+    rest_max_gyro_rad_s: float = 0.04
+    rest_max_accel_deviation_m_s2: float = 0.1
+    zero_velocity_std_m_s: float = 0.02
+    rest_max_speed_m_s: float = 0.3  # no zero-velocity update while the estimate moves faster
     fix_window_s: float = 0.3
     fix_interval_s: float = 0.1
     fix_inlier_threshold_m: float = 0.3
@@ -114,7 +121,8 @@ _POSITIVE = ("accel_noise_density", "gyro_noise_density", "accel_bias_random_wal
              "tdoa_std_m", "outside_nominal_variance_m2", "tdoa_rejection_threshold", "tdoa_max_lag_s",
              "imu_gap_s", "imu_max_gap_s", "initial_yaw_std_rad", "initial_roll_pitch_std_rad",
              "initial_velocity_std_m_s", "initial_accel_bias_std_m_s2", "initial_gyro_bias_std_rad_s",
-             "still_window_s", "still_max_gyro_rad_s", "still_max_accel_deviation_m_s2", "fix_window_s",
+             "still_window_s", "still_max_gyro_rad_s", "still_max_accel_deviation_m_s2", "rest_max_gyro_rad_s",
+             "rest_max_accel_deviation_m_s2", "zero_velocity_std_m_s", "rest_max_speed_m_s", "fix_window_s",
              "fix_interval_s", "fix_inlier_threshold_m", "fix_min_position_std_m", "lockout_median_nis",
               "recovery_std_m")
 

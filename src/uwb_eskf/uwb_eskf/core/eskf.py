@@ -259,6 +259,17 @@ class ErrorStateKalmanFilter:
             self._inject((p_ht * (innovation / innovation_variance)).tolist())
         return TdoaOutcome(innovation, innovation_variance, accepted)
 
+    def update_zero_velocity(self, variance_m2_s2: float) -> None:
+        """Three scalar updates of v = 0 (a pseudo-measurement while at rest), ungated."""
+        for axis in range(3, 6):
+            covariance = self.covariance
+            p_ht = covariance[:, axis].copy()
+            innovation_variance = p_ht[axis] + variance_m2_s2
+            downdate = np.outer(p_ht, p_ht)
+            downdate /= innovation_variance
+            covariance -= downdate
+            self._inject((p_ht * (-self.velocity_m_s[axis - 3] / innovation_variance)).tolist())
+
     def widen(self, states: slice, min_variance: float) -> None:
         """Raise the variances of `states` to at least `min_variance` and drop their
         correlations: after a lock-out those correlations are wrong, and updates through

@@ -8,7 +8,10 @@ estimator goes through three phases:
 - POSITIONING: tracks attitude with the gyro and tries a robust multilateration fix over
   the last `fix_window_s` of TDOA every `fix_interval_s`; it starts the filter only from a
   fix that explains most measurements (ground-phase data, off by metres, does not);
-- TRACKING: IMU propagation and gated scalar TDOA updates. Blocks of `lockout_window`
+- TRACKING: IMU propagation and gated scalar TDOA updates, and a zero-velocity update
+  after every `still_window_s` block in which the IMU is at rest (motors off: far stricter
+  limits than levelling uses, none of which a flying Crazyflie met) while the estimated
+  speed is below `rest_max_speed_m_s`. Blocks of `lockout_window`
   updates are judged; too many rejections or a median NIS far above χ²(1)'s means the
   filter is locked out or inconsistent: it re-initialises the position from a fix when one
   passes; when no position explains the recent TDOA the data are blamed and the state is
@@ -77,6 +80,7 @@ class Counters:
     imu_backwards_stamp: int = 0
     imu_gaps: int = 0
     imu_time_jumps: int = 0
+    zero_velocity_updates: int = 0
     tdoa: int = 0
     tdoa_non_finite: int = 0
     tdoa_same_anchor: int = 0
@@ -106,12 +110,16 @@ class UwbImuEstimator:
         self._last_imu_s: float | None = None
         self._attitude = (1.0, 0.0, 0.0, 0.0)  # before TRACKING: levelled, then gyro-integrated
         self._gyro_bias = (0.0, 0.0, 0.0)
-        self._still = _StillDetector(config)
+        self._still = _StillDetector(config.still_window_s, config.still_max_gyro_rad_s,
+                                     config.still_max_accel_deviation_m_s2)
+        self._at_rest = _StillDetector(config.still_window_s, config.rest_max_gyro_rad_s,
+                                       config.rest_max_accel_deviation_m_s2)
         # Enough for `fix_window_s` at any real TDOA rate; _fix keeps only the window's share.
         self._recent_tdoa: deque[tuple[float, int, int, float]] = deque(maxlen=_RECENT_TDOA_CAPACITY)
         self._next_fix_s = -math.inf
         self._block_rejected = 0
         self._block_nis: list[float] = []
+        self._zero_velocity_std_m_s = config.zero_velocity_std_m_s if config.zero_velocity_updates else 0.0
 
     # ----------------------------------------------------------------------------- IMU
     def process_imu(self, time_s: float, accel_m_s2: tuple[float, float, float],
@@ -147,9 +155,19 @@ class UwbImuEstimator:
             counters.imu_gaps += 1
         if self.phase is Phase.TRACKING:
             self.filter.predict(accel_m_s2, gyro_rad_s, dt_s)
+            if self._zero_velocity_std_m_s and self._at_rest.add(accel_m_s2, gyro_rad_s, dt_s) is not None:
+                self._zero_velocity_update()
         else:
             self._track_attitude(accel_m_s2, gyro_rad_s, dt_s)
         return True
+
+    def _zero_velocity_update(self) -> None:
+        """v = 0 after an at-rest IMU block, unless the filter believes it is moving: the IMU
+        alone cannot tell rest from smooth constant-velocity motion."""
+        vx, vy, vz = self.filter.velocity_m_s
+        if vx * vx + vy * vy + vz * vz <= self.config.rest_max_speed_m_s ** 2:
+            self.filter.update_zero_velocity(self._zero_velocity_std_m_s ** 2)
+            self.counters.zero_velocity_updates += 1
 
     def _track_attitude(self, accel_m_s2, gyro_rad_s, dt_s: float) -> None:
         bias = self._gyro_bias
@@ -327,10 +345,10 @@ class _StillDetector:
     spinning vibrates well beyond any per-sample limit while its mean is still gravity.
     """
 
-    def __init__(self, config: EskfConfig) -> None:
-        self._window_s = config.still_window_s
-        self._max_gyro = config.still_max_gyro_rad_s
-        self._max_accel_deviation = config.still_max_accel_deviation_m_s2
+    def __init__(self, window_s: float, max_gyro_rad_s: float, max_accel_deviation_m_s2: float) -> None:
+        self._window_s = window_s
+        self._max_gyro = max_gyro_rad_s
+        self._max_accel_deviation = max_accel_deviation_m_s2
         self._reset()
 
     def _reset(self) -> None:
