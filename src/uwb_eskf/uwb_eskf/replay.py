@@ -210,6 +210,7 @@ def main(argv: list[str] | None = None) -> int:
     try:
         anchors = load_anchors(arguments.anchors)
         config = load_config(arguments.params or installed_params_file())
+        arguments.output.parent.mkdir(parents=True, exist_ok=True)
         report, trajectory, flight = replay(arguments.bags, anchors, config, layout, arguments.output,
                                             arguments.output_rate_hz, arguments.child_frame_id)
     except (ConfigurationError, BagError) as error:
