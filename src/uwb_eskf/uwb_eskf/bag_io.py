@@ -50,7 +50,6 @@ class Flight:
     imu: np.ndarray  # (n, 7): stamp s, specific force m/s² (3), rate rad/s (3), body frame
     tdoa: np.ndarray  # (m, 5): stamp s, anchor a, anchor b, distance_diff m, variance m² (0 = configured)
     truth: np.ndarray | None  # (k, 4): stamp s, position m (3)
-    n_messages: int
 
 
 def _header_end_ros1(raw, offset: int = 0) -> int:
@@ -165,7 +164,6 @@ def _read(reader: AnyReader, layout: TopicLayout, source: str) -> Flight:
     rows: dict[str, list] = {topic: [] for topic in wanted}
     is_cdr = reader.is2
     checked: set[int] = set()
-    count = 0
     for connection, _, raw in reader.messages(connections=connections):
         decode, reference = wanted[connection.topic][connection.msgtype]
         values = decode(raw, is_cdr)
@@ -173,7 +171,6 @@ def _read(reader: AnyReader, layout: TopicLayout, source: str) -> Flight:
             _check_layout(values, reference(reader.deserialize(raw, connection.msgtype)), connection, source)
             checked.add(id(connection))
         rows[connection.topic].append(values)
-        count += 1
     imu = np.array(rows[layout.imu_topic], dtype=float).reshape(-1, 7)
     imu[:, 1:4] *= layout.accel_scale
     imu[:, 4:7] *= layout.gyro_scale
@@ -181,7 +178,7 @@ def _read(reader: AnyReader, layout: TopicLayout, source: str) -> Flight:
     truth = None
     if rows.get(layout.truth_topic):
         truth = np.array(rows[layout.truth_topic], dtype=float).reshape(-1, 4)
-    return Flight(imu, tdoa, truth, count)
+    return Flight(imu, tdoa, truth)
 
 
 def _check_layout(fast: tuple, reference: tuple, connection, source: str) -> None:

@@ -12,6 +12,7 @@ update with its innovation and gate decision on `/eskf/innovations`.
 from __future__ import annotations
 
 import argparse
+import gc
 import json
 import math
 import pathlib
@@ -161,7 +162,22 @@ def _duration_s(flight: Flight) -> float:
 
 def replay(bags: list[pathlib.Path], anchors: AnchorConstellation, config: EskfConfig, layout,
            output: pathlib.Path | None, output_rate_hz: float, child_frame_id: str) -> tuple[dict, Trajectory, Flight]:
-    """Read, estimate, and write the output bag; the report's wall time covers all three."""
+    """Read, estimate, and write the output bag; the report's wall time covers all three.
+
+    The cyclic garbage collector is paused meanwhile: the replay builds a few hundred
+    thousand small containers that all live until the end, and the collector would scan
+    them again and again (≈ a third of the wall time) without ever freeing one.
+    """
+    collecting = gc.isenabled()
+    gc.disable()
+    try:
+        return _replay(bags, anchors, config, layout, output, output_rate_hz, child_frame_id)
+    finally:
+        if collecting:
+            gc.enable()
+
+
+def _replay(bags, anchors, config, layout, output, output_rate_hz, child_frame_id):
     times = {}
     start = time.perf_counter()
     flight = read_flight(bags, layout)
