@@ -1,0 +1,125 @@
+"""The project's main job: localise the four shipped UTIL flights with the ESKF and set the
+result against the theoretical bound of the arena's anchor layout.
+
+Per flight, into OUTPUT_DIR/<flight>/: the replay (bag → ESKF → MCAP estimate bag, JSON
+report, plot), then the RMSE bound √M of the placement model along the true trajectory of
+the motion span, for the anchor pairs the flight actually measured (the TDoA2 ring or the
+TDoA3 pairs). Prints one line per flight and writes OUTPUT_DIR/summary.json.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import pathlib
+import shutil
+import sys
+from collections import Counter
+
+import numpy as np
+
+from uwb_common.core.anchors import AnchorConstellation, load_anchors
+from uwb_eskf.bag_io import UTIL_LAYOUT, Flight
+from uwb_eskf.core.metrics import motion_span_s
+from uwb_eskf.plot import plot_replay
+from uwb_eskf.replay import load_config, replay
+from uwb_placement.core.bound import evaluate_bound, summarise
+from uwb_placement.core.environment import load_environment
+from uwb_placement.core.pairs import pair_indices
+
+ROOT = pathlib.Path(__file__).resolve().parents[1]
+FLIGHTS = ("0426-traj1", "0426-traj2", "0426-traj5", "0426-traj6")
+BOUND_SAMPLE_PERIOD_S = 0.1
+MIN_PAIR_SHARE = 0.2
+OUTPUT_RATE_HZ = 100.0
+
+
+def parse_arguments(argv: list[str] | None) -> argparse.Namespace:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("--data-dir", type=pathlib.Path, default=ROOT.parent / "shared" / "data" / "util")
+    parser.add_argument("--output-dir", type=pathlib.Path, default=ROOT / "out" / "util")
+    parser.add_argument("--params", type=pathlib.Path, default=ROOT / "config" / "eskf.yaml")
+    parser.add_argument("--environment", type=pathlib.Path,
+                        default=ROOT / "config" / "environments" / "util_arena.yaml")
+    parser.add_argument("--sigma-m", type=float, default=0.1, help="LOS TDOA noise std of the bound (m)")
+    parser.add_argument("--flights", nargs="+", default=FLIGHTS, choices=FLIGHTS, metavar="FLIGHT",
+                        help=f"a subset of {', '.join(FLIGHTS)}")
+    return parser.parse_args(argv)
+
+
+def measured_pairs(flight: Flight, anchors: AnchorConstellation) -> list[tuple[int, int]]:
+    """The anchor pairs the flight measured regularly: heard at least MIN_PAIR_SHARE as often as
+    its most frequent pair (TDoA2 yields its ring plus a trickle of others when a slot is missed)."""
+    counts = Counter(tuple(sorted(map(int, row))) for row in flight.tdoa[:, 1:3])
+    regular = max(counts.values()) * MIN_PAIR_SHARE
+    return sorted(pair for pair, count in counts.items()
+                  if count >= regular and pair[0] in anchors and pair[1] in anchors)
+
+
+def bound_along_truth(flight: Flight, anchors: AnchorConstellation, environment, pairs, sigma_m: float) -> dict:
+    """The bound at the true positions of the motion span, every BOUND_SAMPLE_PERIOD_S."""
+    truth = flight.truth
+    start_s, end_s = motion_span_s(truth[:, 0], truth[:, 3])
+    times_s = np.arange(start_s, end_s, BOUND_SAMPLE_PERIOD_S)
+    points_m = np.column_stack([np.interp(times_s, truth[:, 0], truth[:, axis]) for axis in (1, 2, 3)])
+    rows = pair_indices(pairs, anchors.ids)
+    return summarise(evaluate_bound(environment, points_m, anchors.positions_m, rows, sigma_m))
+
+
+def evaluate_flight(bag: pathlib.Path, output_dir: pathlib.Path, anchors, config, environment, sigma_m) -> dict:
+    shutil.rmtree(output_dir, ignore_errors=True)
+    output_dir.mkdir(parents=True)
+    report, trajectory, flight = replay([bag], anchors, config, UTIL_LAYOUT, output_dir / "estimate",
+                                        OUTPUT_RATE_HZ, "base_link")
+    (output_dir / "report.json").write_text(json.dumps(report, indent=2) + "\n")
+    plot_replay(output_dir / "trajectory.png", trajectory.time_s, trajectory.state[:, :3],
+                trajectory.covariance[:, :3, :3], flight.truth, anchors)
+    pairs = measured_pairs(flight, anchors)
+    bound = bound_along_truth(flight, anchors, environment, pairs, sigma_m)
+    return {
+        "bag": str(bag),
+        "pairs_measured": len(pairs),
+        "rmse_motion_m": report["rmse_motion_m"],
+        "p95_error_m": report["p95_error_m"],
+        "rmse_m": report["rmse_m"],
+        "diverged": report["diverged"],
+        "n_tdoa_rejected": report["n_tdoa_rejected"],
+        "n_tdoa": report["n_tdoa"],
+        "recovery_events": len(report["recovery_events"]),
+        "realtime_factor": report["realtime_factor"],
+        "bound_mean_rmse_m": bound["mean_rmse_m"],
+        "bound": bound,
+    }
+
+
+TABLE_HEADER = "flight      pairs  RMSE motion  p95 motion    bound  rejected TDOA  recoveries  real time"
+
+
+def table_row(name: str, result: dict) -> str:
+    rejected = f"{result['n_tdoa_rejected']}/{result['n_tdoa']}"
+    return (f"{name:<11} {result['pairs_measured']:>5} {result['rmse_motion_m']:>10.3f} m"
+            f" {result['p95_error_m']:>8.3f} m {result['bound_mean_rmse_m']:>6.3f} m {rejected:>12}"
+            f" {result['recovery_events']:>11}"
+            f" {result['realtime_factor']:>9.0f}x")
+
+
+def main(argv: list[str] | None = None) -> int:
+    arguments = parse_arguments(argv)
+    anchors = load_anchors(arguments.data_dir / "anchors_0426.yaml")
+    config = load_config(arguments.params)
+    environment = load_environment(arguments.environment)
+    results = {}
+    print(TABLE_HEADER)
+    for name in arguments.flights:
+        result = evaluate_flight(arguments.data_dir / f"{name}.bag", arguments.output_dir / name, anchors, config,
+                                 environment, arguments.sigma_m)
+        results[name] = result
+        print(table_row(name, result))
+    summary_path = arguments.output_dir / "summary.json"
+    summary_path.write_text(json.dumps(results, indent=2) + "\n")
+    print(f"reports, estimate bags and plots under {arguments.output_dir}; summary {summary_path}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
