@@ -5,7 +5,7 @@ import dataclasses
 import numpy as np
 
 from uwb_eskf.core.estimator import Phase, UwbImuEstimator
-from uwb_eskf.core.simulator import FlightPlan, TdoaSpec
+from uwb_eskf.core.simulator import FlightPlan
 
 PLAN = FlightPlan(duration_s=12.0, hold_s=1.0)
 LOCK_OUT_AT_S = 6.0
@@ -44,18 +44,30 @@ def test_with_too_few_tdoa_for_a_fix_the_covariance_is_widened(config, anchors, 
     assert np.linalg.norm(positions[-1] - flight.truth_position_m[-1]) < 0.3
 
 
-def test_when_no_position_explains_the_tdoa_the_state_is_kept(config, anchors, simulate, feed, split):
-    clean = simulate(8, plan=PLAN)
-    corrupted = simulate(8, plan=PLAN, tdoa=TdoaSpec(ground_error_std_m=2.0, ground_height_m=100.0))
+def corrupt(flight, start_s: float, duration_s: float, seed: int):
+    """The flight with its TDOA off by metres (as on the ground) for `duration_s` from `start_s`."""
+    tdoa = flight.tdoa.copy()
+    bad = (tdoa[:, 0] >= start_s) & (tdoa[:, 0] < start_s + duration_s)
+    tdoa[bad, 3] += np.random.default_rng(seed).normal(0.0, 2.0, bad.sum())
+    return dataclasses.replace(flight, tdoa=tdoa)
+
+
+def test_when_no_position_explains_the_tdoa_fusion_is_suspended(config, anchors, simulate, feed, split):
+    flight = simulate(8, plan=PLAN)
+    noisy = corrupt(flight, LOCK_OUT_AT_S, 1.5, seed=8)
     estimator = UwbImuEstimator(config, anchors)
-    feed(estimator, split(clean, LOCK_OUT_AT_S)[0])
-    # 1.5 s of TDOA off by metres (as on the ground): rejected, and not let in by a recovery.
-    after = split(dataclasses.replace(clean, tdoa=corrupted.tdoa), LOCK_OUT_AT_S)[1]
-    window = split(after, LOCK_OUT_AT_S + 1.5)[0]
-    positions = feed(estimator, window)
-    assert estimator.recoveries and all("state kept" in event.action for event in estimator.recoveries)
-    truth = clean.truth_position_m[np.searchsorted(clean.truth_time_s, window.imu[-1, 0])]
-    assert np.linalg.norm(positions[-1] - truth) < 0.5
+    positions = feed(estimator, split(noisy, LOCK_OUT_AT_S + 1.5)[0])
+    assert [("suspended" in event.action) for event in estimator.recoveries] == [True]
+    assert estimator.counters.tdoa_while_suspended > 0
+    assert np.linalg.norm(positions[-1] - flight.truth_position_m[len(positions) - 1]) < 0.5
+
+
+def test_fusion_resumes_once_a_fix_explains_the_tdoa_again(config, anchors, simulate, feed):
+    flight = simulate(9, plan=PLAN)
+    estimator = UwbImuEstimator(config, anchors)
+    positions = feed(estimator, corrupt(flight, LOCK_OUT_AT_S, 1.5, seed=9))
+    assert "resumed" in estimator.recoveries[-1].action
+    assert np.linalg.norm(positions[-1] - flight.truth_position_m[-1]) < 0.3
 
 
 def test_clean_flight_needs_no_recovery(config, anchors, simulate, feed):

@@ -124,6 +124,7 @@ def build_report(flight: Flight, estimator: UwbImuEstimator, trajectory: Traject
             "tdoa_duplicate": counters.tdoa_duplicate,
             "tdoa_stale": counters.tdoa_stale,
             "tdoa_before_tracking": counters.tdoa_before_tracking,
+            "tdoa_while_suspended": counters.tdoa_while_suspended,
             "tdoa_unknown_anchor": {str(anchor): n for anchor, n in sorted(counters.tdoa_unknown_anchor.items())},
         },
         "imu_gaps": counters.imu_gaps,

@@ -14,8 +14,10 @@ estimator goes through three phases:
   speed is below `rest_max_speed_m_s`. Blocks of `lockout_window`
   updates are judged; too many rejections or a median NIS far above χ²(1)'s means the
   filter is locked out or inconsistent: it re-initialises the position from a fix when one
-  passes; when no position explains the recent TDOA the data are blamed and the state is
-  kept; when there are too few TDOA to tell, the position/velocity covariance is widened.
+  passes; when no position explains the recent TDOA the data are blamed: the state is
+  kept and TDOA fusion suspended until a fix passes again (which then re-initialises the
+  position); when there are too few TDOA to tell, the position/velocity covariance is
+  widened.
   Every recovery is recorded with its cause and action.
 
 Bad input never raises: non-finite values, unknown anchors, duplicated, backwards or stale
@@ -87,6 +89,7 @@ class Counters:
     tdoa_duplicate: int = 0
     tdoa_stale: int = 0
     tdoa_before_tracking: int = 0
+    tdoa_while_suspended: int = 0
     tdoa_accepted: int = 0
     tdoa_rejected: int = 0
     tdoa_unknown_anchor: Counter = field(default_factory=Counter)  # by anchor id
@@ -120,6 +123,7 @@ class UwbImuEstimator:
         self._block_rejected = 0
         self._block_nis: list[float] = []
         self._zero_velocity_std_m_s = config.zero_velocity_std_m_s if config.zero_velocity_updates else 0.0
+        self._fusion_suspended = False
 
     # ----------------------------------------------------------------------------- IMU
     def process_imu(self, time_s: float, accel_m_s2: tuple[float, float, float],
@@ -219,6 +223,18 @@ class UwbImuEstimator:
                 if fix is not None:
                     self._start_tracking(time_s, fix)
             return True
+        if self._fusion_suspended:
+            counters.tdoa_while_suspended += 1
+            if time_s >= self._next_fix_s:
+                self._next_fix_s = time_s + self.config.fix_interval_s
+                fix, _ = self._fix(time_s)
+                if fix is not None:
+                    self._reset_position(fix)
+                    self._fusion_suspended = False
+                    self.recoveries.append(RecoveryEvent(
+                        time_s, "a fix explains the recent TDOA again",
+                        "fusion resumed, position re-initialised from multilateration"))
+            return True
         self._update(time_s, anchor_a, anchor_b, position_a, position_b, distance_diff_m, variance_m2)
         return True
 
@@ -259,8 +275,10 @@ class UwbImuEstimator:
         elif candidate is not None and candidate.inlier_fraction < self.config.fix_min_inlier_fraction:
             # No position explains the recent TDOA: the data are the suspects (ground-phase
             # multipath looks like this), and widening would let them in.
-            action = (f"state kept: no position explains the recent TDOA (best fix "
-                      f"{candidate.inlier_fraction:.0%} inliers)")
+            self._fusion_suspended = True
+            self._next_fix_s = time_s + self.config.fix_interval_s
+            action = (f"state kept, TDOA fusion suspended until a fix explains the data: no position "
+                      f"explains the recent TDOA (best fix {candidate.inlier_fraction:.0%} inliers)")
         else:
             self.filter.widen(slice(0, 6), self.config.recovery_std_m ** 2)
             action = f"position/velocity covariance widened to {self.config.recovery_std_m:g} m, m/s std"
@@ -321,6 +339,7 @@ class UwbImuEstimator:
             self.phase = Phase.POSITIONING
             self.recoveries.append(RecoveryEvent(time_s, cause, "waiting for a new multilateration fix"))
         self._recent_tdoa.clear()
+        self._fusion_suspended = False
         self._next_fix_s = -math.inf
         self._block_rejected = 0
         self._block_nis.clear()
