@@ -8,17 +8,15 @@ estimator goes through three phases:
 - POSITIONING: tracks attitude with the gyro and tries a robust multilateration fix over
   the last `fix_window_s` of TDOA every `fix_interval_s`; it starts the filter only from a
   fix that explains most measurements (ground-phase data, off by metres, does not);
-- TRACKING: IMU propagation and gated scalar TDOA updates, and a zero-velocity update
+- TRACKING: IMU propagation and gated scalar TDOA updates, plus a zero-velocity update
   after every `still_window_s` block in which the IMU is at rest (motors off: far stricter
-  limits than levelling uses, none of which a flying Crazyflie met) while the estimated
-  speed is below `rest_max_speed_m_s`. Blocks of `lockout_window`
-  updates are judged; too many rejections or a median NIS far above χ²(1)'s means the
-  filter is locked out or inconsistent: it re-initialises the position from a fix when one
-  passes; when no position explains the recent TDOA the data are blamed: the state is
-  kept and TDOA fusion suspended until a fix passes again (which then re-initialises the
-  position); when there are too few TDOA to tell, the position/velocity covariance is
-  widened.
-  Every recovery is recorded with its cause and action.
+  limits than levelling uses, met by no block of a flying Crazyflie) while the estimated
+  speed is below `rest_max_speed_m_s`. Blocks of `lockout_window` updates are judged; too
+  many rejections or a median NIS far above χ²(1)'s means a lock-out or an inconsistent
+  state. Then the position is re-initialised from a fix when one passes; when no position
+  explains the recent TDOA the data are blamed: the state is kept and fusion suspended
+  until a fix passes again (which re-initialises the position); with too few TDOA to tell,
+  the position/velocity covariance is widened. Every recovery is recorded with its cause.
 
 Bad input never raises: non-finite values, unknown anchors, duplicated, backwards or stale
 stamps, repeated TDOA messages and IMU gaps are counted in `counters` and skipped (or, for
