@@ -75,3 +75,4 @@ def test_clean_flight_needs_no_recovery(config, anchors, simulate, feed):
     feed(estimator, simulate(7, plan=PLAN))
     assert estimator.recoveries == []
     assert estimator.counters.tdoa_rejected < 0.02 * estimator.counters.tdoa_accepted
+
