@@ -93,7 +93,7 @@ def write_project_bag():
     /tdoa (uwb_tdoa_msgs/Tdoa), /imu (SI sensor_msgs/Imu), /truth (PoseStamped).
 
     `tdoa_definition` replaces the Tdoa definition (same type name, other fields) to test
-    that a layout the decoder does not know is refused."""
+    that the reader goes by the bag's own definitions."""
 
     def write(path, flight, storage: str = "mcap", tdoa_definition: str | None = None):
         typestore = estimate_typestore()

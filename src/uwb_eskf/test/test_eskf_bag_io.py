@@ -59,8 +59,15 @@ def test_unexpected_message_type_is_named(tmp_path, simulate, write_project_bag)
         read_flight([bag], project_layout(tdoa_topic="/truth", truth_topic=None))
 
 
-def test_message_with_an_unknown_field_layout_is_refused(tmp_path, simulate, write_project_bag):
-    other_layout = "std_msgs/Header header\nfloat64 distance_diff\nuint8 anchor_a\nuint8 anchor_b\nfloat64 variance\n"
-    bag = write_project_bag(tmp_path / "bag", simulate(0, plan=SHORT), tdoa_definition=other_layout)
-    with pytest.raises(BagError, match="does not have the expected field layout"):
+def test_fields_in_another_order_are_read_by_name(tmp_path, simulate, write_project_bag):
+    reordered = "std_msgs/Header header\nfloat64 distance_diff\nuint8 anchor_a\nuint8 anchor_b\nfloat64 variance\n"
+    flight = simulate(0, plan=SHORT)
+    bag = write_project_bag(tmp_path / "bag", flight, tdoa_definition=reordered)
+    assert np.allclose(read_flight([bag], LAYOUT).tdoa, flight.tdoa, atol=1e-9)
+
+
+def test_message_lacking_a_needed_field_is_refused(tmp_path, simulate, write_project_bag):
+    without_variance = "std_msgs/Header header\nuint8 anchor_a\nuint8 anchor_b\nfloat64 distance_diff\n"
+    bag = write_project_bag(tmp_path / "bag", simulate(0, plan=SHORT), tdoa_definition=without_variance)
+    with pytest.raises(BagError, match=r"/tdoa \(uwb_tdoa_msgs/msg/Tdoa\) lacks a field the replay needs"):
         read_flight([bag], LAYOUT)

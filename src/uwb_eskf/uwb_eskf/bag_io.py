@@ -1,17 +1,13 @@
 """Read flights from ROS 1 `.bag` and ROS 2 (sqlite3 / MCAP) bags into plain arrays.
 
-rosbags' generic deserialisation costs ≈10 µs a message, most of the replay budget for
-a 90k-message flight; the few message types the replay needs have fixed layouts after the
-header, so they are unpacked with `struct`. Each connection's first message is also
-decoded by rosbags and compared, so a type whose layout differs fails loudly instead of
-producing garbage.
+rosbags reads and deserialises every message (≈6 µs each); only the fields the replay
+needs are kept, as rows of floats.
 """
 
 from __future__ import annotations
 
 import math
 import pathlib
-import struct
 from collections.abc import Sequence
 from dataclasses import dataclass
 
@@ -52,68 +48,20 @@ class Flight:
     truth: np.ndarray | None  # (k, 4): stamp s, position m (3)
 
 
-def _header_end_ros1(raw, offset: int = 0) -> int:
-    (length,) = struct.unpack_from("<I", raw, offset + 12)
-    return offset + 16 + length
-
-
-def _header_end_cdr(raw) -> int:
-    (length,) = struct.unpack_from("<I", raw, 12)
-    return 16 + length
-
-
-def _align(offset: int, size: int, is_cdr: bool) -> int:
-    if not is_cdr:
-        return offset
-    # CDR aligns relative to the end of the 4-byte encapsulation header.
-    return offset + (-(offset - 4)) % size
-
-
-def _stamp(raw, is_cdr: bool) -> float:
-    sec, nanosec = struct.unpack_from("<iI" if is_cdr else "<II", raw, 4)
-    return sec + nanosec * 1e-9
-
-
-def _decode_imu(raw, is_cdr: bool) -> tuple[float, ...]:
-    end = _header_end_cdr(raw) if is_cdr else _header_end_ros1(raw)
-    start = _align(end, 8, is_cdr)
-    gyro = struct.unpack_from("<3d", raw, start + 13 * 8)
-    accel = struct.unpack_from("<3d", raw, start + 25 * 8)
-    return (_stamp(raw, is_cdr), *accel, *gyro)
-
-
-def _decode_cf_tdoa(raw, is_cdr: bool) -> tuple[float, ...]:
-    end = _header_end_cdr(raw) if is_cdr else _header_end_ros1(raw)
-    anchor_a, anchor_b, distance = struct.unpack_from("<iif", raw, _align(end, 4, is_cdr))
-    return (_stamp(raw, is_cdr), anchor_a, anchor_b, distance, 0.0)
-
-
-def _decode_uwb_tdoa(raw, is_cdr: bool) -> tuple[float, ...]:
-    end = _header_end_cdr(raw) if is_cdr else _header_end_ros1(raw)
-    anchor_a, anchor_b = struct.unpack_from("<BB", raw, end)
-    distance, variance = struct.unpack_from("<dd", raw, _align(end + 2, 8, is_cdr))
-    return (_stamp(raw, is_cdr), anchor_a, anchor_b, distance, variance)
-
-
-def _decode_pose(raw, is_cdr: bool) -> tuple[float, ...]:
-    end = _header_end_cdr(raw) if is_cdr else _header_end_ros1(raw)
-    return (_stamp(raw, is_cdr), *struct.unpack_from("<3d", raw, _align(end, 8, is_cdr)))
-
-
-def _reference_imu(msg) -> tuple[float, ...]:
+def _imu_row(msg) -> tuple[float, ...]:
     a, w = msg.linear_acceleration, msg.angular_velocity
     return (_msg_stamp(msg), a.x, a.y, a.z, w.x, w.y, w.z)
 
 
-def _reference_cf_tdoa(msg) -> tuple[float, ...]:
+def _cf_tdoa_row(msg) -> tuple[float, ...]:
     return (_msg_stamp(msg), msg.idA, msg.idB, msg.data, 0.0)
 
 
-def _reference_uwb_tdoa(msg) -> tuple[float, ...]:
+def _uwb_tdoa_row(msg) -> tuple[float, ...]:
     return (_msg_stamp(msg), msg.anchor_a, msg.anchor_b, msg.distance_diff, msg.variance)
 
 
-def _reference_pose(msg) -> tuple[float, ...]:
+def _pose_row(msg) -> tuple[float, ...]:
     pose = msg.pose.pose if hasattr(msg.pose, "pose") else msg.pose
     return (_msg_stamp(msg), pose.position.x, pose.position.y, pose.position.z)
 
@@ -122,16 +70,10 @@ def _msg_stamp(msg) -> float:
     return msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9
 
 
-# message type → (fast decoder, reference from the deserialised message)
-_IMU_TYPES = {"sensor_msgs/msg/Imu": (_decode_imu, _reference_imu)}
-_TDOA_TYPES = {
-    "cf_msgs/msg/Tdoa": (_decode_cf_tdoa, _reference_cf_tdoa),
-    "uwb_tdoa_msgs/msg/Tdoa": (_decode_uwb_tdoa, _reference_uwb_tdoa),
-}
-_TRUTH_TYPES = {
-    "geometry_msgs/msg/PoseWithCovarianceStamped": (_decode_pose, _reference_pose),
-    "geometry_msgs/msg/PoseStamped": (_decode_pose, _reference_pose),
-}
+# message type → the row kept from a deserialised message
+_IMU_TYPES = {"sensor_msgs/msg/Imu": _imu_row}
+_TDOA_TYPES = {"cf_msgs/msg/Tdoa": _cf_tdoa_row, "uwb_tdoa_msgs/msg/Tdoa": _uwb_tdoa_row}
+_TRUTH_TYPES = {"geometry_msgs/msg/PoseWithCovarianceStamped": _pose_row, "geometry_msgs/msg/PoseStamped": _pose_row}
 
 
 def read_flight(paths: Sequence[str | pathlib.Path], layout: TopicLayout) -> Flight:
@@ -162,15 +104,16 @@ def _read(reader: AnyReader, layout: TopicLayout, source: str) -> Flight:
                            f"expected one of {', '.join(sorted(types))}")
     connections = [connection for connection in reader.connections if connection.topic in wanted]
     rows: dict[str, list] = {topic: [] for topic in wanted}
-    is_cdr = reader.is2
-    checked: set[int] = set()
-    for connection, _, raw in reader.messages(connections=connections):
-        decode, reference = wanted[connection.topic][connection.msgtype]
-        values = decode(raw, is_cdr)
-        if id(connection) not in checked:
-            _check_layout(values, reference(reader.deserialize(raw, connection.msgtype)), connection, source)
-            checked.add(id(connection))
-        rows[connection.topic].append(values)
+    deserialize = reader.deserialize
+    connection = None
+    try:
+        for connection, _, raw in reader.messages(connections=connections):
+            row_of = wanted[connection.topic][connection.msgtype]
+            rows[connection.topic].append(row_of(deserialize(raw, connection.msgtype)))
+    except AttributeError as error:
+        # The bag's own definition of the type lacks a field the replay reads.
+        raise BagError(f"{source}: {connection.topic} ({connection.msgtype}) lacks a field the replay needs: "
+                       f"{error}") from None
     imu = np.array(rows[layout.imu_topic], dtype=float).reshape(-1, 7)
     imu[:, 1:4] *= layout.accel_scale
     imu[:, 4:7] *= layout.gyro_scale
@@ -180,8 +123,3 @@ def _read(reader: AnyReader, layout: TopicLayout, source: str) -> Flight:
         truth = np.array(rows[layout.truth_topic], dtype=float).reshape(-1, 4)
     return Flight(imu, tdoa, truth)
 
-
-def _check_layout(fast: tuple, reference: tuple, connection, source: str) -> None:
-    if not np.allclose(np.array(fast, float), np.array(reference, float), rtol=1e-6, atol=1e-9, equal_nan=True):
-        raise BagError(f"{source}: {connection.topic} ({connection.msgtype}) does not have the expected "
-                       f"field layout: decoded {fast}, expected {reference}")

@@ -21,11 +21,11 @@ import time
 from dataclasses import asdict, dataclass
 
 import numpy as np
-import yaml
 from ament_index_python.packages import PackageNotFoundError, get_package_share_directory
 
 from uwb_common.core.anchors import AnchorConstellation, load_anchors
 from uwb_common.core.errors import ConfigurationError
+from uwb_common.core.yaml_files import read_yaml_file
 from uwb_eskf.bag_io import UTIL_LAYOUT, BagError, Flight, project_layout, read_flight
 from uwb_eskf.core.config import PARAMS_FILE_NODE, EskfConfig
 from uwb_eskf.core.estimator import Phase, UwbImuEstimator
@@ -56,12 +56,7 @@ def installed_params_file() -> pathlib.Path:
 
 def load_config(path: pathlib.Path) -> EskfConfig:
     """EskfConfig from a ROS params file (`eskf_node: ros__parameters: ...`)."""
-    try:
-        document = yaml.safe_load(path.read_text())
-    except OSError as error:
-        raise ConfigurationError(f"{path}: cannot read parameters: {error.strerror}") from None
-    except yaml.YAMLError as error:
-        raise ConfigurationError(f"{path}: not valid YAML: {error}") from None
+    document = read_yaml_file(path, "parameters")
     try:
         parameters = document[PARAMS_FILE_NODE]["ros__parameters"]
     except (TypeError, KeyError):

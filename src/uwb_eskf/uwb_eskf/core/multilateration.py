@@ -5,10 +5,8 @@ Unbounded least squares on TDOA can settle on a mirror solution far outside the 
 bounded to a workspace box, uses a soft-L1 loss, starts from several points, and the fix
 says how many measurements it explains so that the caller can refuse a bad one.
 
-The solver is a small damped Gauss–Newton with iteratively reweighted soft-L1 weights and
-steps projected onto the box: for three unknowns it needs a few 3×3 solves, a fraction of
-the per-call overhead of scipy.optimize.least_squares, which mattered because the
-estimator re-solves during every lock-out episode.
+The solver is scipy's bounded trust-region least squares with the analytic Jacobian (the
+estimator re-solves during every lock-out episode; finite differences made a fix ≈5× dearer).
 """
 
 from __future__ import annotations
@@ -16,6 +14,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+from scipy.optimize import least_squares
 
 
 @dataclass(frozen=True)
@@ -46,14 +45,20 @@ def multilaterate(anchor_a_m: np.ndarray, anchor_b_m: np.ndarray, distance_diff_
     low, high = np.asarray(workspace_min_m, float), np.asarray(workspace_max_m, float)
     centre, half = 0.5 * (low + high), 0.5 * (high - low)
 
-    best_position, best_cost, best_jacobian = None, np.inf, None
+    def residuals(position: np.ndarray) -> np.ndarray:
+        return tdoa_residuals_m(position, anchor_a_m, anchor_b_m, distance_diff_m)
+
+    def jacobian(position: np.ndarray) -> np.ndarray:
+        return _residual_jacobian(position, anchor_a_m, anchor_b_m)
+
+    best = None
     for offset in _START_OFFSETS:
-        start = np.clip(centre + offset * half, low, high)
-        position, cost, jacobian = _solve(start, anchor_a_m, anchor_b_m, distance_diff_m, low, high,
-                                          inlier_threshold_m)
-        if cost < best_cost:
-            best_position, best_cost, best_jacobian = position, cost, jacobian
-    position = best_position
+        start = np.clip(centre + offset * half, low + 1e-6, high - 1e-6)
+        solution = least_squares(residuals, start, jac=jacobian, bounds=(low, high), loss="soft_l1",
+                                 f_scale=inlier_threshold_m, method="trf", max_nfev=50)
+        if best is None or solution.cost < best.cost:
+            best = solution
+    position = best.x
     final = tdoa_residuals_m(position, anchor_a_m, anchor_b_m, distance_diff_m)
     inliers = np.abs(final) <= inlier_threshold_m
     n_inliers = int(inliers.sum())
@@ -63,7 +68,7 @@ def multilaterate(anchor_a_m: np.ndarray, anchor_b_m: np.ndarray, distance_diff_
         inlier_fraction=n_inliers / len(final),
         inlier_rms_m=float(np.sqrt(np.mean(final[inliers] ** 2))) if n_inliers else float("inf"),
         n_pairs=len(np.unique(pair_ids[inliers])),
-        covariance_m2=_fix_covariance(best_jacobian[inliers], noise_std_m),
+        covariance_m2=_fix_covariance(jacobian(position)[inliers], noise_std_m),
     )
 
 
@@ -71,27 +76,6 @@ def _residual_jacobian(position, anchor_a_m, anchor_b_m) -> np.ndarray:
     """∂r/∂p = −(u_b − u_a)ᵀ per row, u the unit vector from the anchor to p."""
     to_a, to_b = position - anchor_a_m, position - anchor_b_m
     return to_a / np.linalg.norm(to_a, axis=1, keepdims=True) - to_b / np.linalg.norm(to_b, axis=1, keepdims=True)
-
-
-def _solve(start, anchor_a_m, anchor_b_m, distance_diff_m, low, high, f_scale_m: float,
-           iterations: int = 30) -> tuple[np.ndarray, float, np.ndarray]:
-    """Minimise Σ ρ(r²) with ρ the soft-L1 loss (scale f): returns (position, cost, ∂r/∂p)."""
-    position = start
-    for _ in range(iterations):
-        residuals = tdoa_residuals_m(position, anchor_a_m, anchor_b_m, distance_diff_m)
-        jacobian = _residual_jacobian(position, anchor_a_m, anchor_b_m)
-        weights = 1.0 / np.sqrt(1.0 + (residuals / f_scale_m) ** 2)  # ρ'(r²) for soft-L1
-        normal = jacobian.T @ (weights[:, None] * jacobian)
-        normal += np.eye(3) * (1e-9 + 1e-6 * np.trace(normal))
-        step = -np.linalg.solve(normal, jacobian.T @ (weights * residuals))
-        moved = np.clip(position + step, low, high)
-        converged = np.max(np.abs(moved - position)) < 1e-6
-        position = moved
-        if converged:
-            break
-    residuals = tdoa_residuals_m(position, anchor_a_m, anchor_b_m, distance_diff_m)
-    cost = float(np.sum(2 * f_scale_m ** 2 * (np.sqrt(1.0 + (residuals / f_scale_m) ** 2) - 1.0)))
-    return position, cost, _residual_jacobian(position, anchor_a_m, anchor_b_m)
 
 
 def _fix_covariance(jacobian: np.ndarray, noise_std_m: float) -> np.ndarray:
