@@ -1,15 +1,12 @@
 """Write the estimate and the filter's innovations as a ROS 2 bag (MCAP) `ros2 bag play` accepts.
 
-Messages are packed straight into CDR with `struct`: building and serialising rosbags
-message objects costs more than the filter for a 20k-innovation flight. The layouts are
-fixed once the frame ids are known; tests read every topic back with rosbags.
+Messages are built and serialised by rosbags (≈10 µs each, ≈0.2 s for a flight).
 """
 
 from __future__ import annotations
 
 import math
 import pathlib
-import struct
 from collections.abc import Sequence
 
 import numpy as np
@@ -23,8 +20,6 @@ from uwb_eskf.core.estimator import Innovation
 
 INNOVATION_TYPE = "uwb_tdoa_msgs/msg/TdoaInnovation"
 ODOMETRY_TYPE = "nav_msgs/msg/Odometry"
-_CDR_LITTLE_ENDIAN = b"\x00\x01\x00\x00"
-_STAMP = struct.Struct("<iI")
 
 
 def uwb_tdoa_msgs_definition(name: str) -> str:
@@ -46,73 +41,65 @@ def estimate_typestore():
 def write_estimate_bag(path: pathlib.Path, trajectory, innovations: Sequence[Innovation], frame_id: str,
                        child_frame_id: str, estimate_topic: str, innovation_topic: str) -> None:
     typestore = estimate_typestore()
-    records = [(time_s, 0, _odometry_cdr(time_s, state, covariance, rate, frame_id, child_frame_id))
+    messages = _MessageBuilder(typestore, frame_id, child_frame_id)
+    records = [(time_s, ODOMETRY_TYPE, messages.odometry(time_s, state, covariance, rate))
                for time_s, state, covariance, rate in zip(trajectory.time_s.tolist(), trajectory.state,
                                                           trajectory.covariance, trajectory.rate_rad_s, strict=True)]
-    records.extend((innovation.time_s, 1, _innovation_cdr(innovation, frame_id)) for innovation in innovations)
+    records.extend((innovation.time_s, INNOVATION_TYPE, messages.innovation(innovation)) for innovation in innovations)
     records.sort(key=lambda record: record[0])
     with Writer(path, version=9, storage_plugin=StoragePlugin.MCAP) as writer:
-        connections = (writer.add_connection(estimate_topic, ODOMETRY_TYPE, typestore=typestore),
-                       writer.add_connection(innovation_topic, INNOVATION_TYPE, typestore=typestore))
-        for time_s, topic, data in records:
-            writer.write(connections[topic], round(time_s * 1e9), data)
+        connections = {ODOMETRY_TYPE: writer.add_connection(estimate_topic, ODOMETRY_TYPE, typestore=typestore),
+                       INNOVATION_TYPE: writer.add_connection(innovation_topic, INNOVATION_TYPE, typestore=typestore)}
+        for time_s, msgtype, message in records:
+            writer.write(connections[msgtype], round(time_s * 1e9), typestore.serialize_cdr(message, msgtype))
 
 
-def _stamp_cdr(time_s: float) -> bytes:
-    seconds = math.floor(time_s)
-    return _STAMP.pack(seconds, min(round((time_s - seconds) * 1e9), 999_999_999))
+class _MessageBuilder:
+    """rosbags message objects of the output topics."""
 
+    def __init__(self, typestore, frame_id: str, child_frame_id: str) -> None:
+        self._types = typestore.types
+        self._frame_id, self._child_frame_id = frame_id, child_frame_id
 
-def _string_cdr(text: str, offset: int) -> tuple[bytes, int]:
-    """A CDR string at `offset` (relative to the data start), with its alignment padding."""
-    encoded = text.encode() + b"\x00"
-    padding = b"\x00" * ((-offset) % 4)
-    data = padding + struct.pack("<I", len(encoded)) + encoded
-    return data, offset + len(data)
+    def _header(self, time_s: float):
+        seconds = math.floor(time_s)
+        nanoseconds = min(round((time_s - seconds) * 1e9), 999_999_999)
+        stamp = self._types["builtin_interfaces/msg/Time"](sec=seconds, nanosec=nanoseconds)
+        return self._types["std_msgs/msg/Header"](stamp=stamp, frame_id=self._frame_id)
 
+    def innovation(self, innovation: Innovation):
+        distance = abs(innovation.innovation_m) / math.sqrt(innovation.innovation_variance_m2)
+        return self._types[INNOVATION_TYPE](
+            header=self._header(innovation.time_s), anchor_a=innovation.anchor_a, anchor_b=innovation.anchor_b,
+            innovation=innovation.innovation_m, innovation_variance=innovation.innovation_variance_m2,
+            mahalanobis_distance=distance, accepted=bool(innovation.accepted),
+        )
 
-def _padding(offset: int, size: int) -> bytes:
-    return b"\x00" * ((-offset) % size)
-
-
-_layout_cache: dict[tuple, bytes] = {}
-
-
-def _after_stamp(kind: str, frame_id: str, child_frame_id: str = "") -> bytes:
-    """Bytes between the stamp and the first float64 field: constant for given frame ids."""
-    key = (kind, frame_id, child_frame_id)
-    if key not in _layout_cache:
-        data, offset = _string_cdr(frame_id, _STAMP.size)
-        if kind == "odometry":
-            child, offset = _string_cdr(child_frame_id, offset)
-            data += child + _padding(offset, 8)
-        _layout_cache[key] = data
-    return _layout_cache[key]
-
-
-def _innovation_cdr(innovation: Innovation, frame_id: str) -> bytes:
-    middle = _after_stamp("innovation", frame_id)
-    offset = _STAMP.size + len(middle) + 2
-    distance = abs(innovation.innovation_m) / math.sqrt(innovation.innovation_variance_m2)
-    return b"".join((_CDR_LITTLE_ENDIAN, _stamp_cdr(innovation.time_s), middle,
-                     struct.pack("<BB", innovation.anchor_a, innovation.anchor_b), _padding(offset, 8),
-                     struct.pack("<ddd?", innovation.innovation_m, innovation.innovation_variance_m2, distance,
-                                 innovation.accepted)))
-
-
-def _odometry_cdr(time_s: float, state: np.ndarray, covariance: np.ndarray, rate_rad_s: np.ndarray,
-                  frame_id: str, child_frame_id: str) -> bytes:
-    """Pose in `frame_id` with the covariance of (δp, δθ); twist in the body (child) frame,
-    as nav_msgs/Odometry defines it, with the body-frame velocity covariance and the gyro
-    bias covariance for the rate."""
-    p, v, q = state[0:3], state[3:6], state[6:10]
-    rotation = np.array(quaternion_to_matrix(*q)).reshape(3, 3)
-    pose_index = np.array([0, 1, 2, 6, 7, 8])
-    pose_covariance = covariance[np.ix_(pose_index, pose_index)]
-    twist_covariance = np.zeros((6, 6))
-    twist_covariance[:3, :3] = rotation.T @ covariance[3:6, 3:6] @ rotation
-    twist_covariance[3:, 3:] = covariance[12:15, 12:15]
-    doubles = np.concatenate((p, q[1:4], q[0:1], pose_covariance.reshape(-1), rotation.T @ v, rate_rad_s,
-                              twist_covariance.reshape(-1)))
-    return b"".join((_CDR_LITTLE_ENDIAN, _stamp_cdr(time_s), _after_stamp("odometry", frame_id, child_frame_id),
-                     doubles.astype("<f8").tobytes()))
+    def odometry(self, time_s: float, state: np.ndarray, covariance: np.ndarray, rate_rad_s: np.ndarray):
+        """Pose in the map frame with the covariance of (δp, δθ); twist in the body (child)
+        frame, as nav_msgs/Odometry defines it, with the body-frame velocity covariance and
+        the gyro bias covariance for the rate."""
+        types = self._types
+        vector, point = types["geometry_msgs/msg/Vector3"], types["geometry_msgs/msg/Point"]
+        p, v, q = state[0:3], state[3:6], state[6:10]
+        rotation = np.array(quaternion_to_matrix(*q)).reshape(3, 3)
+        pose_index = np.array([0, 1, 2, 6, 7, 8])
+        twist_covariance = np.zeros((6, 6))
+        twist_covariance[:3, :3] = rotation.T @ covariance[3:6, 3:6] @ rotation
+        twist_covariance[3:, 3:] = covariance[12:15, 12:15]
+        body_velocity = rotation.T @ v
+        pose = types["geometry_msgs/msg/Pose"](
+            position=point(x=float(p[0]), y=float(p[1]), z=float(p[2])),
+            orientation=types["geometry_msgs/msg/Quaternion"](x=float(q[1]), y=float(q[2]), z=float(q[3]),
+                                                              w=float(q[0])),
+        )
+        twist = types["geometry_msgs/msg/Twist"](
+            linear=vector(x=float(body_velocity[0]), y=float(body_velocity[1]), z=float(body_velocity[2])),
+            angular=vector(x=float(rate_rad_s[0]), y=float(rate_rad_s[1]), z=float(rate_rad_s[2])),
+        )
+        return types[ODOMETRY_TYPE](
+            header=self._header(time_s), child_frame_id=self._child_frame_id,
+            pose=types["geometry_msgs/msg/PoseWithCovariance"](
+                pose=pose, covariance=covariance[np.ix_(pose_index, pose_index)].reshape(-1)),
+            twist=types["geometry_msgs/msg/TwistWithCovariance"](twist=twist, covariance=twist_covariance.reshape(-1)),
+        )
