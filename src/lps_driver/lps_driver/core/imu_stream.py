@@ -2,11 +2,11 @@
 
 from __future__ import annotations
 
-import threading
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
 
+from lps_driver.core.background_loop import BackgroundLoop
 from lps_driver.core.lsm9ds1 import ImuSample, Lsm9ds1
 
 
@@ -26,21 +26,16 @@ class ImuStream:
         self._on_sample = on_sample
         self._clock = clock
         self._period_s = 1.0 / imu.config.rate_hz
-        self._stop = threading.Event()
-        self._thread: threading.Thread | None = None
+        self._loop = BackgroundLoop("lsm9ds1", self._run)
+        self._stop = self._loop.stopping
         self.stats = ImuStreamStats()
 
     def start(self) -> None:
-        self._stop.clear()
-        self._thread = threading.Thread(target=self._run, name="lsm9ds1", daemon=True)
-        self._thread.start()
+        self._loop.start()
 
     def stop(self) -> None:
         """Stop polling and release the I2C bus."""
-        self._stop.set()
-        if self._thread is not None:
-            self._thread.join()
-            self._thread = None
+        self._loop.stop()
         self._imu.close()
 
     def _run(self) -> None:

@@ -12,12 +12,13 @@ backoff until it is back.
 from __future__ import annotations
 
 import errno
-import threading
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
 
 import serial
+
+from lps_driver.core.background_loop import BackgroundLoop
 
 BINARY_MODE_COMMAND = b"b"
 
@@ -55,20 +56,15 @@ class SerialLink:
         self._backoff_initial_s = backoff_initial_s
         self._backoff_max_s = backoff_max_s
         self._clock = clock
-        self._stop = threading.Event()
-        self._thread: threading.Thread | None = None
+        self._loop = BackgroundLoop(f"serial {port}", self._run)
+        self._stop = self._loop.stopping
         self.stats = LinkStats()
 
     def start(self) -> None:
-        self._stop.clear()
-        self._thread = threading.Thread(target=self._run, name=f"serial {self.port}", daemon=True)
-        self._thread.start()
+        self._loop.start()
 
     def stop(self) -> None:
-        self._stop.set()
-        if self._thread is not None:
-            self._thread.join()
-            self._thread = None
+        self._loop.stop()
 
     def _run(self) -> None:
         backoff_s = self._backoff_initial_s
