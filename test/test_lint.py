@@ -9,7 +9,7 @@ ROOT = pathlib.Path(__file__).resolve().parents[1]
 
 def test_ruff_finds_no_problems():
     result = subprocess.run(
-        [sys.executable, "-m", "ruff", "check", "--no-cache", "src", "test", "scripts", "conftest.py"],
+        [sys.executable, "-m", "ruff", "check", "--no-cache", "src", "test", "scripts", "benchmarks", "conftest.py"],
         cwd=ROOT, capture_output=True, text=True,
     )
     assert result.returncode == 0, result.stdout + result.stderr
