@@ -3,7 +3,8 @@
 from lps_driver.core.diagnostics import ERROR, OK, WARN, anchor_reports, imu_report, link_report, sniffer_report
 from lps_driver.core.imu_stream import ImuStreamStats
 from lps_driver.core.serial_link import LinkStats
-from lps_driver.core.sniffer_pipeline import AnchorHealth, PipelineHealth
+from lps_driver.core.sniffer_pipeline import AnchorHealth, PipelineHealth, SnifferPipeline
+from lps_driver.emulator.packets import encode_frame, encode_tdoa2
 
 
 def health(frame_rate_hz=400.0, tdoa_rate_hz=390.0, anchors=None) -> PipelineHealth:
@@ -44,3 +45,14 @@ def test_silent_anchor_is_a_warning_with_its_silence():
 def test_imu_without_samples_is_an_error_and_no_imu_is_fine():
     assert imu_report(ImuStreamStats(samples=0), rate_hz=0.0).level == ERROR
     assert imu_report(None, rate_hz=0.0).level == OK
+
+
+def test_sniffer_report_keys_stay_the_same_whatever_the_malformed_packets_were():
+    quiet, fed = SnifferPipeline(), SnifferPipeline()
+    for size in (20, 56):
+        fed.feed(encode_frame(0, 1, 0xFF, encode_tdoa2(1, 1, 1, {})[:size]), 100.0)
+    quiet_values = sniffer_report(quiet.health(100.0), connected=True).values
+    fed_values = sniffer_report(fed.health(100.0), connected=True).values
+    assert fed_values.keys() == quiet_values.keys()
+    assert fed_values["malformed: TDoA2 packet of the wrong length"] == "2"
+    assert fed_values["last malformed packet"].startswith("TDoA2 packet of 56 bytes")

@@ -12,6 +12,7 @@ from lps_driver.core.packets import (
     TDOA3_TYPE,
     AnchorPosition,
     MalformedPacketError,
+    MalformedReason,
     PacketDecoder,
     RemoteReport,
     decode_tdoa2,
@@ -65,9 +66,17 @@ def test_tdoa3_claiming_too_many_remotes_is_refused():
         decode_tdoa3(1, struct.pack("<BBIB", TDOA3_TYPE, 1, 2, 9))
 
 
-def test_tdoa2_of_wrong_length_is_refused():
-    with pytest.raises(MalformedPacketError, match="TDoA2 packet of 56 bytes"):
+def test_tdoa2_of_wrong_length_is_refused_naming_its_length():
+    with pytest.raises(MalformedPacketError, match="TDoA2 packet of 56 bytes") as refused:
         decode_tdoa2(1, encode_tdoa2(1, 1, 1, {})[:-1])
+    assert refused.value.reason == MalformedReason.TDOA2_LENGTH
+
+
+def test_lpp_position_that_is_not_finite_is_refused():
+    payload = encode_tdoa2(4, 1, 2, {}, position_m=(1.0, float("nan"), 3.0))
+    with pytest.raises(MalformedPacketError, match="not finite") as refused:
+        decode_tdoa2(4, payload)
+    assert refused.value.reason == MalformedReason.IMPLAUSIBLE_POSITION
 
 
 def test_standalone_lpp_position_belongs_to_the_destination_anchor():
@@ -75,14 +84,19 @@ def test_standalone_lpp_position_belongs_to_the_destination_anchor():
     assert PacketDecoder().decode(frame) == AnchorPosition(5, (1.0, 2.0, 3.0))
 
 
-def test_decoder_counts_malformed_packets_by_reason_and_ignores_other_types():
+def test_decoder_counts_malformed_packets_by_fixed_reason_keeping_the_latest_detail():
     decoder = PacketDecoder()
-    bad = SnifferFrame(0, 1, 0xFF, encode_tdoa2(1, 1, 1, {})[:-1])
-    other = SnifferFrame(0, 1, 0xFF, b"\x05\x00")
-    assert decoder.decode(bad) is None
-    assert decoder.decode(other) is None
-    assert list(decoder.stats.malformed.values()) == [1]
+    for size in (56, 40):  # two lengths, one reason
+        assert decoder.decode(SnifferFrame(0, 1, 0xFF, encode_tdoa2(1, 1, 1, {})[:size])) is None
+    assert dict(decoder.stats.malformed) == {MalformedReason.TDOA2_LENGTH: 2}
+    assert decoder.stats.last_malformed.startswith("TDoA2 packet of 40 bytes")
+
+
+def test_decoder_ignores_packets_of_other_types_counting_them_by_type():
+    decoder = PacketDecoder()
+    assert decoder.decode(SnifferFrame(0, 1, 0xFF, b"\x05\x00")) is None
     assert dict(decoder.stats.ignored) == {"0x05": 1}
+    assert not decoder.stats.malformed
 
 
 @settings(max_examples=400, deadline=None)

@@ -5,8 +5,10 @@ import math
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
+from lps_driver.core.packets import MalformedReason
 from lps_driver.core.sniffer_pipeline import SnifferPipeline
-from lps_driver.emulator.packets import encode_frame, encode_lpp_position
+from lps_driver.core.tdoa_engine import Rejection
+from lps_driver.emulator.packets import encode_frame, encode_lpp_position, encode_tdoa2
 
 HOST_EPOCH_S = 1_800_000_000.0
 
@@ -106,3 +108,15 @@ def test_corrupted_streams_and_erratic_host_clocks_never_raise(make_world, proto
         for measurement in pipeline.feed(bytes(stream[start:start + chunk_size]), host_times[index % len(host_times)]):
             assert math.isfinite(measurement.distance_diff_m) and math.isfinite(measurement.host_time_s)
     pipeline.health(0.0)
+
+
+def test_health_lists_every_malformed_and_rejection_reason_whatever_arrived():
+    quiet = SnifferPipeline().health(HOST_EPOCH_S)
+    pipeline = SnifferPipeline()
+    for size in (20, 30, 56):  # malformed TDoA2 packets, each of another length
+        pipeline.feed(encode_frame(0, 1, 0xFF, encode_tdoa2(1, 1, 1, {})[:size]), HOST_EPOCH_S)
+    health = pipeline.health(HOST_EPOCH_S)
+    assert health.malformed.keys() == quiet.malformed.keys() == set(MalformedReason)
+    assert health.rejections.keys() == quiet.rejections.keys() == set(Rejection)
+    assert health.malformed[MalformedReason.TDOA2_LENGTH] == 3
+    assert health.last_malformed.startswith("TDoA2 packet of 56 bytes")

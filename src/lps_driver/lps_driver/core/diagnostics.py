@@ -35,7 +35,9 @@ def sniffer_report(health: PipelineHealth, connected: bool) -> StatusReport:
         "sniffer clock drift vs host (ppm)": _ppm(health.sniffer_drift_ppm),
         "timestamps off the host-clock fit": str(health.clock_readings_ignored),
         "sniffer clock restarts": str(health.clock_restarts),
+        "last malformed packet": health.last_malformed,
     }
+    # One key per reason, a fixed set: the detail of a malformed packet goes in "last malformed packet".
     values.update({f"malformed: {reason}": str(count) for reason, count in health.malformed.items()})
     values.update({f"rejected: {reason}": str(count) for reason, count in health.rejections.items()})
     if connected and health.frame_rate_hz == 0.0:

@@ -13,8 +13,8 @@ from dataclasses import dataclass, field
 
 from lps_driver.core.clock_mapping import SnifferClockUnwrapper, SnifferToHostClock
 from lps_driver.core.frames import FrameReader
-from lps_driver.core.packets import AnchorPacket, AnchorPosition, PacketDecoder
-from lps_driver.core.tdoa_engine import TdoaEngine
+from lps_driver.core.packets import AnchorPacket, AnchorPosition, MalformedReason, PacketDecoder
+from lps_driver.core.tdoa_engine import Rejection, TdoaEngine
 
 
 @dataclass(frozen=True, slots=True)
@@ -40,11 +40,12 @@ class PipelineHealth:
     frames: int
     resyncs: int
     bytes_skipped: int
-    malformed: dict[str, int]
-    rejections: dict[str, int]
+    malformed: dict[str, int]  # by MalformedReason, every reason present
+    rejections: dict[str, int]  # by Rejection, every reason present
     sniffer_drift_ppm: float | None
     clock_readings_ignored: int  # timestamps that disagreed with the host-clock fit by far
     clock_restarts: int  # the sniffer's clock jumped for good (it restarted)
+    last_malformed: str = ""  # the detail of the latest malformed packet
     anchors: dict[int, AnchorHealth] = field(default_factory=dict)
 
 
@@ -127,11 +128,12 @@ class SnifferPipeline:
                 frames=frames,
                 resyncs=self._reader.stats.resyncs,
                 bytes_skipped=self._reader.stats.bytes_skipped,
-                malformed=dict(self._decoder.stats.malformed),
-                rejections=dict(self._engine.rejections),
+                malformed={reason: self._decoder.stats.malformed[reason] for reason in MalformedReason},
+                rejections={reason: self._engine.rejections[reason] for reason in Rejection},
                 sniffer_drift_ppm=self._host_clock.drift_ppm if self._host_clock.ready else None,
                 clock_readings_ignored=self._host_clock.ignored_readings,
                 clock_restarts=self._host_clock.restarts,
+                last_malformed=self._decoder.stats.last_malformed,
                 anchors=anchors,
             )
             self._snapshot = (now_s, frames, self._tdoa_count, Counter(self._packets_by_anchor))

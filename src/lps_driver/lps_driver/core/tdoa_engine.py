@@ -23,6 +23,7 @@ from __future__ import annotations
 
 from collections import Counter, OrderedDict
 from dataclasses import dataclass, field
+from enum import StrEnum
 
 from lps_driver.core.clock_correction import ClockCorrection
 from lps_driver.core.dw1000 import (
@@ -35,6 +36,15 @@ from lps_driver.core.dw1000 import (
 from lps_driver.core.packets import AnchorPacket
 
 TIME_OF_FLIGHT_VALIDITY_S = 2.0  # anchors do not move; a stored time of flight stays usable this long
+
+
+class Rejection(StrEnum):
+    """Why a packet gave no TDOA: the fixed set `TdoaEngine.rejections` counts by."""
+
+    CLOCK_NOT_RELIABLE = "clock correction not reliable yet"
+    NO_REFERENCE = "no reference anchor heard the same packet"
+    STALE_REFERENCE = "reference packet older than a 32-bit wrap"
+    BEYOND_BASELINE = "distance difference beyond the anchor baseline"
 
 
 @dataclass(frozen=True, slots=True)
@@ -65,7 +75,7 @@ class TdoaEngine:
         self._baseline_margin_m = baseline_margin_m
         self._antenna_offset_m = antenna_offset_m
         self._contexts: OrderedDict[int, _AnchorContext] = OrderedDict()
-        self.rejections: Counter = Counter()
+        self.rejections: Counter[Rejection] = Counter()
 
     def reset(self) -> None:
         """Forget every anchor (the sniffer restarted: its clock starts again)."""
@@ -84,7 +94,7 @@ class TdoaEngine:
         context.rx_tag_ticks, context.tx_time_ticks, context.sequence = (
             rx_tag_ticks, packet.tx_time_ticks, packet.sequence)
         if not reliable:
-            self.rejections["clock correction not reliable yet"] += 1
+            self.rejections[Rejection.CLOCK_NOT_RELIABLE] += 1
             return None
         return self._measure(context, packet, rx_tag_ticks)
 
@@ -118,18 +128,18 @@ class TdoaEngine:
             if tof is not None and (best is None or reference.rx_tag_ticks > best[0]):
                 best = (reference.rx_tag_ticks, remote.anchor_id, tof, remote)
         if best is None:
-            self.rejections["no reference anchor heard the same packet"] += 1
+            self.rejections[Rejection.NO_REFERENCE] += 1
             return None
         reference_rx, reference_id, tof, report = best
         tag_interval = rx_tag_ticks - reference_rx
         if tag_interval >= ANCHOR_TIMESTAMP_MODULUS:
-            self.rejections["reference packet older than a 32-bit wrap"] += 1
+            self.rejections[Rejection.STALE_REFERENCE] += 1
             return None
         anchor_interval = tof + unwrap_near(packet.tx_time_ticks - report.rx_time_ticks, tag_interval - tof)
         distance_diff_m = (tag_interval - context.clock.ratio * anchor_interval) * METRES_PER_TICK
         baseline_m = tof * METRES_PER_TICK - self._antenna_offset_m
         if abs(distance_diff_m) > baseline_m + self._baseline_margin_m:
-            self.rejections["distance difference beyond the anchor baseline"] += 1
+            self.rejections[Rejection.BEYOND_BASELINE] += 1
             return None
         return TdoaMeasurement(reference_id, packet.anchor_id, distance_diff_m, rx_tag_ticks)
 
