@@ -1,8 +1,11 @@
 # A cafeteria (12 × 10 m) joined to a narrow hallway (15.5 × 2 m) through a 2 m opening:
-# 27.5 m end to end, 3 m high. A fridge, a counter and a vending machine are metal. Anchors
-# go on the rooms' boundary walls (0.3-2.8 m high). The trajectory runs from the
-# cafeteria's centre to the hallway's end, 22 points 1 m apart at 1.2 m (the reference
-# study needed 16 anchors in 8 pairs for a 20 cm average bound along it).
+# 27.5 m end to end, 3 m high. Three metal obstacles stand where such rooms have them, by
+# the walking route rather than tucked into far corners: a stainless serving counter
+# (1.0 m high) and a drinks fridge at its end, 1.3 m beside the route through the
+# cafeteria, and a vending machine against the hallway's south wall, leaving 1.25 m to
+# pass. Anchors go on the rooms' boundary walls (0.3-2.8 m high). The trajectory runs
+# from the cafeteria's centre to the hallway's end, 22 points 1 m apart at 1.2 m (the
+# reference study needed 16 anchors in 8 pairs for a 20 cm average bound along it).
 name: cafeteria_hallway
 frame_id: map
 rooms:
@@ -14,9 +17,9 @@ walls:   # only where a link can leave the rooms; each lies outside the free spa
   - {name: hallway_south, from: [12.0, 3.9], to: [27.7, 3.9], z: [0.0, 3.0], thickness_m: 0.2}
   - {name: hallway_north, from: [12.0, 6.1], to: [27.7, 6.1], z: [0.0, 3.0], thickness_m: 0.2}
 obstacles:
-  - {name: fridge, min: [0.2, 8.9, 0.0], max: [1.2, 9.8, 1.9], material: metal}
-  - {name: counter, min: [3.0, 7.0, 0.0], max: [8.0, 7.8, 1.0], material: metal}
-  - {name: vending_machine, min: [10.7, 8.9, 0.0], max: [11.8, 9.8, 1.8], material: metal}
+  - {name: counter, min: [3.0, 6.3, 0.0], max: [9.0, 7.1, 1.0], material: metal}
+  - {name: fridge, min: [9.2, 6.3, 0.0], max: [10.0, 7.1, 1.9], material: metal}
+  - {name: vending_machine, min: [16.0, 4.0, 0.0], max: [17.0, 4.75, 1.8], material: metal}
 mounting:
   - {name: cafeteria_walls, kind: room_walls, room: cafeteria, z: [0.3, 2.8], spacing_m: 0.5, clearance_m: 0.1}
   - {name: hallway_walls, kind: room_walls, room: hallway, z: [0.3, 2.8], spacing_m: 0.5, clearance_m: 0.1}

@@ -1,9 +1,11 @@
 """Environment files load into the model, and every problem is named with file and entry."""
 
+import numpy as np
 import pytest
 import yaml
 
 from uwb_placement.core.environment import EnvironmentFileError, load_environment, parse_environment
+from uwb_placement.core.mounting import mounting_candidates
 
 
 @pytest.mark.parametrize("name", ["util_arena", "cafeteria_hallway", "staircase"])
@@ -15,9 +17,22 @@ def test_shipped_environments_load(environments_dir, name):
 
 def test_cafeteria_trajectory_has_22_points_from_the_centre_to_the_hallway_end(cafeteria):
     points = cafeteria.samples("trajectory")
+    cafeteria_room, hallway = cafeteria.room("cafeteria"), cafeteria.room("hallway")
     assert len(points) == 22
-    assert cafeteria.in_rooms(points[:1]).all() and points[0][0] == pytest.approx(6.0)
-    assert points[-1][0] == pytest.approx(27.0)
+    assert points[0][:2] == pytest.approx(np.add(cafeteria_room.min_m, cafeteria_room.max_m)[:2] / 2)
+    assert hallway.max_m[0] - points[-1][0] <= 0.5
+    assert hallway.min_m[1] < points[-1][1] < hallway.max_m[1]
+
+
+def test_cafeteria_furniture_shadows_anchor_positions_along_most_of_the_trajectory(cafeteria):
+    # Furniture off the route (in far corners) would leave NLOS unexercised: at most points,
+    # the metal obstacles must cut the links to at least a tenth of the mounting candidates.
+    samples, candidates = cafeteria.samples("trajectory"), mounting_candidates(cafeteria)
+    metal = [column for column, box in enumerate(cafeteria.obstructions) if box.material == "metal"]
+    hits = cafeteria.box_arrays.segments_hit(np.repeat(candidates, len(samples), axis=0),
+                                             np.tile(samples, (len(candidates), 1)))
+    shadowed_share = hits[:, metal].any(axis=1).reshape(len(candidates), len(samples)).mean(axis=0)
+    assert (shadowed_share >= 0.10).mean() > 0.5
 
 
 def test_cafeteria_spans_more_than_25_m(cafeteria):

@@ -31,7 +31,7 @@ def test_obstacle_and_outside_cells_are_masked(cafeteria, util_layout):
     pairs = pair_indices(pairs_for("disjoint", range(8)), range(8))
     heatmap = compute_heatmap(cafeteria, anchors, pairs, 0.1, 0.5, 0.25)
     cell_of = lambda x, y: (int((y - heatmap.origin_xy_m[1]) / 0.25), int((x - heatmap.origin_xy_m[0]) / 0.25))  # noqa: E731
-    assert np.isnan(heatmap.rmse_m[cell_of(5.0, 7.4)])  # inside the counter
+    assert np.isnan(heatmap.rmse_m[cell_of(5.0, 6.7)])  # inside the counter
     assert np.isnan(heatmap.rmse_m[cell_of(20.0, 1.0)])  # beside the hallway, outside every room
     assert np.isfinite(heatmap.rmse_m[cell_of(6.0, 5.0)])
 
