@@ -18,16 +18,23 @@ class ImuStreamStats:
 
 
 class ImuStream:
-    """Calls `on_sample(sample, host_time_s)` for each new sample; I2C errors are counted, not fatal."""
+    """Calls `on_sample(sample, host_time_s)` for each new sample; I2C errors are counted, not fatal.
+
+    `clock` stamps the samples; `monotonic` and `wait(timeout_s) -> stop requested` pace the
+    polls (by default the monotonic clock and the stop event), so a test can drive the pacing
+    on a simulated clock.
+    """
 
     def __init__(self, imu: Lsm9ds1, on_sample: Callable[[ImuSample, float], None],
-                 clock: Callable[[], float] = time.time) -> None:
+                 clock: Callable[[], float] = time.time, monotonic: Callable[[], float] = time.monotonic,
+                 wait: Callable[[float], bool] | None = None) -> None:
         self._imu = imu
         self._on_sample = on_sample
         self._clock = clock
+        self._monotonic = monotonic
         self._period_s = 1.0 / imu.config.rate_hz
         self._loop = BackgroundLoop("lsm9ds1", self._run)
-        self._stop = self._loop.stopping
+        self._wait = wait or self._loop.stopping.wait
         self.stats = ImuStreamStats()
 
     def start(self) -> None:
@@ -39,18 +46,22 @@ class ImuStream:
         self._imu.close()
 
     def _run(self) -> None:
-        next_poll_s = time.monotonic()
-        while not self._stop.is_set():
+        next_poll_s = self._monotonic()
+        while True:
             # Poll at the data rate; a late poll is not made up, so a busy host never bursts the bus.
-            next_poll_s = max(next_poll_s + self._period_s, time.monotonic())
-            self._stop.wait(max(0.0, next_poll_s - time.monotonic()))
-            try:
-                if not self._imu.data_ready():
-                    continue
-                sample = self._imu.read()
-            except OSError as error:
-                self.stats.bus_errors += 1
-                self.stats.last_error = str(error)
-                continue
-            self.stats.samples += 1
-            self._on_sample(sample, self._clock())
+            next_poll_s = max(next_poll_s + self._period_s, self._monotonic())
+            if self._wait(max(0.0, next_poll_s - self._monotonic())):
+                return
+            self._poll()
+
+    def _poll(self) -> None:
+        try:
+            if not self._imu.data_ready():
+                return
+            sample = self._imu.read()
+        except OSError as error:
+            self.stats.bus_errors += 1
+            self.stats.last_error = str(error)
+            return
+        self.stats.samples += 1
+        self._on_sample(sample, self._clock())
