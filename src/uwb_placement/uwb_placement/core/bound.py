@@ -50,10 +50,9 @@ class PairRows:
 
 @dataclass(frozen=True)
 class BoundResult:
-    """Per point: RMSE bound √M (m, inf when unobservable), its parts, observability."""
+    """Per point: RMSE bound √M (m, inf when unobservable), bias b, observability."""
 
     rmse_m: np.ndarray
-    std_m: np.ndarray  # √ of the covariance part: √Tr J⁻¹, or √Tr((I + D) J⁻¹ (I + D)ᵀ) when uniform
     bias_m: np.ndarray  # (N, 3)
     observable: np.ndarray
 
@@ -120,7 +119,6 @@ def bound_from_information(fisher: np.ndarray, projection: np.ndarray,
     mse = trace_inverse + (bias * bias).sum(axis=-1)
     return BoundResult(
         rmse_m=np.where(observable, np.sqrt(np.maximum(mse, 0.0)), np.inf),
-        std_m=np.where(observable, np.sqrt(np.maximum(trace_inverse, 0.0)), np.inf),
         bias_m=np.where(observable[..., None], bias, np.nan),
         observable=observable,
     )
