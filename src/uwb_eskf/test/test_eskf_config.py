@@ -1,17 +1,21 @@
 """The parameter set: validated, read from the ROS params file the node will share."""
 
+import math
 import pathlib
 
 import pytest
 
 from uwb_common.core.errors import ConfigurationError
+from uwb_common.core.yaml_files import read_yaml_file
 from uwb_eskf.core.config import EskfConfig
 from uwb_eskf.replay import installed_params_file, load_config
 
 
-def test_shipped_params_file_loads(config_dir):
+def test_shipped_params_file_sets_every_parameter_it_lists(config_dir):
+    parameters = read_yaml_file(config_dir / "eskf.yaml", "parameters")["eskf_node"]["ros__parameters"]
     config = load_config(config_dir / "eskf.yaml")
-    assert config.tdoa_std_m > 0 and config.tdoa_rejection_threshold > 0
+    assert {name: getattr(config, name) for name in parameters} == {
+        name: tuple(value) if isinstance(value, list) else value for name, value in parameters.items()}
 
 
 def test_unknown_parameter_is_named_with_the_known_ones():
@@ -21,8 +25,22 @@ def test_unknown_parameter_is_named_with_the_known_ones():
 
 @pytest.mark.parametrize("name", ["tdoa_std_m", "tdoa_rejection_threshold", "accel_noise_density"])
 def test_non_positive_values_are_refused_by_name(name):
-    with pytest.raises(ConfigurationError, match=name):
+    with pytest.raises(ConfigurationError, match=f"'{name}' must be > 0"):
         EskfConfig.from_parameters({name: 0.0})
+
+
+@pytest.mark.parametrize(("name", "value", "reason"), [
+    ("workspace_margin_m", math.nan, "a finite number"),
+    ("initial_yaw_rad", math.inf, "a finite number"),
+    ("tdoa_std_m", "0.1", "a finite number"),
+    ("fix_min_pairs", 6.5, "an integer"),
+    ("zero_velocity_updates", "yes", "true or false"),
+    ("lever_arm_m", "abc", "a list of finite numbers"),
+    ("nominal_pairs", [0, 1.5], "a flat list of anchor ids"),
+])
+def test_values_of_the_wrong_type_are_refused_by_name(name, value, reason):
+    with pytest.raises(ConfigurationError, match=f"'{name}' must be {reason}"):
+        EskfConfig.from_parameters({name: value})
 
 
 def test_pair_overrides_need_one_std_per_pair():
@@ -32,7 +50,7 @@ def test_pair_overrides_need_one_std_per_pair():
 
 def test_flat_pair_lists_must_have_even_length():
     with pytest.raises(ConfigurationError, match="odd length 3"):
-        EskfConfig.from_parameters({"nominal_pairs": [0, 1, 2]}).noise_model()
+        EskfConfig.from_parameters({"nominal_pairs": [0, 1, 2]})
 
 
 def test_params_file_without_the_node_key_is_refused(tmp_path: pathlib.Path):

@@ -11,8 +11,9 @@ from __future__ import annotations
 import dataclasses
 import math
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
+from uwb_common.core.anchors import MAX_ANCHOR_ID
 from uwb_common.core.errors import ConfigurationError
 from uwb_eskf.core.eskf import ImuNoise
 from uwb_eskf.core.noise import TdoaNoiseModel
@@ -76,27 +77,21 @@ class EskfConfig:
     # Without a usable fix, position (m) and velocity (m/s) std are widened to at least this.
     recovery_std_m: float = 1.0
 
-    tdoa_overrides: dict = field(init=False, repr=False, compare=False)
-
     def __post_init__(self) -> None:
         _validate(self)
-        pairs = _pairs(self.tdoa_std_override_pairs, "tdoa_std_override_pairs")
-        if len(pairs) != len(self.tdoa_std_override_m):
-            raise ConfigurationError(
-                f"tdoa_std_override_m has {len(self.tdoa_std_override_m)} values for {len(pairs)} pairs"
-            )
-        object.__setattr__(self, "tdoa_overrides", dict(zip(pairs, self.tdoa_std_override_m, strict=True)))
 
     @classmethod
     def from_parameters(cls, parameters: Mapping[str, object], source: str = "parameters") -> EskfConfig:
-        known = {f.name: f for f in dataclasses.fields(cls) if f.init}
+        if not isinstance(parameters, Mapping):
+            raise ConfigurationError(f"{source}: expected a mapping of parameter names to values")
+        known = {f.name: f for f in dataclasses.fields(cls)}
         unknown = sorted(set(parameters) - set(known))
         if unknown:
             raise ConfigurationError(f"{source}: unknown parameter(s) {unknown}; known: {sorted(known)}")
         values = {}
         for name, value in parameters.items():
-            default = known[name].default
-            values[name] = tuple(value) if isinstance(default, tuple) and isinstance(value, Sequence) else value
+            is_list = isinstance(value, Sequence) and not isinstance(value, str)
+            values[name] = tuple(value) if isinstance(known[name].default, tuple) and is_list else value
         try:
             return cls(**values)
         except ConfigurationError as error:
@@ -107,14 +102,12 @@ class EskfConfig:
                         self.accel_bias_random_walk, self.gyro_bias_random_walk)
 
     def noise_model(self) -> TdoaNoiseModel:
-        return TdoaNoiseModel(self.tdoa_std_m, _pairs(self.nominal_pairs, "nominal_pairs"),
-                              self.outside_nominal_variance_m2, self.tdoa_overrides)
+        overrides = dict(zip(_pairs(self.tdoa_std_override_pairs), self.tdoa_std_override_m, strict=True))
+        return TdoaNoiseModel(self.tdoa_std_m, _pairs(self.nominal_pairs), self.outside_nominal_variance_m2, overrides)
 
 
-def _pairs(flat: Sequence[int], name: str) -> list[tuple[int, int]]:
-    if len(flat) % 2:
-        raise ConfigurationError(f"{name} must list anchor pairs flat [a, b, ...]: odd length {len(flat)}")
-    return [(int(flat[k]), int(flat[k + 1])) for k in range(0, len(flat), 2)]
+def _pairs(flat: Sequence[int]) -> list[tuple[int, int]]:
+    return [(flat[k], flat[k + 1]) for k in range(0, len(flat), 2)]
 
 
 _POSITIVE = ("accel_noise_density", "gyro_noise_density", "accel_bias_random_walk", "gyro_bias_random_walk",
@@ -124,23 +117,66 @@ _POSITIVE = ("accel_noise_density", "gyro_noise_density", "accel_bias_random_wal
              "still_window_s", "still_max_gyro_rad_s", "still_max_accel_deviation_m_s2", "rest_max_gyro_rad_s",
              "rest_max_accel_deviation_m_s2", "zero_velocity_std_m_s", "rest_max_speed_m_s", "fix_window_s",
              "fix_interval_s", "fix_inlier_threshold_m", "fix_min_position_std_m", "lockout_median_nis",
-              "recovery_std_m")
+             "recovery_std_m", "tdoa_std_override_m")
+_FRACTIONS = ("fix_min_inlier_fraction", "lockout_rejection_fraction")  # in (0, 1]
+_MINIMUM = {"fix_min_pairs": 3, "lockout_window": 5}
+_PAIR_LISTS = ("nominal_pairs", "tdoa_std_override_pairs")
 
 
 def _validate(config: EskfConfig) -> None:
+    """Raise a ConfigurationError naming the first bad parameter and what it must be."""
+    for f in dataclasses.fields(config):
+        _check_type(f.name, getattr(config, f.name), f.default)
     for name in _POSITIVE:
-        value = getattr(config, name)
-        if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value) or value <= 0:
-            raise ConfigurationError(f"'{name}' must be a finite number > 0, got {value!r}")
-    if len(config.lever_arm_m) != 3 or not all(math.isfinite(v) for v in config.lever_arm_m):
-        raise ConfigurationError(f"'lever_arm_m' must be 3 finite numbers, got {config.lever_arm_m!r}")
-    if any(not (math.isfinite(s) and s > 0) for s in config.tdoa_std_override_m):
-        raise ConfigurationError(f"'tdoa_std_override_m' must all be > 0, got {config.tdoa_std_override_m!r}")
-    if not 0 < config.fix_min_inlier_fraction <= 1 or not 0 < config.lockout_rejection_fraction <= 1:
-        raise ConfigurationError("'fix_min_inlier_fraction' and 'lockout_rejection_fraction' must be in (0, 1]")
-    if config.fix_min_pairs < 3 or config.lockout_window < 5:
-        raise ConfigurationError("'fix_min_pairs' must be ≥ 3 and 'lockout_window' ≥ 5")
-    if config.workspace_margin_m < 0 or not 0 <= config.covariance_period_s <= 0.05:
-        raise ConfigurationError("'workspace_margin_m' must be ≥ 0 and 'covariance_period_s' in [0, 0.05]")
+        values = getattr(config, name)
+        if any(value <= 0 for value in (values if isinstance(values, tuple) else (values,))):
+            raise ConfigurationError(f"'{name}' must be > 0, got {values!r}")
+    for name in _FRACTIONS:
+        if not 0 < getattr(config, name) <= 1:
+            raise ConfigurationError(f"'{name}' must be in (0, 1], got {getattr(config, name)!r}")
+    for name, minimum in _MINIMUM.items():
+        if getattr(config, name) < minimum:
+            raise ConfigurationError(f"'{name}' must be ≥ {minimum}, got {getattr(config, name)!r}")
+    if len(config.lever_arm_m) != 3:
+        raise ConfigurationError(f"'lever_arm_m' must be 3 numbers [x, y, z] (m), got {config.lever_arm_m!r}")
+    if config.workspace_margin_m < 0:
+        raise ConfigurationError(f"'workspace_margin_m' must be ≥ 0, got {config.workspace_margin_m!r}")
+    if not 0 <= config.covariance_period_s <= 0.05:
+        raise ConfigurationError(f"'covariance_period_s' must be in [0, 0.05], got {config.covariance_period_s!r}")
     if config.imu_max_gap_s <= config.imu_gap_s:
         raise ConfigurationError("'imu_max_gap_s' must exceed 'imu_gap_s'")
+    for name in _PAIR_LISTS:
+        flat = getattr(config, name)
+        if len(flat) % 2:
+            raise ConfigurationError(f"'{name}' must list anchor pairs flat [a, b, ...]: odd length {len(flat)}")
+    n_pairs = len(config.tdoa_std_override_pairs) // 2
+    if len(config.tdoa_std_override_m) != n_pairs:
+        raise ConfigurationError(
+            f"'tdoa_std_override_m' has {len(config.tdoa_std_override_m)} values for {n_pairs} pairs")
+
+
+def _check_type(name: str, value: object, default: object) -> None:
+    """The value has the default's type: a bool, an int, a finite number, or a list of
+    finite numbers (anchor ids 0..255 in the pair lists)."""
+    if isinstance(default, bool):
+        if not isinstance(value, bool):
+            raise ConfigurationError(f"'{name}' must be true or false, got {value!r}")
+    elif isinstance(default, int):
+        if isinstance(value, bool) or not isinstance(value, int):
+            raise ConfigurationError(f"'{name}' must be an integer, got {value!r}")
+    elif isinstance(default, float):
+        if not _is_finite_number(value):
+            raise ConfigurationError(f"'{name}' must be a finite number, got {value!r}")
+    elif name in _PAIR_LISTS:
+        if not isinstance(value, tuple) or not all(_is_anchor_id(item) for item in value):
+            raise ConfigurationError(f"'{name}' must be a flat list of anchor ids 0..{MAX_ANCHOR_ID}, got {value!r}")
+    elif not isinstance(value, tuple) or not all(_is_finite_number(item) for item in value):
+        raise ConfigurationError(f"'{name}' must be a list of finite numbers, got {value!r}")
+
+
+def _is_finite_number(value: object) -> bool:
+    return isinstance(value, (int, float)) and not isinstance(value, bool) and math.isfinite(value)
+
+
+def _is_anchor_id(value: object) -> bool:
+    return isinstance(value, int) and not isinstance(value, bool) and 0 <= value <= MAX_ANCHOR_ID
