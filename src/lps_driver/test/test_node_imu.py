@@ -10,6 +10,7 @@ from rclpy.parameter import Parameter
 from rclpy.qos import qos_profile_sensor_data
 from sensor_msgs.msg import Imu
 
+from lps_driver.core.lsm9ds1 import CTRL_REG1_G, ODR_CODES_HZ
 from lps_driver.emulator.lsm9ds1_model import Lsm9ds1RegisterModel
 from lps_driver.ros.lps_driver_node import LpsDriverNode
 
@@ -68,10 +69,16 @@ def test_imu_has_no_orientation_and_diagonal_covariances(imu_messages):
     assert accel[1] == gyro[1] == 0.0
 
 
-def test_imu_rate_follows_the_configured_data_rate(imu_messages):
+def test_imu_rate_parameter_sets_the_chip_data_rate(driver, model):
+    assert model.registers[CTRL_REG1_G] >> 5 == ODR_CODES_HZ[238.0]
+
+
+def test_imu_is_published_no_faster_than_the_data_rate(imu_messages):
+    # A lower bound would measure the machine's load (how fast the polls arrive is tested on
+    # a simulated clock in test_imu_stream); a poll is never early, so this bound holds however busy.
     stamps = [m.header.stamp.sec + m.header.stamp.nanosec * 1e-9 for m in imu_messages]
     rate_hz = (len(stamps) - 1) / (stamps[-1] - stamps[0])
-    assert 150 < rate_hz < 260  # 238 Hz, on a shared CI machine
+    assert rate_hz < 238 * 1.1
 
 
 def test_cleanup_releases_the_i2c_bus(driver, model):
