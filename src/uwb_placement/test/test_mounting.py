@@ -1,8 +1,9 @@
 """Mounting candidates respect rooms, openings and clearances; the trivial baseline layout."""
 
 import numpy as np
+import pytest
 
-from uwb_placement.core.environment import load_environment
+from uwb_placement.core.environment import EnvironmentFileError, load_environment
 from uwb_placement.core.mounting import corner_midpoint_layout, mounting_candidates
 
 
@@ -35,3 +36,13 @@ def test_corner_midpoint_layout_picks_distinct_candidates_in_every_room(cafeteri
     layout = corner_midpoint_layout(cafeteria, candidates, 8)
     assert len(set(layout.tolist())) == 8
     assert (candidates[layout, 0] > 12.0).sum() == 4  # the hallway's corners
+
+
+def test_a_mounting_surface_outside_every_room_is_refused_by_name(make_environment):
+    environment = make_environment(mounting=[
+        {"name": "walls", "kind": "room_walls", "room": "room", "z": [0.3, 2.7], "spacing_m": 1.0, "clearance_m": 0.1},
+        {"name": "car_park", "kind": "wall", "from": [20.0, 0.0], "to": [20.0, 5.0], "z": [0.3, 2.7],
+         "spacing_m": 1.0, "clearance_m": 0.1},
+    ])
+    with pytest.raises(EnvironmentFileError, match=r"test\.yaml: mounting surface 'car_park' leaves no candidate"):
+        mounting_candidates(environment)

@@ -19,7 +19,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from uwb_placement.core.environment import Environment, MountingSurface
+from uwb_placement.core.environment import Environment, EnvironmentFileError, MountingSurface
 
 # How far beyond a room's boundary to look for an adjoining room (less than any wall).
 _OPENING_PROBE_M = 0.02
@@ -68,7 +68,12 @@ def _wall_line_candidates(surface: MountingSurface) -> np.ndarray:
 
 
 def mounting_candidates(environment: Environment) -> np.ndarray:
-    """(C, 3) distinct candidate anchor positions over every mounting surface."""
+    """(C, 3) distinct candidate anchor positions over every mounting surface.
+
+    A surface that leaves no candidate is a modelling mistake and is refused by name.
+    """
+    if not environment.mounting:
+        raise EnvironmentFileError(f"{environment.source}: mounting: no mounting surface, so no anchor position")
     chunks = []
     for surface in environment.mounting:
         if surface.kind == "room_walls":
@@ -77,13 +82,15 @@ def mounting_candidates(environment: Environment) -> np.ndarray:
             points = _ceiling_candidates(environment, surface)
         else:
             points = _wall_line_candidates(surface)
-        if len(points):
-            # Touching the clearance distance is allowed; the tolerance absorbs float32 rounding.
-            free = environment.in_rooms(points, 1e-9) & ~environment.box_arrays.contains(
-                points, max(surface.clearance_m - _CLEARANCE_TOLERANCE_M, 0.0))
-            chunks.append(points[free])
-    if not chunks or not sum(len(chunk) for chunk in chunks):
-        raise ValueError(f"{environment.source}: the mounting surfaces leave no candidate anchor position")
+        # Touching the clearance distance is allowed; the tolerance absorbs float32 rounding.
+        free = environment.in_rooms(points, 1e-9) & ~environment.box_arrays.contains(
+            points, max(surface.clearance_m - _CLEARANCE_TOLERANCE_M, 0.0))
+        if not free.any():
+            raise EnvironmentFileError(
+                f"{environment.source}: mounting surface '{surface.name}' leaves no candidate anchor position "
+                f"(every point is outside the rooms, in an opening or within {surface.clearance_m} m of an obstruction)"
+            )
+        chunks.append(points[free])
     return np.unique(np.round(np.concatenate(chunks), 6), axis=0)
 
 
