@@ -82,9 +82,12 @@ def test_oriented_wall_becomes_a_rotated_thin_box(make_environment):
         ({"rooms": [{"name": "room", "min": [0, 0, 0], "max": [10, 8, 3], "colour": "red"}]},
          "test.yaml: rooms[0] (room): unknown key(s) colour"),
         ({"default_samples": "nowhere"}, "test.yaml: default_samples: no sample set 'nowhere'"),
+        ({"obstacles": [{"name": "bin", "min": [1, 1, 0], "max": [2, 2, 1], "material": "plastic"},
+                        {"name": "bin", "min": [3, 1, 0], "max": [4, 2, 1], "material": "plastic"}]},
+         "test.yaml: obstacles[1]: duplicate name 'bin' (first in obstacles[0])"),
     ],
     ids=["unknown-material", "inverted-box", "unknown-room", "unknown-mounting-kind", "sample-outside",
-         "short-trajectory", "no-samples", "unknown-key", "unknown-default"],
+         "short-trajectory", "no-samples", "unknown-key", "unknown-default", "duplicate-obstacle"],
 )
 def test_invalid_entry_is_named_with_its_problem(environment_document, overrides, message):
     with pytest.raises(EnvironmentFileError) as error:

@@ -147,6 +147,8 @@ def parse_environment(data: object, source: str = "<memory>") -> Environment:
     mounting = tuple(_parse_mounting(entry, _where(source, "mounting", k, entry), room_names)
                      for k, entry in enumerate(_list(top.get("mounting", []), f"{source}: mounting",
                                                      allow_empty=True)))
+    for section, items in (("walls", walls), ("obstacles", obstacles), ("mounting", mounting)):
+        _reject_duplicate_names(items, source, section)
     sample_entries = _mapping(top["samples"], f"{source}: samples")
     if not sample_entries:
         raise EnvironmentFileError(f"{source}: samples: needs at least one sample set")
