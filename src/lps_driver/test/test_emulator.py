@@ -2,11 +2,12 @@
 
 import itertools
 import os
+import select
 import time
 
 import pytest
 
-from lps_driver.core.frames import FrameReader
+from lps_driver.core.frames import FRAME_OVERHEAD, MAX_PAYLOAD_SIZE, FrameReader
 from lps_driver.core.packets import PacketDecoder
 from lps_driver.emulator.pty_device import PtyDevice
 from lps_driver.emulator.radio import DeviceClock
@@ -20,31 +21,45 @@ def device(tmp_path):
     device.close()
 
 
-def read_port(fd: int) -> bytes:
-    """Everything the node has written so far (the pty may hand it over in pieces)."""
-    os.set_blocking(fd, False)
+def read_port_until(fd: int, complete, timeout_s: float = 5.0) -> bytes:
+    """What the node writes, read until `complete(data)`: the pty hands it over in pieces, and late."""
     data = b""
-    time.sleep(0.05)
-    while True:
-        try:
-            data += os.read(fd, 65536)
-        except BlockingIOError:
-            return data
+    deadline = time.monotonic() + timeout_s
+    while not complete(data):
+        remaining_s = deadline - time.monotonic()
+        if remaining_s <= 0 or not select.select([fd], [], [], remaining_s)[0]:
+            raise AssertionError(f"timed out waiting for the node's output; got {data!r}")
+        data += os.read(fd, 65536)
+    return data
+
+
+def emit_until_binary(node, receptions, timeout_s: float = 5.0):
+    """Emit receptions until one goes out as a binary frame (the host's `b` reaches the node late)."""
+    deadline = time.monotonic() + timeout_s
+    for reception in receptions:
+        if node.emit(reception):
+            return reception
+        if time.monotonic() > deadline:
+            break
+        time.sleep(0.001)
+    raise AssertionError("the node never switched to binary")
 
 
 def test_node_prints_banner_then_text_until_the_host_sends_b(device, make_world):
     port = os.open(device.link_path, os.O_RDWR | os.O_NOCTTY)
     try:
         node = SnifferNodeEmulator(device)
-        receptions = make_world("tdoa2").receptions(0.1)
+        receptions = make_world("tdoa2").receptions(10.0)
         node.emit(next(receptions))
-        text = read_port(port)
+        text = read_port_until(port, lambda data: data.endswith(b"\r\n") and b"From " in data)
         assert text.startswith(BOOT_BANNER)
         assert b"From 00 to ff @" in text
         os.write(port, b"b")
-        assert node.emit(next(receptions)) is True
-        (frame,) = FrameReader().feed(read_port(port))
-        assert frame.source_id == 1
+        sent = emit_until_binary(node, receptions)
+        binary = read_port_until(port, lambda data: data.endswith(sent.sniffer_frame()))
+        # What follows the frame on a live port lets the reader decide it (see core/frames.py).
+        (frame,) = FrameReader().feed(binary + bytes(FRAME_OVERHEAD + MAX_PAYLOAD_SIZE))
+        assert frame.source_id == sent.anchor_id
     finally:
         os.close(port)
 

@@ -40,10 +40,12 @@ def link_to(request):
 
 
 def test_link_sends_exactly_b_when_it_opens(device, link_to):
-    link = link_to(device.link_path, bytearray())
-    wait_for(lambda: link.stats.connected)
-    time.sleep(0.1)
-    assert device.read_from_host() == b"b"
+    link_to(device.link_path, bytearray())
+    sent = bytearray()
+    wait_for(lambda: sent.extend(device.read_from_host()) or sent)  # the pty may pass it on late
+    time.sleep(0.1)  # room for anything the link might send after it
+    sent += device.read_from_host()
+    assert bytes(sent) == b"b"
 
 
 def test_link_delivers_the_bytes_the_device_writes(device, link_to):
@@ -69,8 +71,8 @@ def test_link_reconnects_after_unplug_and_replug(device, link_to):
 
 def test_link_keeps_retrying_until_the_port_appears(tmp_path, link_to):
     link = link_to(tmp_path / "later", bytearray())
-    time.sleep(0.2)
-    assert not link.stats.connected and "later" in link.stats.last_error
+    wait_for(lambda: "later" in link.stats.last_error)  # a failed attempt names the port
+    assert not link.stats.connected
     device = PtyDevice(tmp_path / "later")
     try:
         wait_for(lambda: link.stats.connected)
