@@ -11,7 +11,6 @@ backoff until it is back.
 
 from __future__ import annotations
 
-import errno
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -78,19 +77,16 @@ class SerialLink:
             self._stream(device)
 
     def _open(self) -> serial.Serial | None:
+        # Exclusive: a second reader would steal bytes from this one and cut frames.
+        device = serial.Serial(timeout=self._read_timeout_s, exclusive=True)
+        device.port = self.port
+        # Applied by open(), which ignores the ENOTTY of a pseudo-terminal (it has no modem lines).
+        device.dtr = True
         try:
-            # Exclusive: a second reader would steal bytes from this one and cut frames.
-            device = serial.Serial(self.port, timeout=self._read_timeout_s, exclusive=True)
+            device.open()
         except (serial.SerialException, OSError) as error:
             self.stats.last_error = f"open {self.port}: {error}"
             return None
-        try:
-            device.dtr = True
-        except OSError as error:
-            if error.errno != errno.ENOTTY:  # a pseudo-terminal has no modem lines
-                device.close()
-                self.stats.last_error = f"DTR on {self.port}: {error}"
-                return None
         try:
             device.write(BINARY_MODE_COMMAND)
         except (serial.SerialException, OSError) as error:
