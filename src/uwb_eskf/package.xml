@@ -7,14 +7,13 @@
   <maintainer email="maintainers@uwb-tdoa.org">UWB TDOA maintainers</maintainer>
   <license>BSD-3-Clause</license>
 
-  <exec_depend>rclpy</exec_depend>
   <exec_depend>uwb_common</exec_depend>
   <exec_depend>uwb_tdoa_msgs</exec_depend>
   <exec_depend>ament_index_python</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-scipy</exec_depend>
-  <exec_depend>python3-yaml</exec_depend>
   <exec_depend>python3-matplotlib</exec_depend>
+  <!-- rosbags has no rosdep key: pip install rosbags==0.11.9 (README) -->
 
   <test_depend>python3-pytest</test_depend>
 

@@ -20,9 +20,7 @@ from scipy.optimize import least_squares
 @dataclass(frozen=True)
 class PositionFix:
     position_m: np.ndarray  # (3,)
-    residuals_m: np.ndarray  # measured − predicted, one per measurement
     inlier_fraction: float  # share of |residual| ≤ inlier_threshold_m
-    inlier_rms_m: float
     n_pairs: int  # distinct anchor pairs among the inliers
     covariance_m2: np.ndarray  # (3, 3), from the inliers' Jacobian and the noise variance
 
@@ -61,12 +59,9 @@ def multilaterate(anchor_a_m: np.ndarray, anchor_b_m: np.ndarray, distance_diff_
     position = best.x
     final = tdoa_residuals_m(position, anchor_a_m, anchor_b_m, distance_diff_m)
     inliers = np.abs(final) <= inlier_threshold_m
-    n_inliers = int(inliers.sum())
     return PositionFix(
         position_m=position,
-        residuals_m=final,
-        inlier_fraction=n_inliers / len(final),
-        inlier_rms_m=float(np.sqrt(np.mean(final[inliers] ** 2))) if n_inliers else float("inf"),
+        inlier_fraction=float(np.mean(inliers)),
         n_pairs=len(np.unique(pair_ids[inliers])),
         covariance_m2=_fix_covariance(jacobian(position)[inliers], noise_std_m),
     )

@@ -56,10 +56,6 @@ class SimulatedFlight:
     truth_accel_bias_m_s2: np.ndarray  # (n, 3)
     truth_gyro_bias_rad_s: np.ndarray  # (n, 3)
 
-    def truth_rows(self) -> np.ndarray:
-        """(n, 4): stamp, position — the layout metrics.evaluate takes."""
-        return np.column_stack([self.truth_time_s, self.truth_position_m])
-
 
 def _ease(t: np.ndarray, plan: FlightPlan) -> np.ndarray:
     x = np.clip((t - plan.hold_s) / plan.ramp_s, 0.0, 1.0)

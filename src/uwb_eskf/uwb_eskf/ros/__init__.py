@@ -1,1 +1,0 @@
-"""Thin rclpy node shells over the core."""
