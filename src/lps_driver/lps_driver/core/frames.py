@@ -65,7 +65,7 @@ class FrameReader:
                 position = start
                 break
             if verdict == 0:
-                self._reject(start)
+                self._reject_candidate()
                 position = start + 1
                 continue
             inner = self._overlapping_frame_start(buffer, start, start + verdict)
@@ -75,7 +75,7 @@ class FrameReader:
             if inner >= 0:
                 # A frame cut short and followed by one of the same length passes the
                 # length checks; the real frame that starts inside it wins.
-                self._reject(start)
+                self._reject_candidate()
                 self.stats.bytes_skipped += inner - start - 1
                 position = inner
                 continue
@@ -85,7 +85,8 @@ class FrameReader:
         del buffer[:position]
         return frames
 
-    def _reject(self, start: int) -> None:
+    def _reject_candidate(self) -> None:
+        """The 0xBC just tried starts no frame: resynchronise one byte later."""
         self.stats.resyncs += 1
         self.stats.bytes_skipped += 1
 
