@@ -15,8 +15,7 @@ import numpy as np
 from rosbags.highlevel import AnyReader, AnyReaderError
 from rosbags.typesys import Stores, get_typestore
 
-G_TO_M_S2 = 9.80665
-DEG_TO_RAD = math.pi / 180.0
+from uwb_eskf.core.eskf import GRAVITY_M_S2
 
 
 class BagError(RuntimeError):
@@ -32,7 +31,8 @@ class TopicLayout:
     gyro_scale: float  # to rad/s
 
 
-UTIL_LAYOUT = TopicLayout("/tdoa_data", "/imu_data", "/pose_data", G_TO_M_S2, DEG_TO_RAD)
+# UTIL's IMU reports specific force in g (standard gravity) and rates in deg/s.
+UTIL_LAYOUT = TopicLayout("/tdoa_data", "/imu_data", "/pose_data", GRAVITY_M_S2, math.radians(1.0))
 
 
 def project_layout(tdoa_topic: str = "/tdoa", imu_topic: str = "/imu",
@@ -62,8 +62,13 @@ def _uwb_tdoa_row(msg) -> tuple[float, ...]:
 
 
 def _pose_row(msg) -> tuple[float, ...]:
-    pose = msg.pose.pose if hasattr(msg.pose, "pose") else msg.pose
-    return (_msg_stamp(msg), pose.position.x, pose.position.y, pose.position.z)
+    position = msg.pose.position
+    return (_msg_stamp(msg), position.x, position.y, position.z)
+
+
+def _pose_with_covariance_row(msg) -> tuple[float, ...]:
+    position = msg.pose.pose.position
+    return (_msg_stamp(msg), position.x, position.y, position.z)
 
 
 def _msg_stamp(msg) -> float:
@@ -73,7 +78,8 @@ def _msg_stamp(msg) -> float:
 # message type → the row kept from a deserialised message
 _IMU_TYPES = {"sensor_msgs/msg/Imu": _imu_row}
 _TDOA_TYPES = {"cf_msgs/msg/Tdoa": _cf_tdoa_row, "uwb_tdoa_msgs/msg/Tdoa": _uwb_tdoa_row}
-_TRUTH_TYPES = {"geometry_msgs/msg/PoseWithCovarianceStamped": _pose_row, "geometry_msgs/msg/PoseStamped": _pose_row}
+_TRUTH_TYPES = {"geometry_msgs/msg/PoseWithCovarianceStamped": _pose_with_covariance_row,
+                "geometry_msgs/msg/PoseStamped": _pose_row}
 
 
 def read_flight(paths: Sequence[str | pathlib.Path], layout: TopicLayout) -> Flight:
@@ -105,15 +111,15 @@ def _read(reader: AnyReader, layout: TopicLayout, source: str) -> Flight:
     connections = [connection for connection in reader.connections if connection.topic in wanted]
     rows: dict[str, list] = {topic: [] for topic in wanted}
     deserialize = reader.deserialize
-    connection = None
-    try:
-        for connection, _, raw in reader.messages(connections=connections):
-            row_of = wanted[connection.topic][connection.msgtype]
-            rows[connection.topic].append(row_of(deserialize(raw, connection.msgtype)))
-    except AttributeError as error:
-        # The bag's own definition of the type lacks a field the replay reads.
-        raise BagError(f"{source}: {connection.topic} ({connection.msgtype}) lacks a field the replay needs: "
-                       f"{error}") from None
+    for connection, _, raw in reader.messages(connections=connections):
+        message = deserialize(raw, connection.msgtype)
+        try:
+            row = wanted[connection.topic][connection.msgtype](message)
+        except AttributeError as error:
+            # The bag's own definition of the type lacks a field the replay reads.
+            raise BagError(f"{source}: {connection.topic} ({connection.msgtype}) lacks a field the replay needs: "
+                           f"{error}") from None
+        rows[connection.topic].append(row)
     imu = np.array(rows[layout.imu_topic], dtype=float).reshape(-1, 7)
     imu[:, 1:4] *= layout.accel_scale
     imu[:, 4:7] *= layout.gyro_scale
