@@ -70,6 +70,10 @@ def test_bad_requests_get_a_reason_and_the_node_keeps_serving(placement_node, ro
     few = call(ros_probe, EvaluatePlacement, "evaluate_placement",
                EvaluatePlacement.Request(environment="util_arena", anchors=anchors[:3], pairs="ring"))
     assert not few.success and "at least 4" in few.message
+    nan_point = call(ros_probe, EvaluatePlacement, "evaluate_placement",
+                     EvaluatePlacement.Request(environment="util_arena", anchors=anchors, pairs="ring",
+                                               sample_set="explicit", points=[Point(x=math.nan, y=0.0, z=1.0)]))
+    assert not nan_point.success and "points[0] has a non-finite coordinate" in nan_point.message
     good = call(ros_probe, EvaluatePlacement, "evaluate_placement",
                 EvaluatePlacement.Request(environment="util_arena", anchors=anchors, pairs="all"))
     assert good.success and math.isfinite(good.mean_rmse)

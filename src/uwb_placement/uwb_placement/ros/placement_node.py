@@ -9,6 +9,8 @@ lines, heatmap cells as a coloured cube list), `placement_anchors` (AnchorArray)
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 from geometry_msgs.msg import Point
 from matplotlib import colormaps
@@ -163,11 +165,19 @@ class PlacementNode(Node):
             return environment.samples(sample_set.strip() or None)
         if not points:
             raise RequestError(f"empty sample set: sample_set is '{EXPLICIT_SAMPLES}' but no points were given")
-        return np.array([(p.x, p.y, p.z) for p in points], float)
+        points_m = np.array([(p.x, p.y, p.z) for p in points], float)
+        not_finite = np.flatnonzero(~np.isfinite(points_m).all(axis=1))
+        if not_finite.size:
+            first = int(not_finite[0])
+            raise RequestError(f"points[{first}] has a non-finite coordinate {points_m[first].tolist()}")
+        return points_m
 
     def _heatmap(self, request, environment: Environment, anchors_m, pairs, sigma_m: float) -> Heatmap | None:
         if not request.heatmap:
             return None
+        if not (math.isfinite(request.heatmap_height) and math.isfinite(request.heatmap_resolution)):
+            raise RequestError(f"heatmap_height ({request.heatmap_height}) and heatmap_resolution "
+                               f"({request.heatmap_resolution}) must be finite")
         resolution_m = request.heatmap_resolution if request.heatmap_resolution > 0 else \
             self._parameter("heatmap_resolution_m")
         low, high = environment.bounds_m()
