@@ -35,7 +35,9 @@ def test_util_bag_converted_to_ros2_reads_the_same(tmp_path, util_data_dir):
     """The UTIL layout in a ROS 2 MCAP bag (CDR alignment, cf_msgs/Tdoa from the source)."""
     source = util_data_dir / "0426-traj5.bag"
     converted = tmp_path / "traj5"
-    convert([source], converted, "mcap", 9, None, "file", get_typestore(Stores.ROS2_JAZZY), None, [], [], [], [])
+    convert(srcs=[source], dst=converted, dst_storage="mcap", dst_version=9, compress=None, compress_mode="file",
+            default_typestore=get_typestore(Stores.ROS2_JAZZY), typestore=None, exclude_topics=[],
+            include_topics=[], exclude_msgtypes=[], include_msgtypes=[])
     original, ros2 = read_flight([source], UTIL_LAYOUT), read_flight([converted], UTIL_LAYOUT)
     for name in ("imu", "tdoa", "truth"):
         assert np.array_equal(getattr(original, name), getattr(ros2, name)), name
