@@ -13,6 +13,7 @@ from sensor_msgs.msg import Imu
 from lps_driver.core.lsm9ds1 import CTRL_REG1_G, ODR_CODES_HZ
 from lps_driver.emulator.lsm9ds1_model import Lsm9ds1RegisterModel
 from lps_driver.ros.lps_driver_node import LpsDriverNode
+from uwb_common.core.errors import ConfigurationError
 
 
 @pytest.fixture
@@ -87,3 +88,16 @@ def test_cleanup_releases_the_i2c_bus(driver, model):
     node.trigger_deactivate()
     node.trigger_cleanup()
     assert model.closed
+
+
+def test_configure_failure_names_the_chip_and_releases_the_i2c_bus(tmp_path):
+    wrong_chip = Lsm9ds1RegisterModel(who_am_i=0x3D)
+    context = Context()
+    rclpy.init(context=context)
+    try:
+        with pytest.raises(ConfigurationError, match="WHO_AM_I is 0x3d"):
+            LpsDriverNode(open_i2c_bus=lambda bus: wrong_chip, context=context, namespace="in_process_test",
+                          parameter_overrides=[Parameter("port", value=str(tmp_path / "no_device"))])
+    finally:
+        rclpy.try_shutdown(context=context)
+    assert wrong_chip.closed

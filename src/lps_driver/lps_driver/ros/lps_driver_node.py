@@ -210,7 +210,11 @@ class LpsDriverNode(LifecycleNode):
         config = ImuConfig(address=p["i2c_address"], rate_hz=p["imu_rate_hz"], accel_range_g=p["imu_accel_range_g"],
                            gyro_range_dps=p["imu_gyro_range_dps"])
         imu = Lsm9ds1(self._open_i2c_bus(p["i2c_bus"]), config)
-        imu.configure()
+        try:
+            imu.configure()
+        except (ConfigurationError, OSError):
+            imu.close()  # a failed configure must not keep /dev/i2c-N open
+            raise
         return imu
 
     def _imu_template(self, config: ImuConfig) -> Imu:
