@@ -44,7 +44,8 @@ def test_optimize_writes_anchors_the_shared_loader_reads(tmp_path, environments_
 
 @pytest.mark.parametrize(
     ("arguments", "message"),
-    [(["--pairs", "0-9"], "names anchor 9"), (["--pairs", "ring", "--samples", "nowhere"], "no sample set 'nowhere'")],
+    [(["--pairs", "0-9"], "names anchor 9"), (["--pairs", "ring", "--samples", "nowhere"], "no sample set 'nowhere'"),
+     (["--pairs", "ring", "--resolution", "inf"], "must be a finite number, got inf")],
 )
 def test_bad_input_exits_2_with_the_reason(tmp_path, environments_dir, util_data_dir, arguments, message):
     result = run_placement("evaluate", "--environment", environments_dir / "util_arena.yaml",

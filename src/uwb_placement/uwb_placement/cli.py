@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import pathlib
 import sys
 import time
@@ -41,13 +42,20 @@ def _region(text: str) -> tuple[float, float, float, float]:
         values = tuple(float(v) for v in text.split(","))
     except ValueError:
         values = ()
-    if len(values) != 4 or not (values[0] < values[1] and values[2] < values[3]):
-        raise argparse.ArgumentTypeError(f"expected XMIN,XMAX,YMIN,YMAX with min < max, got '{text}'")
+    if len(values) != 4 or not (math.isfinite(sum(values)) and values[0] < values[1] and values[2] < values[3]):
+        raise argparse.ArgumentTypeError(f"expected XMIN,XMAX,YMIN,YMAX (m) with min < max, got '{text}'")
     return values
 
 
-def _positive(text: str) -> float:
+def _finite(text: str) -> float:
     value = float(text)
+    if not math.isfinite(value):
+        raise argparse.ArgumentTypeError(f"must be a finite number, got {text}")
+    return value
+
+
+def _positive(text: str) -> float:
+    value = _finite(text)
     if not value > 0:
         raise argparse.ArgumentTypeError(f"must be > 0, got {text}")
     return value
@@ -61,7 +69,7 @@ def build_parser() -> argparse.ArgumentParser:
         command = commands.add_parser(name, help=help_text)
         command.add_argument("--environment", required=True, type=pathlib.Path, help="environment YAML")
         command.add_argument("--sigma", type=_positive, default=0.1, help="LOS TDOA noise std (m), default 0.1")
-        command.add_argument("--height", type=float, default=1.5, help="heatmap height (m), default 1.5")
+        command.add_argument("--height", type=_finite, default=1.5, help="heatmap height (m), default 1.5")
         command.add_argument("--resolution", type=_positive, default=0.1, help="heatmap cell size (m), default 0.1")
         command.add_argument("--region", type=_region, help="heatmap region XMIN,XMAX,YMIN,YMAX (default: rooms)")
         command.add_argument("--samples", help="sample set of the environment (default: its default_samples)")
