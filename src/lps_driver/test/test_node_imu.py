@@ -1,9 +1,11 @@
 """lps_driver_node publishes the LSM9DS1 as sensor_msgs/Imu in SI units with covariances (register model on I2C)."""
 
 import math
+import time
 
 import pytest
 import rclpy
+from diagnostic_msgs.msg import DiagnosticArray
 from rclpy.context import Context
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.parameter import Parameter
@@ -101,3 +103,42 @@ def test_configure_failure_names_the_chip_and_releases_the_i2c_bus(tmp_path):
     finally:
         rclpy.try_shutdown(context=context)
     assert wrong_chip.closed
+
+
+def test_imu_rate_in_diagnostics_starts_afresh_after_cleanup_and_configure(tmp_path, model):
+    context = Context()
+    rclpy.init(context=context)
+    node = LpsDriverNode(
+        open_i2c_bus=lambda bus: model, context=context, namespace="in_process_test",
+        parameter_overrides=[Parameter("port", value=str(tmp_path / "no_device")),
+                             Parameter("diagnostics_period_s", value=0.05)])
+    executor = SingleThreadedExecutor(context=context)
+    executor.add_node(node)
+    rates = []
+
+    def on_diagnostics(array):
+        rates.extend(float(value.value) for status in array.status if status.name == "lps_driver: imu"
+                     for value in status.values if value.key == "rate (Hz)")
+
+    node.create_subscription(DiagnosticArray, "/diagnostics", on_diagnostics, 10)
+    try:
+        spin_until(executor, lambda: len(rates) >= 5)  # the old stream's count has grown
+        node.trigger_deactivate()
+        node.trigger_cleanup()
+        model.closed = False  # the same chip, opened again
+        node.trigger_configure()
+        node.trigger_activate()
+        rates.clear()
+        spin_until(executor, lambda: len(rates) >= 2)
+        assert min(rates) >= 0.0
+    finally:
+        executor.shutdown()
+        node.destroy_node()
+        rclpy.try_shutdown(context=context)
+
+
+def spin_until(executor, condition, timeout_s: float = 10.0) -> None:
+    deadline = time.monotonic() + timeout_s
+    while not condition():
+        assert time.monotonic() < deadline, "timed out"
+        executor.spin_once(timeout_sec=0.05)

@@ -111,7 +111,7 @@ class LpsDriverNode(LifecycleNode):
         self._imu_stream: ImuStream | None = None
         self._pipeline: SnifferPipeline | None = None
         self._published_anchors: dict[int, tuple[float, float, float]] = {}
-        self._imu_samples_at_last_report = 0
+        self._imu_samples_at_last_report = 0  # of the current stream: a new one counts from 0
         self._last_report_s = time.time()
         self._configure_error = ""
         if self._parameters["autostart"]:
@@ -146,6 +146,7 @@ class LpsDriverNode(LifecycleNode):
         if imu is not None:
             self._imu_message = self._imu_template(imu.config)
             self._imu_stream = ImuStream(imu, self._on_imu_sample)
+            self._imu_samples_at_last_report, self._last_report_s = 0, time.time()
             self._imu_stream.start()
         self._diagnostics_timer = self.create_timer(p["diagnostics_period_s"], self._publish_diagnostics)
         self.get_logger().info(f"reading {p['port']}; IMU: {p['imu_source']}")
