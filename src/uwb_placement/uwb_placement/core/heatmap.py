@@ -15,7 +15,7 @@ from dataclasses import dataclass
 import numpy as np
 from matplotlib.colors import ListedColormap
 from matplotlib.figure import Figure
-from matplotlib.patches import Polygon
+from matplotlib.patches import Rectangle
 
 from uwb_placement.core.bound import evaluate_bound
 from uwb_placement.core.environment import Environment
@@ -92,8 +92,10 @@ def render_heatmap_png(heatmap: Heatmap, environment: Environment, anchors_m: np
                 interpolation="nearest")
     for box in environment.obstructions:
         reaches_height = abs(heatmap.height_m - box.center_m[2]) <= box.half_extents_m[2]
-        axes.add_patch(Polygon(_footprint(box), closed=True, facecolor="0.35" if reaches_height else "none",
-                               edgecolor="0.2", hatch=None if reaches_height else "//", linewidth=0.8))
+        (x, y, _), (hx, hy, _) = box.center_m, box.half_extents_m
+        axes.add_patch(Rectangle((x - hx, y - hy), 2 * hx, 2 * hy, angle=np.degrees(box.yaw_rad),
+                                 rotation_point="center", facecolor="0.35" if reaches_height else "none",
+                                 edgecolor="0.2", hatch=None if reaches_height else "//", linewidth=0.8))
     anchors = np.asarray(anchors_m, float).reshape(-1, 3)
     for i, j in np.asarray(pairs, int).reshape(-1, 2):
         axes.plot(anchors[[i, j], 0], anchors[[i, j], 1], color="white", linewidth=0.8, alpha=0.8)
@@ -108,9 +110,3 @@ def render_heatmap_png(heatmap: Heatmap, environment: Environment, anchors_m: np
                             f"red: unobservable, blank: outside the rooms or inside an obstacle", fontsize=9)
     figure.savefig(path, bbox_inches="tight")
 
-
-def _footprint(box) -> np.ndarray:
-    hx, hy = box.half_extents_m[0], box.half_extents_m[1]
-    c, s = np.cos(box.yaw_rad), np.sin(box.yaw_rad)
-    corners = np.array([(-hx, -hy), (hx, -hy), (hx, hy), (-hx, hy)])
-    return corners @ np.array([[c, s], [-s, c]]) + np.array(box.center_m[:2])
