@@ -25,7 +25,7 @@ from lps_driver.core.diagnostics import StatusReport, anchor_reports, imu_report
 from lps_driver.core.imu_stream import ImuStream
 from lps_driver.core.lsm9ds1 import ACCEL_SCALES_G, GYRO_SCALES_DPS, ODR_CODES_HZ, ImuConfig, ImuSample, Lsm9ds1
 from lps_driver.core.serial_link import SerialLink
-from lps_driver.core.sniffer_pipeline import SnifferPipeline, StampedTdoa
+from lps_driver.core.sniffer_pipeline import SnifferPipeline
 from lps_driver.core.tdoa_engine import TdoaEngine
 from uwb_common.core.anchors import AnchorConstellation
 from uwb_common.core.errors import ConfigurationError
@@ -106,6 +106,9 @@ class LpsDriverNode(LifecycleNode):
         super().__init__("lps_driver_node", **node_options)
         self._parameters = declare_parameters(self, PARAMETERS)
         self._open_i2c_bus = open_i2c_bus or SMBus
+        # Read once here, not per message on the serial thread.
+        self._tdoa_frame_id: str = self._parameters["tdoa_frame_id"]
+        self._tdoa_variance_m2: float = self._parameters["tdoa_variance_m2"]
         self._streaming = False
         self._link: SerialLink | None = None
         self._imu_stream: ImuStream | None = None
@@ -196,15 +199,14 @@ class LpsDriverNode(LifecycleNode):
 
     def _on_serial_data(self, chunk: bytes, host_time_s: float) -> None:
         measurements = self._pipeline.feed(chunk, host_time_s)
+        if not self._streaming:
+            return
+        frame_id, variance_m2 = self._tdoa_frame_id, self._tdoa_variance_m2
         for measurement in measurements:
-            self._publish_from_thread(self._tdoa_publisher, self._tdoa_message(measurement))
-
-    def _tdoa_message(self, measurement: StampedTdoa) -> Tdoa:
-        return Tdoa(
-            header=Header(stamp=to_time(measurement.host_time_s), frame_id=self._parameters["tdoa_frame_id"]),
-            anchor_a=measurement.reference_id, anchor_b=measurement.sender_id,
-            distance_diff=measurement.distance_diff_m, variance=self._parameters["tdoa_variance_m2"],
-        )
+            self._publish_from_thread(self._tdoa_publisher, Tdoa(
+                header=Header(stamp=to_time(measurement.host_time_s), frame_id=frame_id),
+                anchor_a=measurement.reference_id, anchor_b=measurement.sender_id,
+                distance_diff=measurement.distance_diff_m, variance=variance_m2))
 
     def _configure_imu(self) -> Lsm9ds1:
         p = self._parameters
