@@ -12,7 +12,12 @@ def test_unwrapper_counts_on_across_the_40_bit_wrap():
     unwrapper = SnifferClockUnwrapper()
     assert unwrapper.unwrap(WRAP - 100) == WRAP - 100
     assert unwrapper.unwrap(50) == WRAP + 50
-    assert unwrapper.unwrap(49) == WRAP + 49  # slightly older frame of the same read
+
+
+def test_unwrapper_keeps_a_slightly_older_frame_before_the_newer_one():
+    unwrapper = SnifferClockUnwrapper()
+    unwrapper.unwrap(50)
+    assert unwrapper.unwrap(49) == 49  # not one wrap later
 
 
 def test_host_time_is_arrival_time_despite_read_latency_and_drift():

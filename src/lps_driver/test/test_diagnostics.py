@@ -42,9 +42,13 @@ def test_silent_anchor_is_a_warning_with_its_silence():
     assert reports["lps_driver: anchor 4"].values["clock offset (ppm)"] == "-3.00"
 
 
-def test_imu_without_samples_is_an_error_and_no_imu_is_fine():
+def test_imu_without_samples_is_an_error():
     assert imu_report(ImuStreamStats(samples=0), rate_hz=0.0).level == ERROR
-    assert imu_report(None, rate_hz=0.0).level == OK
+
+
+def test_imu_source_none_is_fine_without_samples():
+    report = imu_report(None, rate_hz=0.0)
+    assert (report.level, report.message) == (OK, "imu_source is none: another node provides the IMU")
 
 
 def test_sniffer_report_keys_stay_the_same_whatever_the_malformed_packets_were():
