@@ -72,6 +72,9 @@ def test_oriented_wall_becomes_a_rotated_thin_box(make_environment):
         ({"mounting": [{"name": "m", "kind": "room_walls", "room": "kitchen", "z": [0, 1], "spacing_m": 1,
                         "clearance_m": 0}]},
          "test.yaml: mounting[0] (m): unknown room 'kitchen'"),
+        ({"mounting": [{"name": "m", "kind": "room_walls", "room": "room", "z": [0.3, 3.5], "spacing_m": 1,
+                        "clearance_m": 0}]},
+         "test.yaml: mounting[0] (m): z [0.3, 3.5] leaves room 'room' (0.0 to 3.0 m high)"),
         ({"mounting": [{"name": "m", "kind": "floor", "spacing_m": 1, "clearance_m": 0}]},
          "test.yaml: mounting[0] (m): kind must be one of room_walls, ceiling, wall"),
         ({"samples": {"s": {"kind": "points", "points": [[20.0, 4.0, 1.0]]}}},
@@ -86,8 +89,8 @@ def test_oriented_wall_becomes_a_rotated_thin_box(make_environment):
                         {"name": "bin", "min": [3, 1, 0], "max": [4, 2, 1], "material": "plastic"}]},
          "test.yaml: obstacles[1]: duplicate name 'bin' (first in obstacles[0])"),
     ],
-    ids=["unknown-material", "inverted-box", "unknown-room", "unknown-mounting-kind", "sample-outside",
-         "short-trajectory", "no-samples", "unknown-key", "unknown-default", "duplicate-obstacle"],
+    ids=["unknown-material", "inverted-box", "unknown-room", "mounting-above-the-room", "unknown-mounting-kind",
+         "sample-outside", "short-trajectory", "no-samples", "unknown-key", "unknown-default", "duplicate-obstacle"],
 )
 def test_invalid_entry_is_named_with_its_problem(environment_document, overrides, message):
     with pytest.raises(EnvironmentFileError) as error:

@@ -143,8 +143,8 @@ def parse_environment(data: object, source: str = "<memory>") -> Environment:
     obstacles = tuple(_parse_box(entry, _where(source, "obstacles", k, entry), materials, is_wall=False)
                       for k, entry in enumerate(_list(top.get("obstacles", []), f"{source}: obstacles",
                                                       allow_empty=True)))
-    room_names = {room.name for room in rooms}
-    mounting = tuple(_parse_mounting(entry, _where(source, "mounting", k, entry), room_names)
+    rooms_by_name = {room.name: room for room in rooms}
+    mounting = tuple(_parse_mounting(entry, _where(source, "mounting", k, entry), rooms_by_name)
                      for k, entry in enumerate(_list(top.get("mounting", []), f"{source}: mounting",
                                                      allow_empty=True)))
     for section, items in (("walls", walls), ("obstacles", obstacles), ("mounting", mounting)):
@@ -234,7 +234,7 @@ def _parse_box(entry: object, where: str, materials: Mapping[str, Material], is_
     return Box(name, center, (length / 2, thickness / 2, (z_high - z_low) / 2), yaw, material)
 
 
-def _parse_mounting(entry: object, where: str, room_names: set[str]) -> MountingSurface:
+def _parse_mounting(entry: object, where: str, rooms_by_name: Mapping[str, Room]) -> MountingSurface:
     fields = _mapping(entry, where, required=("name", "kind", "spacing_m", "clearance_m"),
                       optional=("room", "z", "from", "to"))
     kind = fields["kind"]
@@ -250,20 +250,25 @@ def _parse_mounting(entry: object, where: str, room_names: set[str]) -> Mounting
         return MountingSurface(name, kind, _range(fields.get("z"), f"{where}: z"), spacing, clearance,
                                start_xy_m=start, end_xy_m=end)
     room = _string(fields.get("room"), f"{where}: room")
-    if room not in room_names:
-        raise EnvironmentFileError(f"{where}: unknown room '{room}' (rooms: {', '.join(sorted(room_names))})")
+    if room not in rooms_by_name:
+        raise EnvironmentFileError(f"{where}: unknown room '{room}' (rooms: {', '.join(sorted(rooms_by_name))})")
     if kind == "ceiling":
         if "z" in fields:
             raise EnvironmentFileError(f"{where}: a ceiling has no z range (it is the room's top minus clearance_m)")
         return MountingSurface(name, kind, None, spacing, clearance, room=room)
-    return MountingSurface(name, kind, _range(fields.get("z"), f"{where}: z"), spacing, clearance, room=room)
+    z_range = _range(fields.get("z"), f"{where}: z")
+    floor, top = rooms_by_name[room].min_m[2], rooms_by_name[room].max_m[2]
+    if z_range[0] < floor or z_range[1] > top:
+        raise EnvironmentFileError(f"{where}: z {list(z_range)} leaves room '{room}' ({floor} to {top} m high)")
+    return MountingSurface(name, kind, z_range, spacing, clearance, room=room)
 
 
 def _parse_samples(entry: object, where: str) -> SampleSpec:
     kind = _mapping(entry, where).get("kind")
     if kind == "points":
         fields = _mapping(entry, where, required=("kind", "points"))
-        points = [_vector(point, f"{where}: points[{k}]", 3) for k, point in enumerate(_list(fields["points"], where))]
+        points = [_vector(point, f"{where}: points[{k}]", 3)
+                  for k, point in enumerate(_list(fields["points"], f"{where}: points"))]
         return PointSamples(np.array(points, float))
     if kind == "trajectory":
         fields = _mapping(entry, where, required=("kind", "waypoints", "spacing_m"))
