@@ -11,8 +11,7 @@ def measurements(anchor_positions, position, rng, std=0.0, pairs=None):
     a = np.array([anchor_positions[i] for i, _ in pairs])
     b = np.array([anchor_positions[j] for _, j in pairs])
     diff = np.linalg.norm(position - b, axis=1) - np.linalg.norm(position - a, axis=1) + rng.normal(0, std, len(pairs))
-    pair_ids = np.array([i * 256 + j for i, j in pairs])
-    return a, b, diff, pair_ids
+    return a, b, diff, np.array(pairs)
 
 
 def workspace(anchors):

@@ -120,7 +120,6 @@ class UwbImuEstimator:
         self._next_fix_s = -math.inf
         self._block_rejected = 0
         self._block_nis: list[float] = []
-        self._zero_velocity_std_m_s = config.zero_velocity_std_m_s if config.zero_velocity_updates else 0.0
         self._fusion_suspended = False
 
     # ----------------------------------------------------------------------------- IMU
@@ -157,7 +156,7 @@ class UwbImuEstimator:
             counters.imu_gaps += 1
         if self.phase is Phase.TRACKING:
             self.filter.predict(accel_m_s2, gyro_rad_s, dt_s)
-            if self._zero_velocity_std_m_s and self._at_rest.add(accel_m_s2, gyro_rad_s, dt_s) is not None:
+            if self.config.zero_velocity_updates and self._at_rest.add(accel_m_s2, gyro_rad_s, dt_s) is not None:
                 self._zero_velocity_update()
         else:
             self._track_attitude(accel_m_s2, gyro_rad_s, dt_s)
@@ -168,7 +167,7 @@ class UwbImuEstimator:
         alone cannot tell rest from smooth constant-velocity motion."""
         vx, vy, vz = self.filter.velocity_m_s
         if vx * vx + vy * vy + vz * vz <= self.config.rest_max_speed_m_s ** 2:
-            self.filter.update_zero_velocity(self._zero_velocity_std_m_s ** 2)
+            self.filter.update_zero_velocity(self.config.zero_velocity_std_m_s ** 2)
             self.counters.zero_velocity_updates += 1
 
     def _track_attitude(self, accel_m_s2, gyro_rad_s, dt_s: float) -> None:
@@ -215,25 +214,20 @@ class UwbImuEstimator:
         self._recent_tdoa.append(measurement)
         if self.phase is not Phase.TRACKING:
             counters.tdoa_before_tracking += 1
-            if self.phase is Phase.POSITIONING and time_s >= self._next_fix_s:
-                self._next_fix_s = time_s + self.config.fix_interval_s
-                fix, _ = self._fix(time_s)
-                if fix is not None:
-                    self._start_tracking(time_s, fix)
-            return True
-        if self._fusion_suspended:
+            fix = self._due_fix(time_s) if self.phase is Phase.POSITIONING else None
+            if fix is not None:
+                self._start_tracking(time_s, fix)
+        elif self._fusion_suspended:
             counters.tdoa_while_suspended += 1
-            if time_s >= self._next_fix_s:
-                self._next_fix_s = time_s + self.config.fix_interval_s
-                fix, _ = self._fix(time_s)
-                if fix is not None:
-                    self._reset_position(fix)
-                    self._fusion_suspended = False
-                    self.recoveries.append(RecoveryEvent(
-                        time_s, "a fix explains the recent TDOA again",
-                        "fusion resumed, position re-initialised from multilateration"))
-            return True
-        self._update(time_s, anchor_a, anchor_b, position_a, position_b, distance_diff_m, variance_m2)
+            fix = self._due_fix(time_s)
+            if fix is not None:
+                self._reset_position(fix)
+                self._fusion_suspended = False
+                self.recoveries.append(RecoveryEvent(
+                    time_s, "a fix explains the recent TDOA again",
+                    "fusion resumed, position re-initialised from multilateration"))
+        else:
+            self._update(time_s, anchor_a, anchor_b, position_a, position_b, distance_diff_m, variance_m2)
         return True
 
     def _update(self, time_s, anchor_a, anchor_b, position_a, position_b, distance_diff_m, variance_m2) -> None:
@@ -283,6 +277,13 @@ class UwbImuEstimator:
         self.recoveries.append(RecoveryEvent(time_s, cause, action))
 
     # ------------------------------------------------------------------ initialisation
+    def _due_fix(self, time_s: float) -> PositionFix | None:
+        """A passing fix when one is due (at most every `fix_interval_s`), else None."""
+        if time_s < self._next_fix_s:
+            return None
+        self._next_fix_s = time_s + self.config.fix_interval_s
+        return self._fix(time_s)[0]
+
     def _fix(self, time_s: float) -> tuple[PositionFix | None, PositionFix | None]:
         """(fix, candidate): a multilateration fix of the recent TDOA when it passes the
         acceptance tests, and the best candidate whether or not it passed (None when the
@@ -293,10 +294,10 @@ class UwbImuEstimator:
             return None, None
         anchor_a = np.array([self._anchor_position[entry[1]] for entry in window])
         anchor_b = np.array([self._anchor_position[entry[2]] for entry in window])
-        pair_ids = np.array([entry[1] * 256 + entry[2] for entry in window])
+        pairs = np.array([entry[1:3] for entry in window])
         measured = np.array([entry[3] for entry in window])
         config = self.config
-        candidate = multilaterate(anchor_a, anchor_b, measured, pair_ids, *self._workspace,
+        candidate = multilaterate(anchor_a, anchor_b, measured, pairs, *self._workspace,
                                   config.fix_inlier_threshold_m, config.tdoa_std_m)
         passed = (candidate is not None and candidate.inlier_fraction >= config.fix_min_inlier_fraction
                   and candidate.n_pairs >= config.fix_min_pairs)
@@ -311,7 +312,7 @@ class UwbImuEstimator:
             np.full(3, config.initial_accel_bias_std_m_s2 ** 2), np.full(3, config.initial_gyro_bias_std_rad_s ** 2),
         ])
         covariance = np.diag(variances)
-        covariance[:3, :3] = self._fix_covariance(fix)
+        covariance[:3, :3] = self._position_covariance_of(fix)
         self.filter.reset(self._position_of_imu(fix, self._attitude), (0.0, 0.0, 0.0), self._attitude,
                           (0.0, 0.0, 0.0), self._gyro_bias, covariance)
         self.phase = Phase.TRACKING
@@ -325,7 +326,7 @@ class UwbImuEstimator:
         kept = covariance[6:, 6:].copy()
         covariance[:] = 0.0
         covariance[6:, 6:] = kept
-        covariance[:3, :3] = self._fix_covariance(fix)
+        covariance[:3, :3] = self._position_covariance_of(fix)
         covariance[3:6, 3:6] = np.eye(3) * self.config.initial_velocity_std_m_s ** 2
         filt.position_m = list(self._position_of_imu(fix, filt.quaternion))
         filt.velocity_m_s = [0.0, 0.0, 0.0]
@@ -342,7 +343,8 @@ class UwbImuEstimator:
         self._block_rejected = 0
         self._block_nis.clear()
 
-    def _fix_covariance(self, fix: PositionFix) -> np.ndarray:
+    def _position_covariance_of(self, fix: PositionFix) -> np.ndarray:
+        """The fix's covariance with `fix_min_position_std_m`² added to its diagonal."""
         floor = self.config.fix_min_position_std_m ** 2
         return fix.covariance_m2 + np.eye(3) * floor
 

@@ -32,11 +32,11 @@ def tdoa_residuals_m(position_m: np.ndarray, anchor_a_m: np.ndarray, anchor_b_m:
 
 
 def multilaterate(anchor_a_m: np.ndarray, anchor_b_m: np.ndarray, distance_diff_m: np.ndarray,
-                  pair_ids: np.ndarray, workspace_min_m: np.ndarray, workspace_max_m: np.ndarray,
+                  pairs: np.ndarray, workspace_min_m: np.ndarray, workspace_max_m: np.ndarray,
                   inlier_threshold_m: float, noise_std_m: float) -> PositionFix | None:
     """Best bounded fix of n ≥ 4 TDOA measurements, or None when there are too few.
 
-    `pair_ids` (n,) labels each measurement's anchor pair (any hashable int code).
+    `pairs` (n, 2) holds each measurement's anchor ids (a, b).
     """
     if len(distance_diff_m) < 4:
         return None
@@ -62,7 +62,7 @@ def multilaterate(anchor_a_m: np.ndarray, anchor_b_m: np.ndarray, distance_diff_
     return PositionFix(
         position_m=position,
         inlier_fraction=float(np.mean(inliers)),
-        n_pairs=len(np.unique(pair_ids[inliers])),
+        n_pairs=len(np.unique(pairs[inliers], axis=0)),
         covariance_m2=_fix_covariance(jacobian(position)[inliers], noise_std_m),
     )
 
