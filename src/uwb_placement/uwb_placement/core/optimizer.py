@@ -75,9 +75,13 @@ class OptimiserSettings:
             raise ValueError("restarts must be ≥ 0, max_sweeps and new_anchor_samples ≥ 1")
         if self.max_anchors > MAX_ANCHORS:
             raise ValueError(f"max_anchors {self.max_anchors} exceeds the {MAX_ANCHORS} anchor ids (uint8)")
+        if self.min_anchors is not None and self.pair_kind == "disjoint" and self.min_anchors % 2:
+            raise ValueError(f"min_anchors {self.min_anchors} is odd; disjoint pairs need an even number of anchors")
         if self.first_count() > self.max_anchors:
+            reason = (f"min_anchors {self.min_anchors}" if self.first_count() == self.min_anchors
+                      else f"{MINIMUM_PAIRS} {self.pair_kind} pairs")
             raise ValueError(f"max_anchors {self.max_anchors} is below the minimum of {self.first_count()} anchors "
-                             f"({MINIMUM_PAIRS} {self.pair_kind} pairs)")
+                             f"({reason})")
 
     @property
     def growth(self) -> int:
