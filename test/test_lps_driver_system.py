@@ -42,9 +42,18 @@ class Emulator:
         self.process.terminate()
         self.process.wait(timeout=10)
 
-    def truth(self):
-        """Scenario and, per anchor, the sorted host times of its receptions with the tag positions."""
-        lines = [json.loads(line) for line in self.truth_path.read_text().splitlines() if line.endswith("}")]
+    def truth(self, covering_s: float = 0.0, timeout_s: float = 10.0):
+        """Scenario and, per anchor, the sorted host times of its receptions with the tag positions.
+
+        Waits until the truth reaches host time `covering_s`: the emulator writes a reception's
+        line just after the frame, so a busy machine may show the driver's TDOA first.
+        """
+        deadline = time.monotonic() + timeout_s
+        while True:
+            lines = [json.loads(line) for line in self.truth_path.read_text().splitlines() if line.endswith("}")]
+            if lines[-1].get("host_time_s", 0.0) >= covering_s or time.monotonic() > deadline:
+                break
+            time.sleep(0.05)
         scenario, receptions = lines[0], {}
         for line in lines[1:]:
             receptions.setdefault(line["anchor"], []).append((line["host_time_s"], line["position_m"]))
@@ -77,7 +86,7 @@ def stamp_s(message) -> float:
 
 def errors_against_truth(messages, emulator: Emulator):
     """(distance-difference error m, stamp error s) of each TDOA against the reception it stamps."""
-    scenario, receptions = emulator.truth()
+    scenario, receptions = emulator.truth(covering_s=max(stamp_s(message) for message in messages))
     anchors = {int(key): value for key, value in scenario["anchors"].items()}
     results = []
     for message in messages:
@@ -101,7 +110,6 @@ def test_published_tdoa_match_emulator_truth_within_1_cm_with_drifting_clocks(
                               "--garbage-probability", "0.01", "--cut-probability", "0.01", "--seed", "7")
     start_driver(launch_node, config_dir, emulator)
     messages = ros_probe.collect(Tdoa, "tdoa", qos_profile_sensor_data, count=800, timeout_s=30)
-    time.sleep(0.1)  # the emulator's truth lines of the last packets
     results = errors_against_truth(messages[100:], emulator)  # after the host-clock fit has settled
     rms_m = math.sqrt(sum(error**2 for error, _ in results) / len(results))
     print(f"{protocol}: {len(results)} TDOA, RMS {rms_m * 1000:.2f} mm against truth")
@@ -113,7 +121,6 @@ def test_stamps_give_the_arrival_time_not_the_read_time(start_emulator, launch_n
     emulator = start_emulator("--protocol", "tdoa2")
     start_driver(launch_node, config_dir, emulator)
     messages = ros_probe.collect(Tdoa, "tdoa", qos_profile_sensor_data, count=600, timeout_s=30)
-    time.sleep(0.1)
     stamp_errors_s = sorted(error for _, error in errors_against_truth(messages[100:], emulator))
     assert abs(stamp_errors_s[len(stamp_errors_s) // 2]) < 0.002  # median within 2 ms of the arrival
 
