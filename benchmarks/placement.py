@@ -27,6 +27,7 @@ from uwb_common.core.anchors import load_anchors
 from uwb_placement.core.bound import evaluate_bound, summarise
 from uwb_placement.core.environment import load_environment, parse_environment
 from uwb_placement.core.heatmap import compute_heatmap
+from uwb_placement.core.links import tag_link_stats
 from uwb_placement.core.optimizer import OptimiserSettings, optimise_placement
 from uwb_placement.core.pairs import pair_indices, pairs_for
 
@@ -71,8 +72,11 @@ def optimisation_benchmark(target_m: float) -> dict:
     started = time.perf_counter()
     result = optimise_placement(environment, environment.samples(), OptimiserSettings(target_rmse_m=target_m))
     elapsed_s = time.perf_counter() - started
+    # How much the obstacles matter to the result: anchor–tag links of the layout that are NLOS.
+    tag_links = tag_link_stats(environment, environment.samples(), result.positions_m)
     return {
         "environment": environment.name, "samples": len(environment.samples()), "target_rmse_m": target_m,
+        "nlos_tag_links": int((tag_links.excess_delay_m > 0).sum()), "tag_links": int(tag_links.excess_delay_m.size),
         "time_s": elapsed_s, "time_target_s": 60.0, "target_met": result.target_met,
         "anchors": len(result.positions_m), "pairs_needed": len(result.pairs) if result.target_met else None,
         "mean_rmse_m": result.objective_m, "baseline_corners_midpoints_rmse_m": result.baseline_objective_m,
@@ -119,7 +123,8 @@ def main() -> None:
     print(f"cafeteria/hallway, 20 cm target: {opt['time_s']:.2f} s (target ≤ 60 s), met={opt['target_met']}, "
           f"{opt['pairs_needed']} pairs / {opt['anchors']} anchors, mean bound {opt['mean_rmse_m']:.3f} m vs "
           f"corners-and-midpoints {opt['baseline_corners_midpoints_rmse_m']:.3f} m "
-          f"({opt['improvement_vs_baseline_percent']:.0f}% better)")
+          f"({opt['improvement_vs_baseline_percent']:.0f}% better); {opt['nlos_tag_links']} of {opt['tag_links']} "
+          f"anchor-tag links NLOS")
     print(f"cafeteria/hallway, 10 cm target: {curve['time_s']:.2f} s, met={curve['target_met']}; bound vs pairs:")
     for step in curve["bound_vs_pairs"]:
         print(f"  {step['pairs']:2d} pairs: {step['mean_rmse_m']:.3f} m "
