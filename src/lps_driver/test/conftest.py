@@ -1,9 +1,10 @@
-"""Fixtures for the lps_driver unit tests: emulated radio worlds over the UTIL constellation."""
+"""Fixtures for the lps_driver unit tests: emulated radio worlds over the UTIL constellation, a pty device."""
 
 import pathlib
 
 import pytest
 
+from lps_driver.emulator.pty_device import PtyDevice
 from lps_driver.emulator.radio import CircleTrajectory, RadioScenario, RadioWorld
 from uwb_common.core.anchors import load_anchors
 
@@ -25,3 +26,11 @@ def make_world(anchors_m):
         return RadioWorld(RadioScenario(anchor_positions_m=anchors_m, protocol=protocol, **scenario))
 
     return make
+
+
+@pytest.fixture
+def device(tmp_path):
+    """The emulated node's USB port: a pseudo-terminal behind tmp_path/ttyLPS."""
+    device = PtyDevice(tmp_path / "ttyLPS")
+    yield device
+    device.close()

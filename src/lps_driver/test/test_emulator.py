@@ -9,16 +9,8 @@ import pytest
 
 from lps_driver.core.frames import FRAME_OVERHEAD, MAX_PAYLOAD_SIZE, FrameReader
 from lps_driver.core.packets import PacketDecoder
-from lps_driver.emulator.pty_device import PtyDevice
 from lps_driver.emulator.radio import DeviceClock
 from lps_driver.emulator.sniffer_node import BOOT_BANNER, SnifferNodeEmulator
-
-
-@pytest.fixture
-def device(tmp_path):
-    device = PtyDevice(tmp_path / "ttyLPS")
-    yield device
-    device.close()
 
 
 def read_port_until(fd: int, complete, timeout_s: float = 5.0) -> bytes:

@@ -1,5 +1,6 @@
 """lps_driver_node publishes the LSM9DS1 as sensor_msgs/Imu in SI units with covariances (register model on I2C)."""
 
+import contextlib
 import math
 import time
 
@@ -25,23 +26,41 @@ def model():
     return model
 
 
-@pytest.fixture
-def driver(tmp_path, model):
-    """A driver in this process whose I2C bus is the register model (and whose port does not exist)."""
+@contextlib.contextmanager
+def running_driver(tmp_path, model, **parameters):
+    """A driver in this process whose I2C bus is `model` (and whose port does not exist), and its executor."""
     context = Context()
     rclpy.init(context=context)
-    # A namespace of its own: later system tests in this process call the installed node's
-    # /lps_driver_node/change_state, which this node's (destroyed) services must not shadow.
-    node = LpsDriverNode(
-        open_i2c_bus=lambda bus: model, context=context, namespace="in_process_test",
-        parameter_overrides=[Parameter("port", value=str(tmp_path / "no_device")),
-                             Parameter("imu_accel_range_g", value=2), Parameter("imu_rate_hz", value=238.0)])
-    executor = SingleThreadedExecutor(context=context)
-    executor.add_node(node)
-    yield node, executor
-    executor.shutdown()
-    node.destroy_node()
-    rclpy.try_shutdown(context=context)
+    overrides = [Parameter(name, value=value)
+                 for name, value in {"port": str(tmp_path / "no_device"), **parameters}.items()]
+    node = executor = None
+    try:
+        # A namespace of its own: later system tests in this process call the installed node's
+        # /lps_driver_node/change_state, which this node's (destroyed) services must not shadow.
+        node = LpsDriverNode(open_i2c_bus=lambda bus: model, context=context, namespace="in_process_test",
+                             parameter_overrides=overrides)
+        executor = SingleThreadedExecutor(context=context)
+        executor.add_node(node)
+        yield node, executor
+    finally:
+        if executor is not None:
+            executor.shutdown()
+        if node is not None:
+            node.destroy_node()
+        rclpy.try_shutdown(context=context)
+
+
+def spin_until(executor, condition, timeout_s: float = 10.0) -> None:
+    deadline = time.monotonic() + timeout_s
+    while not condition():
+        assert time.monotonic() < deadline, "timed out"
+        executor.spin_once(timeout_sec=0.05)
+
+
+@pytest.fixture
+def driver(tmp_path, model):
+    with running_driver(tmp_path, model, imu_accel_range_g=2, imu_rate_hz=238.0) as driver:
+        yield driver
 
 
 @pytest.fixture
@@ -49,10 +68,7 @@ def imu_messages(driver):
     node, executor = driver
     received = []
     node.create_subscription(Imu, "imu", received.append, qos_profile_sensor_data)
-    for _ in range(200):
-        if len(received) >= 50:
-            break
-        executor.spin_once(timeout_sec=0.05)
+    spin_until(executor, lambda: len(received) >= 50)
     return received
 
 
@@ -94,34 +110,20 @@ def test_cleanup_releases_the_i2c_bus(driver, model):
 
 def test_configure_failure_names_the_chip_and_releases_the_i2c_bus(tmp_path):
     wrong_chip = Lsm9ds1RegisterModel(who_am_i=0x3D)
-    context = Context()
-    rclpy.init(context=context)
-    try:
-        with pytest.raises(ConfigurationError, match="WHO_AM_I is 0x3d"):
-            LpsDriverNode(open_i2c_bus=lambda bus: wrong_chip, context=context, namespace="in_process_test",
-                          parameter_overrides=[Parameter("port", value=str(tmp_path / "no_device"))])
-    finally:
-        rclpy.try_shutdown(context=context)
+    with pytest.raises(ConfigurationError, match="WHO_AM_I is 0x3d"), running_driver(tmp_path, wrong_chip):
+        pass
     assert wrong_chip.closed
 
 
 def test_imu_rate_in_diagnostics_starts_afresh_after_cleanup_and_configure(tmp_path, model):
-    context = Context()
-    rclpy.init(context=context)
-    node = LpsDriverNode(
-        open_i2c_bus=lambda bus: model, context=context, namespace="in_process_test",
-        parameter_overrides=[Parameter("port", value=str(tmp_path / "no_device")),
-                             Parameter("diagnostics_period_s", value=0.05)])
-    executor = SingleThreadedExecutor(context=context)
-    executor.add_node(node)
     rates = []
 
     def on_diagnostics(array):
         rates.extend(float(value.value) for status in array.status if status.name == "lps_driver: imu"
                      for value in status.values if value.key == "rate (Hz)")
 
-    node.create_subscription(DiagnosticArray, "/diagnostics", on_diagnostics, 10)
-    try:
+    with running_driver(tmp_path, model, diagnostics_period_s=0.05) as (node, executor):
+        node.create_subscription(DiagnosticArray, "/diagnostics", on_diagnostics, 10)
         spin_until(executor, lambda: len(rates) >= 5)  # the old stream's count has grown
         node.trigger_deactivate()
         node.trigger_cleanup()
@@ -131,14 +133,3 @@ def test_imu_rate_in_diagnostics_starts_afresh_after_cleanup_and_configure(tmp_p
         rates.clear()
         spin_until(executor, lambda: len(rates) >= 2)
         assert min(rates) >= 0.0
-    finally:
-        executor.shutdown()
-        node.destroy_node()
-        rclpy.try_shutdown(context=context)
-
-
-def spin_until(executor, condition, timeout_s: float = 10.0) -> None:
-    deadline = time.monotonic() + timeout_s
-    while not condition():
-        assert time.monotonic() < deadline, "timed out"
-        executor.spin_once(timeout_sec=0.05)

@@ -17,13 +17,6 @@ def wait_for(condition, timeout_s: float = 5.0) -> None:
 
 
 @pytest.fixture
-def device(tmp_path):
-    device = PtyDevice(tmp_path / "ttyLPS")
-    yield device
-    device.close()
-
-
-@pytest.fixture
 def link_to(request):
     links = []
 
