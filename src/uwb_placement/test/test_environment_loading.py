@@ -81,6 +81,8 @@ def test_oriented_wall_becomes_a_rotated_thin_box(make_environment):
          "test.yaml: samples.s: point 0 [20.0, 4.0, 1.0] is outside every room"),
         ({"samples": {"s": {"kind": "trajectory", "waypoints": [[1, 1, 1]], "spacing_m": 1}}},
          "test.yaml: samples.s: waypoints: a trajectory needs at least 2 waypoints"),
+        ({"samples": {"s": {"kind": "trajectory", "waypoints": [[1, 1, 1], [1, 1, 1]], "spacing_m": 1}}},
+         "test.yaml: samples.s: waypoints: all 2 are the same point (zero length)"),
         ({"samples": {}}, "test.yaml: samples: needs at least one sample set"),
         ({"rooms": [{"name": "room", "min": [0, 0, 0], "max": [10, 8, 3], "colour": "red"}]},
          "test.yaml: rooms[0] (room): unknown key(s) colour"),
@@ -90,7 +92,8 @@ def test_oriented_wall_becomes_a_rotated_thin_box(make_environment):
          "test.yaml: obstacles[1]: duplicate name 'bin' (first in obstacles[0])"),
     ],
     ids=["unknown-material", "inverted-box", "unknown-room", "mounting-above-the-room", "unknown-mounting-kind",
-         "sample-outside", "short-trajectory", "no-samples", "unknown-key", "unknown-default", "duplicate-obstacle"],
+         "sample-outside", "short-trajectory", "zero-length-trajectory", "no-samples", "unknown-key", "unknown-default",
+         "duplicate-obstacle"],
 )
 def test_invalid_entry_is_named_with_its_problem(environment_document, overrides, message):
     with pytest.raises(EnvironmentFileError) as error:

@@ -276,6 +276,8 @@ def _parse_samples(entry: object, where: str) -> SampleSpec:
                      for k, point in enumerate(_list(fields["waypoints"], f"{where}: waypoints"))]
         if len(waypoints) < 2:
             raise EnvironmentFileError(f"{where}: waypoints: a trajectory needs at least 2 waypoints")
+        if all(point == waypoints[0] for point in waypoints):
+            raise EnvironmentFileError(f"{where}: waypoints: all {len(waypoints)} are the same point (zero length)")
         spacing = _number(fields["spacing_m"], f"{where}: spacing_m", minimum=0.0, exclusive=True)
         return TrajectorySamples(np.array(waypoints, float), spacing)
     if kind == "grid":
