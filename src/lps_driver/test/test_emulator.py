@@ -9,6 +9,7 @@ import pytest
 
 from lps_driver.core.frames import FRAME_OVERHEAD, MAX_PAYLOAD_SIZE, FrameReader
 from lps_driver.core.packets import PacketDecoder
+from lps_driver.emulator.main import parse_arguments
 from lps_driver.emulator.radio import DeviceClock
 from lps_driver.emulator.sniffer_node import BOOT_BANNER, SnifferNodeEmulator
 
@@ -84,3 +85,13 @@ def test_device_clock_inverts_its_drifting_time_base():
     for time_s in (0.0, 0.5, 10.0, 60.0):
         assert abs(clock.time_s(clock.ticks(time_s)) - time_s) < 1e-12
     assert clock.rate_ppm(10.0) == pytest.approx(-14.0)
+
+
+@pytest.mark.parametrize(("option", "value", "reason"), [
+    ("--nlos", "3", "expected ID:METRES such as 3:0.5, got '3'"),
+    ("--packet-loss", "1.5", "a probability lies in [0, 1], got 1.5"),
+])
+def test_bad_option_is_refused_naming_the_problem(option, value, reason, capsys):
+    with pytest.raises(SystemExit):
+        parse_arguments(["--link", "lps", "--anchors", "anchors.yaml", option, value])
+    assert reason in capsys.readouterr().err

@@ -24,6 +24,22 @@ from uwb_common.core.anchors import load_anchors
 from uwb_common.core.errors import ConfigurationError
 
 
+def nlos_bias(text: str) -> tuple[int, float]:
+    """`ID:METRES` -> (anchor id, extra path in metres)."""
+    anchor, _, metres = text.partition(":")
+    try:
+        return int(anchor), float(metres)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected ID:METRES such as 3:0.5, got {text!r}") from None
+
+
+def probability(text: str) -> float:
+    value = float(text)
+    if not 0.0 <= value <= 1.0:
+        raise argparse.ArgumentTypeError(f"a probability lies in [0, 1], got {value}")
+    return value
+
+
 def parse_arguments(argv: list[str] | None) -> argparse.Namespace:
     parser = argparse.ArgumentParser(prog="lps_emulator", description=__doc__.split("\n\n")[0])
     parser.add_argument("--link", required=True, help="path the driver opens (a symlink to the pty)")
@@ -39,10 +55,11 @@ def parse_arguments(argv: list[str] | None) -> argparse.Namespace:
                         help="anchor clock rates change by up to ±this (warming up)")
     parser.add_argument("--sniffer-ppm", type=float, default=12.0, help="sniffer clock offset")
     parser.add_argument("--noise-m", type=float, default=0.0, help="range noise standard deviation")
-    parser.add_argument("--nlos", action="append", default=[], metavar="ID:METRES", help="NLOS bias of one anchor")
-    parser.add_argument("--packet-loss", type=float, default=0.0, help="probability the sniffer misses a packet")
-    parser.add_argument("--garbage-probability", type=float, default=0.0, help="garbage bytes before a frame")
-    parser.add_argument("--cut-probability", type=float, default=0.0, help="a frame cut short")
+    parser.add_argument("--nlos", action="append", default=[], type=nlos_bias, metavar="ID:METRES",
+                        help="NLOS bias of one anchor")
+    parser.add_argument("--packet-loss", type=probability, default=0.0, help="probability the sniffer misses a packet")
+    parser.add_argument("--garbage-probability", type=probability, default=0.0, help="garbage bytes before a frame")
+    parser.add_argument("--cut-probability", type=probability, default=0.0, help="a frame cut short")
     parser.add_argument("--no-banner", action="store_true", help="no boot text when the port appears")
     parser.add_argument("--seed", type=int, default=0)
     return parser.parse_args(argv)
@@ -52,14 +69,13 @@ def build_world(args: argparse.Namespace) -> RadioWorld:
     constellation = load_anchors(args.anchors)
     positions = {anchor_id: tuple(map(float, constellation.position_m(anchor_id))) for anchor_id in constellation.ids}
     center = constellation.positions_m.mean(axis=0)
-    nlos = {int(anchor): float(bias) for anchor, bias in (item.split(":") for item in args.nlos)}
     return RadioWorld(RadioScenario(
         anchor_positions_m=positions,
         trajectory=CircleTrajectory((float(center[0]), float(center[1]), args.height_m), args.radius_m,
                                     args.speed_m_s),
         protocol=args.protocol, anchor_clock_ppm_limit=args.anchor_ppm,
         anchor_drift_ppm_per_s_limit=args.anchor_drift_ppm_per_s, sniffer_clock_ppm=args.sniffer_ppm,
-        noise_stddev_m=args.noise_m, nlos_bias_m=nlos, tag_packet_loss=args.packet_loss, seed=args.seed,
+        noise_stddev_m=args.noise_m, nlos_bias_m=dict(args.nlos), tag_packet_loss=args.packet_loss, seed=args.seed,
     ))
 
 
