@@ -42,6 +42,10 @@ def _one_of(choices):
     return lambda value: None if value in choices else f"choose one of {sorted(choices)}"
 
 
+def _one_of_i2c_addresses(choices):
+    return lambda value: None if value in choices else "choose " + " or ".join(f"0x{a:02x}" for a in choices)
+
+
 def _not_empty(value: str) -> str | None:
     return None if value.strip() else "must not be empty"
 
@@ -75,7 +79,7 @@ PARAMETERS = (
                   read_only=True),
     ParameterSpec("i2c_bus", 1, "I2C bus number (/dev/i2c-N).", integer_range=(0, 255), read_only=True),
     ParameterSpec("i2c_address", 0x6B, "LSM9DS1 accelerometer/gyroscope address (0x6B or 0x6A).",
-                  validator=_one_of((0x6A, 0x6B)), read_only=True),
+                  validator=_one_of_i2c_addresses((0x6A, 0x6B)), read_only=True),
     ParameterSpec("imu_rate_hz", 476.0, "LSM9DS1 output data rate (Hz).", validator=_one_of(tuple(ODR_CODES_HZ)),
                   read_only=True),
     ParameterSpec("imu_accel_range_g", 4, "Accelerometer full scale (±g).", validator=_one_of(tuple(ACCEL_SCALES_G)),
