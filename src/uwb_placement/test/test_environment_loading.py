@@ -84,6 +84,8 @@ def test_oriented_wall_becomes_a_rotated_thin_box(make_environment):
         ({"samples": {"s": {"kind": "trajectory", "waypoints": [[1, 1, 1], [1, 1, 1]], "spacing_m": 1}}},
          "test.yaml: samples.s: waypoints: all 2 are the same point (zero length)"),
         ({"samples": {}}, "test.yaml: samples: needs at least one sample set"),
+        ({"samples": {"s": {"kind": "grid", "region": [0, 10, 0, 8], "height_m": 1.0, "resolution_m": 0.001}}},
+         "test.yaml: samples.s: a 10000 × 8000 grid at 0.001 m has more than 1000000 cells"),
         ({"rooms": [{"name": "room", "min": [0, 0, 0], "max": [10, 8, 3], "colour": "red"}]},
          "test.yaml: rooms[0] (room): unknown key(s) colour"),
         ({"default_samples": "nowhere"}, "test.yaml: default_samples: no sample set 'nowhere'"),
@@ -92,8 +94,8 @@ def test_oriented_wall_becomes_a_rotated_thin_box(make_environment):
          "test.yaml: obstacles[1]: duplicate name 'bin' (first in obstacles[0])"),
     ],
     ids=["unknown-material", "inverted-box", "unknown-room", "mounting-above-the-room", "unknown-mounting-kind",
-         "sample-outside", "short-trajectory", "zero-length-trajectory", "no-samples", "unknown-key", "unknown-default",
-         "duplicate-obstacle"],
+         "sample-outside", "short-trajectory", "zero-length-trajectory", "no-samples", "oversized-grid", "unknown-key",
+         "unknown-default", "duplicate-obstacle"],
 )
 def test_invalid_entry_is_named_with_its_problem(environment_document, overrides, message):
     with pytest.raises(EnvironmentFileError) as error:

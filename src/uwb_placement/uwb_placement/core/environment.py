@@ -285,8 +285,12 @@ def _parse_samples(entry: object, where: str) -> SampleSpec:
         region = _vector(fields["region"], f"{where}: region", 4)
         if not (region[0] < region[1] and region[2] < region[3]):
             raise EnvironmentFileError(f"{where}: region must be [x_min, x_max, y_min, y_max] with min < max")
-        return GridSamples(region, _number(fields["height_m"], f"{where}: height_m"),
-                           _number(fields["resolution_m"], f"{where}: resolution_m", minimum=0.0, exclusive=True))
+        height = _number(fields["height_m"], f"{where}: height_m")
+        resolution = _number(fields["resolution_m"], f"{where}: resolution_m", minimum=0.0, exclusive=True)
+        try:
+            return GridSamples(region, height, resolution)
+        except ValueError as error:  # too many cells
+            raise EnvironmentFileError(f"{where}: {error}") from None
     raise EnvironmentFileError(f"{where}: kind must be one of {', '.join(SAMPLE_KINDS)}, got {kind!r}")
 
 

@@ -37,17 +37,33 @@ class TrajectorySamples:
         return np.stack([np.interp(arcs, arc_at_waypoint, waypoints[:, axis]) for axis in range(3)], axis=1)
 
 
+# A larger grid is a typo in the resolution, not a floor plan: refuse it before allocating.
+MAX_GRID_CELLS = 1_000_000  # 100 m × 100 m at 0.1 m
+
+
 @dataclass(frozen=True)
 class GridSamples:
     region_m: tuple[float, float, float, float]  # x_min, x_max, y_min, y_max
     height_m: float
     resolution_m: float
 
-    def axes(self) -> tuple[np.ndarray, np.ndarray]:
-        """Cell-centre x and y coordinates."""
+    def __post_init__(self) -> None:
+        rows, columns = self.shape()
+        if rows * columns > MAX_GRID_CELLS:
+            raise ValueError(f"a {columns} × {rows} grid at {self.resolution_m} m has more than "
+                             f"{MAX_GRID_CELLS} cells; use a coarser resolution or a smaller region")
+
+    def shape(self) -> tuple[int, int]:
+        """(rows, columns): whole cells along y and x, at least one each."""
         x_min, x_max, y_min, y_max = self.region_m
         columns = max(1, int(np.floor((x_max - x_min) / self.resolution_m + 1e-9)))
         rows = max(1, int(np.floor((y_max - y_min) / self.resolution_m + 1e-9)))
+        return rows, columns
+
+    def axes(self) -> tuple[np.ndarray, np.ndarray]:
+        """Cell-centre x and y coordinates."""
+        x_min, _, y_min, _ = self.region_m
+        rows, columns = self.shape()
         xs = x_min + (np.arange(columns) + 0.5) * self.resolution_m
         ys = y_min + (np.arange(rows) + 0.5) * self.resolution_m
         return xs, ys
