@@ -4,12 +4,12 @@ import math
 
 import numpy as np
 import pytest
+from scipy.spatial.transform import Rotation
 
 from uwb_eskf.core.eskf import (
     GRAVITY_M_S2,
     ErrorStateKalmanFilter,
     ImuNoise,
-    quaternion_from_roll_pitch_yaw,
     quaternion_multiply,
     quaternion_to_matrix,
     rotation_vector_to_quaternion,
@@ -18,6 +18,11 @@ from uwb_eskf.core.eskf import (
 LEVER_ARM_M = (-0.01245, 0.00127, 0.0908)
 ANCHOR_A = (-3.1, -4.0, 0.2)
 ANCHOR_B = (4.0, 3.7, 3.1)
+
+
+def attitude(roll_rad, pitch_rad, yaw_rad):
+    """w-first body→world quaternion of ZYX Euler angles."""
+    return tuple(Rotation.from_euler("ZYX", (yaw_rad, pitch_rad, roll_rad)).as_quat(scalar_first=True).tolist())
 
 
 def make_filter(quaternion=(1.0, 0.0, 0.0, 0.0), variance=0.01):
@@ -58,7 +63,7 @@ def test_constant_rate_rotates_by_rate_times_time():
 
 def test_propagated_covariance_matches_the_linearised_transition():
     """One step against an explicitly built F (Solà §7.2, with the ½Δt² position terms) and Q."""
-    filt = make_filter(quaternion_from_roll_pitch_yaw(0.1, -0.2, 0.7))
+    filt = make_filter(attitude(0.1, -0.2, 0.7))
     rng = np.random.default_rng(1)
     start = rng.normal(size=(15, 15))
     filt.covariance = start @ start.T
@@ -84,7 +89,7 @@ def test_propagated_covariance_matches_the_linearised_transition():
     assert np.allclose(filt.covariance, transition @ before @ transition.T + np.diag(noise), atol=1e-12)
 
 
-@pytest.mark.parametrize("quaternion", [(1.0, 0.0, 0.0, 0.0), quaternion_from_roll_pitch_yaw(0.3, -0.4, 1.1)])
+@pytest.mark.parametrize("quaternion", [(1.0, 0.0, 0.0, 0.0), attitude(0.3, -0.4, 1.1)])
 def test_tdoa_jacobian_matches_finite_differences_including_the_lever_arm(quaternion):
     filt = make_filter(quaternion, variance=1e-12)
     # With a tiny prior the gain is ≈ 0: read H off P Hᵀ for a unit covariance instead.

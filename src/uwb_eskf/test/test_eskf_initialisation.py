@@ -5,6 +5,7 @@ import math
 
 import numpy as np
 import pytest
+from scipy.spatial.transform import Rotation
 
 from uwb_eskf.core.estimator import Phase, UwbImuEstimator
 from uwb_eskf.core.simulator import FlightPlan, TdoaSpec
@@ -31,10 +32,10 @@ def test_roll_and_pitch_come_from_gravity_and_yaw_from_the_parameter(config, anc
     flight.imu[still, 3] = -math.sin(roll) * y + math.cos(roll) * z
     estimator = UwbImuEstimator(config, anchors)
     feed(estimator, dataclasses.replace(flight, imu=flight.imu[still], tdoa=flight.tdoa[flight.tdoa[:, 0] < 2.9]))
-    w, x, y_, z_ = estimator.filter.quaternion
     assert estimator.phase is Phase.TRACKING
-    assert math.atan2(2 * (w * x + y_ * z_), 1 - 2 * (x * x + y_ * y_)) == pytest.approx(roll, abs=0.01)
-    assert math.atan2(2 * (w * z_ + x * y_), 1 - 2 * (y_ * y_ + z_ * z_)) == pytest.approx(0.4, abs=0.01)
+    yaw_rad, _, roll_rad = Rotation.from_quat(estimator.filter.quaternion, scalar_first=True).as_euler("ZYX")
+    assert roll_rad == pytest.approx(roll, abs=0.01)
+    assert yaw_rad == pytest.approx(0.4, abs=0.01)
 
 
 def test_corrupted_ground_data_does_not_initialise_the_position(config, anchors, simulate, feed):

@@ -82,15 +82,6 @@ def quaternion_multiply(a: tuple[float, ...], b: tuple[float, ...]) -> tuple[flo
     return (w / norm, x / norm, y / norm, z / norm)
 
 
-def quaternion_from_roll_pitch_yaw(roll_rad: float, pitch_rad: float, yaw_rad: float) -> tuple[float, ...]:
-    """Body→world quaternion of ZYX Euler angles."""
-    cr, sr = math.cos(0.5 * roll_rad), math.sin(0.5 * roll_rad)
-    cp, sp = math.cos(0.5 * pitch_rad), math.sin(0.5 * pitch_rad)
-    cy, sy = math.cos(0.5 * yaw_rad), math.sin(0.5 * yaw_rad)
-    return (cr * cp * cy + sr * sp * sy, sr * cp * cy - cr * sp * sy,
-            cr * sp * cy + sr * cp * sy, cr * cp * sy - sr * sp * cy)
-
-
 class ErrorStateKalmanFilter:
     """IMU propagation and scalar TDOA updates with an IMU→antenna lever arm (body frame, m).
 

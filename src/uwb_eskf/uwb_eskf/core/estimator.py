@@ -32,13 +32,13 @@ from dataclasses import dataclass, field
 from typing import NamedTuple
 
 import numpy as np
+from scipy.spatial.transform import Rotation
 
 from uwb_common.core.anchors import AnchorConstellation
 from uwb_eskf.core.config import EskfConfig
 from uwb_eskf.core.eskf import (
     GRAVITY_M_S2,
     ErrorStateKalmanFilter,
-    quaternion_from_roll_pitch_yaw,
     quaternion_multiply,
     quaternion_to_matrix,
     rotation_vector_to_quaternion,
@@ -177,10 +177,14 @@ class UwbImuEstimator:
         levelled = self._still.add(accel_m_s2, gyro_rad_s, dt_s)
         if levelled is not None:
             mean_accel, mean_gyro = levelled
-            yaw = self.config.initial_yaw_rad if self.phase is Phase.LEVELLING else _yaw_of(self._attitude)
+            if self.phase is Phase.LEVELLING:
+                yaw = self.config.initial_yaw_rad
+            else:
+                yaw = Rotation.from_quat(self._attitude, scalar_first=True).as_euler("ZYX")[0]
             roll = math.atan2(mean_accel[1], mean_accel[2])
             pitch = math.atan2(-mean_accel[0], math.hypot(mean_accel[1], mean_accel[2]))
-            self._attitude = quaternion_from_roll_pitch_yaw(roll, pitch, yaw)
+            attitude = Rotation.from_euler("ZYX", (yaw, pitch, roll)).as_quat(canonical=True, scalar_first=True)
+            self._attitude = tuple(attitude.tolist())
             self._gyro_bias = mean_gyro
             if self.phase is Phase.LEVELLING:
                 self.phase = Phase.POSITIONING
@@ -402,8 +406,3 @@ class _StillDetector:
                  and spread <= self._max_accel_deviation)
         self._reset()
         return (mean_accel, mean_gyro) if still else None
-
-
-def _yaw_of(quaternion) -> float:
-    w, x, y, z = quaternion
-    return math.atan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z))

@@ -13,6 +13,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+from scipy.spatial.transform import Rotation
 
 from uwb_eskf.core.eskf import GRAVITY_M_S2, ImuNoise
 
@@ -79,35 +80,15 @@ def _euler(t: np.ndarray, plan: FlightPlan) -> np.ndarray:
     return np.column_stack([ease * roll, ease * pitch, plan.initial_yaw_rad + ease * yaw])
 
 
-def _rotation_matrices(euler: np.ndarray) -> np.ndarray:
-    roll, pitch, yaw = euler.T
-    cr, sr, cp, sp, cy, sy = np.cos(roll), np.sin(roll), np.cos(pitch), np.sin(pitch), np.cos(yaw), np.sin(yaw)
-    return np.stack([
-        np.stack([cy * cp, cy * sp * sr - sy * cr, cy * sp * cr + sy * sr], -1),
-        np.stack([sy * cp, sy * sp * sr + cy * cr, sy * sp * cr - cy * sr], -1),
-        np.stack([-sp, cp * sr, cp * cr], -1),
-    ], 1)
-
-
-def _quaternions(euler: np.ndarray) -> np.ndarray:
-    half = 0.5 * euler
-    cr, sr = np.cos(half[:, 0]), np.sin(half[:, 0])
-    cp, sp = np.cos(half[:, 1]), np.sin(half[:, 1])
-    cy, sy = np.cos(half[:, 2]), np.sin(half[:, 2])
-    return np.column_stack([cr * cp * cy + sr * sp * sy, sr * cp * cy - cr * sp * sy,
-                            cr * sp * cy + sr * cp * sy, cr * cp * sy - sr * sp * cy])
+def _attitudes(euler: np.ndarray) -> Rotation:
+    """Body→world rotations of ZYX Euler angles (rows roll, pitch, yaw)."""
+    return Rotation.from_euler("ZYX", euler[:, ::-1])
 
 
 def _body_rates(t: np.ndarray, plan: FlightPlan) -> np.ndarray:
-    """ω in the body frame from the ZYX Euler angle rates."""
-    roll, pitch, _ = _euler(t, plan).T
-    rates = (_euler(t + _STEP_S, plan) - _euler(t - _STEP_S, plan)) / (2 * _STEP_S)
-    droll, dpitch, dyaw = rates.T
-    return np.column_stack([
-        droll - dyaw * np.sin(pitch),
-        dpitch * np.cos(roll) + dyaw * np.cos(pitch) * np.sin(roll),
-        -dpitch * np.sin(roll) + dyaw * np.cos(pitch) * np.cos(roll),
-    ])
+    """ω in the body frame: the rotation from t − h to t + h over 2h (central difference)."""
+    before, after = _attitudes(_euler(t - _STEP_S, plan)), _attitudes(_euler(t + _STEP_S, plan))
+    return (before.inv() * after).as_rotvec() / (2 * _STEP_S)
 
 
 def _random_walk(n: int, dt_s: float, density: float, initial: np.ndarray, rng: np.random.Generator) -> np.ndarray:
@@ -125,8 +106,8 @@ def simulate_flight(anchors_m: dict[int, np.ndarray], plan: FlightPlan, tdoa: Td
     position = _position(t, plan)
     velocity = (_position(t + _STEP_S, plan) - _position(t - _STEP_S, plan)) / (2 * _STEP_S)
     acceleration = (_position(t + _STEP_S, plan) - 2 * position + _position(t - _STEP_S, plan)) / _STEP_S ** 2
-    euler = _euler(t, plan)
-    rotation = _rotation_matrices(euler)
+    attitude = _attitudes(_euler(t, plan))
+    rotation = attitude.as_matrix()
     accel_bias = _random_walk(n, dt_s, imu_noise.accel_bias_random_walk, np.asarray(accel_bias_m_s2, float), rng)
     gyro_bias = _random_walk(n, dt_s, imu_noise.gyro_bias_random_walk, np.asarray(gyro_bias_rad_s, float), rng)
     specific_force = np.einsum("nji,nj->ni", rotation, acceleration + np.array([0.0, 0.0, GRAVITY_M_S2]))
@@ -137,7 +118,8 @@ def simulate_flight(anchors_m: dict[int, np.ndarray], plan: FlightPlan, tdoa: Td
         imu=np.column_stack([t, accel, gyro]),
         tdoa=_simulate_tdoa(t, antenna, anchors_m, tdoa, rng),
         truth_time_s=t, truth_position_m=position, truth_velocity_m_s=velocity,
-        truth_quaternion=_quaternions(euler), truth_accel_bias_m_s2=accel_bias, truth_gyro_bias_rad_s=gyro_bias,
+        truth_quaternion=attitude.as_quat(canonical=True, scalar_first=True),
+        truth_accel_bias_m_s2=accel_bias, truth_gyro_bias_rad_s=gyro_bias,
     )
 
 
@@ -166,22 +148,13 @@ def _simulate_tdoa(imu_time_s: np.ndarray, antenna_m: np.ndarray, anchors_m: dic
 
 def state_error(flight: SimulatedFlight, index: int, filt) -> np.ndarray:
     """15-dof error truth ⊖ estimate at truth sample `index` (δθ local: q_true = q ⊗ Exp(δθ))."""
-    w, x, y, z = filt.quaternion
-    tw, tx, ty, tz = flight.truth_quaternion[index]
-    # q_est⁻¹ ⊗ q_true
-    ew = w * tw + x * tx + y * ty + z * tz
-    ex = w * tx - x * tw - y * tz + z * ty
-    ey = w * ty + x * tz - y * tw - z * tx
-    ez = w * tz - x * ty + y * tx - z * tw
-    if ew < 0:
-        ew, ex, ey, ez = -ew, -ex, -ey, -ez
-    vector_norm = np.sqrt(ex * ex + ey * ey + ez * ez)
-    angle = 2 * np.arctan2(vector_norm, ew)
-    scale = angle / vector_norm if vector_norm > 1e-12 else 2.0
+    estimate = Rotation.from_quat(filt.quaternion, scalar_first=True)
+    truth = Rotation.from_quat(flight.truth_quaternion[index], scalar_first=True)
+    attitude_error = (estimate.inv() * truth).as_rotvec()
     return np.concatenate([
         flight.truth_position_m[index] - filt.position_m,
         flight.truth_velocity_m_s[index] - filt.velocity_m_s,
-        np.array([ex, ey, ez]) * scale,
+        attitude_error,
         flight.truth_accel_bias_m_s2[index] - filt.accel_bias_m_s2,
         flight.truth_gyro_bias_rad_s[index] - filt.gyro_bias_rad_s,
     ])
