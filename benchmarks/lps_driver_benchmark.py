@@ -25,7 +25,7 @@ import time
 
 from lps_driver.core.frames import FrameReader
 from lps_driver.core.sniffer_pipeline import SnifferPipeline
-from lps_driver.emulator.radio import CircleTrajectory, RadioScenario, RadioWorld
+from lps_driver.emulator.radio import CircleTrajectory, RadioScenario, RadioWorld, positions_by_id
 from uwb_common.core.anchors import load_anchors
 from uwb_common.core.ros_environment import enforce_loopback_environment
 
@@ -36,9 +36,8 @@ READ_CHUNK_BYTES = 512  # what a USB CDC read typically returns under load
 
 def recorded_stream(protocol: str, duration_s: float) -> tuple[bytes, list[float]]:
     """The sniffer's byte stream for `duration_s` of the UTIL constellation, and each frame's arrival time."""
-    constellation = load_anchors(ANCHORS)
-    positions = {i: tuple(map(float, constellation.position_m(i))) for i in constellation.ids}
-    world = RadioWorld(RadioScenario(positions, CircleTrajectory((0.3, -0.2, 1.2), 1.0, 0.5), protocol=protocol))
+    trajectory = CircleTrajectory((0.3, -0.2, 1.2), 1.0, 0.5)
+    world = RadioWorld(RadioScenario(positions_by_id(load_anchors(ANCHORS)), trajectory, protocol=protocol))
     receptions = list(world.receptions(duration_s))
     return b"".join(r.sniffer_frame() for r in receptions), [r.time_s for r in receptions]
 

@@ -5,7 +5,7 @@ import pathlib
 import pytest
 
 from lps_driver.emulator.pty_device import PtyDevice
-from lps_driver.emulator.radio import CircleTrajectory, RadioScenario, RadioWorld
+from lps_driver.emulator.radio import CircleTrajectory, RadioScenario, RadioWorld, positions_by_id
 from uwb_common.core.anchors import load_anchors
 
 UTIL_ANCHORS = pathlib.Path(__file__).resolve().parents[3] / "config" / "anchors" / "util_0426.yaml"
@@ -13,8 +13,7 @@ UTIL_ANCHORS = pathlib.Path(__file__).resolve().parents[3] / "config" / "anchors
 
 @pytest.fixture(scope="session")
 def anchors_m() -> dict[int, tuple[float, float, float]]:
-    constellation = load_anchors(UTIL_ANCHORS)
-    return {anchor_id: tuple(map(float, constellation.position_m(anchor_id))) for anchor_id in constellation.ids}
+    return positions_by_id(load_anchors(UTIL_ANCHORS))
 
 
 @pytest.fixture

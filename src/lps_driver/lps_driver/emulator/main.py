@@ -18,7 +18,7 @@ import threading
 import time
 
 from lps_driver.emulator.pty_device import PtyDevice
-from lps_driver.emulator.radio import CircleTrajectory, RadioScenario, RadioWorld
+from lps_driver.emulator.radio import CircleTrajectory, RadioScenario, RadioWorld, positions_by_id
 from lps_driver.emulator.sniffer_node import SnifferNodeEmulator
 from uwb_common.core.anchors import load_anchors
 from uwb_common.core.errors import ConfigurationError
@@ -67,10 +67,9 @@ def parse_arguments(argv: list[str] | None) -> argparse.Namespace:
 
 def build_world(args: argparse.Namespace) -> RadioWorld:
     constellation = load_anchors(args.anchors)
-    positions = {anchor_id: tuple(map(float, constellation.position_m(anchor_id))) for anchor_id in constellation.ids}
     center = constellation.positions_m.mean(axis=0)
     return RadioWorld(RadioScenario(
-        anchor_positions_m=positions,
+        anchor_positions_m=positions_by_id(constellation),
         trajectory=CircleTrajectory((float(center[0]), float(center[1]), args.height_m), args.radius_m,
                                     args.speed_m_s),
         protocol=args.protocol, anchor_clock_ppm_limit=args.anchor_ppm,

@@ -19,12 +19,18 @@ from dataclasses import dataclass, field
 
 from lps_driver.core.dw1000 import ANTENNA_OFFSET_M, SPEED_OF_LIGHT_M_S, TICK_FREQUENCY_HZ
 from lps_driver.emulator.packets import BROADCAST_ID, encode_frame, encode_tdoa2, encode_tdoa3
+from uwb_common.core.anchors import AnchorConstellation
 
 TDOA2_SLOT_TICKS = 1 << 27  # ≈ 2.1 ms
 TDOA2_FRAME_TICKS = 1 << 30  # 8 slots, ≈ 16.8 ms
 TDOA3_JITTER_S = 0.005
 DELAYED_TX_GRANULARITY_TICKS = 512
 REMOTE_REPORT_MAX_AGE_S = 0.03  # TDoA3 anchors report what they heard in the last 30 ms
+
+
+def positions_by_id(constellation: AnchorConstellation) -> dict[int, tuple[float, float, float]]:
+    """An anchor file's positions as a `RadioScenario` takes them: plain floats by anchor id."""
+    return {anchor_id: tuple(map(float, constellation.position_m(anchor_id))) for anchor_id in constellation.ids}
 
 
 @dataclass(frozen=True)
