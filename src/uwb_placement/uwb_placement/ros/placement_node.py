@@ -30,6 +30,7 @@ from uwb_placement.core.environment import Environment, load_environment
 from uwb_placement.core.heatmap import Heatmap, compute_heatmap
 from uwb_placement.core.optimizer import OptimiserSettings, optimise_placement
 from uwb_placement.core.pairs import PAIR_SET_KINDS, PairSpecError, pair_indices, pairs_for
+from uwb_placement.core.samples import MAX_GRID_CELLS
 from uwb_tdoa_msgs.msg import AnchorArray, PlacementHeatmap
 from uwb_tdoa_msgs.srv import EvaluatePlacement, OptimizePlacement
 
@@ -60,7 +61,7 @@ PARAMETERS = (
     ParameterSpec("heatmap_resolution_m", 0.1, "Heatmap cell size (m) for requests that leave it at 0.",
                   float_range=(0.01, 5.0)),
     ParameterSpec("max_heatmap_cells", 250_000, "Largest heatmap a request may ask for (cells).",
-                  integer_range=(1, 10_000_000)),
+                  integer_range=(1, MAX_GRID_CELLS)),
     ParameterSpec("restarts", 3, "Random restarts per anchor count in the optimiser.", integer_range=(0, 100)),
     ParameterSpec("marker_scale_m", 0.25, "Anchor sphere diameter in RViz (m).", float_range=(0.01, 2.0)),
 )
