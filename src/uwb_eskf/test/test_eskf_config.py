@@ -7,8 +7,9 @@ import pytest
 
 from uwb_common.core.errors import ConfigurationError
 from uwb_common.core.yaml_files import read_yaml_file
+from uwb_common.ros.paths import resolve_path
 from uwb_eskf.core.config import EskfConfig
-from uwb_eskf.replay import installed_params_file, load_config
+from uwb_eskf.replay import INSTALLED_PARAMS, load_config
 
 
 def test_shipped_params_file_sets_every_parameter_it_lists(config_dir):
@@ -66,4 +67,4 @@ def test_missing_params_file_is_named(tmp_path: pathlib.Path):
 
 
 def test_replay_defaults_to_the_installed_copy_of_the_workspace_params(config_dir):
-    assert installed_params_file().read_text() == (config_dir / "eskf.yaml").read_text()
+    assert resolve_path(INSTALLED_PARAMS).read_text() == (config_dir / "eskf.yaml").read_text()

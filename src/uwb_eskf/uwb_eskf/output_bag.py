@@ -10,11 +10,10 @@ import pathlib
 from collections.abc import Sequence
 
 import numpy as np
-from ament_index_python.packages import PackageNotFoundError, get_package_share_directory
 from rosbags.rosbag2 import StoragePlugin, Writer
 from rosbags.typesys import Stores, get_types_from_msg, get_typestore
 
-from uwb_common.core.errors import ConfigurationError
+from uwb_common.ros.paths import resolve_path
 from uwb_eskf.core.eskf import quaternion_to_matrix
 from uwb_eskf.core.estimator import Innovation
 
@@ -24,11 +23,7 @@ ODOMETRY_TYPE = "nav_msgs/msg/Odometry"
 
 def uwb_tdoa_msgs_definition(name: str) -> str:
     """The installed .msg text of uwb_tdoa_msgs/msg/<name>."""
-    try:
-        share = pathlib.Path(get_package_share_directory("uwb_tdoa_msgs"))
-    except PackageNotFoundError:
-        raise ConfigurationError("package uwb_tdoa_msgs is not installed (source the workspace)") from None
-    return (share / "msg" / f"{name}.msg").read_text()
+    return resolve_path(f"package://uwb_tdoa_msgs/msg/{name}.msg").read_text()
 
 
 def estimate_typestore():

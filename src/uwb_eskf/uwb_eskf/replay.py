@@ -21,17 +21,19 @@ import time
 from dataclasses import asdict, dataclass
 
 import numpy as np
-from ament_index_python.packages import PackageNotFoundError, get_package_share_directory
 
 from uwb_common.core.anchors import AnchorConstellation, load_anchors
 from uwb_common.core.errors import ConfigurationError
 from uwb_common.core.yaml_files import read_yaml_file
+from uwb_common.ros.paths import resolve_path
 from uwb_eskf.bag_io import UTIL_LAYOUT, BagError, Flight, project_layout, read_flight
 from uwb_eskf.core.config import PARAMS_FILE_NODE, EskfConfig
 from uwb_eskf.core.estimator import Phase, UwbImuEstimator
 from uwb_eskf.core.metrics import evaluate
 from uwb_eskf.output_bag import write_estimate_bag
 
+# The workspace's config/eskf.yaml as installed with the package.
+INSTALLED_PARAMS = "package://uwb_eskf/config/eskf.yaml"
 ESTIMATE_TOPIC = "/eskf/odometry"
 INNOVATION_TOPIC = "/eskf/innovations"
 
@@ -44,14 +46,6 @@ class Trajectory:
     state: np.ndarray  # (n, 16): p (3), v (3), q w-first (4), b_a (3), b_ω (3)
     covariance: np.ndarray  # (n, 15, 15)
     rate_rad_s: np.ndarray  # (n, 3): the last IMU rate less the gyro bias, body frame
-
-
-def installed_params_file() -> pathlib.Path:
-    """The params file installed with the package (the workspace's config/eskf.yaml)."""
-    try:
-        return pathlib.Path(get_package_share_directory("uwb_eskf")) / "config" / "eskf.yaml"
-    except PackageNotFoundError:
-        raise ConfigurationError("no --params given and package uwb_eskf is not installed") from None
 
 
 def load_config(path: pathlib.Path) -> EskfConfig:
@@ -192,8 +186,9 @@ def parse_arguments(argv: list[str] | None) -> argparse.Namespace:
     parser = argparse.ArgumentParser(prog="replay", description=__doc__.split("\n\n")[0])
     parser.add_argument("bags", nargs="+", type=pathlib.Path, metavar="BAG")
     parser.add_argument("--anchors", required=True, type=pathlib.Path, help="anchor constellation YAML")
-    parser.add_argument("--params", type=pathlib.Path,
-                        help="ROS params file with eskf_node parameters (default: the installed config/eskf.yaml)")
+    parser.add_argument("--params", default=INSTALLED_PARAMS,
+                        help="ROS params file with eskf_node parameters, a path or package://<package>/<path> "
+                             "(default: the installed config/eskf.yaml)")
     parser.add_argument("--profile", choices=("util", "project"), default="project",
                         help="util: /tdoa_data cf_msgs/Tdoa, /imu_data in g and deg/s, /pose_data truth")
     parser.add_argument("--tdoa-topic", default="/tdoa", help="project profile: uwb_tdoa_msgs/Tdoa topic")
@@ -221,7 +216,7 @@ def main(argv: list[str] | None = None) -> int:
         return 2
     try:
         anchors = load_anchors(arguments.anchors)
-        config = load_config(arguments.params or installed_params_file())
+        config = load_config(resolve_path(arguments.params))
         arguments.output.parent.mkdir(parents=True, exist_ok=True)
         report, trajectory, flight = replay(arguments.bags, anchors, config, layout, arguments.output,
                                             arguments.output_rate_hz, arguments.child_frame_id)
