@@ -56,6 +56,15 @@ class Heatmap:
         }
 
 
+def heatmap_grid(environment: Environment, height_m: float, resolution_m: float,
+                 region_m: Sequence[float] | None = None) -> GridSamples:
+    """The heatmap's cells: `region_m` = (x_min, x_max, y_min, y_max), by default the rooms' extent."""
+    if region_m is None:
+        low, high = environment.bounds_m()
+        region_m = (low[0], high[0], low[1], high[1])
+    return GridSamples(tuple(float(v) for v in region_m), height_m, resolution_m)
+
+
 def compute_heatmap(environment: Environment, anchors_m: np.ndarray, pairs: np.ndarray, sigma_m: float,
                     height_m: float, resolution_m: float, region_m: Sequence[float] | None = None,
                     uniform: bool = False) -> Heatmap:
@@ -63,16 +72,14 @@ def compute_heatmap(environment: Environment, anchors_m: np.ndarray, pairs: np.n
 
     `uniform`: the uniform CRB instead of the default bound (see bound.py).
     """
-    if region_m is None:
-        low, high = environment.bounds_m()
-        region_m = (low[0], high[0], low[1], high[1])
-    grid = GridSamples(tuple(float(v) for v in region_m), height_m, resolution_m)
+    grid = heatmap_grid(environment, height_m, resolution_m, region_m)
     xs, ys = grid.axes()
     points = grid.points()
     free = environment.free_space_mask(points)
     values = np.full(len(points), np.nan)
     values[free] = evaluate_bound(environment, points[free], anchors_m, pairs, sigma_m, uniform).rmse_m
-    return Heatmap((float(region_m[0]), float(region_m[2])), resolution_m, height_m, values.reshape(len(ys), len(xs)))
+    x_min, _, y_min, _ = grid.region_m
+    return Heatmap((x_min, y_min), resolution_m, height_m, values.reshape(len(ys), len(xs)))
 
 
 def render_heatmap_png(heatmap: Heatmap, environment: Environment, anchors_m: np.ndarray, anchor_ids: Sequence[int],

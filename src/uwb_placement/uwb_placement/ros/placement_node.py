@@ -27,7 +27,7 @@ from uwb_common.ros.paths import resolve_path
 from uwb_common.ros.qos import LATCHED
 from uwb_placement.core.bound import evaluate_bound, summarise
 from uwb_placement.core.environment import Environment, load_environment
-from uwb_placement.core.heatmap import Heatmap, compute_heatmap
+from uwb_placement.core.heatmap import Heatmap, compute_heatmap, heatmap_grid
 from uwb_placement.core.optimizer import OptimiserSettings, optimise_placement
 from uwb_placement.core.pairs import PAIR_SET_KINDS, PairSpecError, pair_indices, pairs_for
 from uwb_placement.core.samples import MAX_GRID_CELLS
@@ -181,11 +181,10 @@ class PlacementNode(Node):
                                f"({request.heatmap_resolution}) must be finite")
         resolution_m = request.heatmap_resolution if request.heatmap_resolution > 0 else \
             self._parameter("heatmap_resolution_m")
-        low, high = environment.bounds_m()
-        cells = np.ceil((high[0] - low[0]) / resolution_m) * np.ceil((high[1] - low[1]) / resolution_m)
-        if cells > self._parameter("max_heatmap_cells"):
-            raise RequestError(f"a heatmap at {resolution_m} m has {int(cells)} cells, more than max_heatmap_cells "
-                               f"({self._parameter('max_heatmap_cells')})")
+        rows, columns = heatmap_grid(environment, request.heatmap_height, resolution_m).shape()
+        if rows * columns > self._parameter("max_heatmap_cells"):
+            raise RequestError(f"a heatmap at {resolution_m} m has {rows * columns} cells, more than "
+                               f"max_heatmap_cells ({self._parameter('max_heatmap_cells')})")
         return compute_heatmap(environment, anchors_m, pairs, sigma_m, request.heatmap_height, resolution_m)
 
     def _publish(self, environment: Environment, constellation: AnchorConstellation, pairs: np.ndarray,
