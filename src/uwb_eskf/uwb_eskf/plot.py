@@ -11,23 +11,24 @@ import matplotlib.pyplot as plt
 import numpy as np
 
 from uwb_common.core.anchors import AnchorConstellation
+from uwb_eskf.core.metrics import truth_at
 
 
 def plot_replay(path: pathlib.Path, time_s: np.ndarray, position_m: np.ndarray, covariance_m2: np.ndarray,
                 truth: np.ndarray | None, anchors: AnchorConstellation) -> None:
     figure, axes = plt.subplots(1, 2, figsize=(14, 6))
-    top = axes[0]
-    top.scatter(anchors.positions_m[:, 0], anchors.positions_m[:, 1], marker="^", color="k", label="anchors")
+    trajectory_axes = axes[0]
+    trajectory_axes.scatter(*anchors.positions_m[:, :2].T, marker="^", color="k", label="anchors")
     for anchor_id, (x, y, _) in zip(anchors.ids, anchors.positions_m, strict=True):
-        top.annotate(str(anchor_id), (x, y), textcoords="offset points", xytext=(4, 4))
+        trajectory_axes.annotate(str(anchor_id), (x, y), textcoords="offset points", xytext=(4, 4))
     if truth is not None:
-        top.plot(truth[:, 1], truth[:, 2], color="tab:green", lw=1, label="truth")
-    top.plot(position_m[:, 0], position_m[:, 1], color="tab:blue", lw=0.8, label="estimate")
-    top.set(xlabel="x [m]", ylabel="y [m]", title="trajectory (top view)", aspect="equal")
-    top.legend(loc="upper right")
+        trajectory_axes.plot(truth[:, 1], truth[:, 2], color="tab:green", lw=1, label="truth")
+    trajectory_axes.plot(position_m[:, 0], position_m[:, 1], color="tab:blue", lw=0.8, label="estimate")
+    trajectory_axes.set(xlabel="x [m]", ylabel="y [m]", title="trajectory (top view)", aspect="equal")
+    trajectory_axes.legend(loc="best")  # a fixed corner hid anchors
     error_axes = axes[1]
     if truth is not None and len(time_s):
-        error = position_m - np.column_stack([np.interp(time_s, truth[:, 0], truth[:, k]) for k in (1, 2, 3)])
+        error = position_m - truth_at(time_s, truth)
         for axis, (name, colour) in enumerate(zip("xyz", ("tab:red", "tab:green", "tab:blue"), strict=True)):
             sigma3 = 3 * np.sqrt(covariance_m2[:, axis, axis])
             error_axes.plot(time_s, error[:, axis], color=colour, lw=0.8, label=f"{name} error")

@@ -19,6 +19,11 @@ def motion_span_s(truth_time_s: np.ndarray, truth_z_m: np.ndarray, airborne_z_m:
     return (float(start), float(end)) if end > start else None
 
 
+def truth_at(time_s: np.ndarray, truth: np.ndarray) -> np.ndarray:
+    """Truth positions (n, 3) at `time_s`, linearly interpolated from rows (stamp s, x, y, z)."""
+    return np.column_stack([np.interp(time_s, truth[:, 0], truth[:, axis]) for axis in (1, 2, 3)])
+
+
 def evaluate(time_s: np.ndarray, position_m: np.ndarray, position_covariance_m2: np.ndarray,
              truth: np.ndarray, divergence_error_m: float = 1.5) -> dict:
     """Errors of estimates (n,) / (n, 3) / (n, 3, 3) against truth rows (stamp s, x, y, z).
@@ -29,8 +34,7 @@ def evaluate(time_s: np.ndarray, position_m: np.ndarray, position_covariance_m2:
     """
     inside = (time_s >= truth[0, 0]) & (time_s <= truth[-1, 0])
     time_s, position_m, covariance = time_s[inside], position_m[inside], position_covariance_m2[inside]
-    truth_at = np.column_stack([np.interp(time_s, truth[:, 0], truth[:, axis]) for axis in (1, 2, 3)])
-    error = position_m - truth_at
+    error = position_m - truth_at(time_s, truth)
     error_norm = np.linalg.norm(error, axis=1)
     nees = np.einsum("ni,ni->n", error, np.linalg.solve(covariance, error[:, :, None])[:, :, 0])
     span = motion_span_s(truth[:, 0], truth[:, 3])
