@@ -19,6 +19,8 @@ from uwb_eskf.core.estimator import Innovation
 
 INNOVATION_TYPE = "uwb_tdoa_msgs/msg/TdoaInnovation"
 ODOMETRY_TYPE = "nav_msgs/msg/Odometry"
+# Rows/columns of (δp, δθ) in the 15-state error covariance: the pose covariance.
+_POSE_STATES = np.ix_([0, 1, 2, 6, 7, 8], [0, 1, 2, 6, 7, 8])
 
 
 def uwb_tdoa_msgs_definition(name: str) -> str:
@@ -78,7 +80,6 @@ class _MessageBuilder:
         vector, point = types["geometry_msgs/msg/Vector3"], types["geometry_msgs/msg/Point"]
         p, v, q = state[0:3], state[3:6], state[6:10]
         rotation = np.array(quaternion_to_matrix(*q)).reshape(3, 3)
-        pose_index = np.array([0, 1, 2, 6, 7, 8])
         twist_covariance = np.zeros((6, 6))
         twist_covariance[:3, :3] = rotation.T @ covariance[3:6, 3:6] @ rotation
         twist_covariance[3:, 3:] = covariance[12:15, 12:15]
@@ -95,6 +96,6 @@ class _MessageBuilder:
         return types[ODOMETRY_TYPE](
             header=self._header(time_s), child_frame_id=self._child_frame_id,
             pose=types["geometry_msgs/msg/PoseWithCovariance"](
-                pose=pose, covariance=covariance[np.ix_(pose_index, pose_index)].reshape(-1)),
+                pose=pose, covariance=covariance[_POSE_STATES].reshape(-1)),
             twist=types["geometry_msgs/msg/TwistWithCovariance"](twist=twist, covariance=twist_covariance.reshape(-1)),
         )
