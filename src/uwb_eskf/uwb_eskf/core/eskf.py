@@ -265,10 +265,11 @@ class ErrorStateKalmanFilter:
         """Raise the variances of `states` to at least `min_variance` and drop their
         correlations: after a lock-out those correlations are wrong, and updates through
         them would corrupt the attitude and biases along with the position."""
-        variances = np.maximum(np.diag(self.covariance)[states], min_variance)
-        self.covariance[states, :] = 0.0
-        self.covariance[:, states] = 0.0
-        block = self.covariance[states, states]
+        covariance = self.covariance
+        variances = np.maximum(np.diag(covariance)[states], min_variance)
+        covariance[states, :] = 0.0
+        covariance[:, states] = 0.0
+        block = covariance[states, states]
         block[np.diag_indices_from(block)] = variances
 
     def _inject(self, dx: list[float]) -> None:
