@@ -17,7 +17,7 @@ lps_driver_node:
     imu_frame_id: imu_link
     i2c_bus: 1                        # /dev/i2c-1 on a Raspberry Pi
     i2c_address: 0x6B                 # LSM9DS1 accel/gyro (0x6A with SDO_AG low)
-    imu_rate_hz: 476.0                # 14.9, 59.5, 119, 238, 476 or 952
+    imu_rate_hz: 476.0                # 14.9, 59.5, 119.0, 238.0, 476.0 or 952.0 (a float: 476 is refused as an integer)
     imu_accel_range_g: 4              # 2, 4, 8 or 16
     imu_gyro_range_dps: 500           # 245, 500 or 2000
     imu_accel_noise_stddev_m_s2: 0.02 # white noise per sample; quantisation of the range is added
