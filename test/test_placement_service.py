@@ -74,6 +74,11 @@ def test_bad_requests_get_a_reason_and_the_node_keeps_serving(placement_node, ro
                      EvaluatePlacement.Request(environment="util_arena", anchors=anchors, pairs="ring",
                                                sample_set="explicit", points=[Point(x=math.nan, y=0.0, z=1.0)]))
     assert not nan_point.success and "points[0] has a non-finite coordinate" in nan_point.message
+    anchors[2].position.z = math.inf
+    inf_anchor = call(ros_probe, EvaluatePlacement, "evaluate_placement",
+                      EvaluatePlacement.Request(environment="util_arena", anchors=anchors, pairs="ring"))
+    assert not inf_anchor.success and f"anchor {anchors[2].id} has a non-finite position" in inf_anchor.message
+    anchors = anchors_of(util_data_dir / "anchors_0426.yaml")
     good = call(ros_probe, EvaluatePlacement, "evaluate_placement",
                 EvaluatePlacement.Request(environment="util_arena", anchors=anchors, pairs="all"))
     assert good.success and math.isfinite(good.mean_rmse)

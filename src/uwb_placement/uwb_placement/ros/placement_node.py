@@ -92,6 +92,10 @@ class PlacementNode(Node):
                                                           anchors=request.anchors), "request.anchors")
             if len(constellation) < MINIMUM_ANCHORS:
                 raise RequestError(f"{len(constellation)} anchors given; at least {MINIMUM_ANCHORS} are needed")
+            not_finite = [i for i, p in zip(constellation.ids, constellation.positions_m, strict=True)
+                          if not np.isfinite(p).all()]
+            if not_finite:
+                raise RequestError(f"anchor {not_finite[0]} has a non-finite position")
             pairs = pair_indices(pairs_for(request.pairs.strip(), constellation.ids), constellation.ids)
             points = self._samples(environment, request.sample_set, request.points)
             sigma_m = request.sigma if request.sigma > 0 else self._parameter("sigma_m")
