@@ -30,7 +30,7 @@ def config():
     return EskfConfig()
 
 
-@pytest.fixture
+@pytest.fixture(scope="session")
 def simulate_with(anchor_positions):
     """simulate_with(config, seed, plan=..., tdoa=...) → SimulatedFlight with that config's IMU noise."""
 
@@ -87,7 +87,7 @@ def feed():
     return run
 
 
-@pytest.fixture
+@pytest.fixture(scope="session")
 def write_project_bag():
     """write_project_bag(path, flight, storage="mcap") → a ROS 2 bag with the project's topics:
     /tdoa (uwb_tdoa_msgs/Tdoa), /imu (SI sensor_msgs/Imu), /truth (PoseStamped).

@@ -2,12 +2,14 @@
 
 import json
 import subprocess
+from types import SimpleNamespace
 
 import numpy as np
 import pytest
 from rosbags.highlevel import AnyReader
 
 from uwb_common.testing import executable_path
+from uwb_eskf.core.config import EskfConfig
 from uwb_eskf.core.simulator import FlightPlan
 from uwb_eskf.output_bag import estimate_typestore
 from uwb_eskf.replay import main
@@ -15,17 +17,29 @@ from uwb_eskf.replay import main
 PLAN = FlightPlan(duration_s=8.0, hold_s=1.0)
 
 
-@pytest.fixture
-def project_bag(tmp_path, simulate, write_project_bag):
-    flight = simulate(21, plan=PLAN)
-    return write_project_bag(tmp_path / "flight", flight), flight
+@pytest.fixture(scope="module")
+def project_bag(tmp_path_factory, simulate_with, write_project_bag):
+    """A simulated flight in a project-profile bag (read-only input to every replay here), and the flight."""
+    flight = simulate_with(EskfConfig(), 21, plan=PLAN)
+    return write_project_bag(tmp_path_factory.mktemp("project_bag") / "flight", flight), flight
 
 
-def run_replay(tmp_path, bag, anchors_path, *extra):
-    output, report = tmp_path / "estimate", tmp_path / "report.json"
+def run_replay(directory, bag, anchors_path, *extra):
+    output, report = directory / "estimate", directory / "report.json"
     status = main([str(bag), "--anchors", str(anchors_path), "--output", str(output), "--report", str(report),
                    "--truth-topic", "/truth", *extra])
     return status, output, report
+
+
+@pytest.fixture(scope="module")
+def replayed(tmp_path_factory, project_bag, config_dir):
+    """One replay of `project_bag` with a plot: what the tests below inspect."""
+    directory = tmp_path_factory.mktemp("replay")
+    bag, flight = project_bag
+    plot = directory / "plot.png"
+    status, output, report = run_replay(directory, bag, config_dir / "anchors" / "util_0426.yaml", "--plot", str(plot))
+    assert status == 0
+    return SimpleNamespace(flight=flight, topics=read_topics(output), report=json.loads(report.read_text()), plot=plot)
 
 
 def read_topics(path):
@@ -36,44 +50,60 @@ def read_topics(path):
         return messages
 
 
-def test_estimate_bag_holds_odometry_with_full_covariance_at_data_time(tmp_path, project_bag, config_dir):
-    bag, flight = project_bag
-    status, output, _ = run_replay(tmp_path, bag, config_dir / "anchors" / "util_0426.yaml")
-    assert status == 0
-    odometry = read_topics(output)["/eskf/odometry"]
-    stamps = np.array([m.header.stamp.sec + m.header.stamp.nanosec * 1e-9 for m in odometry])
-    assert flight.imu[0, 0] <= stamps[0] and stamps[-1] <= flight.imu[-1, 0]
+def test_odometry_is_stamped_with_the_data_time(replayed):
+    stamps = np.array([m.header.stamp.sec + m.header.stamp.nanosec * 1e-9 for m in replayed.topics["/eskf/odometry"]])
+    assert replayed.flight.imu[0, 0] <= stamps[0] and stamps[-1] <= replayed.flight.imu[-1, 0]
     assert np.all(np.diff(stamps) > 0)
-    covariance = odometry[-1].pose.covariance.reshape(6, 6)
+
+
+def test_odometry_pose_covariance_is_symmetric_positive_definite(replayed):
+    covariance = replayed.topics["/eskf/odometry"][-1].pose.covariance.reshape(6, 6)
     assert np.allclose(covariance, covariance.T) and np.all(np.linalg.eigvalsh(covariance) > 0)
-    assert odometry[-1].header.frame_id == "map" and odometry[-1].child_frame_id == "base_link"
-    position = odometry[-1].pose.pose.position
-    assert np.linalg.norm([position.x, position.y, position.z] - flight.truth_position_m[-1]) < 0.3
 
 
-def test_estimate_bag_holds_every_tdoa_update_for_audit(tmp_path, project_bag, config_dir):
-    bag, _ = project_bag
-    _, output, report_path = run_replay(tmp_path, bag, config_dir / "anchors" / "util_0426.yaml")
-    report = json.loads(report_path.read_text())
-    innovations = read_topics(output)["/eskf/innovations"]
+def test_odometry_frames_are_the_anchors_frame_and_base_link(replayed):
+    odometry = replayed.topics["/eskf/odometry"][-1]
+    assert odometry.header.frame_id == "map" and odometry.child_frame_id == "base_link"
+
+
+def test_odometry_ends_near_the_truth(replayed):
+    position = replayed.topics["/eskf/odometry"][-1].pose.pose.position
+    assert np.linalg.norm([position.x, position.y, position.z] - replayed.flight.truth_position_m[-1]) < 0.3
+
+
+def test_estimate_bag_holds_every_tdoa_update_for_audit(replayed):
+    innovations, report = replayed.topics["/eskf/innovations"], replayed.report
     assert len(innovations) == report["n_tdoa_accepted"] + report["n_tdoa_rejected"]
     assert sum(not m.accepted for m in innovations) == report["n_tdoa_rejected"]
+
+
+def test_innovation_messages_carry_the_mahalanobis_distance(replayed):
     assert all(m.mahalanobis_distance == pytest.approx(abs(m.innovation) / m.innovation_variance ** 0.5)
-               for m in innovations[:50])
+               for m in replayed.topics["/eskf/innovations"][:50])
 
 
-def test_report_holds_counts_timing_and_accuracy(tmp_path, project_bag, config_dir):
-    bag, flight = project_bag
-    _, _, report_path = run_replay(tmp_path, bag, config_dir / "anchors" / "util_0426.yaml")
-    report = json.loads(report_path.read_text())
+def test_report_counts_every_input_and_every_pair_update(replayed):
+    report = replayed.report
     assert report["estimate_topic"] == "/eskf/odometry"
-    assert (report["n_imu"], report["n_tdoa"]) == (len(flight.imu), len(flight.tdoa))
+    assert (report["n_imu"], report["n_tdoa"]) == (len(replayed.flight.imu), len(replayed.flight.tdoa))
     assert sum(pair["accepted"] + pair["rejected"] for pair in report["pairs"].values()) == (
         report["n_tdoa_accepted"] + report["n_tdoa_rejected"])
+
+
+def test_report_holds_wall_time_and_realtime_factor(replayed):
+    # An 8 s flight replays in ≈0.1 s: a factor below 1 would mean it is inverted, not a slow machine.
+    assert replayed.report["wall_time_s"] > 0 and replayed.report["realtime_factor"] > 1
+
+
+def test_report_scores_the_estimate_against_the_truth_topic(replayed):
+    report = replayed.report
     assert report["recovery_events"] == []
-    assert report["wall_time_s"] > 0 and report["realtime_factor"] > 1
     assert report["rmse_motion_m"] < 0.15 and report["diverged"] is False
     assert set(report["position_nees"]) >= {"mean", "median", "fraction_within_95"}
+
+
+def test_plot_is_written(replayed):
+    assert replayed.plot.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
 
 
 def test_anchors_absent_from_the_anchors_file_are_counted_and_skipped(tmp_path, project_bag, anchors):
@@ -87,13 +117,6 @@ def test_anchors_absent_from_the_anchors_file_are_counted_and_skipped(tmp_path, 
     assert status == 0
     assert report["skipped"]["tdoa_unknown_anchor"]["7"] > 0
     assert report["rmse_motion_m"] < 0.2
-
-
-def test_plot_is_written(tmp_path, project_bag, config_dir):
-    bag, _ = project_bag
-    plot = tmp_path / "plot.png"
-    run_replay(tmp_path, bag, config_dir / "anchors" / "util_0426.yaml", "--plot", str(plot))
-    assert plot.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
 
 
 def test_missing_topics_exit_with_a_message_listing_the_bag(tmp_path, project_bag, config_dir, capsys):
