@@ -59,11 +59,8 @@ def test_tdoa2_pairs_follow_the_tdma_ring(make_world):
 
 def test_no_measurement_until_each_anchor_clock_is_reliable(make_world):
     engine, results = run_engine(make_world("tdoa2", seed=1), 0.06)  # three to four packets per anchor
-    first_per_sender = {}
-    for measurement, reception in results:
-        first_per_sender.setdefault(measurement.sender_id, reception.time_s)
     assert engine.rejections["clock correction not reliable yet"] == 16  # two packets from each of 8 anchors
-    assert set(first_per_sender) == set(range(8))
+    assert {measurement.sender_id for measurement, _ in results} == set(range(8))
 
 
 def test_reference_older_than_a_32_bit_wrap_is_rejected():
