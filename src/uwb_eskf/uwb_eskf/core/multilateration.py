@@ -51,8 +51,7 @@ def multilaterate(anchor_a_m: np.ndarray, anchor_b_m: np.ndarray, distance_diff_
 
     best = None
     for offset in _START_OFFSETS:
-        start = np.clip(centre + offset * half, low + 1e-6, high - 1e-6)
-        solution = least_squares(residuals, start, jac=jacobian, bounds=(low, high), loss="soft_l1",
+        solution = least_squares(residuals, centre + offset * half, jac=jacobian, bounds=(low, high), loss="soft_l1",
                                  f_scale=inlier_threshold_m, method="trf", max_nfev=50)
         if best is None or solution.cost < best.cost:
             best = solution
@@ -74,13 +73,22 @@ def _residual_jacobian(position, anchor_a_m, anchor_b_m) -> np.ndarray:
 
 
 def _fix_covariance(jacobian: np.ndarray, noise_std_m: float) -> np.ndarray:
+    """(JᵀJ)⁻¹σ² of the inliers; when they leave a direction unobserved (too few, or a
+    near-singular geometry), a covariance that says "position unknown" instead of a huge
+    or negative one from inverting noise."""
     information = jacobian.T @ jacobian
-    if jacobian.shape[0] < 3 or np.linalg.cond(information) > 1e8:
-        return np.eye(3) * 1e2
+    if jacobian.shape[0] < 3 or np.linalg.cond(information) > _MAX_CONDITION_NUMBER:
+        return np.eye(3) * _UNOBSERVED_STD_M ** 2
     return np.linalg.inv(information) * noise_std_m * noise_std_m
 
 
-# Centre, and halfway towards each side of the box at mid-height and up high.
+_MAX_CONDITION_NUMBER = 1e8
+_UNOBSERVED_STD_M = 10.0  # larger than any room the anchors span
+
+
+# Starts, in half-sizes of the box from its centre: the centre, and halfway towards each of
+# its four vertical edges a quarter of the way up (all strictly inside the bounds, as
+# least_squares requires).
 _START_OFFSETS = np.array([
     [0.0, 0.0, 0.0], [0.5, 0.5, -0.5], [-0.5, 0.5, -0.5], [0.5, -0.5, -0.5], [-0.5, -0.5, -0.5],
 ])
