@@ -2,8 +2,9 @@
 
 import numpy as np
 import pytest
+from scipy.stats import chi2
 
-from uwb_eskf.core.metrics import evaluate, motion_span_s
+from uwb_eskf.core.metrics import CHI2_3DOF_95, evaluate, motion_span_s
 
 
 def truth_rows():
@@ -53,3 +54,8 @@ def test_errors_outside_the_motion_span_count_only_in_the_whole_flight_rmse():
     report = evaluate(time_s, estimate, np.tile(np.eye(3), (len(time_s), 1, 1)), truth)
     assert report["rmse_motion_m"] == pytest.approx(0.0)
     assert report["rmse_m"] > 0.5
+
+
+def test_nees_bound_is_the_95_percent_quantile_of_chi2_with_3_dof():
+    # A literal in metrics (importing scipy.stats would add ≈0.5 s to every replay start).
+    assert chi2.ppf(0.95, 3) == pytest.approx(CHI2_3DOF_95, rel=1e-12)

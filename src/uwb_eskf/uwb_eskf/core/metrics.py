@@ -4,7 +4,8 @@ from __future__ import annotations
 
 import numpy as np
 
-# 95% quantile of χ²(3): a consistent 3-dof position error is below it 95% of the time.
+# 95% quantile of χ²(3): a consistent 3-dof position error is below it 95% of the time
+# (scipy.stats.chi2.ppf(0.95, 3); scipy.stats is not imported for one number, ≈0.5 s).
 CHI2_3DOF_95 = 7.814727903251178
 
 
