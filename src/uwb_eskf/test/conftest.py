@@ -9,6 +9,7 @@ from rosbags.typesys import get_types_from_msg
 
 from uwb_common.core.anchors import load_anchors
 from uwb_eskf.core.config import EskfConfig
+from uwb_eskf.core.estimator import Phase, stamp_order
 from uwb_eskf.core.simulator import FlightPlan, TdoaSpec, simulate_flight
 from uwb_eskf.output_bag import estimate_typestore, uwb_tdoa_msgs_definition
 
@@ -71,13 +72,12 @@ def feed():
 
     def run(estimator, flight):
         imu, tdoa = flight.imu, flight.tdoa
-        stamps = np.concatenate([imu[:, 0], tdoa[:, 0]])
         positions = np.full((len(imu), 3), np.nan)
-        for index in np.argsort(stamps, kind="stable").tolist():
+        for index in stamp_order(imu[:, 0], tdoa[:, 0]):
             if index < len(imu):
                 row = imu[index]
                 estimator.process_imu(row[0], tuple(row[1:4]), tuple(row[4:7]))
-                if estimator.phase.value == "tracking":
+                if estimator.phase is Phase.TRACKING:
                     positions[index] = estimator.filter.position_m
             else:
                 t, a, b, d, v = tdoa[index - len(imu)]

@@ -28,7 +28,7 @@ from uwb_common.core.yaml_files import read_yaml_file
 from uwb_common.ros.paths import resolve_path
 from uwb_eskf.bag_io import UTIL_LAYOUT, BagError, Flight, project_layout, read_flight
 from uwb_eskf.core.config import PARAMS_FILE_NODE, EskfConfig
-from uwb_eskf.core.estimator import Phase, UwbImuEstimator
+from uwb_eskf.core.estimator import Phase, UwbImuEstimator, stamp_order
 from uwb_eskf.core.metrics import evaluate
 from uwb_eskf.output_bag import write_estimate_bag
 
@@ -61,9 +61,7 @@ def load_config(path: pathlib.Path) -> EskfConfig:
 def run_estimator(flight: Flight, estimator: UwbImuEstimator, output_rate_hz: float) -> Trajectory:
     """Feed IMU and TDOA in stamp order; sample the estimate at `output_rate_hz`."""
     imu, tdoa = flight.imu, flight.tdoa
-    stamps = np.concatenate([imu[:, 0], tdoa[:, 0]])
-    # Stable sort: at equal stamps the IMU sample (listed first) propagates before the update.
-    order = np.argsort(stamps, kind="stable").tolist()
+    order = stamp_order(imu[:, 0], tdoa[:, 0])
     n_imu = len(imu)
     imu_rows, tdoa_rows = imu.tolist(), tdoa.tolist()
     period_s = 1.0 / output_rate_hz

@@ -95,6 +95,13 @@ class Counters:
     pair_rejected: Counter = field(default_factory=Counter)
 
 
+def stamp_order(imu_stamps_s: np.ndarray, tdoa_stamps_s: np.ndarray) -> list[int]:
+    """The order to feed a recording in: k < len(imu) is IMU row k, otherwise TDOA row
+    k − len(imu). At equal stamps the IMU sample comes first (stable sort), so it propagates
+    before the update."""
+    return np.argsort(np.concatenate([imu_stamps_s, tdoa_stamps_s]), kind="stable").tolist()
+
+
 class UwbImuEstimator:
     def __init__(self, config: EskfConfig, anchors: AnchorConstellation) -> None:
         self.config = config
