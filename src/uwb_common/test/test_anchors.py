@@ -106,3 +106,13 @@ def test_shipped_util_constellation_matches_the_dataset_survey(util_anchors, uti
     shipped, surveyed = load_anchors(util_anchors), load_anchors(util_data_dir / "anchors_0426.yaml")
     assert shipped.ids == surveyed.ids
     np.testing.assert_array_equal(shipped.positions_m, surveyed.positions_m)
+
+
+def test_constellation_with_a_repeated_id_names_it():
+    with pytest.raises(ValueError, match=r"request\.anchors: anchor id\(s\) 3 given more than once"):
+        AnchorConstellation("map", (3, 1, 3), np.zeros((3, 3)), source="request.anchors")
+
+
+def test_constellation_with_fewer_positions_than_ids_is_refused():
+    with pytest.raises(ValueError, match="3 anchor ids for 2 positions"):
+        AnchorConstellation("map", (0, 1, 2), np.zeros((2, 3)))

@@ -49,8 +49,11 @@ class AnchorConstellation:
         object.__setattr__(self, "positions_m", positions)
         object.__setattr__(self, "ids", tuple(int(i) for i in self.ids))
         object.__setattr__(self, "_index", {anchor_id: k for k, anchor_id in enumerate(self.ids)})
-        if len(self._index) != len(self.ids) or len(self.ids) != len(positions):
-            raise ValueError("anchor ids must be unique and match the positions one to one")
+        if len(self.ids) != len(positions):
+            raise ValueError(f"{self.source}: {len(self.ids)} anchor ids for {len(positions)} positions")
+        if len(self._index) != len(self.ids):
+            repeated = sorted({anchor_id for anchor_id in self.ids if self.ids.count(anchor_id) > 1})
+            raise ValueError(f"{self.source}: anchor id(s) {', '.join(map(str, repeated))} given more than once")
 
     def __len__(self) -> int:
         return len(self.ids)
