@@ -12,6 +12,7 @@ update with its innovation and gate decision on `/eskf/innovations`.
 from __future__ import annotations
 
 import argparse
+import contextlib
 import gc
 import json
 import math
@@ -26,7 +27,7 @@ from uwb_common.core.anchors import AnchorConstellation, load_anchors
 from uwb_common.core.errors import ConfigurationError
 from uwb_common.core.yaml_files import read_yaml_file
 from uwb_common.ros.paths import resolve_path
-from uwb_eskf.bag_io import UTIL_LAYOUT, BagError, Flight, project_layout, read_flight
+from uwb_eskf.bag_io import UTIL_LAYOUT, BagError, Flight, TopicLayout, project_layout, read_flight
 from uwb_eskf.core.config import PARAMS_FILE_NODE, EskfConfig
 from uwb_eskf.core.estimator import Phase, UwbImuEstimator, stamp_order
 from uwb_eskf.core.metrics import evaluate
@@ -148,36 +149,37 @@ def _duration_s(flight: Flight) -> float:
     return float(finite.max() - finite.min()) if finite.size else 0.0
 
 
-def replay(bags: list[pathlib.Path], anchors: AnchorConstellation, config: EskfConfig, layout,
+def replay(bags: list[pathlib.Path], anchors: AnchorConstellation, config: EskfConfig, layout: TopicLayout,
            output: pathlib.Path | None, output_rate_hz: float, child_frame_id: str) -> tuple[dict, Trajectory, Flight]:
-    """Read, estimate, and write the output bag; the report's wall time covers all three.
+    """Read, estimate, and write the output bag; the report's wall time covers all three."""
+    with _cyclic_gc_paused():
+        stage_ends_s = [time.perf_counter()]
+        flight = read_flight(bags, layout)
+        stage_ends_s.append(time.perf_counter())
+        estimator = UwbImuEstimator(config, anchors)
+        trajectory = run_estimator(flight, estimator, output_rate_hz)
+        stage_ends_s.append(time.perf_counter())
+        if output is not None:
+            write_estimate_bag(output, trajectory, estimator.innovations, anchors.frame_id, child_frame_id,
+                               ESTIMATE_TOPIC, INNOVATION_TOPIC)
+        stage_ends_s.append(time.perf_counter())
+    stage_times_s = {stage: float(duration_s)
+                     for stage, duration_s in zip(("read", "estimate", "write"), np.diff(stage_ends_s), strict=True)}
+    return build_report(flight, estimator, trajectory, stage_times_s), trajectory, flight
 
-    The cyclic garbage collector is paused meanwhile: the replay builds a few hundred
-    thousand small containers that all live until the end, and the collector would scan
-    them again and again (≈ a third of the wall time) without ever freeing one.
-    """
+
+@contextlib.contextmanager
+def _cyclic_gc_paused():
+    """The replay builds a few hundred thousand small containers that all live until the
+    end; the cyclic collector would scan them again and again (≈ a third of the wall time)
+    without ever freeing one."""
     collecting = gc.isenabled()
     gc.disable()
     try:
-        return _replay(bags, anchors, config, layout, output, output_rate_hz, child_frame_id)
+        yield
     finally:
         if collecting:
             gc.enable()
-
-
-def _replay(bags, anchors, config, layout, output, output_rate_hz, child_frame_id):
-    times = {}
-    start = time.perf_counter()
-    flight = read_flight(bags, layout)
-    times["read"] = time.perf_counter() - start
-    estimator = UwbImuEstimator(config, anchors)
-    trajectory = run_estimator(flight, estimator, output_rate_hz)
-    times["estimate"] = time.perf_counter() - start - times["read"]
-    if output is not None:
-        write_estimate_bag(output, trajectory, estimator.innovations, anchors.frame_id, child_frame_id,
-                           ESTIMATE_TOPIC, INNOVATION_TOPIC)
-    times["write"] = time.perf_counter() - start - times["read"] - times["estimate"]
-    return build_report(flight, estimator, trajectory, times), trajectory, flight
 
 
 def parse_arguments(argv: list[str] | None) -> argparse.Namespace:
