@@ -33,8 +33,8 @@ def test_roll_and_pitch_come_from_gravity_and_yaw_from_the_parameter(config, anc
     estimator = UwbImuEstimator(config, anchors)
     feed(estimator, dataclasses.replace(flight, imu=flight.imu[still], tdoa=flight.tdoa[flight.tdoa[:, 0] < 2.9]))
     assert estimator.phase is Phase.TRACKING
-    yaw_rad, _, roll_rad = Rotation.from_quat(estimator.filter.quaternion, scalar_first=True).as_euler("ZYX")
-    assert roll_rad == pytest.approx(roll, abs=0.01)
+    yaw_rad, pitch_rad, roll_rad = Rotation.from_quat(estimator.filter.quaternion, scalar_first=True).as_euler("ZYX")
+    assert (roll_rad, pitch_rad) == pytest.approx((roll, 0.0), abs=0.01)
     assert yaw_rad == pytest.approx(0.4, abs=0.01)
 
 
