@@ -2,6 +2,8 @@
 
 import math
 
+import pytest
+
 from uwb_eskf.core.noise import TdoaNoiseModel
 
 RING = [(0, 1), (1, 2)]
@@ -27,9 +29,9 @@ def test_positive_message_variance_wins_over_everything():
     assert model().variance_m2(1, 2, 0.5) == 0.5
 
 
-def test_zero_or_invalid_message_variance_means_use_the_configured_one():
-    assert math.isclose(model().variance_m2(0, 1, 0.0), 0.01)
-    assert math.isclose(model().variance_m2(0, 1, math.inf), 0.01)
+@pytest.mark.parametrize("message_variance_m2", [0.0, -0.5, math.inf, math.nan])
+def test_zero_or_invalid_message_variance_means_use_the_configured_one(message_variance_m2):
+    assert math.isclose(model().variance_m2(0, 1, message_variance_m2), 0.01)
 
 
 def test_without_a_nominal_set_every_pair_gets_the_default():
