@@ -72,3 +72,9 @@ def test_out_of_range_start_up_value_raises_configuration_error(make_node):
     node = make_node([Parameter("depth", value=0)])
     with pytest.raises(ConfigurationError, match="parameter 'depth'"):
         declare_parameters(node, SPECS)
+
+
+def test_start_up_value_of_the_wrong_type_raises_configuration_error(make_node):
+    node = make_node([Parameter("rate_hz", value=476)])  # an integer where a float is declared
+    with pytest.raises(ConfigurationError, match="parameter 'rate_hz'"):
+        declare_parameters(node, SPECS)

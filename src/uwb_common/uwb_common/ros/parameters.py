@@ -14,7 +14,7 @@ from dataclasses import dataclass
 from typing import Any
 
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor, SetParametersResult
-from rclpy.exceptions import InvalidParameterValueException
+from rclpy.exceptions import InvalidParameterTypeException, InvalidParameterValueException
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 
@@ -55,7 +55,7 @@ def declare_parameters(node: Node, specs: Iterable[ParameterSpec]) -> dict[str, 
     for spec in by_name.values():
         try:
             parameter = node.declare_parameter(spec.name, spec.default, spec.descriptor())
-        except InvalidParameterValueException as error:
+        except (InvalidParameterTypeException, InvalidParameterValueException) as error:
             raise ConfigurationError(f"parameter '{spec.name}': {error}") from None
         reason = _check(spec, parameter.value)
         if reason is not None:
