@@ -89,29 +89,46 @@ def test_propagated_covariance_matches_the_linearised_transition():
     assert np.allclose(filt.covariance, transition @ before @ transition.T + np.diag(noise), atol=1e-12)
 
 
-@pytest.mark.parametrize("quaternion", [(1.0, 0.0, 0.0, 0.0), attitude(0.3, -0.4, 1.1)])
-def test_tdoa_jacobian_matches_finite_differences_including_the_lever_arm(quaternion):
-    filt = make_filter(quaternion, variance=1e-12)
-    # With a tiny prior the gain is ≈ 0: read H off P Hᵀ for a unit covariance instead.
-    filt.covariance = np.eye(15)
-    outcome = filt.update_tdoa(ANCHOR_A, ANCHOR_B, 0.0, 1e12, rejection_threshold=1e9)
-    jacobian_norm_squared = outcome.innovation_variance_m2 - 1e12
-    step = 1e-6
-    numeric = []
+def numeric_tdoa_jacobian(position, quaternion, step=1e-6):
+    """∂d/∂δp and ∂d/∂δθ (local) by central differences."""
+    jacobian = []
     for axis in range(3):
         delta = np.zeros(3)
         delta[axis] = step
-        numeric.append((predicted_tdoa(np.array(filt.position_m) + delta, quaternion)
-                        - predicted_tdoa(np.array(filt.position_m) - delta, quaternion)) / (2 * step))
+        jacobian.append((predicted_tdoa(position + delta, quaternion) - predicted_tdoa(position - delta, quaternion))
+                        / (2 * step))
     for axis in range(3):
         delta = np.zeros(3)
         delta[axis] = step
         plus = quaternion_multiply(quaternion, rotation_vector_to_quaternion(*delta))
         minus = quaternion_multiply(quaternion, rotation_vector_to_quaternion(*-delta))
-        numeric.append((predicted_tdoa(filt.position_m, plus) - predicted_tdoa(filt.position_m, minus)) / (2 * step))
-    assert jacobian_norm_squared == pytest.approx(float(np.dot(numeric, numeric)), rel=1e-4)
-    attitude_part = np.dot(numeric[3:], numeric[3:])
-    assert attitude_part > 1e-5  # the lever arm makes attitude observable at all
+        jacobian.append((predicted_tdoa(position, plus) - predicted_tdoa(position, minus)) / (2 * step))
+    return np.array(jacobian)
+
+
+def filter_tdoa_jacobian(filt):
+    """H (position and attitude parts) as the filter applies it: with P = I the injected
+    correction is Hᵀ r / S."""
+    position, quaternion = np.array(filt.position_m), filt.quaternion
+    filt.covariance = np.eye(15)
+    measured = predicted_tdoa(position, quaternion) + 1e-3
+    outcome = filt.update_tdoa(ANCHOR_A, ANCHOR_B, measured, 1.0, rejection_threshold=1e9)
+    scale = outcome.innovation_variance_m2 / outcome.innovation_m
+    rotation = Rotation.from_quat(quaternion, scalar_first=True).inv() * Rotation.from_quat(filt.quaternion,
+                                                                                            scalar_first=True)
+    return np.concatenate([(np.array(filt.position_m) - position) * scale, rotation.as_rotvec() * scale])
+
+
+@pytest.mark.parametrize("quaternion", [(1.0, 0.0, 0.0, 0.0), attitude(0.3, -0.4, 1.1)])
+def test_tdoa_jacobian_matches_finite_differences_including_the_lever_arm(quaternion):
+    filt = make_filter(quaternion)
+    expected = numeric_tdoa_jacobian(np.array(filt.position_m), quaternion)
+    assert np.allclose(filter_tdoa_jacobian(filt), expected, rtol=1e-6, atol=1e-7)
+
+
+def test_lever_arm_makes_the_attitude_observable():
+    filt = make_filter(attitude(0.3, -0.4, 1.1))
+    assert np.linalg.norm(numeric_tdoa_jacobian(np.array(filt.position_m), filt.quaternion)[3:]) > 3e-3
 
 
 def test_update_moves_the_prediction_towards_the_measurement():
