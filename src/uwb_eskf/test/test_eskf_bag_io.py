@@ -48,6 +48,12 @@ def test_missing_bag_is_named(tmp_path):
         read_flight([tmp_path / "absent.bag"], UTIL_LAYOUT)
 
 
+def test_directory_that_is_not_a_bag_is_named(tmp_path):
+    (tmp_path / "not_a_bag").mkdir()
+    with pytest.raises(BagError, match=r"cannot read .*not_a_bag"):
+        read_flight([tmp_path / "not_a_bag"], UTIL_LAYOUT)
+
+
 def test_missing_topic_error_lists_what_the_bag_holds(tmp_path, simulate, write_project_bag):
     bag = write_project_bag(tmp_path / "bag", simulate(0, plan=SHORT))
     expected = r"missing topic\(s\) /imu_data, /tdoa_data; the bag holds: /imu \(sensor_msgs/msg/Imu\)"

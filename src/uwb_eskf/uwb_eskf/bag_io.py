@@ -91,7 +91,7 @@ def read_flight(paths: Sequence[str | pathlib.Path], layout: TopicLayout) -> Fli
     try:
         with AnyReader(paths, default_typestore=get_typestore(Stores.ROS2_JAZZY)) as reader:
             return _read(reader, layout, ", ".join(map(str, paths)))
-    except AnyReaderError as error:
+    except (AnyReaderError, OSError) as error:  # OSError: e.g. a directory without a ROS 2 bag's metadata
         raise BagError(f"cannot read {', '.join(map(str, paths))}: {error}") from None
 
 
