@@ -133,6 +133,13 @@ def test_existing_output_is_not_overwritten(tmp_path, project_bag, config_dir, c
     assert status == 2 and "exists" in capsys.readouterr().err
 
 
+def test_unwritable_report_exits_with_a_message_naming_it(tmp_path, project_bag, config_dir, capsys):
+    bag, _ = project_bag
+    (tmp_path / "report.json").mkdir()
+    status, _, _ = run_replay(tmp_path, bag, config_dir / "anchors" / "util_0426.yaml")
+    assert status == 2 and "cannot write" in capsys.readouterr().err
+
+
 def test_installed_replay_localises_a_real_flight(tmp_path, util_data_dir, config_dir):
     report = tmp_path / "report.json"
     completed = subprocess.run(

@@ -223,13 +223,18 @@ def main(argv: list[str] | None = None) -> int:
     except (ConfigurationError, BagError) as error:
         print(f"replay: {error}", file=sys.stderr)
         return 2
-    arguments.report.parent.mkdir(parents=True, exist_ok=True)
-    arguments.report.write_text(json.dumps(report, indent=2) + "\n")
-    if arguments.plot is not None:
-        from uwb_eskf.plot import plot_replay
+    try:
+        arguments.report.parent.mkdir(parents=True, exist_ok=True)
+        arguments.report.write_text(json.dumps(report, indent=2) + "\n")
+        if arguments.plot is not None:
+            from uwb_eskf.plot import plot_replay  # matplotlib is imported only when a plot is asked for
 
-        plot_replay(arguments.plot, trajectory.time_s, trajectory.state[:, :3], trajectory.covariance[:, :3, :3],
-                    flight.truth, anchors)
+            plot_replay(arguments.plot, trajectory.time_s, trajectory.state[:, :3],
+                        trajectory.covariance[:, :3, :3], flight.truth, anchors)
+    except OSError as error:
+        print(f"replay: cannot write {error.filename}: {error.strerror} (the estimate bag is written: "
+              f"{arguments.output})", file=sys.stderr)
+        return 2
     _print_summary(report)
     return 0
 
