@@ -11,7 +11,7 @@ from uwb_common.core.anchors import load_anchors
 from uwb_eskf.core.config import EskfConfig
 from uwb_eskf.core.estimator import Phase, stamp_order
 from uwb_eskf.core.simulator import FlightPlan, TdoaSpec, simulate_flight
-from uwb_eskf.output_bag import estimate_typestore, uwb_tdoa_msgs_definition
+from uwb_eskf.output_bag import estimate_typestore, stamped_header, uwb_tdoa_msgs_definition
 
 IMU_TYPE, TDOA_TYPE, POSE_TYPE = "sensor_msgs/msg/Imu", "uwb_tdoa_msgs/msg/Tdoa", "geometry_msgs/msg/PoseStamped"
 
@@ -99,14 +99,12 @@ def write_project_bag():
         typestore = estimate_typestore()
         typestore.register(get_types_from_msg(tdoa_definition or uwb_tdoa_msgs_definition("Tdoa"), TDOA_TYPE))
         types = typestore.types
-        header, stamp = types["std_msgs/msg/Header"], types["builtin_interfaces/msg/Time"]
         vector, quaternion = types["geometry_msgs/msg/Vector3"], types["geometry_msgs/msg/Quaternion"]
         point, pose = types["geometry_msgs/msg/Point"], types["geometry_msgs/msg/Pose"]
         imu_type, tdoa_type, pose_type = types[IMU_TYPE], types[TDOA_TYPE], types[POSE_TYPE]
 
         def make_header(t):
-            seconds = int(t)
-            return header(stamp=stamp(sec=seconds, nanosec=round((t - seconds) * 1e9)), frame_id="map")
+            return stamped_header(types, t, "map")
 
         zeros = np.zeros(9)
         records = [(t, "/imu", imu_type(

@@ -51,6 +51,14 @@ def write_estimate_bag(path: pathlib.Path, trajectory, innovations: Sequence[Inn
             writer.write(connections[msgtype], round(time_s * 1e9), typestore.serialize_cdr(message, msgtype))
 
 
+def stamped_header(types, time_s: float, frame_id: str):
+    """A std_msgs/Header (rosbags message of `types`) stamped `time_s` seconds."""
+    seconds = math.floor(time_s)
+    nanoseconds = min(round((time_s - seconds) * 1e9), 999_999_999)
+    stamp = types["builtin_interfaces/msg/Time"](sec=seconds, nanosec=nanoseconds)
+    return types["std_msgs/msg/Header"](stamp=stamp, frame_id=frame_id)
+
+
 class _MessageBuilder:
     """rosbags message objects of the output topics."""
 
@@ -59,10 +67,7 @@ class _MessageBuilder:
         self._frame_id, self._child_frame_id = frame_id, child_frame_id
 
     def _header(self, time_s: float):
-        seconds = math.floor(time_s)
-        nanoseconds = min(round((time_s - seconds) * 1e9), 999_999_999)
-        stamp = self._types["builtin_interfaces/msg/Time"](sec=seconds, nanosec=nanoseconds)
-        return self._types["std_msgs/msg/Header"](stamp=stamp, frame_id=self._frame_id)
+        return stamped_header(self._types, time_s, self._frame_id)
 
     def innovation(self, innovation: Innovation):
         distance = abs(innovation.innovation_m) / math.sqrt(innovation.innovation_variance_m2)
