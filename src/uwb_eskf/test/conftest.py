@@ -14,6 +14,7 @@ from uwb_eskf.core.simulator import FlightPlan, TdoaSpec, simulate_flight
 from uwb_eskf.output_bag import estimate_typestore, stamped_header, uwb_tdoa_msgs_definition
 
 IMU_TYPE, TDOA_TYPE, POSE_TYPE = "sensor_msgs/msg/Imu", "uwb_tdoa_msgs/msg/Tdoa", "geometry_msgs/msg/PoseStamped"
+POSE_WITH_COVARIANCE_TYPE = "geometry_msgs/msg/PoseWithCovarianceStamped"
 
 
 @pytest.fixture(scope="session")
@@ -90,18 +91,19 @@ def feed():
 @pytest.fixture(scope="session")
 def write_project_bag():
     """write_project_bag(path, flight, storage="mcap") → a ROS 2 bag with the project's topics:
-    /tdoa (uwb_tdoa_msgs/Tdoa), /imu (SI sensor_msgs/Imu), /truth (PoseStamped).
+    /tdoa (uwb_tdoa_msgs/Tdoa), /imu (SI sensor_msgs/Imu), /truth (PoseStamped, or
+    `truth_type`).
 
     `tdoa_definition` replaces the Tdoa definition (same type name, other fields) to test
     that the reader goes by the bag's own definitions."""
 
-    def write(path, flight, storage: str = "mcap", tdoa_definition: str | None = None):
+    def write(path, flight, storage: str = "mcap", tdoa_definition: str | None = None, truth_type: str = POSE_TYPE):
         typestore = estimate_typestore()
         typestore.register(get_types_from_msg(tdoa_definition or uwb_tdoa_msgs_definition("Tdoa"), TDOA_TYPE))
         types = typestore.types
         vector, quaternion = types["geometry_msgs/msg/Vector3"], types["geometry_msgs/msg/Quaternion"]
         point, pose = types["geometry_msgs/msg/Point"], types["geometry_msgs/msg/Pose"]
-        imu_type, tdoa_type, pose_type = types[IMU_TYPE], types[TDOA_TYPE], types[POSE_TYPE]
+        imu_type, tdoa_type = types[IMU_TYPE], types[TDOA_TYPE]
 
         def make_header(t):
             return stamped_header(types, t, "map")
@@ -120,14 +122,16 @@ def write_project_bag():
         for k in range(0, len(flight.truth_time_s), 4):
             t = float(flight.truth_time_s[k])
             (x, y, z), (w, qx, qy, qz) = flight.truth_position_m[k], flight.truth_quaternion[k]
-            records.append((t, "/truth", pose_type(header=make_header(t), pose=pose(
-                position=point(x=x, y=y, z=z), orientation=quaternion(x=qx, y=qy, z=qz, w=w))), POSE_TYPE))
+            truth_pose = pose(position=point(x=x, y=y, z=z), orientation=quaternion(x=qx, y=qy, z=qz, w=w))
+            if truth_type == POSE_WITH_COVARIANCE_TYPE:
+                truth_pose = types["geometry_msgs/msg/PoseWithCovariance"](pose=truth_pose, covariance=np.zeros(36))
+            records.append((t, "/truth", types[truth_type](header=make_header(t), pose=truth_pose), truth_type))
         records.sort(key=lambda record: record[0])
         plugin = StoragePlugin.MCAP if storage == "mcap" else StoragePlugin.SQLITE3
         with Writer(path, version=9, storage_plugin=plugin) as writer:
             connections = {topic: writer.add_connection(topic, msgtype, typestore=typestore)
                            for topic, msgtype in (("/imu", IMU_TYPE), ("/tdoa", TDOA_TYPE),
-                                                  ("/truth", POSE_TYPE))}
+                                                  ("/truth", truth_type))}
             for t, topic, message, msgtype in records:
                 writer.write(connections[topic], round(t * 1e9), typestore.serialize_cdr(message, msgtype))
         return path

@@ -23,6 +23,12 @@ def test_project_bag_reads_back_what_was_written(tmp_path, simulate, write_proje
     assert np.allclose(read.truth[:, 1:], flight.truth_position_m[::4], atol=1e-12)
 
 
+def test_truth_with_covariance_reads_the_same_positions(tmp_path, simulate, write_project_bag):
+    flight = simulate(0, plan=SHORT)
+    bag = write_project_bag(tmp_path / "bag", flight, truth_type="geometry_msgs/msg/PoseWithCovarianceStamped")
+    assert np.allclose(read_flight([bag], LAYOUT).truth[:, 1:], flight.truth_position_m[::4], atol=1e-12)
+
+
 def test_util_bag_is_converted_to_si_units(util_data_dir):
     flight = read_flight([util_data_dir / "0426-traj1.bag"], UTIL_LAYOUT)
     assert (len(flight.imu), len(flight.tdoa), len(flight.truth)) == (54964, 15735, 15567)
