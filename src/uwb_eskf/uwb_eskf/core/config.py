@@ -78,22 +78,22 @@ class EskfConfig:
     recovery_std_m: float = 1.0
 
     def __post_init__(self) -> None:
+        for f in dataclasses.fields(self):
+            if isinstance(f.default, tuple) and isinstance(getattr(self, f.name), list):
+                object.__setattr__(self, f.name, tuple(getattr(self, f.name)))  # YAML gives lists
         _validate(self)
 
     @classmethod
     def from_parameters(cls, parameters: Mapping[str, object], source: str = "parameters") -> EskfConfig:
+        """The config of a `ros__parameters` mapping; errors start with `source` (the file)."""
         if not isinstance(parameters, Mapping):
             raise ConfigurationError(f"{source}: expected a mapping of parameter names to values")
-        known = {f.name: f for f in dataclasses.fields(cls)}
+        known = sorted(f.name for f in dataclasses.fields(cls))
         unknown = sorted(set(parameters) - set(known))
         if unknown:
-            raise ConfigurationError(f"{source}: unknown parameter(s) {unknown}; known: {sorted(known)}")
-        values = {}
-        for name, value in parameters.items():
-            is_list = isinstance(value, Sequence) and not isinstance(value, str)
-            values[name] = tuple(value) if isinstance(known[name].default, tuple) and is_list else value
+            raise ConfigurationError(f"{source}: unknown parameter(s) {unknown}; known: {known}")
         try:
-            return cls(**values)
+            return cls(**parameters)
         except ConfigurationError as error:
             raise ConfigurationError(f"{source}: {error}") from None
 
