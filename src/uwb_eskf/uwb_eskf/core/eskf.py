@@ -72,6 +72,8 @@ def rotation_vector_to_quaternion(rx: float, ry: float, rz: float) -> tuple[floa
 
 
 def quaternion_multiply(a: tuple[float, ...], b: tuple[float, ...]) -> tuple[float, float, float, float]:
+    """Hamilton product a ⊗ b, renormalised so that the nominal attitude stays a unit
+    quaternion over hundreds of thousands of steps."""
     aw, ax, ay, az = a
     bw, bx, by, bz = b
     w = aw * bw - ax * bx - ay * by - az * bz
