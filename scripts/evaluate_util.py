@@ -20,7 +20,7 @@ import numpy as np
 
 from uwb_common.core.anchors import AnchorConstellation, load_anchors
 from uwb_eskf.bag_io import UTIL_LAYOUT, Flight
-from uwb_eskf.core.metrics import motion_span_s
+from uwb_eskf.core.metrics import motion_span_s, truth_at
 from uwb_eskf.plot import plot_replay
 from uwb_eskf.replay import load_config, replay
 from uwb_placement.core.bound import evaluate_bound, summarise
@@ -61,7 +61,7 @@ def bound_along_truth(flight: Flight, anchors: AnchorConstellation, environment,
     truth = flight.truth
     start_s, end_s = motion_span_s(truth[:, 0], truth[:, 3])
     times_s = np.arange(start_s, end_s, BOUND_SAMPLE_PERIOD_S)
-    points_m = np.column_stack([np.interp(times_s, truth[:, 0], truth[:, axis]) for axis in (1, 2, 3)])
+    points_m = truth_at(times_s, truth)
     rows = pair_indices(pairs, anchors.ids)
     return summarise(evaluate_bound(environment, points_m, anchors.positions_m, rows, sigma_m))
 
