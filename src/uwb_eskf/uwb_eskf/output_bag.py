@@ -78,13 +78,17 @@ class _MessageBuilder:
         )
 
     def odometry(self, time_s: float, state: np.ndarray, covariance: np.ndarray, rate_rad_s: np.ndarray):
-        """Pose in the map frame with the covariance of (δp, δθ); twist in the body (child)
-        frame, as nav_msgs/Odometry defines it, with the body-frame velocity covariance and
-        the gyro bias covariance for the rate."""
+        """Pose in the map frame with the covariance of (δp, δθ), the attitude error rotated
+        from the body into the map frame (δθ is local: q_true = q ⊗ Exp(δθ)); twist in the
+        body (child) frame, as nav_msgs/Odometry defines it, with the body-frame velocity
+        covariance and the gyro bias covariance for the rate."""
         types = self._types
         vector, point = types["geometry_msgs/msg/Vector3"], types["geometry_msgs/msg/Point"]
         p, v, q = state[0:3], state[3:6], state[6:10]
         rotation = np.array(quaternion_to_matrix(*q)).reshape(3, 3)
+        to_map = np.eye(6)
+        to_map[3:, 3:] = rotation
+        pose_covariance = to_map @ covariance[_POSE_STATES] @ to_map.T
         twist_covariance = np.zeros((6, 6))
         twist_covariance[:3, :3] = rotation.T @ covariance[3:6, 3:6] @ rotation
         twist_covariance[3:, 3:] = covariance[12:15, 12:15]
@@ -101,6 +105,6 @@ class _MessageBuilder:
         return types[ODOMETRY_TYPE](
             header=self._header(time_s), child_frame_id=self._child_frame_id,
             pose=types["geometry_msgs/msg/PoseWithCovariance"](
-                pose=pose, covariance=covariance[_POSE_STATES].reshape(-1)),
+                pose=pose, covariance=pose_covariance.reshape(-1)),
             twist=types["geometry_msgs/msg/TwistWithCovariance"](twist=twist, covariance=twist_covariance.reshape(-1)),
         )
