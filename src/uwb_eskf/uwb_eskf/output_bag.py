@@ -13,6 +13,7 @@ import numpy as np
 from rosbags.rosbag2 import StoragePlugin, Writer
 from rosbags.typesys import Stores, get_types_from_msg, get_typestore
 
+from uwb_common.core.time_stamps import split_seconds
 from uwb_common.ros.paths import resolve_path
 from uwb_eskf.core.eskf import quaternion_to_matrix
 from uwb_eskf.core.estimator import Innovation
@@ -53,8 +54,7 @@ def write_estimate_bag(path: pathlib.Path, trajectory, innovations: Sequence[Inn
 
 def stamped_header(types, time_s: float, frame_id: str):
     """A std_msgs/Header (rosbags message of `types`) stamped `time_s` seconds."""
-    seconds = math.floor(time_s)
-    nanoseconds = min(round((time_s - seconds) * 1e9), 999_999_999)
+    seconds, nanoseconds = split_seconds(time_s)
     stamp = types["builtin_interfaces/msg/Time"](sec=seconds, nanosec=nanoseconds)
     return types["std_msgs/msg/Header"](stamp=stamp, frame_id=frame_id)
 

@@ -29,6 +29,7 @@ from lps_driver.core.sniffer_pipeline import SnifferPipeline
 from lps_driver.core.tdoa_engine import TdoaEngine
 from uwb_common.core.anchors import AnchorConstellation
 from uwb_common.core.errors import ConfigurationError
+from uwb_common.core.time_stamps import split_seconds
 from uwb_common.ros.anchor_msgs import to_anchor_array
 from uwb_common.ros.node_main import spin_node
 from uwb_common.ros.parameters import ParameterSpec, declare_parameters
@@ -94,8 +95,8 @@ PARAMETERS = (
 
 
 def to_time(host_time_s: float) -> Time:
-    nanoseconds = round(host_time_s * 1e9)
-    return Time(sec=nanoseconds // 1_000_000_000, nanosec=nanoseconds % 1_000_000_000)
+    seconds, nanoseconds = split_seconds(host_time_s)
+    return Time(sec=seconds, nanosec=nanoseconds)
 
 
 def to_diagnostic_status(report: StatusReport, hardware_id: str) -> DiagnosticStatus:
