@@ -27,12 +27,11 @@ import time
 import numpy as np
 
 from uwb_common.core.anchors import AnchorConstellation, dump_anchors, load_anchors
-from uwb_common.core.errors import ConfigurationError
 from uwb_placement.core.bound import evaluate_bound, summarise
 from uwb_placement.core.environment import Environment, load_environment
 from uwb_placement.core.heatmap import Heatmap, compute_heatmap, render_heatmap_png
 from uwb_placement.core.optimizer import OptimiserSettings, optimise_placement
-from uwb_placement.core.pairs import PAIR_SET_KINDS, PairSpecError, pair_indices, pairs_for
+from uwb_placement.core.pairs import PAIR_SET_KINDS, pair_indices, pairs_for
 
 EXIT_BAD_INPUT = 2
 
@@ -164,7 +163,7 @@ def main(argv: list[str] | None = None) -> int:
     arguments = build_parser().parse_args(argv)
     try:
         report = _evaluate(arguments) if arguments.command == "evaluate" else _optimize(arguments)
-    except (ConfigurationError, PairSpecError, ValueError) as error:
+    except ValueError as error:  # ConfigurationError, PairSpecError and numeric refusals
         print(f"placement {arguments.command}: {error}", file=sys.stderr)
         return EXIT_BAD_INPUT
     arguments.report.write_text(json.dumps(report, indent=2) + "\n")

@@ -29,7 +29,7 @@ from uwb_placement.core.bound import evaluate_bound, summarise
 from uwb_placement.core.environment import Environment, load_environment
 from uwb_placement.core.heatmap import Heatmap, compute_heatmap, heatmap_grid
 from uwb_placement.core.optimizer import OptimiserSettings, optimise_placement
-from uwb_placement.core.pairs import PAIR_SET_KINDS, PairSpecError, pair_indices, pairs_for
+from uwb_placement.core.pairs import PAIR_SET_KINDS, pair_indices, pairs_for
 from uwb_placement.core.samples import MAX_GRID_CELLS
 from uwb_tdoa_msgs.msg import AnchorArray, PlacementHeatmap
 from uwb_tdoa_msgs.srv import EvaluatePlacement, OptimizePlacement
@@ -101,7 +101,7 @@ class PlacementNode(Node):
             sigma_m = request.sigma if request.sigma > 0 else self._parameter("sigma_m")
             result = evaluate_bound(environment, points, constellation.positions_m, pairs, sigma_m)
             heatmap = self._heatmap(request, environment, constellation.positions_m, pairs, sigma_m)
-        except (RequestError, ConfigurationError, PairSpecError, ValueError) as error:
+        except ValueError as error:  # RequestError, ConfigurationError, PairSpecError and numeric refusals
             return self._refuse(response, "evaluate_placement", error)
         summary = summarise(result)
         response.success = True
@@ -127,7 +127,7 @@ class PlacementNode(Node):
             result = optimise_placement(environment, points, settings, progress=self.get_logger().debug)
             pairs = np.array(result.pairs)
             heatmap = self._heatmap(request, environment, result.positions_m, pairs, settings.sigma_m)
-        except (RequestError, ConfigurationError, ValueError) as error:
+        except ValueError as error:  # RequestError, ConfigurationError and numeric refusals
             return self._refuse(response, "optimize_placement", error)
         constellation = AnchorConstellation(environment.frame_id, tuple(range(len(result.positions_m))),
                                             result.positions_m, f"optimize_placement({environment.name})")
