@@ -1,10 +1,10 @@
-"""Placement benchmark: heatmap speed, cafeteria/hallway optimisation time and quality.
+"""Placement benchmark: heatmap speed, cafeteria/hallway optimization time and quality.
 
     source env.sh && python benchmarks/placement.py [--output out/benchmarks/placement.json]
 
 Figures (targets from issue 4):
 - heatmap of a 25 m × 10 m floor at 0.1 m (25,000 cells), 16 anchors, 20 obstacles: ≤ 0.5 s;
-- cafeteria/hallway optimisation for a 20 cm mean bound over its trajectory: ≤ 60 s, the
+- cafeteria/hallway optimization for a 20 cm mean bound over its trajectory: ≤ 60 s, the
   pairs it needed, and the improvement over the corners-and-midpoints layout;
 - the bound against the number of pairs down to 10 cm, and the UTIL 0426 constellation's
   mean bound in its arena (system paper: 12 cm for an 8-anchor tripod constellation).
@@ -28,7 +28,7 @@ from uwb_placement.core.bound import evaluate_bound, summarise
 from uwb_placement.core.environment import load_environment, parse_environment
 from uwb_placement.core.heatmap import compute_heatmap
 from uwb_placement.core.links import tag_link_stats
-from uwb_placement.core.optimizer import OptimiserSettings, optimise_placement
+from uwb_placement.core.optimizer import OptimizerSettings, optimize_placement
 from uwb_placement.core.pairs import pair_indices, pairs_for
 
 ROOT = pathlib.Path(__file__).resolve().parents[1]
@@ -67,10 +67,10 @@ def heatmap_benchmark(repeats: int = 5) -> dict:
             "meets_target": min(times_s) <= 0.5, **heatmap.summary()}
 
 
-def optimisation_benchmark(target_m: float) -> dict:
+def optimization_benchmark(target_m: float) -> dict:
     environment = load_environment(ENVIRONMENTS / "cafeteria_hallway.yaml")
     started = time.perf_counter()
-    result = optimise_placement(environment, environment.samples(), OptimiserSettings(target_rmse_m=target_m))
+    result = optimize_placement(environment, environment.samples(), OptimizerSettings(target_rmse_m=target_m))
     elapsed_s = time.perf_counter() - started
     # How much the obstacles matter to the result: anchor–tag links of the layout that are NLOS.
     tag_links = tag_link_stats(environment, environment.samples(), result.positions_m)
@@ -108,8 +108,8 @@ def main() -> None:
         "machine": {"cpus": os.cpu_count(), "python": platform.python_version(), "numpy": np.__version__,
                     "load_average_before": load_before},
         "heatmap_25x10m_0.1m": heatmap_benchmark(),
-        "cafeteria_hallway_20cm": optimisation_benchmark(0.20),
-        "cafeteria_hallway_10cm": optimisation_benchmark(0.10),
+        "cafeteria_hallway_20cm": optimization_benchmark(0.20),
+        "cafeteria_hallway_10cm": optimization_benchmark(0.10),
         "util_0426_constellation": util_constellation(),
     }
     report["machine"]["load_average_after"] = os.getloadavg()

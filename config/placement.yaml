@@ -4,7 +4,7 @@ placement_node:
   ros__parameters:
     environments_directory: package://uwb_placement/config/environments
     sigma_m: 0.1                 # LOS TDOA noise std (m) when a request leaves sigma at 0
-    pair_kind: disjoint          # optimiser pair set when a request leaves pairs empty
+    pair_kind: disjoint          # optimizer pair set when a request leaves pairs empty
     heatmap_resolution_m: 0.1    # when a request leaves heatmap_resolution at 0
     max_heatmap_cells: 250000    # larger heatmap requests are refused with the reason
     restarts: 3                  # random restarts per anchor count

@@ -3,7 +3,7 @@
 <package format="3">
   <name>uwb_placement</name>
   <version>0.1.0</version>
-  <description>UWB anchor placement: the TDOA accuracy bound with NLOS bias, the placement optimiser, RMSE heatmaps, a service node and a CLI.</description>
+  <description>UWB anchor placement: the TDOA accuracy bound with NLOS bias, the placement optimizer, RMSE heatmaps, a service node and a CLI.</description>
   <maintainer email="maintainers@uwb-tdoa.org">UWB TDOA maintainers</maintainer>
   <license>BSD-3-Clause</license>
 

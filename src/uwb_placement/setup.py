@@ -19,7 +19,7 @@ setup(
     zip_safe=True,
     maintainer="UWB TDOA maintainers",
     maintainer_email="maintainers@uwb-tdoa.org",
-    description="UWB anchor placement: TDOA bound with NLOS bias, optimiser, heatmaps, service and CLI.",
+    description="UWB anchor placement: TDOA bound with NLOS bias, optimizer, heatmaps, service and CLI.",
     license="BSD-3-Clause",
     entry_points={
         "console_scripts": [

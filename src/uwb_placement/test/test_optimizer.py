@@ -5,10 +5,10 @@ import pytest
 
 from uwb_placement.core.mounting import mounting_candidates
 from uwb_placement.core.optimizer import (
-    OptimiserSettings,
+    OptimizerSettings,
     PlacementModel,
     coordinate_descent,
-    optimise_placement,
+    optimize_placement,
 )
 from uwb_placement.core.pairs import pair_indices, pairs_for
 
@@ -34,14 +34,14 @@ def test_incremental_scores_equal_the_objective_recomputed_from_scratch(cafeteri
 def test_coordinate_descent_never_increases_the_objective(cafeteria_model):
     start = np.random.default_rng(2).choice(len(cafeteria_model.candidates_m), 8, replace=False)
     before = cafeteria_model.objective(start, DISJOINT_8)
-    layout, after = coordinate_descent(cafeteria_model, start, DISJOINT_8, OptimiserSettings(max_sweeps=2))
+    layout, after = coordinate_descent(cafeteria_model, start, DISJOINT_8, OptimizerSettings(max_sweeps=2))
     assert after <= before
     assert after == pytest.approx(cafeteria_model.objective(layout, DISJOINT_8))
     assert len(set(layout.tolist())) == 8
 
 
-def test_cafeteria_optimisation_meets_20_cm_and_beats_corners_and_midpoints(cafeteria):
-    result = optimise_placement(cafeteria, cafeteria.samples(), OptimiserSettings(target_rmse_m=0.20))
+def test_cafeteria_optimization_meets_20_cm_and_beats_corners_and_midpoints(cafeteria):
+    result = optimize_placement(cafeteria, cafeteria.samples(), OptimizerSettings(target_rmse_m=0.20))
     assert result.target_met and result.objective_m <= 0.20
     assert result.objective_m < result.baseline_objective_m
     assert result.history[-1].pairs == len(result.pairs)
@@ -49,16 +49,16 @@ def test_cafeteria_optimisation_meets_20_cm_and_beats_corners_and_midpoints(cafe
 
 
 def test_same_seed_gives_the_same_layout(util_arena):
-    settings = OptimiserSettings(pair_kind="ring", target_rmse_m=1.0, restarts=1, seed=5)
+    settings = OptimizerSettings(pair_kind="ring", target_rmse_m=1.0, restarts=1, seed=5)
     samples = util_arena.samples("flight_volume_corners")
-    first = optimise_placement(util_arena, samples, settings)
-    second = optimise_placement(util_arena, samples, settings)
+    first = optimize_placement(util_arena, samples, settings)
+    second = optimize_placement(util_arena, samples, settings)
     np.testing.assert_array_equal(first.positions_m, second.positions_m)
 
 
 def test_unreachable_target_is_reported_with_the_best_bound(util_arena):
-    settings = OptimiserSettings(pair_kind="ring", target_rmse_m=0.001, max_anchors=5, restarts=0)
-    result = optimise_placement(util_arena, util_arena.samples("flight_volume_corners"), settings)
+    settings = OptimizerSettings(pair_kind="ring", target_rmse_m=0.001, max_anchors=5, restarts=0)
+    result = optimize_placement(util_arena, util_arena.samples("flight_volume_corners"), settings)
     assert not result.target_met
     assert [step.anchors for step in result.history] == [4, 5]
     assert result.objective_m == pytest.approx(result.history[-1].objective_m)
@@ -66,14 +66,14 @@ def test_unreachable_target_is_reported_with_the_best_bound(util_arena):
 
 def test_progress_is_reported(util_arena):
     messages = []
-    settings = OptimiserSettings(pair_kind="ring", target_rmse_m=1.0, restarts=0)
-    optimise_placement(util_arena, util_arena.samples("flight_volume_corners"), settings, progress=messages.append)
+    settings = OptimizerSettings(pair_kind="ring", target_rmse_m=1.0, restarts=0)
+    optimize_placement(util_arena, util_arena.samples("flight_volume_corners"), settings, progress=messages.append)
     assert any("mean bound" in message for message in messages)
 
 
 def test_max_anchors_below_four_pairs_is_refused():
     with pytest.raises(ValueError, match="below the minimum of 8 anchors"):
-        OptimiserSettings(pair_kind="disjoint", max_anchors=6)
+        OptimizerSettings(pair_kind="disjoint", max_anchors=6)
 
 
 @pytest.mark.parametrize(
@@ -85,4 +85,4 @@ def test_max_anchors_below_four_pairs_is_refused():
 )
 def test_unusable_settings_are_refused_with_a_reason(settings, message):
     with pytest.raises(ValueError, match=message):
-        OptimiserSettings(**settings)
+        OptimizerSettings(**settings)

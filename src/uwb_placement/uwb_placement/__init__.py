@@ -1,3 +1,3 @@
-"""UWB anchor placement: the TDOA accuracy bound with NLOS bias, the placement optimiser,
+"""UWB anchor placement: the TDOA accuracy bound with NLOS bias, the placement optimizer,
 RMSE heatmaps, a service node and a CLI.
 """

@@ -1,4 +1,4 @@
-"""`placement`: evaluate an anchor layout or optimise one, from the command line (no ROS).
+"""`placement`: evaluate an anchor layout or optimize one, from the command line (no ROS).
 
 ```
 placement evaluate --environment ENV.yaml --anchors ANCHORS.yaml --pairs ring|disjoint|all|0-1,2-3
@@ -10,7 +10,7 @@ placement optimize --environment ENV.yaml [--target 0.20] [--max-anchors N] [--s
 ```
 
 Reports (JSON): `mean_rmse_m` is the mean bound over the heatmap grid's observable cells for
-`evaluate` and the optimised objective over the sample set for `optimize`; both carry the
+`evaluate` and the optimized objective over the sample set for `optimize`; both carry the
 sample set's per-point bounds and distribution, and the heatmap's unobservable cells;
 `optimize` adds the anchors, pairs and the bound against the number of pairs.
 """
@@ -30,7 +30,7 @@ from uwb_common.core.anchors import AnchorConstellation, dump_anchors, load_anch
 from uwb_placement.core.bound import evaluate_bound, summarise
 from uwb_placement.core.environment import Environment, load_environment
 from uwb_placement.core.heatmap import Heatmap, compute_heatmap, render_heatmap_png
-from uwb_placement.core.optimizer import OptimiserSettings, optimise_placement
+from uwb_placement.core.optimizer import OptimizerSettings, optimize_placement
 from uwb_placement.core.pairs import PAIR_SET_KINDS, pair_indices, pairs_for
 
 EXIT_BAD_INPUT = 2
@@ -123,11 +123,11 @@ def _evaluate(arguments: argparse.Namespace) -> dict:
 
 def _optimize(arguments: argparse.Namespace) -> dict:
     environment = load_environment(arguments.environment)
-    settings = OptimiserSettings(sigma_m=arguments.sigma, pair_kind=arguments.pairs, target_rmse_m=arguments.target,
+    settings = OptimizerSettings(sigma_m=arguments.sigma, pair_kind=arguments.pairs, target_rmse_m=arguments.target,
                                  max_anchors=arguments.max_anchors, restarts=arguments.restarts, seed=arguments.seed)
     points = environment.samples(arguments.samples)
     started = time.perf_counter()
-    result = optimise_placement(environment, points, settings, progress=lambda line: print(line, file=sys.stderr))
+    result = optimize_placement(environment, points, settings, progress=lambda line: print(line, file=sys.stderr))
     elapsed_s = time.perf_counter() - started
     ids = tuple(range(len(result.positions_m)))
     constellation = AnchorConstellation(environment.frame_id, ids, result.positions_m, str(arguments.output))
@@ -153,7 +153,7 @@ def _optimize(arguments: argparse.Namespace) -> dict:
         "pairs": [list(pair) for pair in result.pairs], "pair_kind": arguments.pairs,
         "bound_vs_pairs": [{"anchors": step.anchors, "pairs": step.pairs, "mean_rmse_m": step.objective_m,
                             "baseline_rmse_m": step.baseline_objective_m} for step in result.history],
-        "mounting_candidates": result.candidates, "optimisation_time_s": elapsed_s,
+        "mounting_candidates": result.candidates, "optimization_time_s": elapsed_s,
         "unobservable_cells": heatmap_section["unobservable_cells"], "heatmap": heatmap_section,
         "samples": _samples_section(environment, arguments.samples, points, result.bound),
     }

@@ -11,7 +11,7 @@ are blocked are dropped. With weights w = 1/σ_ij²:
   M = Tr((I + D) J⁻¹ (I + D)ᵀ) + ‖b‖² with the bias gradient D = ∂b/∂p, is an option
   (`uniform=True`): D by central differences with every link's LOS/NLOS state held as at
   p (δ is piecewise constant; D only carries b's change through the geometry). The
-  optimiser always uses the default.
+  optimizer always uses the default.
 - *(choice)* Rows are independent (R diagonal), also for ring and all-pairs sets where
   pairs share an anchor; the correlation through a common arrival time is ignored.
 - *(choice)* δ comes from the anchor–tag links only; the anchor–anchor link adds variance.

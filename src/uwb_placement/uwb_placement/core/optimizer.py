@@ -50,7 +50,7 @@ Progress = Callable[[str], None]
 
 
 @dataclass(frozen=True)
-class OptimiserSettings:
+class OptimizerSettings:
     sigma_m: float = 0.1
     pair_kind: str = "disjoint"
     target_rmse_m: float = 0.20
@@ -66,7 +66,7 @@ class OptimiserSettings:
     def __post_init__(self) -> None:
         if self.pair_kind not in PAIR_SET_KINDS:
             raise ValueError(
-                f"pair kind must be one of {', '.join(PAIR_SET_KINDS)} to optimise, got {self.pair_kind!r}"
+                f"pair kind must be one of {', '.join(PAIR_SET_KINDS)} to optimize, got {self.pair_kind!r}"
             )
         for name in ("sigma_m", "target_rmse_m", "cap_m"):
             if not getattr(self, name) > 0:
@@ -166,7 +166,7 @@ class PlacementResult:
 
 
 def coordinate_descent(model: PlacementModel, layout: np.ndarray, pairs: np.ndarray,
-                       settings: OptimiserSettings) -> tuple[np.ndarray, float]:
+                       settings: OptimizerSettings) -> tuple[np.ndarray, float]:
     """BCM from `layout` (candidate rows); returns the improved layout and its 𝓜."""
     layout = layout.copy()
     current = model.objective(layout, pairs)
@@ -183,7 +183,7 @@ def coordinate_descent(model: PlacementModel, layout: np.ndarray, pairs: np.ndar
     return layout, current
 
 
-def _grow(model: PlacementModel, layout: np.ndarray, count: int, settings: OptimiserSettings,
+def _grow(model: PlacementModel, layout: np.ndarray, count: int, settings: OptimizerSettings,
           rng: np.random.Generator) -> np.ndarray:
     """`layout` plus the greedy best new anchors for `count` anchors in total."""
     moving = list(range(len(layout), count))
@@ -200,7 +200,7 @@ def _grow(model: PlacementModel, layout: np.ndarray, count: int, settings: Optim
     return grown
 
 
-def optimise_placement(environment: Environment, samples_m: np.ndarray, settings: OptimiserSettings,
+def optimize_placement(environment: Environment, samples_m: np.ndarray, settings: OptimizerSettings,
                        progress: Progress | None = None) -> PlacementResult:
     """Find the anchor count and positions meeting `settings.target_rmse_m` (or the best reachable)."""
     rng = np.random.default_rng(settings.seed)

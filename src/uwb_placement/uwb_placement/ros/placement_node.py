@@ -28,7 +28,7 @@ from uwb_common.ros.qos import LATCHED
 from uwb_placement.core.bound import evaluate_bound, summarise
 from uwb_placement.core.environment import Environment, load_environment
 from uwb_placement.core.heatmap import Heatmap, compute_heatmap, heatmap_grid
-from uwb_placement.core.optimizer import OptimiserSettings, optimise_placement
+from uwb_placement.core.optimizer import OptimizerSettings, optimize_placement
 from uwb_placement.core.pairs import PAIR_SET_KINDS, pair_indices, pairs_for
 from uwb_placement.core.samples import MAX_GRID_CELLS
 from uwb_tdoa_msgs.msg import AnchorArray, PlacementHeatmap
@@ -56,13 +56,13 @@ PARAMETERS = (
                   validator=_non_empty, read_only=True),
     ParameterSpec("sigma_m", 0.1, "LOS TDOA noise std (m) for requests that leave sigma at 0.",
                   float_range=(1e-3, 2.0)),
-    ParameterSpec("pair_kind", "disjoint", "Optimiser pair set for requests that leave pairs empty.",
+    ParameterSpec("pair_kind", "disjoint", "Optimizer pair set for requests that leave pairs empty.",
                   validator=_pair_kind),
     ParameterSpec("heatmap_resolution_m", 0.1, "Heatmap cell size (m) for requests that leave it at 0.",
                   float_range=(0.01, 5.0)),
     ParameterSpec("max_heatmap_cells", 250_000, "Largest heatmap a request may ask for (cells).",
                   integer_range=(1, MAX_GRID_CELLS)),
-    ParameterSpec("restarts", 3, "Random restarts per anchor count in the optimiser.", integer_range=(0, 100)),
+    ParameterSpec("restarts", 3, "Random restarts per anchor count in the optimizer.", integer_range=(0, 100)),
     ParameterSpec("marker_scale_m", 0.25, "Anchor sphere diameter in RViz (m).", float_range=(0.01, 2.0)),
 )
 
@@ -119,12 +119,12 @@ class PlacementNode(Node):
         try:
             environment = self._environment(request.environment)
             points = self._samples(environment, request.sample_set, request.points)
-            settings = OptimiserSettings(
+            settings = OptimizerSettings(
                 sigma_m=self._parameter("sigma_m"), pair_kind=request.pairs.strip() or self._parameter("pair_kind"),
                 target_rmse_m=request.target_rmse, max_anchors=request.max_anchors,
                 min_anchors=request.min_anchors or None, restarts=self._parameter("restarts"), seed=request.seed,
             )
-            result = optimise_placement(environment, points, settings, progress=self.get_logger().debug)
+            result = optimize_placement(environment, points, settings, progress=self.get_logger().debug)
             pairs = np.array(result.pairs)
             heatmap = self._heatmap(request, environment, result.positions_m, pairs, settings.sigma_m)
         except ValueError as error:  # RequestError, ConfigurationError and numeric refusals
