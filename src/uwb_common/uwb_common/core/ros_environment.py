@@ -6,45 +6,32 @@ the environment must be settled before rclpy (or a child process) creates a DDS 
 
 from __future__ import annotations
 
-import fcntl
+import contextlib
+import functools
 import os
-import tempfile
 from collections.abc import MutableMapping
+
+import domain_coordinator
 
 DISCOVERY_RANGE_VARIABLE = "ROS_AUTOMATIC_DISCOVERY_RANGE"
 LOOPBACK_RANGE = "LOCALHOST"
-# Fast DDS derives UDP ports from the domain id; ids up to 232 are valid. 0 is everyone's
-# default, so private domains start above it.
-PRIVATE_DOMAIN_IDS = range(1, 233)
-
-_claimed: dict[int, int] = {}  # domain id -> fd of its lock file, held for the process lifetime
 
 
 class LoopbackRequiredError(RuntimeError):
     """DDS would leave this machine: ROS_AUTOMATIC_DISCOVERY_RANGE is not LOCALHOST."""
 
 
-def claim_private_domain() -> int:
-    """Reserve a ROS_DOMAIN_ID no other cooperating process on this machine holds.
+_held_domain = contextlib.ExitStack()  # closed only when the process exits
 
-    Reservation is an exclusive flock on a file per id, released when the process exits, so
-    parallel test runs (pytest-xdist workers, two CI jobs) never see each other.
+
+@functools.cache
+def claim_private_domain() -> int:
+    """Reserve a ROS_DOMAIN_ID (1..100) no other cooperating process on this machine holds.
+
+    ROS's own domain_coordinator reserves it (a port bound per id, the way ros2's launch_testing
+    does) for the rest of this process's life, so parallel test runs never see each other.
     """
-    if _claimed:
-        return next(iter(_claimed))
-    start = os.getpid() % len(PRIVATE_DOMAIN_IDS)
-    for offset in range(len(PRIVATE_DOMAIN_IDS)):
-        domain_id = PRIVATE_DOMAIN_IDS[(start + offset) % len(PRIVATE_DOMAIN_IDS)]
-        lock_path = os.path.join(tempfile.gettempdir(), f"uwb_ros_domain_{domain_id}.lock")
-        fd = os.open(lock_path, os.O_CREAT | os.O_RDWR, 0o666)
-        try:
-            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
-        except BlockingIOError:
-            os.close(fd)
-            continue
-        _claimed[domain_id] = fd
-        return domain_id
-    raise RuntimeError("every private ROS domain id is held by another process on this machine")
+    return _held_domain.enter_context(domain_coordinator.domain_id())
 
 
 def enforce_loopback_environment(environ: MutableMapping[str, str] | None = None) -> int:
