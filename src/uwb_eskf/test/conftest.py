@@ -9,7 +9,8 @@ from rosbags.typesys import get_types_from_msg
 
 from uwb_common.core.anchors import load_anchors
 from uwb_eskf.core.config import EskfConfig
-from uwb_eskf.core.estimator import Phase, stamp_order
+from uwb_eskf.core.measurements import ImuSample, in_stamp_order
+from uwb_eskf.core.runner import MeasurementRunner
 from uwb_eskf.core.simulator import FlightPlan, TdoaSpec, simulate_flight
 from uwb_eskf.output_bag import estimate_typestore, stamped_header, uwb_tdoa_msgs_definition
 
@@ -69,20 +70,19 @@ def split():
 
 @pytest.fixture
 def feed():
-    """feed(estimator, flight) pushes IMU and TDOA in stamp order; returns positions per IMU sample."""
+    """feed(estimator, flight) runs the flight through a MeasurementRunner (stamp order, an
+    output after every IMU sample); returns positions per IMU sample (NaN before tracking)."""
 
     def run(estimator, flight):
-        imu, tdoa = flight.imu, flight.tdoa
-        positions = np.full((len(imu), 3), np.nan)
-        for index in stamp_order(imu[:, 0], tdoa[:, 0]):
-            if index < len(imu):
-                row = imu[index]
-                estimator.process_imu(row[0], tuple(row[1:4]), tuple(row[4:7]))
-                if estimator.phase is Phase.TRACKING:
-                    positions[index] = estimator.filter.position_m
-            else:
-                t, a, b, d, v = tdoa[index - len(imu)]
-                estimator.process_tdoa(t, int(a), int(b), d, v)
+        runner = MeasurementRunner(estimator, output_rate_hz=1e9)
+        positions = np.full((len(flight.imu), 3), np.nan)
+        imu_index = 0
+        for measurement in in_stamp_order(flight.imu, flight.tdoa):
+            output = runner.add(measurement)
+            if isinstance(measurement, ImuSample):
+                if output is not None:
+                    positions[imu_index] = output.position_m
+                imu_index += 1
         return positions
 
     return run

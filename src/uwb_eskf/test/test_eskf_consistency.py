@@ -41,8 +41,9 @@ def monte_carlo(config: EskfConfig, anchors: dict):
             filt.predict(imu[k][1:4], imu[k][4:7], t - imu[k - 1][0])
             while next_tdoa < len(tdoa) and tdoa[next_tdoa][0] <= t:
                 _, a, b, diff, _ = tdoa[next_tdoa]
-                outcome = filt.update_tdoa(anchors[int(a)], anchors[int(b)], diff, TDOA.std_m ** 2, 1e9)
-                nis.append(outcome.normalised_innovation_squared)
+                innovation, variance, _ = filt.update_tdoa(anchors[int(a)], anchors[int(b)], diff, TDOA.std_m ** 2,
+                                                           1e9)
+                nis.append(innovation * innovation / variance)
                 next_tdoa += 1
             if k % CHECK_EVERY == 0:
                 error = state_error(flight, k, filt)

@@ -112,8 +112,8 @@ def filter_tdoa_jacobian(filt):
     position, quaternion = np.array(filt.position_m), filt.quaternion
     filt.covariance = np.eye(15)
     measured = predicted_tdoa(position, quaternion) + 1e-3
-    outcome = filt.update_tdoa(ANCHOR_A, ANCHOR_B, measured, 1.0, rejection_threshold=1e9)
-    scale = outcome.innovation_variance_m2 / outcome.innovation_m
+    innovation, variance, _ = filt.update_tdoa(ANCHOR_A, ANCHOR_B, measured, 1.0, rejection_threshold=1e9)
+    scale = variance / innovation
     rotation = Rotation.from_quat(quaternion, scalar_first=True).inv() * Rotation.from_quat(filt.quaternion,
                                                                                             scalar_first=True)
     return np.concatenate([(np.array(filt.position_m) - position) * scale, rotation.as_rotvec() * scale])
@@ -134,9 +134,9 @@ def test_lever_arm_makes_the_attitude_observable():
 def test_update_moves_the_prediction_towards_the_measurement():
     filt = make_filter()
     measured = predicted_tdoa(filt.position_m, filt.quaternion) + 0.3
-    outcome = filt.update_tdoa(ANCHOR_A, ANCHOR_B, measured, 0.01, rejection_threshold=5.0)
+    *_, accepted = filt.update_tdoa(ANCHOR_A, ANCHOR_B, measured, 0.01, rejection_threshold=5.0)
     after = predicted_tdoa(filt.position_m, filt.quaternion)
-    assert outcome.accepted
+    assert accepted
     assert abs(measured - after) < 0.3 * 0.5
 
 
@@ -146,7 +146,8 @@ def test_update_keeps_the_covariance_symmetric_positive_definite():
     for _ in range(500):
         filt.predict((0.1, 0.0, GRAVITY_M_S2), (0.01, 0.02, 0.0), 0.001)
         measured = predicted_tdoa(filt.position_m, filt.quaternion) + rng.normal(0, 0.1)
-        assert filt.update_tdoa(ANCHOR_A, ANCHOR_B, measured, 0.01, rejection_threshold=5.0).accepted
+        *_, accepted = filt.update_tdoa(ANCHOR_A, ANCHOR_B, measured, 0.01, rejection_threshold=5.0)
+        assert accepted
     assert np.array_equal(filt.covariance, filt.covariance.T)
     assert np.linalg.eigvalsh(filt.covariance).min() > 0
 
@@ -154,19 +155,19 @@ def test_update_keeps_the_covariance_symmetric_positive_definite():
 @pytest.mark.parametrize(("sigmas", "accepted"), [(2.99, True), (3.01, False)])
 def test_gate_compares_the_mahalanobis_distance_with_the_threshold(sigmas, accepted):
     filt = make_filter()
-    probe = filt.update_tdoa(ANCHOR_A, ANCHOR_B, 0.0, 0.01, rejection_threshold=0.0)
-    predicted = 0.0 - probe.innovation_m
-    measured = predicted + sigmas * math.sqrt(probe.innovation_variance_m2)
-    outcome = filt.update_tdoa(ANCHOR_A, ANCHOR_B, measured, 0.01, rejection_threshold=3.0)
-    assert outcome.accepted is accepted
-    assert math.sqrt(outcome.normalised_innovation_squared) == pytest.approx(sigmas)
+    probe_innovation, probe_variance, _ = filt.update_tdoa(ANCHOR_A, ANCHOR_B, 0.0, 0.01, rejection_threshold=0.0)
+    predicted = 0.0 - probe_innovation
+    measured = predicted + sigmas * math.sqrt(probe_variance)
+    innovation, variance, was_accepted = filt.update_tdoa(ANCHOR_A, ANCHOR_B, measured, 0.01, rejection_threshold=3.0)
+    assert was_accepted is accepted
+    assert abs(innovation) / math.sqrt(variance) == pytest.approx(sigmas)
 
 
 def test_rejected_update_leaves_the_state_untouched():
     filt = make_filter()
     position, covariance = list(filt.position_m), filt.covariance.copy()
-    outcome = filt.update_tdoa(ANCHOR_A, ANCHOR_B, 50.0, 0.01, rejection_threshold=3.0)
-    assert not outcome.accepted
+    *_, accepted = filt.update_tdoa(ANCHOR_A, ANCHOR_B, 50.0, 0.01, rejection_threshold=3.0)
+    assert not accepted
     assert filt.position_m == position
     assert np.array_equal(filt.covariance, covariance)
 

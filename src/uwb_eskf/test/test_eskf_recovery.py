@@ -4,6 +4,7 @@ import dataclasses
 
 import numpy as np
 
+from uwb_eskf.core.config import MAX_ORDERED_PAIRS
 from uwb_eskf.core.estimator import Phase, UwbImuEstimator
 from uwb_eskf.core.simulator import FlightPlan
 
@@ -35,12 +36,14 @@ def test_lock_out_is_detected_and_the_position_re_initialised(config, anchors, s
 def test_with_too_few_tdoa_for_a_fix_the_covariance_is_widened(config, anchors, simulate, feed, split):
     flight = simulate(6, plan=PLAN)
     before, after = split(flight, LOCK_OUT_AT_S)
-    estimator = UwbImuEstimator(config, anchors)
+    # No fix can ever pass: tracking starts from set_pose, and a lock-out has no fix to use.
+    estimator = UwbImuEstimator(dataclasses.replace(config, fix_min_pairs=MAX_ORDERED_PAIRS), anchors)
     feed(estimator, before)
-    estimator.config = dataclasses.replace(config, fix_min_pairs=10_000)
+    now = len(before.imu) - 1
+    estimator.set_pose(flight.truth_position_m[now], flight.truth_quaternion[now], np.zeros((6, 6)))
     lock_out(estimator, (1.5, 1.5, 1.5))
     positions = feed(estimator, after)
-    assert "widened" in estimator.recoveries[0].action
+    assert "widened" in estimator.recoveries[1].action
     assert np.linalg.norm(positions[-1] - flight.truth_position_m[-1]) < 0.3
 
 

@@ -5,7 +5,6 @@ Messages are built and serialised by rosbags (≈10 µs each, ≈0.2 s for a fli
 
 from __future__ import annotations
 
-import math
 import pathlib
 from collections.abc import Sequence
 
@@ -16,7 +15,7 @@ from rosbags.typesys import Stores, get_types_from_msg, get_typestore
 from uwb_common.core.time_stamps import split_seconds
 from uwb_common.ros.paths import resolve_path
 from uwb_eskf.core.eskf import quaternion_to_matrix
-from uwb_eskf.core.estimator import Innovation
+from uwb_eskf.core.records import Innovation
 
 INNOVATION_TYPE = "uwb_tdoa_msgs/msg/TdoaInnovation"
 ODOMETRY_TYPE = "nav_msgs/msg/Odometry"
@@ -70,11 +69,10 @@ class _MessageBuilder:
         return stamped_header(self._types, time_s, self._frame_id)
 
     def innovation(self, innovation: Innovation):
-        distance = abs(innovation.innovation_m) / math.sqrt(innovation.innovation_variance_m2)
         return self._types[INNOVATION_TYPE](
             header=self._header(innovation.time_s), anchor_a=innovation.anchor_a, anchor_b=innovation.anchor_b,
             innovation=innovation.innovation_m, innovation_variance=innovation.innovation_variance_m2,
-            mahalanobis_distance=distance, accepted=bool(innovation.accepted),
+            mahalanobis_distance=innovation.mahalanobis_distance, accepted=bool(innovation.accepted),
         )
 
     def odometry(self, time_s: float, state: np.ndarray, covariance: np.ndarray, rate_rad_s: np.ndarray):

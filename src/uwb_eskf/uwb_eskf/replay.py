@@ -29,8 +29,11 @@ from uwb_common.core.yaml_files import read_yaml_file
 from uwb_common.ros.paths import resolve_path
 from uwb_eskf.bag_io import UTIL_LAYOUT, BagError, Flight, TopicLayout, project_layout, read_flight
 from uwb_eskf.core.config import PARAMS_FILE_NODE, EskfConfig
-from uwb_eskf.core.estimator import Phase, UwbImuEstimator, stamp_order
+from uwb_eskf.core.estimator import UwbImuEstimator
+from uwb_eskf.core.measurements import in_stamp_order
 from uwb_eskf.core.metrics import evaluate
+from uwb_eskf.core.records import Innovation
+from uwb_eskf.core.runner import MeasurementRunner
 from uwb_eskf.output_bag import write_estimate_bag
 
 # The workspace's config/eskf.yaml as installed with the package.
@@ -60,35 +63,19 @@ def load_config(path: pathlib.Path) -> EskfConfig:
 
 
 def run_estimator(flight: Flight, estimator: UwbImuEstimator, output_rate_hz: float) -> Trajectory:
-    """Feed IMU and TDOA in stamp order; sample the estimate at `output_rate_hz`."""
-    imu, tdoa = flight.imu, flight.tdoa
-    order = stamp_order(imu[:, 0], tdoa[:, 0])
-    n_imu = len(imu)
-    imu_rows, tdoa_rows = imu.tolist(), tdoa.tolist()
-    period_s = 1.0 / output_rate_hz
-    next_output_s = -math.inf
+    """Feed IMU and TDOA in stamp order; the estimate sampled at `output_rate_hz`."""
+    runner = MeasurementRunner(estimator, output_rate_hz)
     times, states, covariances, rates = [], [], [], []
-    process_imu, process_tdoa, filt = estimator.process_imu, estimator.process_tdoa, estimator.filter
-    for index in order:
-        if index < n_imu:
-            t, ax, ay, az, wx, wy, wz = imu_rows[index]
-            process_imu(t, (ax, ay, az), (wx, wy, wz))
-            if t >= next_output_s and estimator.phase is Phase.TRACKING:
-                next_output_s = t + period_s
-                times.append(t)
-                states.append((*filt.position_m, *filt.velocity_m_s, *filt.quaternion,
-                               *filt.accel_bias_m_s2, *filt.gyro_bias_rad_s))
-                covariances.append(filt.covariance.copy())
-                bias = filt.gyro_bias_rad_s
-                rates.append((wx - bias[0], wy - bias[1], wz - bias[2]))
-        else:
-            t, anchor_a, anchor_b, distance_diff, variance = tdoa_rows[index - n_imu]
-            process_tdoa(t, int(anchor_a), int(anchor_b), distance_diff, variance)
+    for output in runner.run(in_stamp_order(flight.imu, flight.tdoa)):
+        times.append(output.time_s)
+        states.append(output.state)
+        covariances.append(output.covariance)
+        rates.append(output.rate_rad_s)
     return Trajectory(np.array(times), np.array(states).reshape(-1, 16),
                       np.array(covariances).reshape(-1, 15, 15), np.array(rates).reshape(-1, 3))
 
 
-def build_report(flight: Flight, estimator: UwbImuEstimator, trajectory: Trajectory,
+def build_report(flight: Flight, estimator: UwbImuEstimator, innovations: list[Innovation], trajectory: Trajectory,
                  stage_times_s: dict[str, float]) -> dict:
     counters = estimator.counters
     duration_s = _duration_s(flight)
@@ -103,25 +90,14 @@ def build_report(flight: Flight, estimator: UwbImuEstimator, trajectory: Traject
         "n_tdoa_rejected": counters.tdoa_rejected,
         "n_estimates": len(trajectory.time_s),
         "initialised_at_s": estimator.initialised_at_s,
-        "skipped": {
-            "imu_non_finite": counters.imu_non_finite,
-            "imu_duplicate_stamp": counters.imu_duplicate_stamp,
-            "imu_backwards_stamp": counters.imu_backwards_stamp,
-            "tdoa_non_finite": counters.tdoa_non_finite,
-            "tdoa_same_anchor": counters.tdoa_same_anchor,
-            "tdoa_duplicate": counters.tdoa_duplicate,
-            "tdoa_stale": counters.tdoa_stale,
-            "tdoa_before_tracking": counters.tdoa_before_tracking,
-            "tdoa_while_suspended": counters.tdoa_while_suspended,
-            "tdoa_unknown_anchor": {str(anchor): n for anchor, n in sorted(counters.tdoa_unknown_anchor.items())},
-        },
+        "skipped": counters.skipped(),
         "imu_gaps": counters.imu_gaps,
         "imu_time_jumps": counters.imu_time_jumps,
         "zero_velocity_updates": counters.zero_velocity_updates,
         "pairs": {f"{a}-{b}": {"accepted": counters.pair_accepted[(a, b)], "rejected": counters.pair_rejected[(a, b)]}
                   for a, b in pairs},
         "recovery_events": [asdict(event) for event in estimator.recoveries],
-        "nis": _nis_stats(estimator),
+        "nis": _nis_stats(innovations),
         "duration_s": duration_s,
         "wall_time_s": wall_time_s,
         "stage_times_s": stage_times_s,
@@ -133,10 +109,10 @@ def build_report(flight: Flight, estimator: UwbImuEstimator, trajectory: Traject
     return report
 
 
-def _nis_stats(estimator: UwbImuEstimator) -> dict:
-    if not estimator.innovations:
+def _nis_stats(innovations: list[Innovation]) -> dict:
+    if not innovations:
         return {"mean": None, "median": None}
-    nis = np.array([i.innovation_m ** 2 / i.innovation_variance_m2 for i in estimator.innovations])
+    nis = np.array([innovation.nis for innovation in innovations])
     return {"mean": float(nis.mean()), "median": float(np.median(nis)), "dof": 1}
 
 
@@ -158,14 +134,15 @@ def replay(bags: list[pathlib.Path], anchors: AnchorConstellation, config: EskfC
         stage_ends_s.append(time.perf_counter())
         estimator = UwbImuEstimator(config, anchors)
         trajectory = run_estimator(flight, estimator, output_rate_hz)
+        innovations = estimator.drain_innovations()
         stage_ends_s.append(time.perf_counter())
         if output is not None:
-            write_estimate_bag(output, trajectory, estimator.innovations, anchors.frame_id, child_frame_id,
+            write_estimate_bag(output, trajectory, innovations, anchors.frame_id, child_frame_id,
                                ESTIMATE_TOPIC, INNOVATION_TOPIC)
         stage_ends_s.append(time.perf_counter())
     stage_times_s = {stage: float(duration_s)
                      for stage, duration_s in zip(("read", "estimate", "write"), np.diff(stage_ends_s), strict=True)}
-    return build_report(flight, estimator, trajectory, stage_times_s), trajectory, flight
+    return build_report(flight, estimator, innovations, trajectory, stage_times_s), trajectory, flight
 
 
 @contextlib.contextmanager

@@ -11,7 +11,7 @@ from __future__ import annotations
 import dataclasses
 import math
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 from uwb_common.core.anchors import MAX_ANCHOR_ID
 from uwb_common.core.errors import ConfigurationError
@@ -19,63 +19,109 @@ from uwb_eskf.core.eskf import ImuNoise
 from uwb_eskf.core.noise import TdoaNoiseModel
 
 PARAMS_FILE_NODE = "eskf_node"
+MAX_ORDERED_PAIRS = (MAX_ANCHOR_ID + 1) * MAX_ANCHOR_ID
+
+
+def _parameter(default, description: str, low=None, high=None, *, above_low: bool = False):
+    """A field with its description (units included) and its range [low, high] (or (low,
+    high] with `above_low`), for the node's parameter descriptors and for validation."""
+    return field(default=default, metadata={"description": description, "low": low, "high": high,
+                                            "above_low": above_low})
+
+
+_POSITIVE = {"low": 0.0, "above_low": True}
 
 
 @dataclass(frozen=True)
 class EskfConfig:
-    # IMU → UWB antenna, body frame (UTIL dataset devkit value).
-    lever_arm_m: tuple[float, float, float] = (-0.01245, 0.00127, 0.0908)
-    accel_noise_density: float = 0.02  # m/s²/√Hz
-    gyro_noise_density: float = 0.002  # rad/s/√Hz
-    accel_bias_random_walk: float = 0.005  # m/s³/√Hz
-    gyro_bias_random_walk: float = 0.0002  # rad/s²/√Hz
-    # Propagate the covariance at most this often (the nominal state follows every sample).
-    covariance_period_s: float = 0.0
-    tdoa_std_m: float = 0.1
-    # Γ, flat [a, b, ...]; pairs outside it get `outside_nominal_variance_m2` when Γ is set.
-    nominal_pairs: tuple[int, ...] = ()
-    outside_nominal_variance_m2: float = 0.025
-    # Per-pair standard deviations: flat pairs and one std (m) per pair.
-    tdoa_std_override_pairs: tuple[int, ...] = ()
-    tdoa_std_override_m: tuple[float, ...] = ()
-    # Mahalanobis distance |r|/√S above which a TDOA is rejected (compared as r²/S > t²).
-    tdoa_rejection_threshold: float = 3.0
-    # A TDOA stamped this long before the newest IMU sample is too old to fuse.
-    tdoa_max_lag_s: float = 0.05
-    imu_gap_s: float = 0.01  # longer IMU intervals are counted as gaps (still propagated)
-    imu_max_gap_s: float = 0.5  # longer: a time jump; the position is initialised again
+    lever_arm_m: tuple[float, float, float] = _parameter(
+        (-0.01245, 0.00127, 0.0908), "IMU → UWB antenna [x, y, z] in the body frame (m); UTIL devkit value.")
+    accel_noise_density: float = _parameter(0.02, "Accelerometer white noise density (m/s²/√Hz).", high=100.0,
+                                            **_POSITIVE)
+    gyro_noise_density: float = _parameter(0.002, "Gyroscope white noise density (rad/s/√Hz).", high=100.0,
+                                           **_POSITIVE)
+    accel_bias_random_walk: float = _parameter(0.005, "Accelerometer bias random walk (m/s³/√Hz).", high=100.0,
+                                               **_POSITIVE)
+    gyro_bias_random_walk: float = _parameter(0.0002, "Gyroscope bias random walk (rad/s²/√Hz).", high=100.0,
+                                              **_POSITIVE)
+    covariance_period_s: float = _parameter(
+        0.0, "Propagate the covariance at most this often (s; 0: every IMU sample); the nominal state follows "
+        "every sample.", 0.0, 0.05)
+    tdoa_std_m: float = _parameter(0.1, "TDOA standard deviation when no other rule applies (m).", high=10.0,
+                                   **_POSITIVE)
+    nominal_pairs: tuple[int, ...] = _parameter(
+        (), "Nominal pair set Γ, flat [a0, b0, a1, b1, ...]; pairs outside it get outside_nominal_variance_m2.")
+    outside_nominal_variance_m2: float = _parameter(0.025, "TDOA variance of pairs outside nominal_pairs (m²).",
+                                                    high=100.0, **_POSITIVE)
+    tdoa_std_override_pairs: tuple[int, ...] = _parameter(
+        (), "Pairs with their own TDOA std, flat [a0, b0, ...]; one tdoa_std_override_m per pair.")
+    tdoa_std_override_m: tuple[float, ...] = _parameter((), "TDOA std of each tdoa_std_override_pairs pair (m).",
+                                                        high=10.0, **_POSITIVE)
+    tdoa_rejection_threshold: float = _parameter(
+        3.0, "Mahalanobis distance |r|/√S above which a TDOA is rejected (compared as r²/S > threshold²).",
+        high=1000.0, **_POSITIVE)
+    tdoa_max_lag_s: float = _parameter(
+        0.05, "A TDOA stamped more than this before (or after) the newest IMU sample is not fused (s).", high=1.0,
+        **_POSITIVE)
+    imu_gap_s: float = _parameter(0.01, "Longer IMU intervals are counted as gaps, still propagated (s).",
+                                  high=10.0, **_POSITIVE)
+    imu_max_gap_s: float = _parameter(
+        0.5, "Longer IMU intervals, either way, are time jumps: the position is initialised again (s).", high=60.0,
+        **_POSITIVE)
+    reset_on_time_jump: bool = _parameter(
+        False, "On an IMU time jump (a looped bag, a reset clock) reset the whole estimator, not just the position.")
 
     # Self-initialisation.
-    initial_yaw_rad: float = 0.0
-    initial_yaw_std_rad: float = 0.2
-    initial_roll_pitch_std_rad: float = 0.05
-    initial_velocity_std_m_s: float = 0.5
-    initial_accel_bias_std_m_s2: float = 0.2
-    initial_gyro_bias_std_rad_s: float = 0.01
-    still_window_s: float = 0.2
-    still_max_gyro_rad_s: float = 0.1
-    still_max_accel_deviation_m_s2: float = 0.5
+    initial_yaw_rad: float = _parameter(0.0, "Yaw the filter starts with (rad).", -2 * math.pi, 2 * math.pi)
+    initial_yaw_std_rad: float = _parameter(0.2, "Its standard deviation (rad).", high=10.0, **_POSITIVE)
+    initial_roll_pitch_std_rad: float = _parameter(0.05, "Roll/pitch std after levelling (rad).", high=10.0,
+                                                   **_POSITIVE)
+    initial_velocity_std_m_s: float = _parameter(0.5, "Velocity std at start and after a fix (m/s).", high=100.0,
+                                                 **_POSITIVE)
+    initial_accel_bias_std_m_s2: float = _parameter(0.2, "Initial accelerometer bias std (m/s²).", high=100.0,
+                                                    **_POSITIVE)
+    initial_gyro_bias_std_rad_s: float = _parameter(0.01, "Initial gyro bias std (rad/s).", high=10.0, **_POSITIVE)
+    still_window_s: float = _parameter(0.2, "IMU block judged still or not, for levelling and rest (s).",
+                                       high=10.0, **_POSITIVE)
+    still_max_gyro_rad_s: float = _parameter(0.1, "Levelling: largest mean rate of a still block (rad/s).",
+                                             high=10.0, **_POSITIVE)
+    still_max_accel_deviation_m_s2: float = _parameter(
+        0.5, "Levelling: largest deviation of the specific force from gravity, and its spread (m/s²).", high=10.0,
+        **_POSITIVE)
     # At rest (zero-velocity updates while tracking): block limits like still_* but far
     # stricter, met on the ground with motors off and by no block of the UTIL flights.
-    zero_velocity_updates: bool = True
-    rest_max_gyro_rad_s: float = 0.04
-    rest_max_accel_deviation_m_s2: float = 0.1
-    zero_velocity_std_m_s: float = 0.02
-    rest_max_speed_m_s: float = 0.3  # no zero-velocity update while the estimate moves faster
-    fix_window_s: float = 0.3
-    fix_interval_s: float = 0.1
-    fix_inlier_threshold_m: float = 0.3
-    fix_min_inlier_fraction: float = 0.8
-    fix_min_pairs: int = 6
-    fix_min_position_std_m: float = 0.1
-    workspace_margin_m: float = 0.5  # around the anchors' bounding box
+    zero_velocity_updates: bool = _parameter(True, "Zero-velocity updates after every at-rest IMU block.")
+    rest_max_gyro_rad_s: float = _parameter(0.04, "At rest: largest mean rate (rad/s).", high=10.0, **_POSITIVE)
+    rest_max_accel_deviation_m_s2: float = _parameter(
+        0.1, "At rest: largest specific-force deviation from gravity and spread (m/s²).", high=10.0, **_POSITIVE)
+    zero_velocity_std_m_s: float = _parameter(0.02, "Std of the zero-velocity pseudo-measurement (m/s).",
+                                              high=10.0, **_POSITIVE)
+    rest_max_speed_m_s: float = _parameter(
+        0.3, "No zero-velocity update while the estimate moves faster (m/s): the IMU alone cannot tell rest from "
+        "smooth constant velocity.", high=100.0, **_POSITIVE)
+    fix_window_s: float = _parameter(0.3, "TDOA of the last this long make a multilateration fix (s).", high=10.0,
+                                     **_POSITIVE)
+    fix_interval_s: float = _parameter(0.1, "At most one fix attempt this often (s).", high=10.0, **_POSITIVE)
+    fix_inlier_threshold_m: float = _parameter(0.3, "A TDOA with a fix residual up to this is an inlier (m).",
+                                               high=10.0, **_POSITIVE)
+    fix_min_inlier_fraction: float = _parameter(0.8, "A fix must explain at least this share of its window.",
+                                                high=1.0, **_POSITIVE)
+    fix_min_pairs: int = _parameter(6, "A fix needs this many distinct anchor pairs among its inliers.", 3,
+                                    MAX_ORDERED_PAIRS)
+    fix_min_position_std_m: float = _parameter(0.1, "Floor added to a fix's position std (m).", high=100.0,
+                                               **_POSITIVE)
+    workspace_margin_m: float = _parameter(0.5, "Fixes are bounded to the anchors' box grown by this (m).", 0.0,
+                                           100.0)
 
     # Lock-out detection and recovery, judged over consecutive blocks of TDOA updates.
-    lockout_window: int = 40
-    lockout_rejection_fraction: float = 0.6
-    lockout_median_nis: float = 3.0  # median of χ²(1) is 0.455
-    # Without a usable fix, position (m) and velocity (m/s) std are widened to at least this.
-    recovery_std_m: float = 1.0
+    lockout_window: int = _parameter(40, "TDOA updates per judged block.", 5, 10_000)
+    lockout_rejection_fraction: float = _parameter(0.6, "A block with this share rejected is a lock-out.",
+                                                   high=1.0, **_POSITIVE)
+    lockout_median_nis: float = _parameter(3.0, "A block with a larger median NIS is a lock-out (χ²(1) median "
+                                           "0.455).", high=1e6, **_POSITIVE)
+    recovery_std_m: float = _parameter(
+        1.0, "Without a usable fix, position (m) and velocity (m/s) std are widened to at least this.", high=100.0,
+        **_POSITIVE)
 
     def __post_init__(self) -> None:
         for f in dataclasses.fields(self):
@@ -84,16 +130,19 @@ class EskfConfig:
         _validate(self)
 
     @classmethod
-    def from_parameters(cls, parameters: Mapping[str, object], source: str = "parameters") -> EskfConfig:
-        """The config of a `ros__parameters` mapping; errors start with `source` (the file)."""
+    def from_parameters(cls, parameters: Mapping[str, object], source: str = "parameters",
+                        other_names: frozenset[str] = frozenset()) -> EskfConfig:
+        """The config of a `ros__parameters` mapping; errors start with `source` (the file).
+        `other_names` are parameters of the same file meant for the node shell, not this."""
         if not isinstance(parameters, Mapping):
             raise ConfigurationError(f"{source}: expected a mapping of parameter names to values")
         known = sorted(f.name for f in dataclasses.fields(cls))
-        unknown = sorted(set(parameters) - set(known))
+        unknown = sorted(set(parameters) - set(known) - other_names)
         if unknown:
-            raise ConfigurationError(f"{source}: unknown parameter(s) {unknown}; known: {known}")
+            everything = sorted([*known, *other_names])
+            raise ConfigurationError(f"{source}: unknown parameter(s) {unknown}; known: {everything}")
         try:
-            return cls(**parameters)
+            return cls(**{name: value for name, value in parameters.items() if name in known})
         except ConfigurationError as error:
             raise ConfigurationError(f"{source}: {error}") from None
 
@@ -106,43 +155,54 @@ class EskfConfig:
         return TdoaNoiseModel(self.tdoa_std_m, _pairs(self.nominal_pairs), self.outside_nominal_variance_m2, overrides)
 
 
+@dataclass(frozen=True)
+class ParameterRule:
+    """What a parameter is and which values it takes: for descriptors and validation."""
+
+    name: str
+    default: object
+    description: str
+    low: float | None
+    high: float | None
+    above_low: bool
+
+    def check(self, value: object) -> str | None:
+        """None when `value` is acceptable on its own, else the reason it is not."""
+        reason = _type_reason(self.name, value, self.default)
+        if reason is not None:
+            return reason
+        values = value if isinstance(value, (tuple, list)) else (value,)
+        if isinstance(value, bool) or self.name in _PAIR_LISTS or (self.low is None and self.high is None):
+            return None
+        for item in values:
+            if self.low is not None and (item <= self.low if self.above_low else item < self.low):
+                return f"must be {'>' if self.above_low else '≥'} {self.low:g}, got {value!r}"
+            if self.high is not None and item > self.high:
+                return f"must be ≤ {self.high:g}, got {value!r}"
+        return None
+
+
+PARAMETER_RULES: dict[str, ParameterRule] = {
+    f.name: ParameterRule(f.name, f.default, f.metadata["description"], f.metadata["low"], f.metadata["high"],
+                          f.metadata["above_low"])
+    for f in dataclasses.fields(EskfConfig)}
+
+
 def _pairs(flat: Sequence[int]) -> list[tuple[int, int]]:
     return [(flat[k], flat[k + 1]) for k in range(0, len(flat), 2)]
 
 
-_POSITIVE = ("accel_noise_density", "gyro_noise_density", "accel_bias_random_walk", "gyro_bias_random_walk",
-             "tdoa_std_m", "outside_nominal_variance_m2", "tdoa_rejection_threshold", "tdoa_max_lag_s",
-             "imu_gap_s", "imu_max_gap_s", "initial_yaw_std_rad", "initial_roll_pitch_std_rad",
-             "initial_velocity_std_m_s", "initial_accel_bias_std_m_s2", "initial_gyro_bias_std_rad_s",
-             "still_window_s", "still_max_gyro_rad_s", "still_max_accel_deviation_m_s2", "rest_max_gyro_rad_s",
-             "rest_max_accel_deviation_m_s2", "zero_velocity_std_m_s", "rest_max_speed_m_s", "fix_window_s",
-             "fix_interval_s", "fix_inlier_threshold_m", "fix_min_position_std_m", "lockout_median_nis",
-             "recovery_std_m", "tdoa_std_override_m")
-_FRACTIONS = ("fix_min_inlier_fraction", "lockout_rejection_fraction")  # in (0, 1]
-_MINIMUM = {"fix_min_pairs": 3, "lockout_window": 5}
 _PAIR_LISTS = ("nominal_pairs", "tdoa_std_override_pairs")
 
 
 def _validate(config: EskfConfig) -> None:
     """Raise a ConfigurationError naming the first bad parameter and what it must be."""
-    for f in dataclasses.fields(config):
-        _check_type(f.name, getattr(config, f.name), f.default)
-    for name in _POSITIVE:
-        values = getattr(config, name)
-        if any(value <= 0 for value in (values if isinstance(values, tuple) else (values,))):
-            raise ConfigurationError(f"'{name}' must be > 0, got {values!r}")
-    for name in _FRACTIONS:
-        if not 0 < getattr(config, name) <= 1:
-            raise ConfigurationError(f"'{name}' must be in (0, 1], got {getattr(config, name)!r}")
-    for name, minimum in _MINIMUM.items():
-        if getattr(config, name) < minimum:
-            raise ConfigurationError(f"'{name}' must be ≥ {minimum}, got {getattr(config, name)!r}")
+    for rule in PARAMETER_RULES.values():
+        reason = rule.check(getattr(config, rule.name))
+        if reason is not None:
+            raise ConfigurationError(f"'{rule.name}' {reason}")
     if len(config.lever_arm_m) != 3:
         raise ConfigurationError(f"'lever_arm_m' must be 3 numbers [x, y, z] (m), got {config.lever_arm_m!r}")
-    if config.workspace_margin_m < 0:
-        raise ConfigurationError(f"'workspace_margin_m' must be ≥ 0, got {config.workspace_margin_m!r}")
-    if not 0 <= config.covariance_period_s <= 0.05:
-        raise ConfigurationError(f"'covariance_period_s' must be in [0, 0.05], got {config.covariance_period_s!r}")
     if config.imu_max_gap_s <= config.imu_gap_s:
         raise ConfigurationError("'imu_max_gap_s' must exceed 'imu_gap_s'")
     for name in _PAIR_LISTS:
@@ -155,23 +215,22 @@ def _validate(config: EskfConfig) -> None:
             f"'tdoa_std_override_m' has {len(config.tdoa_std_override_m)} values for {n_pairs} pairs")
 
 
-def _check_type(name: str, value: object, default: object) -> None:
-    """The value has the default's type: a bool, an int, a finite number, or a list of
-    finite numbers (anchor ids 0..255 in the pair lists)."""
+def _type_reason(name: str, value: object, default: object) -> str | None:
+    """None when the value has the default's type: a bool, an int, a finite number, or a
+    list of finite numbers (anchor ids 0..255 in the pair lists); else what it must be."""
     if isinstance(default, bool):
-        if not isinstance(value, bool):
-            raise ConfigurationError(f"'{name}' must be true or false, got {value!r}")
-    elif isinstance(default, int):
-        if isinstance(value, bool) or not isinstance(value, int):
-            raise ConfigurationError(f"'{name}' must be an integer, got {value!r}")
-    elif isinstance(default, float):
-        if not _is_finite_number(value):
-            raise ConfigurationError(f"'{name}' must be a finite number, got {value!r}")
-    elif name in _PAIR_LISTS:
-        if not isinstance(value, tuple) or not all(_is_anchor_id(item) for item in value):
-            raise ConfigurationError(f"'{name}' must be a flat list of anchor ids 0..{MAX_ANCHOR_ID}, got {value!r}")
-    elif not isinstance(value, tuple) or not all(_is_finite_number(item) for item in value):
-        raise ConfigurationError(f"'{name}' must be a list of finite numbers, got {value!r}")
+        return None if isinstance(value, bool) else f"must be true or false, got {value!r}"
+    if isinstance(default, int):
+        return None if isinstance(value, int) and not isinstance(value, bool) else f"must be an integer, got {value!r}"
+    if isinstance(default, float):
+        return None if _is_finite_number(value) else f"must be a finite number, got {value!r}"
+    if name in _PAIR_LISTS:
+        if isinstance(value, (tuple, list)) and all(_is_anchor_id(item) for item in value):
+            return None
+        return f"must be a flat list of anchor ids 0..{MAX_ANCHOR_ID}, got {value!r}"
+    if isinstance(value, (tuple, list)) and all(_is_finite_number(item) for item in value):
+        return None
+    return f"must be a list of finite numbers, got {value!r}"
 
 
 def _is_finite_number(value: object) -> bool:

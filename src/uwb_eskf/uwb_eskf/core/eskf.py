@@ -15,7 +15,6 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import NamedTuple
 
 import numpy as np
 
@@ -38,18 +37,6 @@ class ImuNoise:
         blocks = (0.0, self.accel_noise_density, self.gyro_noise_density,
                   self.accel_bias_random_walk, self.gyro_bias_random_walk)
         return np.repeat(np.square(blocks), 3)
-
-
-class TdoaOutcome(NamedTuple):
-    """What one TDOA update did: innovation r (m), its prior variance S (m²), accepted?"""
-
-    innovation_m: float
-    innovation_variance_m2: float
-    accepted: bool
-
-    @property
-    def normalised_innovation_squared(self) -> float:
-        return self.innovation_m * self.innovation_m / self.innovation_variance_m2
 
 
 def quaternion_to_matrix(w: float, x: float, y: float, z: float) -> tuple[float, ...]:
@@ -92,8 +79,9 @@ class ErrorStateKalmanFilter:
     interval's mean specific force and summed rotation: at 1 kHz IMU this saves most of the
     matrix work at a first-order-equivalent covariance (the reference system ran its whole
     ESKF at 420 Hz, PX4's EKF2 predicts its covariance from down-sampled IMU data likewise).
-    TDOA updates use the covariance as last propagated, at most `covariance_period_s` old;
-    reading `covariance` brings it up to date.
+    TDOA updates use the covariance as last propagated, at most `covariance_period_s` old,
+    and so do the outputs (`propagated_covariance`): reading it never changes the schedule, so
+    the estimate does not depend on how often it is read. `covariance` brings it up to date.
     """
 
     def __init__(self, imu_noise: ImuNoise, lever_arm_m: tuple[float, float, float],
@@ -119,6 +107,12 @@ class ErrorStateKalmanFilter:
         """The 15×15 error covariance, propagated up to the last IMU sample."""
         if self._pending_s > 0.0:
             self._propagate_covariance()
+        return self._covariance
+
+    @property
+    def propagated_covariance(self) -> np.ndarray:
+        """The error covariance as last propagated (at most `covariance_period_s` behind the
+        nominal state); the filter's own array, not a copy."""
         return self._covariance
 
     @covariance.setter
@@ -215,18 +209,23 @@ class ErrorStateKalmanFilter:
         self._clear_pending()
 
     def update_tdoa(self, anchor_a_m, anchor_b_m, distance_diff_m: float, variance_m2: float,
-                    rejection_threshold: float) -> TdoaOutcome:
-        """Scalar update with d = ‖t − a_b‖ − ‖t − a_a‖ (a_a the reference anchor).
+                    rejection_threshold: float, lag_s: float = 0.0) -> tuple[float, float, bool]:
+        """Scalar update with d = ‖t − a_b‖ − ‖t − a_a‖ (a_a the reference anchor), measured
+        `lag_s` before the nominal state's time (negative: after it); returns (innovation r m,
+        its prior variance S m², accepted).
 
+        The antenna is moved back along the velocity by the lag (t = p + R l − v·lag), so a
+        TDOA that reaches a live node a few ms after the IMU sample of its stamp is fused where
+        the tag was when it was measured, as a replay in stamp order fuses it.
         Gate: rejected when the Mahalanobis distance |r|/√S exceeds `rejection_threshold`,
         i.e. when r²/S > threshold² (the robot_localization `*_rejection_threshold` meaning).
         """
         r00, r01, r02, r10, r11, r12, r20, r21, r22 = quaternion_to_matrix(*self.quaternion)
         lx, ly, lz = self.lever_arm_m
-        p = self.position_m
-        tx = p[0] + r00 * lx + r01 * ly + r02 * lz
-        ty = p[1] + r10 * lx + r11 * ly + r12 * lz
-        tz = p[2] + r20 * lx + r21 * ly + r22 * lz
+        p, v = self.position_m, self.velocity_m_s
+        tx = p[0] + r00 * lx + r01 * ly + r02 * lz - v[0] * lag_s
+        ty = p[1] + r10 * lx + r11 * ly + r12 * lz - v[1] * lag_s
+        tz = p[2] + r20 * lx + r21 * ly + r22 * lz - v[2] * lag_s
         ax, ay, az = tx - anchor_a_m[0], ty - anchor_a_m[1], tz - anchor_a_m[2]
         bx, by, bz = tx - anchor_b_m[0], ty - anchor_b_m[1], tz - anchor_b_m[2]
         range_a = math.sqrt(ax * ax + ay * ay + az * az)
@@ -237,8 +236,9 @@ class ErrorStateKalmanFilter:
         wx = r00 * gx + r10 * gy + r20 * gz
         wy = r01 * gx + r11 * gy + r21 * gz
         wz = r02 * gx + r12 * gy + r22 * gz
-        jacobian = self._jacobian  # 1×15 H with its six non-zeros written in place
+        jacobian = self._jacobian  # 1×15 H with its nine non-zeros written in place
         jacobian[0], jacobian[1], jacobian[2] = gx, gy, gz
+        jacobian[3], jacobian[4], jacobian[5] = -lag_s * gx, -lag_s * gy, -lag_s * gz
         jacobian[6], jacobian[7], jacobian[8] = ly * wz - lz * wy, lz * wx - lx * wz, lx * wy - ly * wx
         covariance = self._covariance
         p_ht = covariance @ jacobian
@@ -250,7 +250,7 @@ class ErrorStateKalmanFilter:
             downdate /= innovation_variance
             covariance -= downdate
             self._inject((p_ht * (innovation / innovation_variance)).tolist())
-        return TdoaOutcome(innovation, innovation_variance, accepted)
+        return innovation, innovation_variance, accepted
 
     def update_zero_velocity(self, variance_m2_s2: float) -> None:
         """Three scalar updates of v = 0 (a pseudo-measurement while at rest), ungated."""

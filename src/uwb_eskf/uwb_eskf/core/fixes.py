@@ -1,0 +1,67 @@
+"""Position fixes from the recent TDOA: when one is due, and whether it may be trusted.
+
+A fix is a robust, bounded multilateration of the last `fix_window_s` of TDOA. It passes
+only when it explains at least `fix_min_inlier_fraction` of them with `fix_min_pairs`
+distinct pairs, so ground-phase data (off by metres) cannot start or reset the filter.
+"""
+
+from __future__ import annotations
+
+import math
+from collections import deque
+
+import numpy as np
+
+from uwb_eskf.core.config import EskfConfig
+from uwb_eskf.core.measurements import TdoaMeasurement
+from uwb_eskf.core.multilateration import PositionFix, multilaterate
+
+# Enough for `fix_window_s` at any real TDOA rate; a fix keeps only the window's share.
+_RECENT_TDOA_CAPACITY = 2048
+
+
+class FixScheduler:
+    def __init__(self, config: EskfConfig, anchor_position: dict[int, tuple[float, float, float]]) -> None:
+        self._config = config
+        self._anchor_position = anchor_position
+        positions = np.array(list(anchor_position.values())).reshape(-1, 3)
+        margin = config.workspace_margin_m
+        self._workspace = (positions.min(axis=0) - margin, positions.max(axis=0) + margin)
+        self._recent: deque[TdoaMeasurement] = deque(maxlen=_RECENT_TDOA_CAPACITY)
+        self._next_fix_s = -math.inf
+
+    def record(self, measurement: TdoaMeasurement) -> None:
+        self._recent.append(measurement)
+
+    def clear(self) -> None:
+        self._recent.clear()
+        self._next_fix_s = -math.inf
+
+    def postpone(self, time_s: float) -> None:
+        """No fix before `fix_interval_s` from `time_s` (one was just tried)."""
+        self._next_fix_s = time_s + self._config.fix_interval_s
+
+    def due_fix(self, time_s: float) -> PositionFix | None:
+        """A passing fix when one is due (at most every `fix_interval_s`), else None."""
+        if time_s < self._next_fix_s:
+            return None
+        self.postpone(time_s)
+        return self.fix(time_s)[0]
+
+    def fix(self, time_s: float) -> tuple[PositionFix | None, PositionFix | None]:
+        """(fix, candidate): the fix of the recent TDOA when it passes, and the best candidate
+        whether or not it passed (None when the window held too few measurements to solve)."""
+        config = self._config
+        horizon = time_s - config.fix_window_s
+        window = [m for m in self._recent if m.time_s >= horizon]
+        if len(window) < config.fix_min_pairs:
+            return None, None
+        anchor_a = np.array([self._anchor_position[m.anchor_a] for m in window])
+        anchor_b = np.array([self._anchor_position[m.anchor_b] for m in window])
+        pairs = np.array([(m.anchor_a, m.anchor_b) for m in window])
+        measured = np.array([m.distance_diff_m for m in window])
+        candidate = multilaterate(anchor_a, anchor_b, measured, pairs, *self._workspace,
+                                  config.fix_inlier_threshold_m, config.tdoa_std_m)
+        passed = (candidate is not None and candidate.inlier_fraction >= config.fix_min_inlier_fraction
+                  and candidate.n_pairs >= config.fix_min_pairs)
+        return (candidate if passed else None), candidate
