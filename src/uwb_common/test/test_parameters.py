@@ -7,7 +7,8 @@ from rclpy.node import Node
 from rclpy.parameter import Parameter
 
 from uwb_common.core.errors import ConfigurationError
-from uwb_common.ros.parameters import ParameterSpec, declare_parameters
+from uwb_common.core.parameter_spec import ParameterSpec
+from uwb_common.ros.parameters import declare_parameters
 
 SPECS = (
     ParameterSpec("rate_hz", 100.0, "Output rate (Hz).", float_range=(1.0, 1000.0)),
@@ -78,3 +79,25 @@ def test_start_up_value_of_the_wrong_type_raises_configuration_error(make_node):
     node = make_node([Parameter("rate_hz", value=476)])  # an integer where a float is declared
     with pytest.raises(ConfigurationError, match="parameter 'rate_hz'"):
         declare_parameters(node, SPECS)
+
+
+def test_params_file_entry_no_spec_declares_is_refused_by_name(make_node):
+    node = make_node([Parameter("baud_rate", value=115200)])
+    with pytest.raises(ConfigurationError, match=r"unknown parameter.*baud_rate.*it has: depth, frame_id, rate_hz"):
+        declare_parameters(node, SPECS)
+
+
+def test_qos_overrides_are_not_unknown_parameters(make_node):
+    node = make_node([Parameter("qos_overrides./odometry.publisher.depth", value=100)])
+    assert declare_parameters(node, SPECS)["depth"] == 10
+
+
+@pytest.mark.parametrize(("element_type", "value"), [(int, [0, 1, 2, 3]), (float, [0.5, 1.5])])
+def test_list_parameter_with_an_empty_default_takes_a_list_of_its_element_type(make_node, element_type, value):
+    spec = ParameterSpec("pairs", (), "Pairs.", element_type=element_type)
+    assert list(declare_parameters(make_node([Parameter("pairs", value=value)]), [spec])["pairs"]) == value
+
+
+def test_list_parameter_with_an_empty_default_left_unset_is_the_default(make_node):
+    spec = ParameterSpec("pairs", (), "Pairs.", element_type=int)
+    assert declare_parameters(make_node(), [spec])["pairs"] == ()

@@ -29,10 +29,11 @@ from lps_driver.core.sniffer_pipeline import SnifferPipeline
 from lps_driver.core.tdoa_engine import TdoaEngine
 from uwb_common.core.anchors import AnchorConstellation
 from uwb_common.core.errors import ConfigurationError
+from uwb_common.core.parameter_spec import ParameterSpec
 from uwb_common.core.time_stamps import split_seconds
 from uwb_common.ros.anchor_msgs import to_anchor_array
 from uwb_common.ros.node_main import spin_node
-from uwb_common.ros.parameters import ParameterSpec, declare_parameters
+from uwb_common.ros.parameters import declare_parameters
 from uwb_common.ros.qos import LATCHED
 from uwb_tdoa_msgs.msg import AnchorArray, Tdoa
 

@@ -10,9 +10,10 @@ from rclpy.node import Node
 from visualization_msgs.msg import MarkerArray
 
 from uwb_common.core.anchors import load_anchors
+from uwb_common.core.parameter_spec import ParameterSpec
 from uwb_common.ros.anchor_msgs import to_anchor_array, to_anchor_markers
 from uwb_common.ros.node_main import spin_node
-from uwb_common.ros.parameters import ParameterSpec, declare_parameters
+from uwb_common.ros.parameters import declare_parameters
 from uwb_common.ros.paths import resolve_path
 from uwb_common.ros.qos import LATCHED
 from uwb_tdoa_msgs.msg import AnchorArray

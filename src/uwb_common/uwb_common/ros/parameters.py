@@ -1,16 +1,15 @@
 """Declare parameters with descriptors and ranges, and validate them with a reason.
 
-Every node describes its parameters as `ParameterSpec`s. Declaration attaches a
-ParameterDescriptor (description, range, read-only) so rclpy enforces ranges itself, then
-runs each spec's validator on the start-up value and on every later change; a refused
-change is answered with the validator's reason, a bad start-up value raises
-ConfigurationError naming the parameter.
+Every node describes its parameters as `ParameterSpec`s (uwb_common.core.parameter_spec).
+Declaration attaches a ParameterDescriptor (description, range, read-only) so rclpy enforces
+ranges itself, then runs each spec's validator on the start-up value and on every later
+change; a refused change is answered with the validator's reason, a bad start-up value or
+a params-file entry no spec declares raises ConfigurationError naming the parameter.
 """
 
 from __future__ import annotations
 
-from collections.abc import Callable, Iterable
-from dataclasses import dataclass
+from collections.abc import Iterable
 from typing import Any
 
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor, SetParametersResult
@@ -19,30 +18,23 @@ from rclpy.node import Node
 from rclpy.parameter import Parameter
 
 from uwb_common.core.errors import ConfigurationError
+from uwb_common.core.parameter_spec import ParameterSpec
 
-# Returns None when the value is acceptable, otherwise the reason it is not.
-Validator = Callable[[Any], "str | None"]
+# Parameters rclpy itself declares, or that publishers declare later for QoS overrides.
+_STANDARD_PARAMETERS = frozenset({"use_sim_time", "start_type_description_service"})
+_QOS_OVERRIDE_PREFIX = "qos_overrides."
+_EMPTY_ARRAY_TYPES = {int: Parameter.Type.INTEGER_ARRAY, float: Parameter.Type.DOUBLE_ARRAY}
 
 
-@dataclass(frozen=True)
-class ParameterSpec:
-    name: str
-    default: Any
-    description: str
-    float_range: tuple[float, float] | None = None
-    integer_range: tuple[int, int] | None = None
-    validator: Validator | None = None
-    read_only: bool = False
-
-    def descriptor(self) -> ParameterDescriptor:
-        descriptor = ParameterDescriptor(description=self.description, read_only=self.read_only)
-        if self.float_range is not None:
-            low, high = self.float_range
-            descriptor.floating_point_range = [FloatingPointRange(from_value=float(low), to_value=float(high))]
-        if self.integer_range is not None:
-            low, high = self.integer_range
-            descriptor.integer_range = [IntegerRange(from_value=int(low), to_value=int(high), step=1)]
-        return descriptor
+def descriptor(spec: ParameterSpec) -> ParameterDescriptor:
+    result = ParameterDescriptor(description=spec.description, read_only=spec.read_only)
+    if spec.float_range is not None:
+        low, high = spec.float_range
+        result.floating_point_range = [FloatingPointRange(from_value=float(low), to_value=float(high))]
+    if spec.integer_range is not None:
+        low, high = spec.integer_range
+        result.integer_range = [IntegerRange(from_value=int(low), to_value=int(high), step=1)]
+    return result
 
 
 def declare_parameters(node: Node, specs: Iterable[ParameterSpec]) -> dict[str, Any]:
@@ -51,21 +43,25 @@ def declare_parameters(node: Node, specs: Iterable[ParameterSpec]) -> dict[str, 
     Returns the validated start-up values by name.
     """
     by_name = {spec.name: spec for spec in specs}
+    _refuse_unknown_overrides(node, by_name)
     values: dict[str, Any] = {}
     for spec in by_name.values():
+        empty_array = isinstance(spec.default, (list, tuple)) and not spec.default
+        initial = _EMPTY_ARRAY_TYPES[spec.element_type] if empty_array else spec.default
         try:
-            parameter = node.declare_parameter(spec.name, spec.default, spec.descriptor())
+            parameter = node.declare_parameter(spec.name, initial, descriptor(spec))
         except (InvalidParameterTypeException, InvalidParameterValueException) as error:
             raise ConfigurationError(f"parameter '{spec.name}': {error}") from None
-        reason = _check(spec, parameter.value)
+        value = spec.default if parameter.value is None else parameter.value
+        reason = spec.check(value)
         if reason is not None:
-            raise ConfigurationError(f"parameter '{spec.name}' = {parameter.value!r}: {reason}")
-        values[spec.name] = parameter.value
+            raise ConfigurationError(f"parameter '{spec.name}' = {value!r}: {reason}")
+        values[spec.name] = value
 
     def on_set(parameters: list[Parameter]) -> SetParametersResult:
         for parameter in parameters:
             spec = by_name.get(parameter.name)
-            reason = None if spec is None else _check(spec, parameter.value)
+            reason = None if spec is None else spec.check(parameter.value)
             if reason is not None:
                 return SetParametersResult(successful=False, reason=f"{parameter.name}: {reason}")
         return SetParametersResult(successful=True)
@@ -74,5 +70,12 @@ def declare_parameters(node: Node, specs: Iterable[ParameterSpec]) -> dict[str, 
     return values
 
 
-def _check(spec: ParameterSpec, value: Any) -> str | None:
-    return None if spec.validator is None else spec.validator(value)
+def _refuse_unknown_overrides(node: Node, specs: dict[str, ParameterSpec]) -> None:
+    """A params file entry no spec declares is a typo or a parameter of another node: rclpy
+    would ignore it silently. (rclpy offers the overrides only as `_parameter_overrides`.)"""
+    unknown = sorted(name for name in node._parameter_overrides
+                     if name not in specs and name not in _STANDARD_PARAMETERS
+                     and not name.startswith(_QOS_OVERRIDE_PREFIX))
+    if unknown:
+        raise ConfigurationError(f"unknown parameter(s) {', '.join(unknown)} for node '{node.get_name()}'; "
+                                 f"it has: {', '.join(sorted(specs))}")

@@ -20,9 +20,10 @@ from visualization_msgs.msg import Marker, MarkerArray
 
 from uwb_common.core.anchors import AnchorConstellation
 from uwb_common.core.errors import ConfigurationError
+from uwb_common.core.parameter_spec import ParameterSpec
 from uwb_common.ros.anchor_msgs import from_anchor_array, to_anchor_array, to_anchor_markers
 from uwb_common.ros.node_main import spin_node
-from uwb_common.ros.parameters import ParameterSpec, declare_parameters
+from uwb_common.ros.parameters import declare_parameters
 from uwb_common.ros.paths import resolve_path
 from uwb_common.ros.qos import LATCHED
 from uwb_placement.core.bound import evaluate_bound, summarise
