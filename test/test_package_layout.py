@@ -1,7 +1,9 @@
 """Every package follows the project's layout: valid manifests, ROS-free cores."""
 
-import ast
+import json
 import pathlib
+import subprocess
+import sys
 
 import pytest
 from catkin_pkg.package import parse_package
@@ -9,23 +11,23 @@ from catkin_pkg.package import parse_package
 SRC = pathlib.Path(__file__).resolve().parents[1] / "src"
 PACKAGES = sorted(path.parent for path in SRC.glob("*/package.xml"))
 PYTHON_PACKAGES = [path for path in PACKAGES if (path / "setup.py").exists()]
-ROS_MODULE_PREFIXES = ("rclpy", "rcl_interfaces", "ament_index_python", "_msgs")
-
-
-def imported_modules(source: pathlib.Path) -> set[str]:
-    tree = ast.parse(source.read_text(), filename=str(source))
-    modules = set()
-    for node in ast.walk(tree):
-        if isinstance(node, ast.Import):
-            modules.update(alias.name for alias in node.names)
-        elif isinstance(node, ast.ImportFrom) and node.module and node.level == 0:
-            modules.add(node.module)
-    return modules
+CORE_MODULES = [
+    ".".join(source.relative_to(package).with_suffix("").parts)
+    for package in PYTHON_PACKAGES for source in sorted((package / package.name / "core").rglob("*.py"))
+]
+# What a module that touches ROS loads: the client library, the middleware bindings, the
+# ament index, or any generated message package.
+LOADED_MODULES_OF = """
+import importlib, json, sys
+importlib.import_module(sys.argv[1])
+print(json.dumps(sorted(sys.modules)))
+"""
 
 
 def is_ros_module(module: str) -> bool:
     top = module.split(".")[0]
-    return top.startswith(ROS_MODULE_PREFIXES[:3]) or top.endswith(ROS_MODULE_PREFIXES[3])
+    return (top.startswith(("rclpy", "rcl_interfaces", "rosidl", "rmw", "ament_index_python"))
+            or top.endswith(("_msgs", "_srvs", "_interfaces")))
 
 
 @pytest.mark.parametrize("package", PACKAGES, ids=lambda path: path.name)
@@ -44,12 +46,11 @@ def test_scripts_install_where_ros2_run_looks(package):
     assert (package / "resource" / package.name).exists()
 
 
-@pytest.mark.parametrize("package", PYTHON_PACKAGES, ids=lambda path: path.name)
-def test_core_imports_nothing_from_ros(package):
-    offenders = {
-        f"{source.relative_to(SRC)}: {module}"
-        for source in (package / package.name / "core").rglob("*.py")
-        for module in imported_modules(source)
-        if is_ros_module(module)
-    }
-    assert not offenders, f"core modules must stay ROS-free: {sorted(offenders)}"
+@pytest.mark.parametrize("module", CORE_MODULES)
+def test_core_module_loads_nothing_from_ros(module):
+    """Imported alone in a fresh interpreter, a core module pulls in no ROS module, directly
+    or through anything it imports."""
+    loaded = json.loads(subprocess.run([sys.executable, "-c", LOADED_MODULES_OF, module], capture_output=True,
+                                       text=True, check=True).stdout)
+    assert module in loaded
+    assert not [name for name in loaded if is_ros_module(name)], f"{module} loads ROS modules"

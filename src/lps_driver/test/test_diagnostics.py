@@ -1,10 +1,11 @@
 """Diagnostics say what is wrong: device gone, no frames, an anchor silent, no IMU."""
 
-from lps_driver.core.diagnostics import ERROR, OK, WARN, anchor_reports, imu_report, link_report, sniffer_report
+from lps_driver.core.diagnostics import anchor_reports, imu_report, link_report, sniffer_report
 from lps_driver.core.imu_stream import ImuStreamStats
 from lps_driver.core.serial_link import LinkStats
 from lps_driver.core.sniffer_pipeline import AnchorHealth, PipelineHealth, SnifferPipeline
 from lps_driver.emulator.packets import encode_frame, encode_tdoa2
+from uwb_common.core.status import ERROR, OK, WARN
 
 
 def health(frame_rate_hz=400.0, tdoa_rate_hz=390.0, anchors=None) -> PipelineHealth:

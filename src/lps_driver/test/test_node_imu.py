@@ -39,6 +39,7 @@ def running_driver(tmp_path, model, **parameters):
         # /lps_driver_node/change_state, which this node's (destroyed) services must not shadow.
         node = LpsDriverNode(open_i2c_bus=lambda bus: model, context=context, namespace="in_process_test",
                              parameter_overrides=overrides)
+        node.autostart()
         executor = SingleThreadedExecutor(context=context)
         executor.add_node(node)
         yield node, executor
@@ -106,6 +107,20 @@ def test_cleanup_releases_the_i2c_bus(driver, model):
     node.trigger_deactivate()
     node.trigger_cleanup()
     assert model.closed
+
+
+def test_constructing_the_node_opens_no_device(tmp_path):
+    context = Context()
+    rclpy.init(context=context)
+    opened_buses = []
+    try:
+        node = LpsDriverNode(open_i2c_bus=opened_buses.append, context=context, namespace="in_process_test",
+                             parameter_overrides=[Parameter("port", value=str(tmp_path / "no_device"))])
+        assert opened_buses == []
+        assert not any(publisher.topic_name.endswith(("/tdoa", "/imu")) for publisher in node.publishers)
+        node.destroy_node()
+    finally:
+        rclpy.try_shutdown(context=context)
 
 
 def test_configure_failure_names_the_chip_and_releases_the_i2c_bus(tmp_path):

@@ -2,21 +2,10 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
-
 from lps_driver.core.imu_stream import ImuStreamStats
 from lps_driver.core.serial_link import LinkStats
 from lps_driver.core.sniffer_pipeline import PipelineHealth
-
-OK, WARN, ERROR = 0, 1, 2  # the levels of diagnostic_msgs/DiagnosticStatus
-
-
-@dataclass(frozen=True)
-class StatusReport:
-    name: str
-    level: int
-    message: str
-    values: dict[str, str] = field(default_factory=dict)
+from uwb_common.core.status import ERROR, OK, WARN, StatusReport
 
 
 def link_report(port: str, link: LinkStats) -> StatusReport:

@@ -1,8 +1,8 @@
 """lps_driver_node: a Loco Positioning node in sniffer mode and an LSM9DS1 -> `tdoa`, `imu`, `/diagnostics`.
 
 A managed (lifecycle) node: configure opens the serial port (and the I2C bus), active
-publishes. With `autostart` (default) it configures and activates itself, since nothing
-else manages it on machines without launch. The port is read in its own thread, the IMU
+publishes. Constructing it opens nothing; with `autostart` (default) `main` configures and
+activates it, since nothing else manages it on machines without launch. The port is read in its own thread, the IMU
 is polled in another; the executor only runs the diagnostics timer and services.
 """
 
@@ -11,7 +11,7 @@ from __future__ import annotations
 import time
 
 from builtin_interfaces.msg import Time
-from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from diagnostic_msgs.msg import DiagnosticArray
 from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 from rclpy.lifecycle import Node as LifecycleNode
 from rclpy.lifecycle import State, TransitionCallbackReturn
@@ -21,7 +21,7 @@ from sensor_msgs.msg import Imu
 from smbus2 import SMBus
 from std_msgs.msg import Header
 
-from lps_driver.core.diagnostics import StatusReport, anchor_reports, imu_report, link_report, sniffer_report
+from lps_driver.core.diagnostics import anchor_reports, imu_report, link_report, sniffer_report
 from lps_driver.core.imu_stream import ImuStream
 from lps_driver.core.lsm9ds1 import ACCEL_SCALES_G, GYRO_SCALES_DPS, ODR_CODES_HZ, ImuConfig, ImuSample, Lsm9ds1
 from lps_driver.core.serial_link import SerialLink
@@ -32,6 +32,7 @@ from uwb_common.core.errors import ConfigurationError
 from uwb_common.core.parameter_spec import ParameterSpec
 from uwb_common.core.time_stamps import split_seconds
 from uwb_common.ros.anchor_msgs import to_anchor_array
+from uwb_common.ros.diagnostics import to_diagnostic_array
 from uwb_common.ros.node_main import spin_node
 from uwb_common.ros.parameters import declare_parameters
 from uwb_common.ros.qos import LATCHED
@@ -100,12 +101,6 @@ def to_time(host_time_s: float) -> Time:
     return Time(sec=seconds, nanosec=nanoseconds)
 
 
-def to_diagnostic_status(report: StatusReport, hardware_id: str) -> DiagnosticStatus:
-    return DiagnosticStatus(level=bytes([report.level]), name=report.name, message=report.message,
-                            hardware_id=hardware_id,
-                            values=[KeyValue(key=key, value=value) for key, value in report.values.items()])
-
-
 class LpsDriverNode(LifecycleNode):
     def __init__(self, open_i2c_bus=None, **node_options) -> None:
         """`open_i2c_bus(bus_number)` returns an smbus2-like bus: smbus2.SMBus unless a test gives another."""
@@ -123,6 +118,10 @@ class LpsDriverNode(LifecycleNode):
         self._imu_samples_at_last_report = 0  # of the current stream: a new one counts from 0
         self._last_report_s = time.time()
         self._configure_error = ""
+
+    def autostart(self) -> None:
+        """Configure and activate when `autostart` is set (nothing else manages the node where
+        there is no launch); ConfigurationError with the reason when configuring fails."""
         if self._parameters["autostart"]:
             if self.trigger_configure() != TransitionCallbackReturn.SUCCESS:
                 raise ConfigurationError(self._configure_error)
@@ -269,9 +268,7 @@ class LpsDriverNode(LifecycleNode):
         reports = [link_report(link.port, link.stats), sniffer_report(health, link.stats.connected),
                    *anchor_reports(health, self._parameters["silent_anchor_timeout_s"]),
                    imu_report(*self._imu_rate(now_s))]
-        array = DiagnosticArray(header=Header(stamp=to_time(now_s)))
-        array.status = [to_diagnostic_status(report, link.port) for report in reports]
-        self._diagnostics_publisher.publish(array)
+        self._diagnostics_publisher.publish(to_diagnostic_array(reports, link.port, to_time(now_s)))
         self._publish_anchor_positions(pipeline)
 
     def _imu_rate(self, now_s: float):
@@ -296,7 +293,7 @@ class LpsDriverNode(LifecycleNode):
 
 
 def main(args: list[str] | None = None) -> int:
-    return spin_node(LpsDriverNode, args)
+    return spin_node(LpsDriverNode, args, start=LpsDriverNode.autostart)
 
 
 if __name__ == "__main__":

@@ -1,4 +1,4 @@
-"""The `main()` every node executable shares: init, build, spin, shut down cleanly."""
+"""The `main()` every node executable shares: init, build, start, spin, shut down cleanly."""
 
 from __future__ import annotations
 
@@ -6,7 +6,7 @@ import sys
 from collections.abc import Callable
 
 import rclpy
-from rclpy.executors import ExternalShutdownException
+from rclpy.executors import Executor, ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 
 from uwb_common.core.errors import ConfigurationError
@@ -14,22 +14,33 @@ from uwb_common.core.errors import ConfigurationError
 EXIT_CONFIGURATION_ERROR = 2
 
 
-def spin_node(make_node: Callable[[], Node], args: list[str] | None = None) -> int:
+def spin_node(make_node: Callable[[], Node], args: list[str] | None = None,
+              start: Callable[[Node], None] | None = None,
+              make_executor: Callable[[], Executor] = SingleThreadedExecutor) -> int:
     """Run one node until Ctrl-C or shutdown; a configuration error exits with status 2.
 
-    The configuration error is printed as one line naming the problem, not a traceback.
+    `make_node` only builds the node (no devices opened, nothing started); `start(node)`,
+    when given, activates it (opens ports, starts threads) before spinning. A configuration
+    error from either is printed as one line naming the problem, not a traceback.
     """
     rclpy.init(args=args)
     node = None
+    executor = None
     try:
         node = make_node()
-        rclpy.spin(node)
+        if start is not None:
+            start(node)
+        executor = make_executor()
+        executor.add_node(node)
+        executor.spin()
     except ConfigurationError as error:
         print(f"configuration error: {error}", file=sys.stderr)
         return EXIT_CONFIGURATION_ERROR
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     finally:
+        if executor is not None:
+            executor.shutdown()
         if node is not None:
             node.destroy_node()
         rclpy.try_shutdown()
