@@ -6,13 +6,17 @@ from types import SimpleNamespace
 
 import numpy as np
 import pytest
+import yaml
+from mcap.reader import make_reader
 from rosbags.highlevel import AnyReader
 
+from uwb_common.core.anchors import load_anchors, parse_anchors
+from uwb_common.ros.paths import resolve_path
 from uwb_common.testing import executable_path
 from uwb_eskf.core.config import EskfConfig
 from uwb_eskf.core.simulator import FlightPlan
 from uwb_eskf.output_bag import estimate_typestore
-from uwb_eskf.replay import main
+from uwb_eskf.replay import INSTALLED_PARAMS, load_config, main
 
 PLAN = FlightPlan(duration_s=8.0, hold_s=1.0)
 
@@ -39,7 +43,8 @@ def replayed(tmp_path_factory, project_bag, config_dir):
     plot = directory / "plot.png"
     status, output, report = run_replay(directory, bag, config_dir / "anchors" / "util_0426.yaml", "--plot", str(plot))
     assert status == 0
-    return SimpleNamespace(flight=flight, topics=read_topics(output), report=json.loads(report.read_text()), plot=plot)
+    return SimpleNamespace(flight=flight, topics=read_topics(output), report=json.loads(report.read_text()), plot=plot,
+                           output=output)
 
 
 def read_topics(path):
@@ -104,6 +109,30 @@ def test_report_scores_the_estimate_against_the_truth_topic(replayed):
 
 def test_plot_is_written(replayed):
     assert replayed.plot.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+def mcap_file(bag_directory):
+    (path,) = bag_directory.glob("*.mcap")
+    return path
+
+
+def test_estimate_bag_carries_its_report_parameters_and_anchors(replayed, config_dir):
+    with mcap_file(replayed.output).open("rb") as stream:
+        attachments = {attachment.name: attachment for attachment in make_reader(stream).iter_attachments()}
+    assert json.loads(attachments["report.json"].data)["n_imu"] == replayed.report["n_imu"]
+    parameters = yaml.safe_load(attachments["eskf.yaml"].data)["eskf_node"]["ros__parameters"]
+    assert EskfConfig.from_parameters(parameters) == load_config(resolve_path(INSTALLED_PARAMS))
+    attached, used = parse_anchors(yaml.safe_load(attachments["anchors.yaml"].data)), load_anchors(
+        config_dir / "anchors" / "util_0426.yaml")
+    assert attached.ids == used.ids
+    assert np.array_equal(attached.positions_m, used.positions_m)
+
+
+def test_estimate_bag_metadata_holds_the_key_figures_and_the_rosbag2_record(replayed):
+    with mcap_file(replayed.output).open("rb") as stream:
+        metadata = {record.name: record.metadata for record in make_reader(stream).iter_metadata()}
+    assert float(metadata["uwb_eskf.replay"]["rmse_motion_m"]) == pytest.approx(replayed.report["rmse_motion_m"])
+    assert "serialized_metadata" in metadata["rosbag2"]
 
 
 def test_anchors_absent_from_the_anchors_file_are_counted_and_skipped(tmp_path, project_bag, anchors):

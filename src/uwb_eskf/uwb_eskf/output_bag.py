@@ -7,13 +7,14 @@ from __future__ import annotations
 
 import pathlib
 from collections.abc import Sequence
+from dataclasses import dataclass
 
 import numpy as np
-from rosbags.rosbag2 import StoragePlugin, Writer
 from rosbags.typesys import Stores, get_types_from_msg, get_typestore
 
 from uwb_common.core.time_stamps import split_seconds
 from uwb_common.ros.paths import resolve_path
+from uwb_eskf.annotated_bag import AnnotatedBagWriter
 from uwb_eskf.core.eskf import quaternion_to_matrix
 from uwb_eskf.core.records import Innovation
 
@@ -35,8 +36,17 @@ def estimate_typestore():
     return typestore
 
 
+@dataclass(frozen=True)
+class RunDescription:
+    """What the estimate bag says about the run that made it, beside its messages."""
+
+    metadata: dict[str, dict[str, str]]  # MCAP metadata records by name
+    attachments: tuple[tuple[str, str, bytes], ...]  # (file name, media type, content)
+
+
 def write_estimate_bag(path: pathlib.Path, trajectory, innovations: Sequence[Innovation], frame_id: str,
-                       child_frame_id: str, estimate_topic: str, innovation_topic: str) -> None:
+                       child_frame_id: str, estimate_topic: str, innovation_topic: str,
+                       description: RunDescription | None = None) -> None:
     typestore = estimate_typestore()
     messages = _MessageBuilder(typestore, frame_id, child_frame_id)
     records = [(time_s, ODOMETRY_TYPE, messages.odometry(time_s, state, covariance, rate))
@@ -44,11 +54,16 @@ def write_estimate_bag(path: pathlib.Path, trajectory, innovations: Sequence[Inn
                                                           trajectory.covariance, trajectory.rate_rad_s, strict=True)]
     records.extend((innovation.time_s, INNOVATION_TYPE, messages.innovation(innovation)) for innovation in innovations)
     records.sort(key=lambda record: record[0])
-    with Writer(path, version=9, storage_plugin=StoragePlugin.MCAP) as writer:
+    with AnnotatedBagWriter(path) as writer:
         connections = {ODOMETRY_TYPE: writer.add_connection(estimate_topic, ODOMETRY_TYPE, typestore=typestore),
                        INNOVATION_TYPE: writer.add_connection(innovation_topic, INNOVATION_TYPE, typestore=typestore)}
         for time_s, msgtype, message in records:
             writer.write(connections[msgtype], round(time_s * 1e9), typestore.serialize_cdr(message, msgtype))
+        if description is not None:
+            for name, values in description.metadata.items():
+                writer.storage.add_metadata(name, values)
+            for name, media_type, data in description.attachments:
+                writer.storage.add_attachment(name, media_type, data)
 
 
 def stamped_header(types, time_s: float, frame_id: str):

@@ -22,8 +22,9 @@ import time
 from dataclasses import asdict, dataclass
 
 import numpy as np
+import yaml
 
-from uwb_common.core.anchors import AnchorConstellation, load_anchors
+from uwb_common.core.anchors import AnchorConstellation, anchors_yaml, load_anchors
 from uwb_common.core.errors import ConfigurationError
 from uwb_common.core.yaml_files import read_yaml_file
 from uwb_common.ros.paths import resolve_path
@@ -34,10 +35,13 @@ from uwb_eskf.core.measurements import in_stamp_order
 from uwb_eskf.core.metrics import evaluate
 from uwb_eskf.core.records import Innovation
 from uwb_eskf.core.runner import MeasurementRunner
-from uwb_eskf.output_bag import write_estimate_bag
+from uwb_eskf.output_bag import RunDescription, write_estimate_bag
 
 # The workspace's config/eskf.yaml as installed with the package.
 INSTALLED_PARAMS = "package://uwb_eskf/config/eskf.yaml"
+# Report entries the estimate bag also carries as MCAP metadata (the whole report is attached).
+SUMMARY_KEYS = ("n_imu", "n_tdoa", "n_tdoa_rejected", "initialised_at_s", "duration_s", "rmse_m", "rmse_motion_m",
+                "p95_error_m", "diverged")
 ESTIMATE_TOPIC = "/eskf/odometry"
 INNOVATION_TOPIC = "/eskf/innovations"
 
@@ -75,11 +79,9 @@ def run_estimator(flight: Flight, estimator: UwbImuEstimator, output_rate_hz: fl
                       np.array(covariances).reshape(-1, 15, 15), np.array(rates).reshape(-1, 3))
 
 
-def build_report(flight: Flight, estimator: UwbImuEstimator, innovations: list[Innovation], trajectory: Trajectory,
-                 stage_times_s: dict[str, float]) -> dict:
+def build_report(flight: Flight, estimator: UwbImuEstimator, innovations: list[Innovation],
+                 trajectory: Trajectory) -> dict:
     counters = estimator.counters
-    duration_s = _duration_s(flight)
-    wall_time_s = sum(stage_times_s.values())
     pairs = sorted(set(counters.pair_accepted) | set(counters.pair_rejected))
     report = {
         "estimate_topic": ESTIMATE_TOPIC,
@@ -98,15 +100,34 @@ def build_report(flight: Flight, estimator: UwbImuEstimator, innovations: list[I
                   for a, b in pairs},
         "recovery_events": [asdict(event) for event in estimator.recoveries],
         "nis": _nis_stats(innovations),
-        "duration_s": duration_s,
-        "wall_time_s": wall_time_s,
-        "stage_times_s": stage_times_s,
-        "realtime_factor": duration_s / wall_time_s if wall_time_s > 0 else None,
+        "duration_s": _duration_s(flight),
     }
     if flight.truth is not None and len(trajectory.time_s):
         report.update(evaluate(trajectory.time_s, trajectory.state[:, :3], trajectory.covariance[:, :3, :3],
                                flight.truth))
     return report
+
+
+def add_timing(report: dict, stage_ends_s: list[float]) -> None:
+    """Wall time per stage (read, estimate, write: as many as have ended) and the realtime factor."""
+    report["stage_times_s"] = {stage: float(duration_s) for stage, duration_s in
+                               zip(("read", "estimate", "write"), np.diff(stage_ends_s), strict=False)}
+    report["wall_time_s"] = wall_time_s = stage_ends_s[-1] - stage_ends_s[0]
+    report["realtime_factor"] = report["duration_s"] / wall_time_s if wall_time_s > 0 else None
+
+
+def describe_run(report: dict, config: EskfConfig, anchors: AnchorConstellation) -> RunDescription:
+    """The estimate bag's own account of the run: key figures as metadata; the report (as
+    it stood before the bag was written), the parameters as a params file and the anchors
+    as attachments."""
+    summary = {key: str(report.get(key)) for key in SUMMARY_KEYS if key in report}
+    parameters = yaml.safe_dump({PARAMS_FILE_NODE: {"ros__parameters": config.to_parameters()}}, sort_keys=False)
+    return RunDescription(
+        metadata={"uwb_eskf.replay": summary},
+        attachments=(("report.json", "application/json", json.dumps(report, indent=2).encode()),
+                     ("eskf.yaml", "application/yaml", parameters.encode()),
+                     ("anchors.yaml", "application/yaml", anchors_yaml(anchors, f"from {anchors.source}").encode())),
+    )
 
 
 def _nis_stats(innovations: list[Innovation]) -> dict:
@@ -136,13 +157,14 @@ def replay(bags: list[pathlib.Path], anchors: AnchorConstellation, config: EskfC
         trajectory = run_estimator(flight, estimator, output_rate_hz)
         innovations = estimator.drain_innovations()
         stage_ends_s.append(time.perf_counter())
+        report = build_report(flight, estimator, innovations, trajectory)
+        add_timing(report, stage_ends_s)
         if output is not None:
             write_estimate_bag(output, trajectory, innovations, anchors.frame_id, child_frame_id,
-                               ESTIMATE_TOPIC, INNOVATION_TOPIC)
+                               ESTIMATE_TOPIC, INNOVATION_TOPIC, describe_run(report, config, anchors))
         stage_ends_s.append(time.perf_counter())
-    stage_times_s = {stage: float(duration_s)
-                     for stage, duration_s in zip(("read", "estimate", "write"), np.diff(stage_ends_s), strict=True)}
-    return build_report(flight, estimator, innovations, trajectory, stage_times_s), trajectory, flight
+    add_timing(report, stage_ends_s)
+    return report, trajectory, flight
 
 
 @contextlib.contextmanager

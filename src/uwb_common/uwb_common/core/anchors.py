@@ -105,15 +105,20 @@ def parse_anchors(data: object, source: str = "<memory>") -> AnchorConstellation
     return AnchorConstellation(frame_id.strip(), tuple(ids), np.array(positions), source)
 
 
-def dump_anchors(constellation: AnchorConstellation, path: str | pathlib.Path, comment: str = "") -> None:
-    """Write `constellation` in the shared format (readable by `load_anchors`)."""
+def anchors_yaml(constellation: AnchorConstellation, comment: str = "") -> str:
+    """`constellation` in the shared format (readable by `load_anchors`), as text."""
     lines = [f"# {line}" for line in comment.splitlines()]
     lines.append(f"frame_id: {constellation.frame_id}")
     lines.append("anchors:")
     for anchor_id, (x, y, z) in zip(constellation.ids, constellation.positions_m, strict=True):
         lines.append(f"  - id: {anchor_id}")
         lines.append(f"    position: [{x:.4f}, {y:.4f}, {z:.4f}]")
-    pathlib.Path(path).write_text("\n".join(lines) + "\n")
+    return "\n".join(lines) + "\n"
+
+
+def dump_anchors(constellation: AnchorConstellation, path: str | pathlib.Path, comment: str = "") -> None:
+    """Write `constellation` in the shared format (readable by `load_anchors`)."""
+    pathlib.Path(path).write_text(anchors_yaml(constellation, comment))
 
 
 def _parse_entry(entry: object, where: str) -> tuple[int, list[float]]:

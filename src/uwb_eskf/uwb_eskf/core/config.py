@@ -146,6 +146,11 @@ class EskfConfig:
         except ConfigurationError as error:
             raise ConfigurationError(f"{source}: {error}") from None
 
+    def to_parameters(self) -> dict[str, object]:
+        """The `ros__parameters` mapping that `from_parameters` reads back as this config."""
+        return {f.name: list(value) if isinstance(value := getattr(self, f.name), tuple) else value
+                for f in dataclasses.fields(self)}
+
     def imu_noise(self) -> ImuNoise:
         return ImuNoise(self.accel_noise_density, self.gyro_noise_density,
                         self.accel_bias_random_walk, self.gyro_bias_random_walk)
