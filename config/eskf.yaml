@@ -1,8 +1,27 @@
-# Error-state Kalman filter (uwb_eskf): one parameter set for the UTIL flights and the robot.
-# Read by `replay --params` and (later) the eskf_node; units are in the names.
+# Error-state Kalman filter (uwb_eskf): one parameter set for the UTIL flights and the handheld.
+# Read by eskf_node (`ros2 run uwb_eskf eskf_node --ros-args --params-file config/eskf.yaml`)
+# and by `replay --params` (which ignores the node's topic, frame and rate settings).
+# Units are in the names; every parameter's description and range: the node's parameter
+# descriptors (`ros2 param describe /eskf_node <name>`) or uwb_eskf/core/config.py.
 # Anchor pairs are flat lists [a0, b0, a1, b1, ...] (ROS parameters hold no lists of lists).
 eskf_node:
   ros__parameters:
+    # ---- the node ----------------------------------------------------------------------------
+    anchors_file: ""                  # empty: the latched `anchors` topic (anchor_publisher); or a path / package://
+    publish_rate_hz: 420.0            # odometry + pose, from the IMU callback (at most the IMU rate)
+    map_frame: map                    # header.frame_id of the outputs: the anchors' frame
+    base_link_frame: base_link        # child_frame_id: the IMU's body frame
+    publish_tf: false                 # map -> base_link on /tf (needs tf2_ros: on the Pi, not from PyPI)
+    publish_innovations: true         # every TDOA update on `innovations` (uwb_tdoa_msgs/TdoaInnovation)
+    imu_accel_unit: m/s^2             # m/s^2 (sensor_msgs, lps_driver_node) or g
+    imu_gyro_unit: rad/s              # rad/s (sensor_msgs, lps_driver_node) or deg/s
+    expected_imu_rate_hz: 476.0       # the handheld's LSM9DS1 (config/lps_driver.yaml); diagnostics warn below 80%
+    expected_tdoa_rate_hz: 100.0      # TDoA3 gives ~200/s, TDoA2 ~400/s; diagnostics warn below 80%
+    sensor_timeout: 2.0               # s without an input: reported stale (ERROR) in /diagnostics
+    diagnostics_period_s: 1.0
+    reset_on_time_jump: true          # an IMU time jump (looped bag, reset clock) restarts the whole estimator
+
+    # ---- the estimator -----------------------------------------------------------------------
     lever_arm_m: [-0.01245, 0.00127, 0.0908]   # IMU -> UWB antenna, body frame (Crazyflie + LPS deck)
     # IMU noise densities; larger than a datasheet's because they also absorb the
     # vibration of a flying Crazyflie and the unmodelled lag of the TDOA data.
@@ -17,10 +36,10 @@ eskf_node:
     # already exceeds the 0.025 m² the reference system gave out-of-sequence TDoA2 pairs.
     # Mahalanobis distance |r|/sqrt(S); a TDOA with r^2/S > threshold^2 is rejected.
     tdoa_rejection_threshold: 4.0
-    tdoa_max_lag_s: 0.05
+    tdoa_max_lag_s: 0.05              # a TDOA this far from the newest IMU stamp is not fused
     covariance_period_s: 0.005        # 200 Hz covariance propagation; the nominal state follows every IMU sample
-    imu_gap_s: 0.01
-    imu_max_gap_s: 0.5
+    imu_gap_s: 0.01                   # longer IMU intervals are counted as gaps
+    imu_max_gap_s: 0.5                # longer: a time jump
     initial_yaw_rad: 0.0
     initial_yaw_std_rad: 0.2
     # Zero-velocity updates while at rest: limits no block of a flying Crazyflie meets.
@@ -29,12 +48,14 @@ eskf_node:
     rest_max_accel_deviation_m_s2: 0.1
     zero_velocity_std_m_s: 0.02
     rest_max_speed_m_s: 0.3           # the IMU alone cannot tell rest from smooth constant velocity
+    # Multilateration fixes that start (and re-initialise) the filter.
     fix_window_s: 0.3
     fix_inlier_threshold_m: 0.3
     fix_min_inlier_fraction: 0.8
     fix_min_pairs: 6
     workspace_margin_m: 0.5
+    # Lock-out detection over blocks of TDOA updates, and the recovery.
     lockout_window: 40
     lockout_rejection_fraction: 0.6
     lockout_median_nis: 3.0
-    recovery_std_m: 1.0                 # widen position/velocity std to this when no fix passes
+    recovery_std_m: 1.0               # widen position/velocity std to this when no fix passes

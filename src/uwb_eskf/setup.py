@@ -16,11 +16,13 @@ setup(
     zip_safe=True,
     maintainer="UWB TDOA maintainers",
     maintainer_email="maintainers@uwb-tdoa.org",
-    description="Error-state Kalman filter fusing UWB TDOA and IMU, and offline replay of recorded flights.",
+    description="Error-state Kalman filter fusing UWB TDOA and IMU: the live node, a bag player and offline replay.",
     license="BSD-3-Clause",
     entry_points={
         "console_scripts": [
             "replay = uwb_eskf.replay:main",
+            "eskf_node = uwb_eskf.ros.eskf_node:main",
+            "play = uwb_eskf.ros.play:main",
         ],
     },
 )

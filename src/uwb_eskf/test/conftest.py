@@ -5,14 +5,15 @@ import dataclasses
 import numpy as np
 import pytest
 from rosbags.rosbag2 import StoragePlugin, Writer
-from rosbags.typesys import get_types_from_msg
+from rosbags.typesys import Stores, get_types_from_msg, get_typestore
 
 from uwb_common.core.anchors import load_anchors
 from uwb_eskf.core.config import EskfConfig
 from uwb_eskf.core.measurements import ImuSample, in_stamp_order
 from uwb_eskf.core.runner import MeasurementRunner
 from uwb_eskf.core.simulator import FlightPlan, TdoaSpec, simulate_flight
-from uwb_eskf.output_bag import estimate_typestore, stamped_header, uwb_tdoa_msgs_definition
+from uwb_eskf.output_bag import stamped_header
+from uwb_eskf.typestore import uwb_tdoa_msgs_definition
 
 IMU_TYPE, TDOA_TYPE, POSE_TYPE = "sensor_msgs/msg/Imu", "uwb_tdoa_msgs/msg/Tdoa", "geometry_msgs/msg/PoseStamped"
 POSE_WITH_COVARIANCE_TYPE = "geometry_msgs/msg/PoseWithCovarianceStamped"
@@ -98,7 +99,7 @@ def write_project_bag():
     that the reader goes by the bag's own definitions."""
 
     def write(path, flight, storage: str = "mcap", tdoa_definition: str | None = None, truth_type: str = POSE_TYPE):
-        typestore = estimate_typestore()
+        typestore = get_typestore(Stores.ROS2_JAZZY)
         typestore.register(get_types_from_msg(tdoa_definition or uwb_tdoa_msgs_definition("Tdoa"), TDOA_TYPE))
         types = typestore.types
         vector, quaternion = types["geometry_msgs/msg/Vector3"], types["geometry_msgs/msg/Quaternion"]

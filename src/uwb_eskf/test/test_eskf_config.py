@@ -9,14 +9,21 @@ from uwb_common.core.errors import ConfigurationError
 from uwb_common.core.yaml_files import read_yaml_file
 from uwb_common.ros.paths import resolve_path
 from uwb_eskf.core.config import EskfConfig
+from uwb_eskf.node_settings import SHELL_PARAMETER_NAMES
 from uwb_eskf.replay import INSTALLED_PARAMS, load_config
 
 
-def test_shipped_params_file_sets_every_parameter_it_lists(config_dir):
+def test_shipped_params_file_sets_every_estimator_parameter_it_lists(config_dir):
     parameters = read_yaml_file(config_dir / "eskf.yaml", "parameters")["eskf_node"]["ros__parameters"]
     config = load_config(config_dir / "eskf.yaml")
-    assert {name: getattr(config, name) for name in parameters} == {
-        name: tuple(value) if isinstance(value, list) else value for name, value in parameters.items()}
+    estimator_parameters = {name: value for name, value in parameters.items() if name not in SHELL_PARAMETER_NAMES}
+    assert {name: getattr(config, name) for name in estimator_parameters} == {
+        name: tuple(value) if isinstance(value, list) else value for name, value in estimator_parameters.items()}
+
+
+def test_config_round_trips_through_its_parameters():
+    config = EskfConfig(nominal_pairs=(0, 1, 1, 2), lever_arm_m=(0.0, 0.0, 0.1), fix_min_pairs=7)
+    assert EskfConfig.from_parameters(config.to_parameters()) == config
 
 
 def test_unknown_parameter_is_named_with_the_known_ones():

@@ -15,8 +15,8 @@ from uwb_common.ros.paths import resolve_path
 from uwb_common.testing import executable_path
 from uwb_eskf.core.config import EskfConfig
 from uwb_eskf.core.simulator import FlightPlan
-from uwb_eskf.output_bag import estimate_typestore
 from uwb_eskf.replay import INSTALLED_PARAMS, load_config, main
+from uwb_eskf.typestore import project_typestore
 
 PLAN = FlightPlan(duration_s=8.0, hold_s=1.0)
 
@@ -48,7 +48,7 @@ def replayed(tmp_path_factory, project_bag, config_dir):
 
 
 def read_topics(path):
-    with AnyReader([path], default_typestore=estimate_typestore()) as reader:
+    with AnyReader([path], default_typestore=project_typestore()) as reader:
         messages = {}
         for connection, _, raw in reader.messages():
             messages.setdefault(connection.topic, []).append(reader.deserialize(raw, connection.msgtype))

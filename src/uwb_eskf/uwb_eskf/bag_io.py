@@ -6,7 +6,6 @@ needs are kept, as rows of floats.
 
 from __future__ import annotations
 
-import math
 import pathlib
 from collections.abc import Sequence
 from dataclasses import dataclass
@@ -15,7 +14,7 @@ import numpy as np
 from rosbags.highlevel import AnyReader, AnyReaderError
 from rosbags.typesys import Stores, get_typestore
 
-from uwb_eskf.core.eskf import GRAVITY_M_S2
+from uwb_eskf.core.measurements import ACCEL_UNITS_TO_M_S2, GYRO_UNITS_TO_RAD_S
 
 
 class BagError(RuntimeError):
@@ -32,7 +31,8 @@ class TopicLayout:
 
 
 # UTIL's IMU reports specific force in g (standard gravity) and rates in deg/s.
-UTIL_LAYOUT = TopicLayout("/tdoa_data", "/imu_data", "/pose_data", GRAVITY_M_S2, math.radians(1.0))
+UTIL_LAYOUT = TopicLayout("/tdoa_data", "/imu_data", "/pose_data", ACCEL_UNITS_TO_M_S2["g"],
+                          GYRO_UNITS_TO_RAD_S["deg/s"])
 
 
 def project_layout(tdoa_topic: str = "/tdoa", imu_topic: str = "/imu",

@@ -10,30 +10,14 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
-from rosbags.typesys import Stores, get_types_from_msg, get_typestore
 
 from uwb_common.core.time_stamps import split_seconds
-from uwb_common.ros.paths import resolve_path
 from uwb_eskf.annotated_bag import AnnotatedBagWriter
-from uwb_eskf.core.eskf import quaternion_to_matrix
+from uwb_eskf.core.odometry import odometry_covariances
 from uwb_eskf.core.records import Innovation
+from uwb_eskf.typestore import INNOVATION_TYPE, project_typestore
 
-INNOVATION_TYPE = "uwb_tdoa_msgs/msg/TdoaInnovation"
 ODOMETRY_TYPE = "nav_msgs/msg/Odometry"
-# Rows/columns of (δp, δθ) in the 15-state error covariance: the pose covariance.
-_POSE_STATES = np.ix_([0, 1, 2, 6, 7, 8], [0, 1, 2, 6, 7, 8])
-
-
-def uwb_tdoa_msgs_definition(name: str) -> str:
-    """The installed .msg text of uwb_tdoa_msgs/msg/<name>."""
-    return resolve_path(f"package://uwb_tdoa_msgs/msg/{name}.msg").read_text()
-
-
-def estimate_typestore():
-    """Jazzy types plus the project's TdoaInnovation, from its installed definition."""
-    typestore = get_typestore(Stores.ROS2_JAZZY)
-    typestore.register(get_types_from_msg(uwb_tdoa_msgs_definition("TdoaInnovation"), INNOVATION_TYPE))
-    return typestore
 
 
 @dataclass(frozen=True)
@@ -47,7 +31,7 @@ class RunDescription:
 def write_estimate_bag(path: pathlib.Path, trajectory, innovations: Sequence[Innovation], frame_id: str,
                        child_frame_id: str, estimate_topic: str, innovation_topic: str,
                        description: RunDescription | None = None) -> None:
-    typestore = estimate_typestore()
+    typestore = project_typestore()
     messages = _MessageBuilder(typestore, frame_id, child_frame_id)
     records = [(time_s, ODOMETRY_TYPE, messages.odometry(time_s, state, covariance, rate))
                for time_s, state, covariance, rate in zip(trajectory.time_s.tolist(), trajectory.state,
@@ -91,21 +75,11 @@ class _MessageBuilder:
         )
 
     def odometry(self, time_s: float, state: np.ndarray, covariance: np.ndarray, rate_rad_s: np.ndarray):
-        """Pose in the map frame with the covariance of (δp, δθ), the attitude error rotated
-        from the body into the map frame (δθ is local: q_true = q ⊗ Exp(δθ)); twist in the
-        body (child) frame, as nav_msgs/Odometry defines it, with the body-frame velocity
-        covariance and the gyro bias covariance for the rate."""
+        """nav_msgs/Odometry in the frames it defines (`odometry_covariances`)."""
         types = self._types
         vector, point = types["geometry_msgs/msg/Vector3"], types["geometry_msgs/msg/Point"]
         p, v, q = state[0:3], state[3:6], state[6:10]
-        rotation = np.array(quaternion_to_matrix(*q)).reshape(3, 3)
-        to_map = np.eye(6)
-        to_map[3:, 3:] = rotation
-        pose_covariance = to_map @ covariance[_POSE_STATES] @ to_map.T
-        twist_covariance = np.zeros((6, 6))
-        twist_covariance[:3, :3] = rotation.T @ covariance[3:6, 3:6] @ rotation
-        twist_covariance[3:, 3:] = covariance[12:15, 12:15]
-        body_velocity = rotation.T @ v
+        pose_covariance, twist_covariance, body_velocity = odometry_covariances(q, v, covariance)
         pose = types["geometry_msgs/msg/Pose"](
             position=point(x=float(p[0]), y=float(p[1]), z=float(p[2])),
             orientation=types["geometry_msgs/msg/Quaternion"](x=float(q[1]), y=float(q[2]), z=float(q[3]),

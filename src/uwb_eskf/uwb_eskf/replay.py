@@ -35,6 +35,7 @@ from uwb_eskf.core.measurements import in_stamp_order
 from uwb_eskf.core.metrics import evaluate
 from uwb_eskf.core.records import Innovation
 from uwb_eskf.core.runner import MeasurementRunner
+from uwb_eskf.node_settings import SHELL_PARAMETER_NAMES
 from uwb_eskf.output_bag import RunDescription, write_estimate_bag
 
 # The workspace's config/eskf.yaml as installed with the package.
@@ -57,13 +58,14 @@ class Trajectory:
 
 
 def load_config(path: pathlib.Path) -> EskfConfig:
-    """EskfConfig from a ROS params file (`eskf_node: ros__parameters: ...`)."""
+    """EskfConfig from a ROS params file (`eskf_node: ros__parameters: ...`); the node shell's
+    parameters in it (topics, frames, rates) are known and left alone."""
     document = read_yaml_file(path, "parameters")
     try:
         parameters = document[PARAMS_FILE_NODE]["ros__parameters"]
     except (TypeError, KeyError):
         raise ConfigurationError(f"{path}: expected '{PARAMS_FILE_NODE}: ros__parameters: ...'") from None
-    return EskfConfig.from_parameters(parameters, str(path))
+    return EskfConfig.from_parameters(parameters, str(path), other_names=SHELL_PARAMETER_NAMES)
 
 
 def run_estimator(flight: Flight, estimator: UwbImuEstimator, output_rate_hz: float) -> Trajectory:

@@ -12,6 +12,10 @@ from rclpy.node import Node
 from uwb_common.core.errors import ConfigurationError
 
 EXIT_CONFIGURATION_ERROR = 2
+# spin_once in a loop instead of spin(): rclpy 7.1's EventsExecutor.spin() busy-waits at 100%
+# of a core and never sees Ctrl-C, its spin_once(timeout) sleeps; and the loop re-checks
+# the context at least this often (s) whatever the executor.
+_SPIN_TIMEOUT_S = 0.1
 
 
 def spin_node(make_node: Callable[[], Node], args: list[str] | None = None,
@@ -32,7 +36,8 @@ def spin_node(make_node: Callable[[], Node], args: list[str] | None = None,
             start(node)
         executor = make_executor()
         executor.add_node(node)
-        executor.spin()
+        while rclpy.ok():
+            executor.spin_once(timeout_sec=_SPIN_TIMEOUT_S)
     except ConfigurationError as error:
         print(f"configuration error: {error}", file=sys.stderr)
         return EXIT_CONFIGURATION_ERROR

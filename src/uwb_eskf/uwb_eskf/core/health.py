@@ -1,0 +1,203 @@
+"""The live estimator's health as status reports: inputs, estimator, output.
+
+The node tells `HealthMonitor` what arrives and what it publishes (a counter and a time per
+call: cheap enough for every IMU sample); every diagnostics period `reports` compares the
+period's rates with what is expected, says which input went stale, what the estimator is
+doing and why, and how long the outputs took, each as OK/WARN/ERROR with a sentence.
+Times are monotonic seconds of the host, except stamp ages, which compare a message's stamp
+with the host's wall clock and mean something only when the stamps are wall-clock time.
+"""
+
+from __future__ import annotations
+
+import copy
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from uwb_common.core.status import ERROR, OK, WARN, StatusReport
+from uwb_eskf.core.estimator import Phase, UwbImuEstimator
+from uwb_eskf.core.records import Counters
+
+# A rate below this share of the expected one is a warning.
+RATE_TOLERANCE = 0.8
+# Stamp ages beyond this are not latency but another clock (a bag's, sim time).
+_PLAUSIBLE_STAMP_AGE_S = 10.0
+
+
+@dataclass(frozen=True)
+class HealthLimits:
+    expected_imu_rate_hz: float
+    expected_tdoa_rate_hz: float
+    output_rate_hz: float  # publish_rate_hz: the output can be no faster than the IMU
+    sensor_timeout_s: float
+
+
+class _Period:
+    """What happened since the last report."""
+
+    def __init__(self) -> None:
+        self.imu = 0
+        self.tdoa = 0
+        self.outputs = 0
+        self.largest_output_gap_s = 0.0
+        self.processing_s: list[float] = []
+        self.stamp_age_s: list[float] = []
+
+
+class HealthMonitor:
+    def __init__(self, limits: HealthLimits, now_s: float) -> None:
+        self.limits = limits
+        self._period = _Period()
+        self._started_s = self._period_start_s = now_s
+        self._last_imu_s = self._last_tdoa_s = None
+        self._last_output_s: float | None = None
+        self._seen = Counters()  # the estimator's counts at the last report
+        self._reported_recoveries = 0
+
+    def imu_received(self, now_s: float) -> None:
+        self._period.imu += 1
+        self._last_imu_s = now_s
+
+    def tdoa_received(self, now_s: float) -> None:
+        self._period.tdoa += 1
+        self._last_tdoa_s = now_s
+
+    def output_published(self, now_s: float, processing_s: float, stamp_age_s: float) -> None:
+        """One output: `processing_s` from the IMU callback's start to the end of publishing."""
+        period = self._period
+        period.outputs += 1
+        if self._last_output_s is not None:
+            period.largest_output_gap_s = max(period.largest_output_gap_s, now_s - self._last_output_s)
+        self._last_output_s = now_s
+        period.processing_s.append(processing_s)
+        period.stamp_age_s.append(stamp_age_s)
+
+    def estimator_replaced(self) -> None:
+        """A new estimator (new anchors): its counts start from zero."""
+        self._seen = Counters()
+        self._reported_recoveries = 0
+
+    def reports(self, now_s: float, estimator: UwbImuEstimator | None, waiting_for: str = "") -> list[StatusReport]:
+        """The period's reports; a new period starts. `waiting_for` says why there is no
+        estimator yet (no anchors)."""
+        period, duration_s = self._period, max(now_s - self._period_start_s, 1e-9)
+        self._period, self._period_start_s = _Period(), now_s
+        counters = estimator.counters if estimator is not None else Counters()
+        seen, self._seen = self._seen, copy.deepcopy(counters)
+        imu_rate_hz, tdoa_rate_hz = period.imu / duration_s, period.tdoa / duration_s
+        return [
+            self._imu_report(now_s, imu_rate_hz, counters, seen),
+            self._tdoa_report(now_s, tdoa_rate_hz, counters, seen),
+            self._estimator_report(estimator, waiting_for),
+            self._output_report(period, duration_s, imu_rate_hz, estimator),
+        ]
+
+    # ---------------------------------------------------------------------- inputs
+    def _imu_report(self, now_s: float, rate_hz: float, counters: Counters, seen: Counters) -> StatusReport:
+        expected = self.limits.expected_imu_rate_hz
+        values = {"rate (Hz)": f"{rate_hz:.1f}", "expected rate (Hz)": f"{expected:g}",
+                  "samples": str(counters.imu), "non-finite samples": str(counters.imu_non_finite),
+                  "duplicate stamps": str(counters.imu_duplicate_stamp),
+                  "backwards stamps": str(counters.imu_backwards_stamp), "gaps": str(counters.imu_gaps),
+                  "time jumps": str(counters.imu_time_jumps)}
+        name = "eskf_node: imu"
+        stale = self._stale_for(now_s, self._last_imu_s)
+        if stale is not None:
+            return StatusReport(name, ERROR, f"no IMU for {stale:.1f} s: the estimate is not updated", values)
+        non_finite = counters.imu_non_finite - seen.imu_non_finite
+        jumps = counters.imu_time_jumps - seen.imu_time_jumps
+        if jumps:
+            return StatusReport(name, WARN, f"{jumps} IMU time jump(s): a looped bag or a reset clock", values)
+        if non_finite:
+            return StatusReport(name, WARN, f"{non_finite} IMU sample(s) with NaN/Inf skipped", values)
+        if rate_hz < RATE_TOLERANCE * expected:
+            return StatusReport(name, WARN, f"IMU at {rate_hz:.0f} Hz, expected {expected:g}", values)
+        return StatusReport(name, OK, f"IMU at {rate_hz:.0f} Hz", values)
+
+    def _tdoa_report(self, now_s: float, rate_hz: float, counters: Counters, seen: Counters) -> StatusReport:
+        expected = self.limits.expected_tdoa_rate_hz
+        values = {"rate (Hz)": f"{rate_hz:.1f}", "expected rate (Hz)": f"{expected:g}",
+                  "measurements": str(counters.tdoa), "accepted": str(counters.tdoa_accepted),
+                  "rejected": str(counters.tdoa_rejected), "stale": str(counters.tdoa_stale),
+                  "ahead of the IMU": str(counters.tdoa_ahead_of_imu), "duplicates": str(counters.tdoa_duplicate),
+                  "non-finite": str(counters.tdoa_non_finite)}
+        values.update({f"rejected {a}-{b}": str(n) for (a, b), n in sorted(counters.pair_rejected.items())})
+        values.update({f"unknown anchor {anchor}": str(n)
+                       for anchor, n in sorted(counters.tdoa_unknown_anchor.items())})
+        name = "eskf_node: tdoa"
+        stale = self._stale_for(now_s, self._last_tdoa_s)
+        if stale is not None:
+            return StatusReport(name, ERROR, f"no TDOA for {stale:.1f} s: the IMU alone carries the estimate", values)
+        unknown = counters.tdoa_unknown_anchor - seen.tdoa_unknown_anchor
+        if unknown:
+            listing = ", ".join(f"{anchor} ({n}×)" for anchor, n in sorted(unknown.items()))
+            return StatusReport(name, WARN, f"TDOA from anchors not in the constellation skipped: {listing}", values)
+        if rate_hz < RATE_TOLERANCE * expected:
+            return StatusReport(name, WARN, f"TDOA at {rate_hz:.0f} Hz, expected {expected:g}", values)
+        rejected = counters.tdoa_rejected - seen.tdoa_rejected
+        updates = rejected + counters.tdoa_accepted - seen.tdoa_accepted
+        return StatusReport(name, OK, f"TDOA at {rate_hz:.0f} Hz, {rejected} of {updates} rejected by the gate",
+                            values)
+
+    def _stale_for(self, now_s: float, last_s: float | None) -> float | None:
+        """Seconds since the input was last heard when that exceeds the timeout, else None."""
+        since_s = now_s - (self._started_s if last_s is None else last_s)
+        return since_s if since_s > self.limits.sensor_timeout_s else None
+
+    # ------------------------------------------------------------------- estimator
+    def _estimator_report(self, estimator: UwbImuEstimator | None, waiting_for: str) -> StatusReport:
+        name = "eskf_node: estimator"
+        if estimator is None:
+            return StatusReport(name, WARN, f"not started: {waiting_for}", {"phase": "waiting"})
+        recoveries = estimator.recoveries
+        values = {"phase": estimator.phase.value, "recoveries": str(len(recoveries)),
+                  "zero-velocity updates": str(estimator.counters.zero_velocity_updates)}
+        if recoveries:
+            last = recoveries[-1]
+            values.update({"last recovery at (s)": f"{last.time_s:.3f}", "last recovery cause": last.cause,
+                           "last recovery action": last.action})
+        if estimator.phase is Phase.TRACKING:
+            std_m = math.sqrt(max(float(np.trace(estimator.filter.propagated_covariance[:3, :3])), 0.0))
+            values["position std (m)"] = f"{std_m:.3f}"
+        new = recoveries[self._reported_recoveries:]
+        self._reported_recoveries = len(recoveries)
+        if new:
+            described = "; ".join(f"at {event.time_s:.2f} s {event.cause}: {event.action}" for event in new[-3:])
+            return StatusReport(name, WARN, f"{len(new)} recovery event(s): {described}", values)
+        if estimator.phase is Phase.LEVELLING:
+            return StatusReport(name, WARN, "levelling: waiting for the IMU to be still to find roll and pitch",
+                                values)
+        if estimator.phase is Phase.POSITIONING:
+            return StatusReport(name, WARN, "positioning: waiting for a multilateration fix that explains the TDOA",
+                                values)
+        return StatusReport(name, OK, "tracking", values)
+
+    # ---------------------------------------------------------------------- output
+    def _output_report(self, period: _Period, duration_s: float, imu_rate_hz: float,
+                       estimator: UwbImuEstimator | None) -> StatusReport:
+        rate_hz = period.outputs / duration_s
+        expected = min(self.limits.output_rate_hz, imu_rate_hz)
+        values = {"rate (Hz)": f"{rate_hz:.1f}", "expected rate (Hz)": f"{expected:.1f}",
+                  "largest gap (ms)": f"{1e3 * period.largest_output_gap_s:.2f}"}
+        values.update(_latency_values("callback to published", period.processing_s))
+        ages = [age for age in period.stamp_age_s if abs(age) < _PLAUSIBLE_STAMP_AGE_S]
+        if ages:
+            values.update(_latency_values("IMU stamp to published", ages))
+        elif period.stamp_age_s:
+            values["IMU stamp to published"] = "stamps are not wall-clock time (a bag's or sim time)"
+        name = "eskf_node: output"
+        if estimator is None or estimator.phase is not Phase.TRACKING:
+            return StatusReport(name, OK, "no output until the estimator tracks", values)
+        if rate_hz < RATE_TOLERANCE * expected:
+            return StatusReport(name, WARN, f"odometry at {rate_hz:.0f} Hz, expected {expected:.0f}", values)
+        return StatusReport(name, OK, f"odometry at {rate_hz:.0f} Hz", values)
+
+
+def _latency_values(what: str, latencies_s: list[float]) -> dict[str, str]:
+    if not latencies_s:
+        return {}
+    p50, p99 = np.percentile(latencies_s, [50, 99])
+    return {f"{what} p50 (ms)": f"{1e3 * p50:.3f}", f"{what} p99 (ms)": f"{1e3 * p99:.3f}",
+            f"{what} max (ms)": f"{1e3 * max(latencies_s):.3f}"}

@@ -1,0 +1,1 @@
+"""The ROS shell of uwb_eskf: eskf_node and the bag player."""

@@ -1,0 +1,195 @@
+"""eskf_node: `imu` + `tdoa` → `odometry`, `pose` (and TF) at publish_rate_hz, `/diagnostics`.
+
+A thin shell around the core: parameters become an EskfConfig and NodeSettings
+(`uwb_eskf.node_settings`), messages become ImuSample/TdoaMeasurement for the same
+MeasurementRunner that `replay` uses, and its outputs become messages. The odometry is
+published from the IMU callback (every sample of a 420 Hz IMU, every 2–3 ms of a 1 kHz one)
+with the IMU sample's stamp; the executor is rclpy's EventsExecutor, the cheapest per
+message (../shared/docs/eskf_notes.md). Services: `reset` (std_srvs/Trigger) and `set_pose`
+(uwb_tdoa_msgs/SetPose). Anchors come from `anchors_file` or, when it is empty, from the
+latched `anchors` topic; a new constellation restarts the estimator.
+"""
+
+from __future__ import annotations
+
+import time
+
+from diagnostic_msgs.msg import DiagnosticArray
+from geometry_msgs.msg import PoseWithCovarianceStamped
+from nav_msgs.msg import Odometry
+from rclpy.experimental import EventsExecutor
+from rclpy.node import Node
+from rclpy.qos import QoSProfile, qos_profile_sensor_data
+from rclpy.qos_overriding_options import QoSOverridingOptions
+from sensor_msgs.msg import Imu
+from std_srvs.srv import Trigger
+
+from uwb_common.core.anchors import AnchorConstellation, load_anchors
+from uwb_common.core.errors import ConfigurationError
+from uwb_common.ros.anchor_msgs import from_anchor_array
+from uwb_common.ros.diagnostics import to_diagnostic_array
+from uwb_common.ros.node_main import spin_node
+from uwb_common.ros.parameters import declare_parameters
+from uwb_common.ros.paths import resolve_path
+from uwb_common.ros.qos import LATCHED
+from uwb_eskf.core.estimator import UwbImuEstimator
+from uwb_eskf.core.health import HealthLimits, HealthMonitor
+from uwb_eskf.core.measurements import ImuSample, TdoaMeasurement
+from uwb_eskf.core.runner import MeasurementRunner
+from uwb_eskf.node_settings import PARAMETERS, settings_from
+from uwb_eskf.ros.messages import OutputMessages, innovation_message, pose_covariance_of, stamp_seconds, to_stamp
+from uwb_tdoa_msgs.msg import AnchorArray, Tdoa, TdoaInnovation
+from uwb_tdoa_msgs.srv import SetPose
+
+# Sensor-data QoS (best effort), with room for a few ms of a 1 kHz IMU should a callback lag.
+INPUT_QOS = QoSProfile(depth=100, reliability=qos_profile_sensor_data.reliability,
+                       durability=qos_profile_sensor_data.durability, history=qos_profile_sensor_data.history)
+OUTPUT_DEPTH = 10
+
+
+class EskfNode(Node):
+    def __init__(self, **node_options) -> None:
+        super().__init__("eskf_node", **node_options)
+        self._settings, self._config = settings_from(declare_parameters(self, PARAMETERS))
+        settings = self._settings
+        self._runner: MeasurementRunner | None = None
+        self._anchors: AnchorConstellation | None = None
+        self._logged_recoveries = 0
+        self._health = HealthMonitor(HealthLimits(settings.expected_imu_rate_hz, settings.expected_tdoa_rate_hz,
+                                                  settings.publish_rate_hz, settings.sensor_timeout_s),
+                                     time.monotonic())
+        self._messages = OutputMessages(settings.map_frame, settings.base_link_frame)
+        overridable = QoSOverridingOptions.with_default_policies()
+        self._odometry_publisher = self.create_publisher(Odometry, "odometry", OUTPUT_DEPTH,
+                                                         qos_overriding_options=overridable)
+        self._pose_publisher = self.create_publisher(PoseWithCovarianceStamped, "pose", OUTPUT_DEPTH,
+                                                     qos_overriding_options=overridable)
+        self._innovation_publisher = (self.create_publisher(TdoaInnovation, "innovations", 100)
+                                      if settings.publish_innovations else None)
+        self._diagnostics_publisher = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
+        self._transform_broadcaster = self._make_transform_broadcaster() if settings.publish_tf else None
+        if settings.anchors_file:
+            self._use_anchors(load_anchors(resolve_path(settings.anchors_file)))
+        else:
+            self.create_subscription(AnchorArray, "anchors", self._on_anchors, LATCHED)
+        self.create_subscription(Imu, "imu", self._on_imu, INPUT_QOS, qos_overriding_options=overridable)
+        self.create_subscription(Tdoa, "tdoa", self._on_tdoa, INPUT_QOS, qos_overriding_options=overridable)
+        self.create_service(Trigger, "reset", self._on_reset)
+        self.create_service(SetPose, "set_pose", self._on_set_pose)
+        self.create_timer(settings.diagnostics_period_s, self._publish_diagnostics)
+        source = settings.anchors_file or "the `anchors` topic"
+        self.get_logger().info(f"odometry at {settings.publish_rate_hz:g} Hz in '{settings.map_frame}'; "
+                               f"anchors from {source}")
+
+    def _make_transform_broadcaster(self):
+        try:
+            from tf2_ros import TransformBroadcaster  # on the Pi (apt), not in the PyPI wheels
+        except ImportError:
+            self.get_logger().warning("publish_tf is true but tf2_ros is not installed: no TF is broadcast")
+            return None
+        return TransformBroadcaster(self)
+
+    # ------------------------------------------------------------------- anchors
+    def _use_anchors(self, anchors: AnchorConstellation) -> None:
+        if anchors.frame_id != self._settings.map_frame:
+            self.get_logger().warning(f"the anchors are in frame '{anchors.frame_id}' but map_frame is "
+                                      f"'{self._settings.map_frame}': the outputs are stamped with map_frame")
+        self._anchors = anchors
+        self._runner = MeasurementRunner(UwbImuEstimator(self._config, anchors), self._settings.publish_rate_hz)
+        self._logged_recoveries = 0
+        self._health.estimator_replaced()
+        self.get_logger().info(f"{len(anchors)} anchors from {anchors.source}: estimator started")
+
+    def _on_anchors(self, message: AnchorArray) -> None:
+        try:
+            anchors = from_anchor_array(message, "the anchors topic")
+        except ConfigurationError as error:
+            self.get_logger().error(f"ignoring the constellation on `anchors`: {error}")
+            return
+        current = self._anchors
+        if current is not None and current.ids == anchors.ids and (current.positions_m == anchors.positions_m).all():
+            return
+        self._use_anchors(anchors)
+
+    # ------------------------------------------------------------------- data path
+    def _on_imu(self, message: Imu) -> None:
+        received_s = time.monotonic()
+        self._health.imu_received(received_s)
+        runner = self._runner
+        if runner is None:
+            return
+        stamp, accel, gyro = message.header.stamp, message.linear_acceleration, message.angular_velocity
+        a, g = self._settings.accel_scale, self._settings.gyro_scale
+        output = runner.add_imu(ImuSample(stamp_seconds(stamp), (accel.x * a, accel.y * a, accel.z * a),
+                                          (gyro.x * g, gyro.y * g, gyro.z * g)))
+        if output is None:
+            return
+        messages = self._messages
+        messages.fill(output, stamp)
+        self._odometry_publisher.publish(messages.odometry)
+        self._pose_publisher.publish(messages.pose)
+        if self._transform_broadcaster is not None:
+            self._transform_broadcaster.sendTransform(messages.transform)
+        published_s = time.monotonic()
+        self._health.output_published(published_s, published_s - received_s, time.time() - output.time_s)
+
+    def _on_tdoa(self, message: Tdoa) -> None:
+        self._health.tdoa_received(time.monotonic())
+        runner = self._runner
+        if runner is None:
+            return
+        runner.add_tdoa(TdoaMeasurement(stamp_seconds(message.header.stamp), message.anchor_a, message.anchor_b,
+                                        message.distance_diff, message.variance))
+        innovations = runner.estimator.drain_innovations()
+        if self._innovation_publisher is not None:
+            for innovation in innovations:
+                self._innovation_publisher.publish(innovation_message(innovation, self._settings.map_frame))
+
+    # -------------------------------------------------------------------- services
+    def _on_reset(self, request: Trigger.Request, response: Trigger.Response) -> Trigger.Response:
+        if self._runner is None:
+            response.success, response.message = False, "no anchors yet: nothing to reset"
+            return response
+        self._runner.estimator.reset("reset service called")
+        response.success, response.message = True, "estimator reset: levelling, then a new multilateration fix"
+        return response
+
+    def _on_set_pose(self, request: SetPose.Request, response: SetPose.Response) -> SetPose.Response:
+        pose = request.pose
+        frame = pose.header.frame_id
+        if self._runner is None:
+            response.success, response.message = False, "no anchors yet: the estimator has not started"
+        elif frame and frame != self._settings.map_frame:
+            response.success = False
+            response.message = f"the pose must be in map_frame '{self._settings.map_frame}', got '{frame}'"
+        else:
+            position, orientation = pose.pose.pose.position, pose.pose.pose.orientation
+            try:
+                self._runner.estimator.set_pose((position.x, position.y, position.z),
+                                                (orientation.w, orientation.x, orientation.y, orientation.z),
+                                                pose_covariance_of(pose))
+            except ValueError as error:
+                response.success, response.message = False, str(error)
+            else:
+                response.success = True
+                response.message = f"tracking from ({position.x:.3f}, {position.y:.3f}, {position.z:.3f}) m"
+        return response
+
+    # ----------------------------------------------------------------- diagnostics
+    def _publish_diagnostics(self) -> None:
+        estimator = None if self._runner is None else self._runner.estimator
+        waiting_for = "" if estimator is not None else "no anchors yet: waiting for the latched `anchors` topic"
+        reports = self._health.reports(time.monotonic(), estimator, waiting_for)
+        self._diagnostics_publisher.publish(to_diagnostic_array(reports, self.get_name(), to_stamp(time.time())))
+        if estimator is not None:
+            for event in estimator.recoveries[self._logged_recoveries:]:
+                self.get_logger().warning(f"at {event.time_s:.3f} s {event.cause}: {event.action}")
+            self._logged_recoveries = len(estimator.recoveries)
+
+
+def main(args: list[str] | None = None) -> int:
+    return spin_node(EskfNode, args, make_executor=EventsExecutor)
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
