@@ -1,0 +1,189 @@
+"""play: publish a ROS 1 or ROS 2 bag's topics with their recorded timing (rosbag2 plays no
+ROS 1 bags and is not installable here; on the Pi `ros2 bag play` serves ROS 2 bags too).
+
+    play BAG [BAG ...] [--profile util] [--rate R] [--start-offset S] [--duration S] [--loop]
+         [--topics T ...] [--remap FROM:=TO ...] [--namespace NS] [--clock [HZ]]
+         [--wait-for TOPIC ...] [--ros-args ...]
+
+Messages go out at their log times scaled by `--rate`; `--profile util` republishes UTIL data
+as `tdoa` (uwb_tdoa_msgs/Tdoa), SI `imu` and `truth`; `--namespace` puts every topic under
+/NS (one player per agent); `--clock` publishes /clock for nodes with use_sim_time. Several
+BAGs are one recording. A damaged bag is played up to the damage, then the player says what
+broke and exits 1.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import math
+import pathlib
+import sys
+import time
+
+import rclpy
+from rclpy.duration import Duration
+from rclpy.node import Node
+from rclpy.qos import QoSProfile, ReliabilityPolicy
+from rosgraph_msgs.msg import Clock
+
+from uwb_eskf.bag_io import BagError
+from uwb_eskf.bag_playback import BagPlayback
+from uwb_eskf.ros.messages import to_stamp
+
+EXIT_DAMAGED, EXIT_USAGE = 1, 2
+PUBLISHER_QOS = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)
+_DELIVERY_TIMEOUT = Duration(seconds=2.0)
+
+
+def message_class(msgtype: str):
+    """The rclpy class of 'pkg/msg/Name', or None when that package is not installed."""
+    package, _, name = msgtype.partition("/msg/")
+    try:
+        return getattr(importlib.import_module(f"{package}.msg"), name)
+    except (ImportError, AttributeError):
+        return None
+
+
+def parse_arguments(argv: list[str]) -> argparse.Namespace:
+    parser = argparse.ArgumentParser(prog="play", description=__doc__.split("\n\n")[0])
+    parser.add_argument("bags", nargs="+", type=pathlib.Path, metavar="BAG")
+    parser.add_argument("--profile", choices=("project", "util"), default="project",
+                        help="util: republish /tdoa_data, /imu_data, /pose_data as tdoa, SI imu, truth")
+    parser.add_argument("--topics", nargs="+", default=[], metavar="TOPIC", help="only these bag topics")
+    parser.add_argument("--remap", action="append", default=[], metavar="FROM:=TO",
+                        help="publish bag topic FROM (or the profile's name FROM) as TO")
+    parser.add_argument("--namespace", default="", help="publish every topic under /NAMESPACE")
+    parser.add_argument("--rate", type=float, default=1.0, help="bag seconds per wall second")
+    parser.add_argument("--start-offset", type=float, default=0.0, metavar="S", help="skip the first S s of the bag")
+    parser.add_argument("--duration", type=float, default=math.inf, metavar="S", help="play S s of the bag")
+    parser.add_argument("--loop", action="store_true", help="start again at the end, until interrupted")
+    parser.add_argument("--clock", type=float, nargs="?", const=100.0, default=None, metavar="HZ",
+                        help="publish /clock at HZ (default 100) with the bag's time")
+    parser.add_argument("--wait-for", action="append", default=[], metavar="TOPIC",
+                        help="start once TOPIC (a published name) has a subscriber")
+    parser.add_argument("--wait-timeout", type=float, default=30.0, metavar="S")
+    arguments = parser.parse_args(argv)
+    for name in ("rate", "wait_timeout", "duration"):
+        if not getattr(arguments, name) > 0:
+            parser.error(f"--{name.replace('_', '-')} must be > 0")
+    if not (math.isfinite(arguments.start_offset) and arguments.start_offset >= 0):
+        parser.error("--start-offset must be a finite number ≥ 0")
+    if arguments.clock is not None and not (math.isfinite(arguments.clock) and arguments.clock > 0):
+        parser.error("--clock must be a rate > 0 Hz")
+    if not math.isfinite(arguments.rate):
+        parser.error("--rate must be finite")
+    arguments.remaps = {}
+    for remap in arguments.remap:
+        source, separator, target = remap.partition(":=")
+        if not (separator and source and target):
+            parser.error(f"--remap takes FROM:=TO, got {remap!r}")
+        arguments.remaps[source] = target
+    return arguments
+
+
+class Player:
+    def __init__(self, node: Node, playback: BagPlayback, namespace: str, clock_rate_hz: float | None) -> None:
+        self._node, self._playback = node, playback
+        self.published = 0
+        self.late = 0  # messages published more than 5 ms after their due time
+        # Under a namespace every name becomes relative, so the node's namespace applies.
+        names = [topic.name.lstrip("/") if namespace else topic.name for topic in playback.topics]
+        self._publishers = [node.create_publisher(message_class(topic.msgtype), name, PUBLISHER_QOS)
+                            for topic, name in zip(playback.topics, names, strict=True)]
+        self._by_name = {publisher.topic_name: publisher for publisher in self._publishers}
+        self.topic_names = sorted(self._by_name)
+        self._clock = node.create_publisher(Clock, "/clock", 10) if clock_rate_hz else None
+        self._clock_period_ns = int(1e9 / clock_rate_hz) if clock_rate_hz else 0
+
+    def wait_for(self, topics: list[str], timeout_s: float) -> str | None:
+        """None once every topic has a subscriber, else the reason (unknown topic, timeout)."""
+        deadline = time.monotonic() + timeout_s
+        for topic in topics:
+            name = self._node.resolve_topic_name(topic)
+            publisher = self._by_name.get(name)
+            if publisher is None:
+                return f"--wait-for {topic}: {name} is not played (played: {', '.join(sorted(self._by_name))})"
+            while publisher.get_subscription_count() == 0:
+                if time.monotonic() > deadline or not rclpy.ok():
+                    return f"no subscriber on {name} after {timeout_s:g} s"
+                time.sleep(0.01)
+        return None
+
+    def play(self, start_ns: int, stop_ns: int | None, rate: float) -> bool:
+        """Publish [start_ns, stop_ns) at `rate`; False when interrupted."""
+        wall_start_s = time.monotonic()
+        next_clock_ns = start_ns
+        publishers = self._publishers
+        for log_time_ns, index, data in self._playback.messages(start_ns, stop_ns):
+            delay_s = wall_start_s + (log_time_ns - start_ns) * 1e-9 / rate - time.monotonic()
+            if delay_s > 0:
+                time.sleep(delay_s)
+            elif delay_s < -0.005:
+                self.late += 1
+            if not rclpy.ok():
+                return False
+            if self._clock is not None and log_time_ns >= next_clock_ns:
+                self._clock.publish(Clock(clock=to_stamp(log_time_ns * 1e-9)))
+                next_clock_ns = log_time_ns + self._clock_period_ns
+            publishers[index].publish(data)
+            self.published += 1
+        return True
+
+    def drain(self) -> None:
+        """Let reliable subscribers acknowledge what was published before the node goes."""
+        for publisher in self._publishers:
+            publisher.wait_for_all_acked(_DELIVERY_TIMEOUT)
+
+
+def main(argv: list[str] | None = None) -> int:
+    argv = list(sys.argv[1:] if argv is None else argv)
+    ros_arguments = argv[argv.index("--ros-args"):] if "--ros-args" in argv else []
+    arguments = parse_arguments(argv[:len(argv) - len(ros_arguments)])
+    try:
+        playback = BagPlayback(arguments.bags, arguments.profile, arguments.topics, arguments.remaps,
+                               is_publishable=lambda msgtype: message_class(msgtype) is not None)
+    except BagError as error:
+        print(f"play: {error}", file=sys.stderr)
+        return EXIT_USAGE
+    for topic, reason in sorted(playback.skipped.items()):
+        print(f"play: not playing {topic}: {reason}", file=sys.stderr)
+    rclpy.init(args=["play", *ros_arguments])
+    node = Node("play", namespace=arguments.namespace)
+    try:
+        return _run(node, playback, arguments)
+    except KeyboardInterrupt:
+        return 0
+    finally:
+        node.destroy_node()
+        playback.close()
+        rclpy.try_shutdown()
+
+
+def _run(node: Node, playback: BagPlayback, arguments: argparse.Namespace) -> int:
+    player = Player(node, playback, arguments.namespace, arguments.clock)
+    problem = player.wait_for(arguments.wait_for, arguments.wait_timeout)
+    if problem is not None:
+        print(f"play: {problem}", file=sys.stderr)
+        return EXIT_USAGE
+    start_ns = playback.start_ns + round(arguments.start_offset * 1e9)
+    stop_ns = None if math.isinf(arguments.duration) else start_ns + round(arguments.duration * 1e9)
+    if start_ns > playback.end_ns:
+        print(f"play: --start-offset {arguments.start_offset:g} s is past the bag's end "
+              f"({(playback.end_ns - playback.start_ns) * 1e-9:.3f} s)", file=sys.stderr)
+        return EXIT_USAGE
+    wall_start_s = time.monotonic()
+    while player.play(start_ns, stop_ns, arguments.rate) and arguments.loop and playback.damage is None:
+        pass
+    player.drain()
+    elapsed_s = time.monotonic() - wall_start_s
+    print(f"play: published {player.published} messages on {', '.join(player.topic_names)} in {elapsed_s:.1f} s "
+          f"({player.late} more than 5 ms late)")
+    if playback.damage is not None:
+        print(f"play: stopped: {playback.damage}", file=sys.stderr)
+        return EXIT_DAMAGED
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,81 @@
+"""System tests: real UTIL flights through the installed `play` into the installed eskf_node
+over DDS (loopback), set against `replay` of the same flights."""
+
+from __future__ import annotations
+
+import subprocess
+
+import numpy as np
+import pytest
+from nav_msgs.msg import Odometry
+from rclpy.qos import QoSProfile, ReliabilityPolicy
+
+from uwb_common.core.anchors import load_anchors
+from uwb_common.testing import executable_path
+from uwb_eskf.bag_io import UTIL_LAYOUT
+from uwb_eskf.replay import load_config, replay
+
+PUBLISH_RATE_HZ = 420.0
+RECEIVED = QoSProfile(depth=10_000, reliability=ReliabilityPolicy.RELIABLE)
+# The outputs of live and replayed estimates are compared where their stamps agree.
+SAME_STAMP_S = 1e-6
+
+
+def node_parameters(util_data_dir, **overrides):
+    """eskf_node's parameters on top of config/eskf.yaml: the flights' anchors, UTIL's 1 kHz
+    IMU, and room in the odometry queue for a test probe in Python."""
+    return {"anchors_file": str(util_data_dir / "anchors_0426.yaml"), "expected_imu_rate_hz": 1000.0,
+            "qos_overrides": {"/odometry": {"publisher": {"depth": 1000}}}, **overrides}
+
+
+def play(bag, *arguments: str, timeout_s: float = 120.0) -> subprocess.CompletedProcess:
+    command = [str(executable_path("uwb_eskf", "play")), str(bag), "--profile", "util", *arguments]
+    return subprocess.run(command, capture_output=True, text=True, timeout=timeout_s)
+
+
+def replayed_positions(bag, util_data_dir, config_dir) -> tuple[np.ndarray, np.ndarray]:
+    report, trajectory, _ = replay([bag], load_anchors(util_data_dir / "anchors_0426.yaml"),
+                                   load_config(config_dir / "eskf.yaml"), UTIL_LAYOUT, None, PUBLISH_RATE_HZ,
+                                   "base_link")
+    return trajectory.time_s, trajectory.state[:, :3]
+
+
+def live_positions(messages: list[Odometry]) -> tuple[np.ndarray, np.ndarray]:
+    stamps = np.array([m.header.stamp.sec + m.header.stamp.nanosec * 1e-9 for m in messages])
+    positions = np.array([(m.pose.pose.position.x, m.pose.pose.position.y, m.pose.pose.position.z)
+                          for m in messages])
+    return stamps, positions
+
+
+def difference_to_replay(live, replayed) -> tuple[float, float]:
+    """(share of live outputs whose stamp the replay also output, RMS position difference m)."""
+    (live_t, live_p), (replay_t, replay_p) = live, replayed
+    index = np.clip(np.searchsorted(replay_t, live_t), 0, len(replay_t) - 1)
+    matched = np.abs(replay_t[index] - live_t) < SAME_STAMP_S
+    difference = np.linalg.norm(live_p[matched] - replay_p[index[matched]], axis=1)
+    return float(matched.mean()), float(np.sqrt(np.mean(difference ** 2)))
+
+
+class OdometryRecorder:
+    def __init__(self, probe, topic: str) -> None:
+        self.messages: list[Odometry] = []
+        probe.node.create_subscription(Odometry, topic, self.messages.append, RECEIVED)
+
+
+@pytest.mark.slow
+def test_a_flight_played_into_the_node_matches_its_replay(launch_node, ros_probe, util_data_dir, config_dir):
+    bag = util_data_dir / "0426-traj1.bag"
+    launch_node("uwb_eskf", "eskf_node", node_parameters(util_data_dir), params_files=[config_dir / "eskf.yaml"])
+    recorder = OdometryRecorder(ros_probe, "/odometry")
+    player = subprocess.Popen([str(executable_path("uwb_eskf", "play")), str(bag), "--profile", "util",
+                               "--duration", "20", "--wait-for", "imu", "--wait-for", "tdoa"],
+                              stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    ros_probe.spin_until(lambda: player.poll() is not None, 60.0, "the player to finish")
+    ros_probe.spin_for(1.0)
+    assert player.returncode == 0, player.stdout.read()
+    live = live_positions(recorder.messages)
+    assert len(live[0]) > 0.9 * PUBLISH_RATE_HZ * (20.0 - 2.2)  # tracking from ≈2.2 s
+    matched, rms_m = difference_to_replay(live, replayed_positions(bag, util_data_dir, config_dir))
+    print(f"live outputs {len(live[0])}, {matched:.1%} at replayed stamps, RMS difference {1e3 * rms_m:.3f} mm")
+    assert matched > 0.98
+    assert rms_m < 0.005
