@@ -4,7 +4,7 @@
 # Units are in the names; every parameter's description and range: the node's parameter
 # descriptors (`ros2 param describe /eskf_node <name>`) or uwb_eskf/core/config.py.
 # Anchor pairs are flat lists [a0, b0, a1, b1, ...] (ROS parameters hold no lists of lists).
-eskf_node:
+/**/eskf_node:
   ros__parameters:
     # ---- the node ----------------------------------------------------------------------------
     anchors_file: ""                  # empty: the latched `anchors` topic (anchor_publisher); or a path / package://

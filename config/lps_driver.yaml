@@ -1,6 +1,6 @@
 # lps_driver_node: Bitcraze Loco Positioning node (sniffer mode, USB) and LSM9DS1 IMU (I2C)
 # -> uwb_tdoa_msgs/Tdoa on `tdoa`, sensor_msgs/Imu on `imu`, /diagnostics.
-lps_driver_node:
+/**/lps_driver_node:
   ros__parameters:
     port: /dev/ttyACM0                # the LPS node's USB CDC ACM port (VID 0483, PID 5740)
     autostart: true                   # configure and activate at start-up (false: wait for a lifecycle manager)

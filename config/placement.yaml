@@ -1,6 +1,6 @@
 # placement_node: serves EvaluatePlacement (evaluate_placement) and OptimizePlacement
 # (optimize_placement), and publishes each result's anchors, pairs and heatmap for RViz.
-placement_node:
+/**/placement_node:
   ros__parameters:
     environments_directory: package://uwb_placement/config/environments
     sigma_m: 0.1                 # LOS TDOA noise std (m) when a request leaves sigma at 0

@@ -34,7 +34,7 @@ def play(bag, *arguments: str, timeout_s: float = 120.0) -> subprocess.Completed
 
 
 def replayed_positions(bag, util_data_dir, config_dir) -> tuple[np.ndarray, np.ndarray]:
-    report, trajectory, _ = replay([bag], load_anchors(util_data_dir / "anchors_0426.yaml"),
+    _, trajectory, _ = replay([bag], load_anchors(util_data_dir / "anchors_0426.yaml"),
                                    load_config(config_dir / "eskf.yaml"), UTIL_LAYOUT, None, PUBLISH_RATE_HZ,
                                    "base_link")
     return trajectory.time_s, trajectory.state[:, :3]
@@ -79,3 +79,41 @@ def test_a_flight_played_into_the_node_matches_its_replay(launch_node, ros_probe
     print(f"live outputs {len(live[0])}, {matched:.1%} at replayed stamps, RMS difference {1e3 * rms_m:.3f} mm")
     assert matched > 0.98
     assert rms_m < 0.005
+
+
+FIVE_FLIGHTS = ("0426-traj1.bag", "0426-traj2.bag", "0426-traj5.bag", "0426-traj6.bag", "0426-traj3.bag")
+# Two cores cannot carry five real-time graphs (node + player each): the bags play at this rate.
+FIVE_AGENT_RATE = 0.4
+FIVE_AGENT_PLAYED_S = 8.0
+
+
+@pytest.mark.slow
+def test_five_agents_in_their_namespaces_each_match_their_replay(launch_node, ros_probe, util_data_dir, config_dir):
+    recorders, players = [], []
+    for number in range(len(FIVE_FLIGHTS)):
+        namespace = f"agent{number}"
+        # Reliable inputs (a QoS override, as for any replay that must not lose a sample): a
+        # starved node drops best-effort samples, and the estimate then differs from the replay.
+        parameters = node_parameters(util_data_dir, qos_overrides={
+            f"/{namespace}/odometry": {"publisher": {"depth": 1000}},
+            **{f"/{namespace}/{topic}": {"subscription": {"reliability": "reliable", "depth": 1000}}
+               for topic in ("imu", "tdoa")}})
+        launch_node("uwb_eskf", "eskf_node", parameters, params_files=[config_dir / "eskf.yaml"],
+                    ros_arguments=["-r", f"__ns:=/{namespace}"])
+        recorders.append(OdometryRecorder(ros_probe, f"/{namespace}/odometry"))
+    for number, flight in enumerate(FIVE_FLIGHTS):
+        players.append(subprocess.Popen(
+            [str(executable_path("uwb_eskf", "play")), str(util_data_dir / flight), "--profile", "util",
+             "--namespace", f"agent{number}", "--rate", str(FIVE_AGENT_RATE), "--duration", str(FIVE_AGENT_PLAYED_S),
+             "--wait-for", "imu", "--wait-for", "tdoa"], stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True))
+    ros_probe.spin_until(lambda: all(player.poll() is not None for player in players), 90.0, "the players to finish")
+    ros_probe.spin_for(1.0)
+    for flight, player, recorder in zip(FIVE_FLIGHTS, players, recorders, strict=True):
+        assert player.returncode == 0, player.stdout.read()
+        live = live_positions(recorder.messages)
+        matched, rms_m = difference_to_replay(live, replayed_positions(util_data_dir / flight, util_data_dir,
+                                                                      config_dir))
+        print(f"{flight}: {len(live[0])} outputs, {matched:.1%} at replayed stamps, RMS {1e3 * rms_m:.3f} mm")
+        assert len(live[0]) > 0.9 * PUBLISH_RATE_HZ * (FIVE_AGENT_PLAYED_S - 3.0)
+        assert matched > 0.98
+        assert rms_m < 0.005

@@ -6,7 +6,7 @@ import pathlib
 import pytest
 
 from uwb_common.core.errors import ConfigurationError
-from uwb_common.core.yaml_files import read_yaml_file
+from uwb_common.core.yaml_files import read_node_parameters
 from uwb_common.ros.paths import resolve_path
 from uwb_eskf.core.config import EskfConfig
 from uwb_eskf.node_settings import SHELL_PARAMETER_NAMES
@@ -14,7 +14,7 @@ from uwb_eskf.replay import INSTALLED_PARAMS, load_config
 
 
 def test_shipped_params_file_sets_every_estimator_parameter_it_lists(config_dir):
-    parameters = read_yaml_file(config_dir / "eskf.yaml", "parameters")["eskf_node"]["ros__parameters"]
+    parameters = read_node_parameters(config_dir / "eskf.yaml", "eskf_node")
     config = load_config(config_dir / "eskf.yaml")
     estimator_parameters = {name: value for name, value in parameters.items() if name not in SHELL_PARAMETER_NAMES}
     assert {name: getattr(config, name) for name in estimator_parameters} == {

@@ -120,7 +120,7 @@ def test_estimate_bag_carries_its_report_parameters_and_anchors(replayed, config
     with mcap_file(replayed.output).open("rb") as stream:
         attachments = {attachment.name: attachment for attachment in make_reader(stream).iter_attachments()}
     assert json.loads(attachments["report.json"].data)["n_imu"] == replayed.report["n_imu"]
-    parameters = yaml.safe_load(attachments["eskf.yaml"].data)["eskf_node"]["ros__parameters"]
+    parameters = yaml.safe_load(attachments["eskf.yaml"].data)["/**/eskf_node"]["ros__parameters"]
     assert EskfConfig.from_parameters(parameters) == load_config(resolve_path(INSTALLED_PARAMS))
     attached, used = parse_anchors(yaml.safe_load(attachments["anchors.yaml"].data)), load_anchors(
         config_dir / "anchors" / "util_0426.yaml")

@@ -26,7 +26,7 @@ import yaml
 
 from uwb_common.core.anchors import AnchorConstellation, anchors_yaml, load_anchors
 from uwb_common.core.errors import ConfigurationError
-from uwb_common.core.yaml_files import read_yaml_file
+from uwb_common.core.yaml_files import node_section_key, read_node_parameters
 from uwb_common.ros.paths import resolve_path
 from uwb_eskf.bag_io import UTIL_LAYOUT, BagError, Flight, TopicLayout, project_layout, read_flight
 from uwb_eskf.core.config import PARAMS_FILE_NODE, EskfConfig
@@ -58,14 +58,10 @@ class Trajectory:
 
 
 def load_config(path: pathlib.Path) -> EskfConfig:
-    """EskfConfig from a ROS params file (`eskf_node: ros__parameters: ...`); the node shell's
-    parameters in it (topics, frames, rates) are known and left alone."""
-    document = read_yaml_file(path, "parameters")
-    try:
-        parameters = document[PARAMS_FILE_NODE]["ros__parameters"]
-    except (TypeError, KeyError):
-        raise ConfigurationError(f"{path}: expected '{PARAMS_FILE_NODE}: ros__parameters: ...'") from None
-    return EskfConfig.from_parameters(parameters, str(path), other_names=SHELL_PARAMETER_NAMES)
+    """EskfConfig from a ROS params file (`/**/eskf_node: ros__parameters: ...`); the node
+    shell's parameters in it (topics, frames, rates) are known and left alone."""
+    return EskfConfig.from_parameters(read_node_parameters(path, PARAMS_FILE_NODE), str(path),
+                                      other_names=SHELL_PARAMETER_NAMES)
 
 
 def run_estimator(flight: Flight, estimator: UwbImuEstimator, output_rate_hz: float) -> Trajectory:
@@ -123,7 +119,8 @@ def describe_run(report: dict, config: EskfConfig, anchors: AnchorConstellation)
     it stood before the bag was written), the parameters as a params file and the anchors
     as attachments."""
     summary = {key: str(report.get(key)) for key in SUMMARY_KEYS if key in report}
-    parameters = yaml.safe_dump({PARAMS_FILE_NODE: {"ros__parameters": config.to_parameters()}}, sort_keys=False)
+    parameters = yaml.safe_dump({node_section_key(PARAMS_FILE_NODE): {"ros__parameters": config.to_parameters()}},
+                                sort_keys=False)
     return RunDescription(
         metadata={"uwb_eskf.replay": summary},
         attachments=(("report.json", "application/json", json.dumps(report, indent=2).encode()),

@@ -47,8 +47,10 @@ class _Period:
 
 
 class HealthMonitor:
-    def __init__(self, limits: HealthLimits, now_s: float) -> None:
+    def __init__(self, limits: HealthLimits, now_s: float, name: str = "eskf_node") -> None:
+        """`name` starts every report's name (the node's fully qualified name)."""
         self.limits = limits
+        self._name = name
         self._period = _Period()
         self._started_s = self._period_start_s = now_s
         self._last_imu_s = self._last_tdoa_s = None
@@ -102,7 +104,7 @@ class HealthMonitor:
                   "duplicate stamps": str(counters.imu_duplicate_stamp),
                   "backwards stamps": str(counters.imu_backwards_stamp), "gaps": str(counters.imu_gaps),
                   "time jumps": str(counters.imu_time_jumps)}
-        name = "eskf_node: imu"
+        name = f"{self._name}: imu"
         stale = self._stale_for(now_s, self._last_imu_s)
         if stale is not None:
             return StatusReport(name, ERROR, f"no IMU for {stale:.1f} s: the estimate is not updated", values)
@@ -126,7 +128,7 @@ class HealthMonitor:
         values.update({f"rejected {a}-{b}": str(n) for (a, b), n in sorted(counters.pair_rejected.items())})
         values.update({f"unknown anchor {anchor}": str(n)
                        for anchor, n in sorted(counters.tdoa_unknown_anchor.items())})
-        name = "eskf_node: tdoa"
+        name = f"{self._name}: tdoa"
         stale = self._stale_for(now_s, self._last_tdoa_s)
         if stale is not None:
             return StatusReport(name, ERROR, f"no TDOA for {stale:.1f} s: the IMU alone carries the estimate", values)
@@ -148,7 +150,7 @@ class HealthMonitor:
 
     # ------------------------------------------------------------------- estimator
     def _estimator_report(self, estimator: UwbImuEstimator | None, waiting_for: str) -> StatusReport:
-        name = "eskf_node: estimator"
+        name = f"{self._name}: estimator"
         if estimator is None:
             return StatusReport(name, WARN, f"not started: {waiting_for}", {"phase": "waiting"})
         recoveries = estimator.recoveries
@@ -187,7 +189,7 @@ class HealthMonitor:
             values.update(_latency_values("IMU stamp to published", ages))
         elif period.stamp_age_s:
             values["IMU stamp to published"] = "stamps are not wall-clock time (a bag's or sim time)"
-        name = "eskf_node: output"
+        name = f"{self._name}: output"
         if estimator is None or estimator.phase is not Phase.TRACKING:
             return StatusReport(name, OK, "no output until the estimator tracks", values)
         if rate_hz < RATE_TOLERANCE * expected:

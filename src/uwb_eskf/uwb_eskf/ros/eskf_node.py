@@ -57,7 +57,7 @@ class EskfNode(Node):
         self._logged_recoveries = 0
         self._health = HealthMonitor(HealthLimits(settings.expected_imu_rate_hz, settings.expected_tdoa_rate_hz,
                                                   settings.publish_rate_hz, settings.sensor_timeout_s),
-                                     time.monotonic())
+                                     time.monotonic(), self.get_fully_qualified_name())
         self._messages = OutputMessages(settings.map_frame, settings.base_link_frame)
         overridable = QoSOverridingOptions.with_default_policies()
         self._odometry_publisher = self.create_publisher(Odometry, "odometry", OUTPUT_DEPTH,
@@ -180,7 +180,8 @@ class EskfNode(Node):
         estimator = None if self._runner is None else self._runner.estimator
         waiting_for = "" if estimator is not None else "no anchors yet: waiting for the latched `anchors` topic"
         reports = self._health.reports(time.monotonic(), estimator, waiting_for)
-        self._diagnostics_publisher.publish(to_diagnostic_array(reports, self.get_name(), to_stamp(time.time())))
+        self._diagnostics_publisher.publish(
+            to_diagnostic_array(reports, self.get_fully_qualified_name(), to_stamp(time.time())))
         if estimator is not None:
             for event in estimator.recoveries[self._logged_recoveries:]:
                 self.get_logger().warning(f"at {event.time_s:.3f} s {event.cause}: {event.action}")
