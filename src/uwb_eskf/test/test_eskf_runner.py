@@ -1,0 +1,87 @@
+"""One measurement path: outputs due on a grid at the output rate, never changing the estimate."""
+
+import dataclasses
+
+import numpy as np
+import pytest
+
+from uwb_eskf.core.estimator import Phase, UwbImuEstimator
+from uwb_eskf.core.measurements import ImuSample, TdoaMeasurement, in_stamp_order
+from uwb_eskf.core.runner import MeasurementRunner
+from uwb_eskf.core.simulator import FlightPlan
+
+PLAN = FlightPlan(duration_s=6.0, hold_s=1.0)
+
+
+def outputs_of(config, anchors, flight, rate_hz):
+    runner = MeasurementRunner(UwbImuEstimator(config, anchors), rate_hz)
+    return list(runner.run(in_stamp_order(flight.imu, flight.tdoa)))
+
+
+def with_jitter(flight, rate_hz, jitter_s, seed=0):
+    """The flight's IMU resampled to `rate_hz` stamps with uniform stamp jitter (rows reused)."""
+    rng = np.random.default_rng(seed)
+    stamps = np.arange(flight.imu[0, 0], flight.imu[-1, 0], 1.0 / rate_hz)
+    rows = flight.imu[np.clip(np.searchsorted(flight.imu[:, 0], stamps), 0, len(flight.imu) - 1)].copy()
+    rows[:, 0] = stamps + rng.uniform(-jitter_s, jitter_s, len(stamps))
+    return dataclasses.replace(flight, imu=rows)
+
+
+def test_the_estimate_does_not_depend_on_the_output_rate(config, anchors, simulate):
+    flight = simulate(41, plan=PLAN)
+    every_sample = {o.time_s: o for o in outputs_of(config, anchors, flight, 1e9)}
+    at_50_hz = outputs_of(config, anchors, flight, 50.0)
+    assert len(at_50_hz) < len(every_sample) / 3
+    for output in at_50_hz:
+        assert output.state == every_sample[output.time_s].state
+        assert np.array_equal(output.covariance, every_sample[output.time_s].covariance)
+
+
+def test_an_imu_at_the_output_rate_gives_an_output_after_every_sample_despite_jitter(config, anchors, simulate):
+    flight = with_jitter(simulate(42, plan=PLAN), 420.0, 0.0004)
+    runner = MeasurementRunner(UwbImuEstimator(config, anchors), 420.0)
+    outputs = tracked = 0
+    for measurement in in_stamp_order(flight.imu, flight.tdoa):
+        output = runner.add(measurement)
+        if isinstance(measurement, ImuSample) and runner.estimator.phase is Phase.TRACKING:
+            tracked += 1
+            outputs += output is not None
+    assert tracked > 1000 and outputs == tracked
+
+
+def test_a_faster_imu_gives_the_output_rate_on_average_with_small_gaps(config, anchors, simulate):
+    flight = with_jitter(simulate(43, plan=PLAN), 1000.0, 0.0)
+    stamps = np.array([o.time_s for o in outputs_of(config, anchors, flight, 420.0)])
+    gaps = np.diff(stamps)
+    assert (len(stamps) - 1) / (stamps[-1] - stamps[0]) == pytest.approx(420.0, rel=0.01)
+    assert gaps.max() <= 0.0031
+
+
+def test_outputs_stop_while_the_estimator_is_not_tracking(config, anchors, simulate):
+    flight = simulate(44, plan=PLAN)
+    runner = MeasurementRunner(UwbImuEstimator(config, anchors), 100.0)
+    measurements = in_stamp_order(flight.imu, flight.tdoa)
+    half = len(measurements) // 2
+    assert any(runner.add(m) is not None for m in measurements[:half])
+    runner.estimator.reset("test")
+    after_reset = [runner.add(m) for m in measurements[half:half + 50] if isinstance(m, ImuSample)]
+    assert after_reset and all(output is None for output in after_reset)
+
+
+def test_a_tdoa_arriving_a_few_ms_after_the_imu_moved_on_is_fused_as_if_in_stamp_order(config, anchors, simulate):
+    """The live case: each TDOA delivered after the IMU samples of the next 3 ms."""
+    flight = simulate(45, plan=PLAN)
+    in_order = outputs_of(config, anchors, flight, 100.0)
+    measurements = in_stamp_order(flight.imu, flight.tdoa)
+    delayed = sorted(measurements, key=lambda m: m.time_s + (0.003 if isinstance(m, TdoaMeasurement) else 0.0))
+    runner = MeasurementRunner(UwbImuEstimator(config, anchors), 100.0)
+    live = {o.time_s: o.position_m for o in runner.run(delayed)}
+    assert runner.estimator.counters.tdoa_stale == 0
+    differences = [np.linalg.norm(np.subtract(o.position_m, live[o.time_s])) for o in in_order if o.time_s in live]
+    assert len(differences) > 0.9 * len(in_order)
+    assert np.sqrt(np.mean(np.square(differences))) < 0.01
+
+
+def test_the_output_rate_must_be_positive(config, anchors):
+    with pytest.raises(ValueError, match="output rate must be a finite number > 0 Hz"):
+        MeasurementRunner(UwbImuEstimator(config, anchors), 0.0)
