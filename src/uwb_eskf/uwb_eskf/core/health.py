@@ -24,6 +24,8 @@ from uwb_eskf.core.records import Counters
 RATE_TOLERANCE = 0.8
 # Stamp ages beyond this are not latency but another clock (a bag's, sim time).
 _PLAUSIBLE_STAMP_AGE_S = 10.0
+# Outputs later than these after their IMU stamp are counted (their share bounds a percentile).
+LATE_OUTPUT_S = (0.001, 0.003)
 
 
 @dataclass(frozen=True)
@@ -55,6 +57,7 @@ class HealthMonitor:
         self._started_s = self._period_start_s = now_s
         self._last_imu_s = self._last_tdoa_s = None
         self._last_output_s: float | None = None
+        self._published = 0
         self._seen = Counters()  # the estimator's counts at the last report
         self._reported_recoveries = 0
 
@@ -70,6 +73,7 @@ class HealthMonitor:
         """One output: `processing_s` from the IMU callback's start to the end of publishing."""
         period = self._period
         period.outputs += 1
+        self._published += 1
         if self._last_output_s is not None:
             period.largest_output_gap_s = max(period.largest_output_gap_s, now_s - self._last_output_s)
         self._last_output_s = now_s
@@ -182,11 +186,13 @@ class HealthMonitor:
         rate_hz = period.outputs / duration_s
         expected = min(self.limits.output_rate_hz, imu_rate_hz)
         values = {"rate (Hz)": f"{rate_hz:.1f}", "expected rate (Hz)": f"{expected:.1f}",
-                  "largest gap (ms)": f"{1e3 * period.largest_output_gap_s:.2f}"}
+                  "published": str(self._published), "largest gap (ms)": f"{1e3 * period.largest_output_gap_s:.2f}"}
         values.update(_latency_values("callback to published", period.processing_s))
         ages = [age for age in period.stamp_age_s if abs(age) < _PLAUSIBLE_STAMP_AGE_S]
         if ages:
             values.update(_latency_values("IMU stamp to published", ages))
+            values.update({f"published more than {1e3 * late_s:g} ms after the IMU stamp": str(sum(
+                age > late_s for age in ages)) for late_s in LATE_OUTPUT_S})
         elif period.stamp_age_s:
             values["IMU stamp to published"] = "stamps are not wall-clock time (a bag's or sim time)"
         name = f"{self._name}: output"

@@ -12,8 +12,10 @@ latched `anchors` topic; a new constellation restarts the estimator.
 
 from __future__ import annotations
 
+import gc
 import time
 
+from builtin_interfaces.msg import Time
 from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import PoseWithCovarianceStamped
 from nav_msgs.msg import Odometry
@@ -37,7 +39,8 @@ from uwb_eskf.core.health import HealthLimits, HealthMonitor
 from uwb_eskf.core.measurements import ImuSample, TdoaMeasurement
 from uwb_eskf.core.runner import MeasurementRunner
 from uwb_eskf.node_settings import PARAMETERS, settings_from
-from uwb_eskf.ros.messages import OutputMessages, innovation_message, pose_covariance_of, stamp_seconds, to_stamp
+from uwb_eskf.ros.messages import OutputMessages, pose_covariance_of, to_stamp
+from uwb_eskf.ros.wire_format import imu_fields, tdoa_fields
 from uwb_tdoa_msgs.msg import AnchorArray, Tdoa, TdoaInnovation
 from uwb_tdoa_msgs.srv import SetPose
 
@@ -72,8 +75,10 @@ class EskfNode(Node):
             self._use_anchors(load_anchors(resolve_path(settings.anchors_file)))
         else:
             self.create_subscription(AnchorArray, "anchors", self._on_anchors, LATCHED)
-        self.create_subscription(Imu, "imu", self._on_imu, INPUT_QOS, qos_overriding_options=overridable)
-        self.create_subscription(Tdoa, "tdoa", self._on_tdoa, INPUT_QOS, qos_overriding_options=overridable)
+        # Serialised inputs: the node reads only the fields it uses (wire_format), not rclpy's objects.
+        self.create_subscription(Imu, "imu", self._on_imu, INPUT_QOS, qos_overriding_options=overridable, raw=True)
+        self.create_subscription(Tdoa, "tdoa", self._on_tdoa, INPUT_QOS, qos_overriding_options=overridable,
+                                 raw=True)
         self.create_service(Trigger, "reset", self._on_reset)
         self.create_service(SetPose, "set_pose", self._on_set_pose)
         self.create_timer(settings.diagnostics_period_s, self._publish_diagnostics)
@@ -112,38 +117,39 @@ class EskfNode(Node):
         self._use_anchors(anchors)
 
     # ------------------------------------------------------------------- data path
-    def _on_imu(self, message: Imu) -> None:
+    def _on_imu(self, data: bytes) -> None:
         received_s = time.monotonic()
         self._health.imu_received(received_s)
         runner = self._runner
         if runner is None:
             return
-        stamp, accel, gyro = message.header.stamp, message.linear_acceleration, message.angular_velocity
+        seconds, nanoseconds, accel, gyro = imu_fields(data)
         a, g = self._settings.accel_scale, self._settings.gyro_scale
-        output = runner.add_imu(ImuSample(stamp_seconds(stamp), (accel.x * a, accel.y * a, accel.z * a),
-                                          (gyro.x * g, gyro.y * g, gyro.z * g)))
+        output = runner.add_imu(ImuSample(seconds + nanoseconds * 1e-9, (accel[0] * a, accel[1] * a, accel[2] * a),
+                                          (gyro[0] * g, gyro[1] * g, gyro[2] * g)))
         if output is None:
             return
-        messages = self._messages
-        messages.fill(output, stamp)
-        self._odometry_publisher.publish(messages.odometry)
-        self._pose_publisher.publish(messages.pose)
+        odometry, pose = self._messages.serialise(output, seconds, nanoseconds)  # the IMU sample's own stamp
+        self._odometry_publisher.publish(odometry)
+        self._pose_publisher.publish(pose)
         if self._transform_broadcaster is not None:
-            self._transform_broadcaster.sendTransform(messages.transform)
+            self._messages.fill_transform(output, Time(sec=seconds, nanosec=nanoseconds))
+            self._transform_broadcaster.sendTransform(self._messages.transform)
         published_s = time.monotonic()
         self._health.output_published(published_s, published_s - received_s, time.time() - output.time_s)
 
-    def _on_tdoa(self, message: Tdoa) -> None:
+    def _on_tdoa(self, data: bytes) -> None:
         self._health.tdoa_received(time.monotonic())
         runner = self._runner
         if runner is None:
             return
-        runner.add_tdoa(TdoaMeasurement(stamp_seconds(message.header.stamp), message.anchor_a, message.anchor_b,
-                                        message.distance_diff, message.variance))
+        runner.add_tdoa(TdoaMeasurement(*tdoa_fields(data)))
         innovations = runner.estimator.drain_innovations()
         if self._innovation_publisher is not None:
+            message = self._messages.innovation
             for innovation in innovations:
-                self._innovation_publisher.publish(innovation_message(innovation, self._settings.map_frame))
+                self._messages.fill_innovation(innovation)
+                self._innovation_publisher.publish(message)
 
     # -------------------------------------------------------------------- services
     def _on_reset(self, request: Trigger.Request, response: Trigger.Response) -> Trigger.Response:
@@ -188,8 +194,16 @@ class EskfNode(Node):
             self._logged_recoveries = len(estimator.recoveries)
 
 
+def _steady_garbage_collection(node: EskfNode) -> None:
+    """What exists once the node is built lives as long as it does: gc.freeze() keeps the
+    collector from scanning it again at every collection of the hot path's short-lived
+    tuples, which otherwise shows as millisecond stalls in the output."""
+    gc.collect()
+    gc.freeze()
+
+
 def main(args: list[str] | None = None) -> int:
-    return spin_node(EskfNode, args, make_executor=EventsExecutor)
+    return spin_node(EskfNode, args, start=_steady_garbage_collection, make_executor=EventsExecutor)
 
 
 if __name__ == "__main__":

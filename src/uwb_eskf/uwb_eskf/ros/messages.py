@@ -1,22 +1,18 @@
-"""The estimator's outputs as ROS messages, built into preallocated objects (420 Hz)."""
+"""The estimator's outputs as ROS messages: odometry and pose as bytes, TF and innovations in place."""
 
 from __future__ import annotations
 
 import numpy as np
 from builtin_interfaces.msg import Time
 from geometry_msgs.msg import PoseWithCovarianceStamped, TransformStamped
-from nav_msgs.msg import Odometry
 from std_msgs.msg import Header
 
 from uwb_common.core.time_stamps import split_seconds
 from uwb_eskf.core.odometry import odometry_covariances
 from uwb_eskf.core.records import Innovation
 from uwb_eskf.core.runner import EstimateOutput
+from uwb_eskf.ros.wire_format import OdometryWriter
 from uwb_tdoa_msgs.msg import TdoaInnovation
-
-
-def stamp_seconds(stamp: Time) -> float:
-    return stamp.sec + stamp.nanosec * 1e-9
 
 
 def to_stamp(time_s: float) -> Time:
@@ -25,39 +21,35 @@ def to_stamp(time_s: float) -> Time:
 
 
 class OutputMessages:
-    """`odometry`, `pose` and the TF transform of one output, rewritten in place each time
-    (publishing serialises a message at once, so one object per topic serves every output)."""
+    """One output as `odometry` and `pose` bytes (OdometryWriter) and, for TF, a transform;
+    innovations in one TdoaInnovation rewritten in place (publishing serialises a message at
+    once, so one object per topic serves every output)."""
 
     def __init__(self, map_frame: str, base_link_frame: str) -> None:
-        self.odometry = Odometry(header=Header(frame_id=map_frame), child_frame_id=base_link_frame)
-        self.pose = PoseWithCovarianceStamped(header=Header(frame_id=map_frame))
-        self.pose.pose = self.odometry.pose  # the same PoseWithCovariance, filled once
+        self._writer = OdometryWriter(map_frame, base_link_frame)
         self.transform = TransformStamped(header=Header(frame_id=map_frame), child_frame_id=base_link_frame)
+        self.innovation = TdoaInnovation(header=Header(frame_id=map_frame))
 
-    def fill(self, output: EstimateOutput, stamp: Time) -> None:
+    def serialise(self, output: EstimateOutput, seconds: int, nanoseconds: int) -> tuple[bytes, bytes]:
+        """(Odometry, PoseWithCovarianceStamped) of `output`, stamped (seconds, nanoseconds)."""
         covariances = odometry_covariances(output.quaternion, output.velocity_m_s, output.covariance)
-        odometry = self.odometry
-        odometry.header.stamp = self.pose.header.stamp = self.transform.header.stamp = stamp
-        pose = odometry.pose.pose
-        position, orientation = pose.position, pose.orientation
-        position.x, position.y, position.z = output.position_m
-        orientation.w, orientation.x, orientation.y, orientation.z = output.quaternion
-        odometry.pose.covariance = covariances.pose.reshape(-1)
-        twist = odometry.twist.twist
-        twist.linear.x, twist.linear.y, twist.linear.z = covariances.body_velocity_m_s.tolist()
-        twist.angular.x, twist.angular.y, twist.angular.z = output.rate_rad_s
-        odometry.twist.covariance = covariances.twist.reshape(-1)
-        transform = self.transform.transform
-        transform.translation.x, transform.translation.y, transform.translation.z = output.position_m
-        transform.rotation = orientation
+        w, x, y, z = output.quaternion
+        return self._writer.write(seconds, nanoseconds, output.position_m, (x, y, z, w), covariances.pose,
+                                  covariances.body_velocity_m_s, output.rate_rad_s, covariances.twist)
 
+    def fill_transform(self, output: EstimateOutput, stamp: Time) -> None:
+        transform = self.transform
+        transform.header.stamp = stamp
+        translation, rotation = transform.transform.translation, transform.transform.rotation
+        translation.x, translation.y, translation.z = output.position_m
+        rotation.w, rotation.x, rotation.y, rotation.z = output.quaternion
 
-def innovation_message(innovation: Innovation, frame_id: str) -> TdoaInnovation:
-    return TdoaInnovation(
-        header=Header(stamp=to_stamp(innovation.time_s), frame_id=frame_id), anchor_a=innovation.anchor_a,
-        anchor_b=innovation.anchor_b, innovation=innovation.innovation_m,
-        innovation_variance=innovation.innovation_variance_m2,
-        mahalanobis_distance=innovation.mahalanobis_distance, accepted=bool(innovation.accepted))
+    def fill_innovation(self, innovation: Innovation) -> None:
+        message = self.innovation
+        message.header.stamp = to_stamp(innovation.time_s)
+        message.anchor_a, message.anchor_b = innovation.anchor_a, innovation.anchor_b
+        message.innovation, message.innovation_variance = innovation.innovation_m, innovation.innovation_variance_m2
+        message.mahalanobis_distance, message.accepted = innovation.mahalanobis_distance, bool(innovation.accepted)
 
 
 def pose_covariance_of(message: PoseWithCovarianceStamped) -> np.ndarray:

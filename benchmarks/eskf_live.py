@@ -1,0 +1,310 @@
+"""Benchmark of the live eskf_node: a real flight in at its sensor rates, odometry out at 420 Hz.
+
+    source env.sh && python benchmarks/eskf_live.py [--soak-s 600] [--json out/benchmarks/eskf_live.json]
+
+Three processes, DDS on loopback in a private domain: this one publishes a UTIL flight's IMU
+(1 kHz, then decimated to 420 Hz) and TDOA (~390 Hz, TDoA2) in real time, each stamped with
+the wall clock just before it is published, as lps_driver_node stamps them; the installed
+eskf_node; and a receiver process that records each odometry's receipt. With two or more
+cores the node gets a core of its own (sched_setaffinity) and the other two share the rest.
+
+Per run it prints and writes: output rate and largest gap, IMU/TDOA dropped (published minus
+what the node counted), odometry lost (the node's count minus the receipts), latency from
+the IMU sample's publication to the odometry's publication (the node's own diagnostics) and
+to its receipt in the receiver (p50/p99/max), CPU of the node process and of its executor
+(main) thread as shares of one core, and RSS after warm-up and at the end. The 1 kHz run
+loops the flight for `--soak-s` seconds (stamps keep increasing) to show that memory stays flat.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import multiprocessing
+import os
+import pathlib
+import platform
+import sys
+import time
+
+import numpy as np
+
+from uwb_common.core.ros_environment import enforce_loopback_environment
+from uwb_common.testing.node_process import NodeProcess, write_params_file
+from uwb_eskf.bag_io import UTIL_LAYOUT, read_flight
+
+REPO_ROOT = pathlib.Path(__file__).resolve().parents[1]
+FLIGHT = "0426-traj2.bag"
+PUBLISH_RATE_HZ = 420.0
+WARM_UP_S = 5.0
+TARGETS = {"output_rate_hz_min": 419.0, "largest_gap_ms_max": 6.0, "imu_dropped_share_max": 0.001,
+           "tdoa_dropped_max": 0, "odometry_lost_max": 0, "latency_p50_ms_max": 0.5, "latency_p99_ms_max": 1.0,
+           "process_cpu_share_max": 0.30, "executor_cpu_share_max": 0.22}
+
+
+# ----------------------------------------------------------------------------- receiver
+def receive(results_path: str, ready, stop, cores) -> None:
+    """Child process: record (stamp, receipt time) of every odometry, the node's last report on
+    each part and every report on its output (each holds one period's latencies)."""
+    if cores:
+        os.sched_setaffinity(0, cores)
+    import rclpy
+    from diagnostic_msgs.msg import DiagnosticArray
+    from nav_msgs.msg import Odometry
+    from rclpy.qos import QoSProfile, ReliabilityPolicy
+
+    rclpy.init()
+    node = rclpy.create_node("benchmark_receiver")
+    stamps, receipts, diagnostics, output_reports = [], [], {}, []
+
+    def on_odometry(message) -> None:
+        receipts.append(time.time())
+        stamps.append(message.header.stamp.sec + message.header.stamp.nanosec * 1e-9)
+
+    def on_diagnostics(array) -> None:
+        for status in array.status:
+            diagnostics[status.name] = {value.key: value.value for value in status.values}
+            if status.name.endswith(": output"):
+                output_reports.append(diagnostics[status.name])
+
+    node.create_subscription(Odometry, "/odometry", on_odometry,
+                             QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE))
+    node.create_subscription(DiagnosticArray, "/diagnostics", on_diagnostics, 10)
+    ready.set()
+    while not stop.is_set():
+        rclpy.spin_once(node, timeout_sec=0.05)
+    end = time.monotonic() + 2.0  # the node's last diagnostics after the data ended
+    while time.monotonic() < end:
+        rclpy.spin_once(node, timeout_sec=0.05)
+    np.savez(results_path, stamps=np.array(stamps), receipts=np.array(receipts))
+    pathlib.Path(results_path + ".json").write_text(json.dumps({"last": diagnostics, "output": output_reports}))
+    node.destroy_node()
+    rclpy.shutdown()
+
+
+# ---------------------------------------------------------------------------- the flight
+def decimated(imu: np.ndarray, rate_hz: float) -> np.ndarray:
+    """The IMU rows nearest a grid at `rate_hz` (each row at most once)."""
+    grid = np.arange(imu[0, 0], imu[-1, 0], 1.0 / rate_hz)
+    return imu[np.unique(np.clip(np.searchsorted(imu[:, 0], grid), 0, len(imu) - 1))]
+
+
+def schedule(imu: np.ndarray, tdoa: np.ndarray, duration_s: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(offset s, kind 0 IMU / 1 TDOA, row) of every message for `duration_s`, looping the flight."""
+    lap_s = max(imu[-1, 0], tdoa[-1, 0]) - imu[0, 0] + 1.0 / 1000
+    offsets, kinds, rows = [], [], []
+    for lap in range(int(np.ceil(duration_s / lap_s))):
+        for kind, data in ((0, imu), (1, tdoa)):
+            offsets.append(data[:, 0] - imu[0, 0] + lap * lap_s)
+            kinds.append(np.full(len(data), kind))
+            rows.append(np.arange(len(data)))
+    offsets, kinds, rows = (np.concatenate(values) for values in (offsets, kinds, rows))
+    order = np.argsort(offsets, kind="stable")
+    keep = offsets[order] < duration_s
+    return offsets[order][keep], kinds[order][keep], rows[order][keep]
+
+
+def publish(imu: np.ndarray, tdoa: np.ndarray, duration_s: float, on_second=None) -> dict:
+    """Publish the flight in real time, stamped at publication; returns the counts."""
+    import rclpy
+    from rclpy.qos import QoSProfile, ReliabilityPolicy
+    from sensor_msgs.msg import Imu
+
+    from uwb_eskf.ros.messages import to_stamp
+    from uwb_tdoa_msgs.msg import Tdoa
+
+    rclpy.init()
+    node = rclpy.create_node("benchmark_publisher")
+    qos = QoSProfile(depth=100, reliability=ReliabilityPolicy.BEST_EFFORT)
+    imu_publisher, tdoa_publisher = node.create_publisher(Imu, "/imu", qos), node.create_publisher(Tdoa, "/tdoa", qos)
+    while imu_publisher.get_subscription_count() == 0 or tdoa_publisher.get_subscription_count() == 0:
+        time.sleep(0.05)
+    imu_message, tdoa_message = Imu(), Tdoa()
+    imu_message.header.frame_id, tdoa_message.header.frame_id = "imu_link", "uwb_tag"
+    offsets, kinds, rows = schedule(imu, tdoa, duration_s)
+    imu_rows, tdoa_rows = imu.tolist(), tdoa.tolist()
+    start_s, next_second = time.monotonic(), 1.0
+    for offset_s, kind, row in zip(offsets.tolist(), kinds.tolist(), rows.tolist(), strict=True):
+        delay_s = start_s + offset_s - time.monotonic()
+        if delay_s > 0:
+            time.sleep(delay_s)
+        if kind == 0:
+            _, ax, ay, az, wx, wy, wz = imu_rows[row]
+            acceleration, rate = imu_message.linear_acceleration, imu_message.angular_velocity
+            acceleration.x, acceleration.y, acceleration.z, rate.x, rate.y, rate.z = ax, ay, az, wx, wy, wz
+            imu_message.header.stamp = to_stamp(time.time())
+            imu_publisher.publish(imu_message)
+        else:
+            _, anchor_a, anchor_b, distance_diff, _ = tdoa_rows[row]
+            tdoa_message.anchor_a, tdoa_message.anchor_b = int(anchor_a), int(anchor_b)
+            tdoa_message.distance_diff = distance_diff
+            tdoa_message.header.stamp = to_stamp(time.time())
+            tdoa_publisher.publish(tdoa_message)
+        if on_second is not None and offset_s >= next_second:
+            on_second(offset_s)
+            next_second += 1.0
+    node.destroy_node()
+    rclpy.shutdown()
+    return {"imu": int(np.sum(kinds == 0)), "tdoa": int(np.sum(kinds == 1)), "duration_s": duration_s}
+
+
+# ------------------------------------------------------------------------ measurements
+def cpu_seconds(pid: int, tid: int | None = None) -> float:
+    path = f"/proc/{pid}/task/{tid}/stat" if tid else f"/proc/{pid}/stat"
+    fields = pathlib.Path(path).read_text().rsplit(")", 1)[1].split()
+    return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
+
+
+def rss_mib(pid: int) -> float:
+    for line in pathlib.Path(f"/proc/{pid}/status").read_text().splitlines():
+        if line.startswith("VmRSS:"):
+            return int(line.split()[1]) / 1024
+    raise RuntimeError(f"no VmRSS for {pid}")
+
+
+def percentiles_ms(values_s: np.ndarray) -> dict:
+    if values_s.size == 0:
+        return {"p50": None, "p99": None, "max": None}
+    p50, p99 = np.percentile(values_s, [50, 99])
+    return {"p50": 1e3 * float(p50), "p99": 1e3 * float(p99), "max": 1e3 * float(values_s.max())}
+
+
+def node_latency_ms(output_reports: list[dict]) -> dict:
+    """The node's IMU-stamp-to-publication latency over its 1 s periods after the warm-up: the
+    median of their p50s, the largest maximum, and the shares of outputs later than 1 and 3 ms
+    (p99 ≤ 1 ms exactly when at most 1% are later than 1 ms)."""
+    after_warm_up = output_reports[int(WARM_UP_S):]
+    periods = [report for report in after_warm_up[1:] if "IMU stamp to published p50 (ms)" in report]
+    if not periods:
+        return {"p50": None, "max": None, "share_later_than_1ms": None, "share_later_than_3ms": None, "periods": 0}
+    published = int(periods[-1]["published"]) - int(after_warm_up[0]["published"])
+
+    def share_later_than(milliseconds: int) -> float:
+        key = f"published more than {milliseconds} ms after the IMU stamp"
+        return sum(int(report[key]) for report in periods) / max(published, 1)
+
+    return {"p50": float(np.median([float(report["IMU stamp to published p50 (ms)"]) for report in periods])),
+            "max": max(float(report["IMU stamp to published max (ms)"]) for report in periods),
+            "share_later_than_1ms": share_later_than(1), "share_later_than_3ms": share_later_than(3),
+            "periods": len(periods)}
+
+
+def run(name: str, imu: np.ndarray, tdoa: np.ndarray, duration_s: float, work_dir: pathlib.Path,
+        node_cores, other_cores) -> dict:
+    params = write_params_file(work_dir / f"{name}.params.yaml", {
+        "anchors_file": str(REPO_ROOT.parent / "shared" / "data" / "util" / "anchors_0426.yaml"),
+        "publish_rate_hz": PUBLISH_RATE_HZ, "expected_imu_rate_hz": 400.0, "diagnostics_period_s": 1.0})
+    node = NodeProcess("uwb_eskf", "eskf_node", work_dir / f"{name}.log",
+                       params_files=[REPO_ROOT / "config" / "eskf.yaml", params])
+    pid = node.pid
+    if node_cores:
+        os.sched_setaffinity(pid, node_cores)
+        os.sched_setaffinity(0, other_cores)
+    context = multiprocessing.get_context("spawn")
+    ready, stop = context.Event(), context.Event()
+    results_path = str(work_dir / f"{name}_received")
+    receiver = context.Process(target=receive, args=(results_path, ready, stop, other_cores))
+    receiver.start()
+    ready.wait(30)
+    samples = {}
+
+    def on_second(offset_s: float) -> None:
+        if "start" not in samples and offset_s >= WARM_UP_S:
+            samples["start"] = (time.monotonic(), cpu_seconds(pid), cpu_seconds(pid, pid), rss_mib(pid))
+
+    published = publish(imu, tdoa, duration_s, on_second)
+    samples["end"] = (time.monotonic(), cpu_seconds(pid), cpu_seconds(pid, pid), rss_mib(pid))
+    stop.set()
+    receiver.join(30)
+    node.stop()
+    (wall_0, cpu_0, thread_0, rss_0), (wall_1, cpu_1, thread_1, rss_1) = samples["start"], samples["end"]
+    received = np.load(results_path + ".npz")
+    diagnostics = json.loads(pathlib.Path(results_path + ".json").read_text())
+    node_counts = {part: diagnostics["last"].get(f"/eskf_node: {part}", {}) for part in ("imu", "tdoa", "output")}
+    stamps, receipts = received["stamps"], received["receipts"]
+    steady = stamps >= stamps[0] + WARM_UP_S if stamps.size else stamps
+    gaps_s = np.diff(stamps[steady])
+    node_published = int(node_counts["output"].get("published", 0))
+    return {
+        "imu_rate_hz": round(len(imu) / (imu[-1, 0] - imu[0, 0]), 1),
+        "published": published,
+        "output_rate_hz": float((steady.sum() - 1) / (stamps[steady][-1] - stamps[steady][0])),
+        "largest_gap_ms": 1e3 * float(gaps_s.max()),
+        "imu_dropped": published["imu"] - int(node_counts["imu"].get("samples", 0)),
+        "tdoa_dropped": published["tdoa"] - int(node_counts["tdoa"].get("measurements", 0)),
+        "odometry_published": node_published,
+        "odometry_lost": node_published - len(stamps),
+        "latency_publication_to_publication_ms": node_latency_ms(diagnostics["output"]),
+        "latency_publication_to_receipt_ms": percentiles_ms(receipts[steady] - stamps[steady]),
+        "process_cpu_share": (cpu_1 - cpu_0) / (wall_1 - wall_0),
+        "executor_cpu_share": (thread_1 - thread_0) / (wall_1 - wall_0),
+        "rss_mib_after_warm_up": rss_0,
+        "rss_mib_at_end": rss_1,
+        "measured_over_s": wall_1 - wall_0,
+        "node_cores": sorted(node_cores or []),
+    }
+
+
+def verdict(figures: dict) -> dict[str, bool]:
+    imu_share = figures["imu_dropped"] / figures["published"]["imu"]
+    return {
+        "output_rate_hz": figures["output_rate_hz"] >= TARGETS["output_rate_hz_min"],
+        "largest_gap_ms": figures["largest_gap_ms"] <= TARGETS["largest_gap_ms_max"],
+        "imu_dropped": imu_share <= TARGETS["imu_dropped_share_max"],
+        "tdoa_dropped": figures["tdoa_dropped"] <= TARGETS["tdoa_dropped_max"],
+        "odometry_lost": figures["odometry_lost"] <= TARGETS["odometry_lost_max"],
+        "latency_p50": figures["latency_publication_to_publication_ms"]["p50"] <= TARGETS["latency_p50_ms_max"],
+        "latency_p99": figures["latency_publication_to_publication_ms"]["share_later_than_1ms"] <= 0.01,
+        "process_cpu": figures["process_cpu_share"] <= TARGETS["process_cpu_share_max"],
+        "executor_cpu": figures["executor_cpu_share"] <= TARGETS["executor_cpu_share_max"],
+    }
+
+
+def summary_line(name: str, figures: dict) -> str:
+    node_latency = figures["latency_publication_to_publication_ms"]
+    receipt = figures["latency_publication_to_receipt_ms"]
+    return (f"{name}: output {figures['output_rate_hz']:.1f} Hz (largest gap {figures['largest_gap_ms']:.2f} ms), "
+            f"dropped IMU {figures['imu_dropped']}/{figures['published']['imu']}, TDOA {figures['tdoa_dropped']}/"
+            f"{figures['published']['tdoa']}, odometry lost {figures['odometry_lost']}; latency to publication "
+            f"p50 {node_latency['p50']:.2f} ms, max {node_latency['max']:.2f} ms, later than 1 ms "
+            f"{node_latency['share_later_than_1ms']:.2%}, than 3 ms {node_latency['share_later_than_3ms']:.2%}; "
+            f"to receipt {receipt['p50']:.2f}/{receipt['p99']:.2f}/{receipt['max']:.2f} ms; CPU process "
+            f"{figures['process_cpu_share']:.0%}, executor thread {figures['executor_cpu_share']:.0%}; RSS "
+            f"{figures['rss_mib_after_warm_up']:.1f} -> {figures['rss_mib_at_end']:.1f} MiB over "
+            f"{figures['measured_over_s']:.0f} s")
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("--data-dir", type=pathlib.Path, default=REPO_ROOT.parent / "shared" / "data" / "util")
+    parser.add_argument("--soak-s", type=float, default=600.0, help="length of the 1 kHz run (s)")
+    parser.add_argument("--duration-s", type=float, default=60.0, help="length of the 420 Hz run (s)")
+    parser.add_argument("--json", type=pathlib.Path, default=REPO_ROOT / "out" / "benchmarks" / "eskf_live.json")
+    arguments = parser.parse_args(argv)
+    enforce_loopback_environment()
+    flight = read_flight([arguments.data_dir / FLIGHT], UTIL_LAYOUT)
+    cores = sorted(os.sched_getaffinity(0))
+    node_cores, other_cores = ({cores[-1]}, set(cores[:-1])) if len(cores) >= 2 else (None, None)
+    work_dir = REPO_ROOT / "out" / "benchmarks" / "eskf_live"
+    work_dir.mkdir(parents=True, exist_ok=True)
+    load_before = os.getloadavg()
+    results = {}
+    for name, imu, duration_s in (("imu_1khz", flight.imu, arguments.soak_s),
+                                  ("imu_420hz", decimated(flight.imu, 420.0), arguments.duration_s)):
+        figures = run(name, imu, flight.tdoa, duration_s, work_dir, node_cores, other_cores)
+        figures["meets_target"] = verdict(figures)
+        results[name] = figures
+        print(summary_line(name, figures), flush=True)
+    document = {"flight": FLIGHT, "runs": results, "targets": TARGETS, "load_average_before": load_before,
+                "load_average_after": os.getloadavg(), "cpu_count": os.cpu_count(), "python": sys.version.split()[0],
+                "platform": platform.platform()}
+    arguments.json.parent.mkdir(parents=True, exist_ok=True)
+    arguments.json.write_text(json.dumps(document, indent=2) + "\n")
+    met = {name: all(figures["meets_target"].values()) for name, figures in results.items()}
+    print(f"load average before {load_before}, after {document['load_average_after']}; targets met: {met}; "
+          f"written {arguments.json}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
