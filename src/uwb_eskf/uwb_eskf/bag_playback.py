@@ -7,6 +7,9 @@ republishes the UTIL layout as the project's topics: `/tdoa_data` (cf_msgs/Tdoa)
 
 Damage found while playing (a corrupt chunk) ends the stream after the last good message
 and is kept in `damage`, so the caller plays everything before it and then says what broke.
+An MCAP bag rosbags cannot open (cut short: no summary) is read front to back with the
+`mcap` library instead (`mcap_recovery`), up to the damage. A ROS 1 bag cut short has lost
+its index, which rosbags needs: it is refused with the reason (`rosbag reindex` repairs it).
 """
 
 from __future__ import annotations
@@ -24,6 +27,7 @@ from rosbags.rosbag2 import ReaderError as Rosbag2ReaderError
 from rosbags.serde import SerdeError
 
 from uwb_eskf.bag_io import UTIL_LAYOUT, BagError
+from uwb_eskf.mcap_recovery import McapDamageError, SequentialMcapReader, mcap_file_of
 from uwb_eskf.typestore import TDOA_TYPE, project_typestore
 
 IMU_TYPE = "sensor_msgs/msg/Imu"
@@ -52,12 +56,9 @@ class BagPlayback:
             raise BagError(f"bag not found: {', '.join(missing)}")
         self._source = ", ".join(map(str, paths))
         self._typestore = project_typestore()
-        try:
-            self._reader = AnyReader([pathlib.Path(path) for path in paths], default_typestore=self._typestore)
-            self._reader.open()
-        except (AnyReaderError, OSError) as error:
-            raise BagError(f"cannot read {self._source}: {error}") from None
         self.damage: str | None = None
+        self.read_front_to_back = False  # True: a damaged MCAP read without its summary
+        self._reader = self._open([pathlib.Path(path) for path in paths])
         self.skipped: dict[str, str] = {}
         available = {connection.topic for connection in self._reader.connections}
         unknown = sorted(set(topics) - available)
@@ -76,6 +77,22 @@ class BagPlayback:
         if not self._routes:
             self.close()
             raise BagError(f"{self._source}: nothing to play ({self._skipped_text() or 'no topics'})")
+
+    def _open(self, paths: list[pathlib.Path]):
+        try:
+            reader = AnyReader(paths, default_typestore=self._typestore)
+            reader.open()
+            return reader
+        except (AnyReaderError, OSError) as error:
+            mcap_file = mcap_file_of(paths[0]) if len(paths) == 1 else None
+            if mcap_file is None:
+                raise BagError(f"cannot read {self._source}: {error}") from None
+            try:
+                reader = SequentialMcapReader(mcap_file)
+            except (McapDamageError, OSError) as damage:
+                raise BagError(f"cannot read {self._source}: {error}; front to back: {damage}") from None
+            self.read_front_to_back = True
+            return reader
 
     @property
     def start_ns(self) -> int:
@@ -141,19 +158,27 @@ class BagPlayback:
 
     def messages(self, start_ns: int | None = None, stop_ns: int | None = None) -> Iterator[tuple[int, int, bytes]]:
         """(log time ns, index into `topics`, CDR) from `start_ns` up to (excluding) `stop_ns`.
-        Damage ends the stream; `damage` then says where and what."""
+        Damage ends the stream; `damage` then says where and what. A whole-bag pass that
+        yields fewer messages than the bag's index lists also counts as damage (a damaged
+        chunk can lose messages without an error)."""
         connections = [c for c in self._reader.connections if c.id in self._routes]
-        last_ns = None
+        last_ns, played = None, 0
         try:
             for connection, log_time_ns, raw in self._reader.messages(connections=connections, start=start_ns,
                                                                      stop=stop_ns):
                 index, convert = self._routes[connection.id]
                 data = convert(raw)
-                last_ns = log_time_ns
+                last_ns, played = log_time_ns, played + 1
                 yield log_time_ns, index, data
         except _DAMAGE as error:
             after = "at its start" if last_ns is None else f"after log time {last_ns * 1e-9:.3f} s"
             self.damage = f"{self._source} is damaged {after}: {error or type(error).__name__}"
+            return
+        listed = sum(getattr(connection, "msgcount", 0) for connection in connections)
+        whole = (start_ns is None or start_ns <= self.start_ns) and (stop_ns is None or stop_ns > self.end_ns)
+        if whole and played < listed:
+            self.damage = (f"{self._source} is damaged: its index lists {listed} messages of the played topics, "
+                           f"{listed - played} of them could not be read")
 
     def _skipped_text(self) -> str:
         return "; ".join(f"{topic}: {reason}" for topic, reason in sorted(self.skipped.items()))
