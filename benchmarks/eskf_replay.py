@@ -1,13 +1,15 @@
-"""Benchmark of the uwb_eskf replay on the four shipped UTIL flights: accuracy and speed.
+"""Benchmark of the uwb_eskf replay on every shipped UTIL flight: accuracy, consistency, speed.
 
     source env.sh && python benchmarks/eskf_replay.py [--repeats 3] [--json out/benchmarks/eskf_replay.json]
 
-Per flight: rmse_motion_m, p95_error_m (motion span), rmse_m (whole flight after
-initialisation), divergence, position NEES, replay wall time (bag decoding + filter + output
-bag) and realtime factor, and the filter alone in IMU steps/s with its TDOA updates
-interleaved (decoded data in memory, no output). Speed figures are the best of `--repeats`
-runs (all runs are kept in the JSON); the machine's load average is recorded because the
-development machines are shared.
+One parameter set (config/eskf.yaml) for all flights, no truth used by the estimator. Per
+flight: motion-span RMSE, whole-flight RMSE (from initialisation, take-off and landing
+included), p95, the share of motion-span position errors inside the 95% bound of the
+published covariance, the mean NIS of the updates fused at full weight, the longest
+stretch in tracking without a fused TDOA while four or more pairs arrived (with its cause),
+the recoveries with their causes; the installed `replay` timed as a whole process
+(interpreter start to exit, best of `--repeats`) and the filter alone in IMU steps/s. The
+machine's load average is recorded because the development machines are shared.
 """
 
 from __future__ import annotations
@@ -17,67 +19,99 @@ import json
 import os
 import pathlib
 import platform
+import subprocess
 import sys
 import tempfile
 import time
 
 from uwb_common.core.anchors import load_anchors
+from uwb_common.testing import executable_path
 from uwb_eskf.bag_io import UTIL_LAYOUT, read_flight
 from uwb_eskf.core.estimator import UwbImuEstimator
 from uwb_eskf.replay import load_config, replay, run_estimator
 
 REPO_ROOT = pathlib.Path(__file__).resolve().parents[1]
-FLIGHTS = ("0426-traj1.bag", "0426-traj2.bag", "0426-traj5.bag", "0426-traj6.bag")
-TARGETS = {"rmse_motion_m": 0.35, "p95_error_m": 0.7, "replay_wall_time_s": 3.0, "filter_imu_steps_per_s": 20_000}
+FLIGHTS = ("0426-traj1", "0426-traj2", "0426-traj3", "0426-traj5", "0426-traj6", "0426-traj9", "0426-traj13",
+           "0426-traj14")
+TARGETS = {"rmse_motion_m_max": 0.30, "rmse_motion_m_mean": 0.25, "rmse_whole_m_mean": 0.32,
+           "share_inside_95_min": 0.85, "nis_full_weight_band": (0.7, 1.3), "longest_unfused_s_max": 0.5,
+           "realtime_factor_min": 20.0, "filter_imu_steps_per_s_min": 40_000}
 OUTPUT_RATE_HZ = 100.0
 
 
-def benchmark_flight(bag: pathlib.Path, anchors, config, repeats: int) -> dict:
-    replays = []
-    for _ in range(repeats):
-        with tempfile.TemporaryDirectory() as scratch:
-            report, _, _ = replay([bag], anchors, config, UTIL_LAYOUT, pathlib.Path(scratch) / "estimate",
-                                  OUTPUT_RATE_HZ, "base_link")
-        replays.append(report)
+def process_time_s(bag: pathlib.Path, anchors_path: pathlib.Path, params: pathlib.Path) -> float:
+    """Wall time of the installed replay on `bag`, from process start to exit."""
+    with tempfile.TemporaryDirectory() as scratch:
+        start = time.perf_counter()
+        subprocess.run([str(executable_path("uwb_eskf", "replay")), str(bag), "--profile", "util", "--anchors",
+                        str(anchors_path), "--params", str(params), "--output", f"{scratch}/estimate", "--report",
+                        f"{scratch}/report.json"], check=True, capture_output=True)
+        return time.perf_counter() - start
+
+
+def benchmark_flight(bag: pathlib.Path, anchors_path: pathlib.Path, params: pathlib.Path, repeats: int) -> dict:
+    anchors, config = load_anchors(anchors_path), load_config(params)
+    report, _, _ = replay([bag], anchors, config, UTIL_LAYOUT, None, OUTPUT_RATE_HZ, "base_link")
+    process_times_s = [process_time_s(bag, anchors_path, params) for _ in range(repeats)]
     flight = read_flight([bag], UTIL_LAYOUT)
-    filter_times = []
+    filter_times_s = []
     for _ in range(repeats):
         estimator = UwbImuEstimator(config, anchors)
         start = time.perf_counter()
         run_estimator(flight, estimator, OUTPUT_RATE_HZ)
-        filter_times.append(time.perf_counter() - start)
-    fastest = min(replays, key=lambda report: report["wall_time_s"])
+        filter_times_s.append(time.perf_counter() - start)
     return {
-        "rmse_motion_m": fastest["rmse_motion_m"],
-        "p95_error_m": fastest["p95_error_m"],
-        "rmse_m": fastest["rmse_m"],
-        "max_error_motion_m": fastest["max_error_motion_m"],
-        "diverged": fastest["diverged"],
-        "position_nees": fastest["position_nees"],
-        "nis": fastest["nis"],
-        "initialised_at_s": fastest["initialised_at_s"],
-        "n_imu": fastest["n_imu"],
-        "n_tdoa": fastest["n_tdoa"],
-        "n_tdoa_rejected": fastest["n_tdoa_rejected"],
-        "recovery_events": len(fastest["recovery_events"]),
-        "duration_s": fastest["duration_s"],
-        "replay_wall_time_s": fastest["wall_time_s"],
-        "replay_stage_times_s": fastest["stage_times_s"],
-        "replay_wall_times_s_all": [report["wall_time_s"] for report in replays],
-        "realtime_factor": fastest["realtime_factor"],
-        "filter_imu_steps_per_s": fastest["n_imu"] / min(filter_times),
-        "filter_times_s_all": filter_times,
+        "rmse_motion_m": report["rmse_motion_m"],
+        "rmse_whole_m": report["rmse_m"],
+        "p95_error_m": report["p95_error_m"],
+        "max_error_motion_m": report["max_error_motion_m"],
+        "diverged": report["diverged"],
+        "share_inside_95": report["position_nees"]["fraction_within_95"],
+        "position_nees": report["position_nees"],
+        "nis": report["nis"],
+        "longest_unfused": report["longest_unfused"],
+        "recovery_events": report["recovery_events"],
+        "initialised_at_s": report["initialised_at_s"],
+        "n_imu": report["n_imu"],
+        "n_tdoa": report["n_tdoa"],
+        "n_tdoa_full_weight": report["n_tdoa_full_weight"],
+        "n_tdoa_rejected": report["n_tdoa_rejected"],
+        "zero_velocity_updates": report["zero_velocity_updates"],
+        "duration_s": report["duration_s"],
+        "process_wall_time_s": min(process_times_s),
+        "process_wall_times_s_all": process_times_s,
+        "realtime_factor": report["duration_s"] / min(process_times_s),
+        "filter_imu_steps_per_s": report["n_imu"] / min(filter_times_s),
+        "filter_times_s_all": filter_times_s,
     }
 
 
 def verdict(figures: dict) -> dict[str, bool]:
+    low, high = TARGETS["nis_full_weight_band"]
+    unfused = figures["longest_unfused"]
     return {
-        "rmse_motion_m": figures["rmse_motion_m"] <= TARGETS["rmse_motion_m"],
-        "p95_error_m": figures["p95_error_m"] <= TARGETS["p95_error_m"],
+        "rmse_motion": figures["rmse_motion_m"] <= TARGETS["rmse_motion_m_max"],
         "no_divergence": not figures["diverged"],
-        "replay_wall_time_s": figures["replay_wall_time_s"] <= TARGETS["replay_wall_time_s"],
-        "filter_imu_steps_per_s": figures["filter_imu_steps_per_s"] >= TARGETS["filter_imu_steps_per_s"],
+        "share_inside_95": figures["share_inside_95"] >= TARGETS["share_inside_95_min"],
+        "nis_full_weight": low <= figures["nis"]["mean_full_weight"] <= high,
+        "longest_unfused": unfused is None or unfused["duration_s"] <= TARGETS["longest_unfused_s_max"],
+        "realtime_factor": figures["realtime_factor"] >= TARGETS["realtime_factor_min"],
+        "filter_speed": figures["filter_imu_steps_per_s"] >= TARGETS["filter_imu_steps_per_s_min"],
     }
+
+
+TABLE_HEADER = ("flight       RMSE motion  RMSE whole     p95  in 95%  NIS full  longest unfused  recoveries"
+                "  real time  filter steps/s")
+
+
+def table_row(name: str, figures: dict) -> str:
+    unfused = figures["longest_unfused"]
+    unfused_text = "-" if unfused is None else f"{unfused['duration_s']:.2f} s"
+    return (f"{name:<12} {figures['rmse_motion_m']:>9.3f} m {figures['rmse_whole_m']:>8.3f} m"
+            f" {figures['p95_error_m']:>5.3f} m {figures['share_inside_95']:>6.0%}"
+            f" {figures['nis']['mean_full_weight']:>9.2f}"
+            f" {unfused_text:>16} {len(figures['recovery_events']):>11} {figures['realtime_factor']:>9.0f}x"
+            f" {figures['filter_imu_steps_per_s']:>15,.0f}")
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -87,35 +121,36 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--repeats", type=int, default=3)
     parser.add_argument("--json", type=pathlib.Path, default=REPO_ROOT / "out" / "benchmarks" / "eskf_replay.json")
     arguments = parser.parse_args(argv)
-    anchors = load_anchors(arguments.data_dir / "anchors_0426.yaml")
-    config = load_config(arguments.params)
+    anchors_path = arguments.data_dir / "anchors_0426.yaml"
     load_before = os.getloadavg()
     results = {}
+    print(TABLE_HEADER)
     for name in FLIGHTS:
-        figures = benchmark_flight(arguments.data_dir / name, anchors, config, arguments.repeats)
+        figures = benchmark_flight(arguments.data_dir / f"{name}.bag", anchors_path, arguments.params,
+                                   arguments.repeats)
         figures["meets_target"] = verdict(figures)
         results[name] = figures
-        print(f"{name}: rmse_motion {figures['rmse_motion_m']:.3f} m, p95 {figures['p95_error_m']:.3f} m, "
-              f"rmse {figures['rmse_m']:.3f} m, diverged {figures['diverged']}, "
-              f"NEES mean {figures['position_nees']['mean']:.1f} (3 dof), "
-              f"replay {figures['replay_wall_time_s']:.2f} s ({figures['realtime_factor']:.1f}x real time), "
-              f"filter {figures['filter_imu_steps_per_s']:,.0f} IMU steps/s")
+        print(table_row(name, figures), flush=True)
+        for event in figures["recovery_events"]:
+            print(f"    at {event['time_s']:.2f} s {event['cause']}: {event['action']}")
+    motion = [figures["rmse_motion_m"] for figures in results.values()]
+    whole = [figures["rmse_whole_m"] for figures in results.values()]
+    summary = {"rmse_motion_m_mean": sum(motion) / len(motion), "rmse_motion_m_max": max(motion),
+               "rmse_whole_m_mean": sum(whole) / len(whole)}
+    summary_met = (summary["rmse_motion_m_mean"] <= TARGETS["rmse_motion_m_mean"]
+                   and summary["rmse_whole_m_mean"] <= TARGETS["rmse_whole_m_mean"])
     document = {
-        "flights": results,
-        "targets": TARGETS,
-        "all_targets_met": all(all(figures["meets_target"].values()) for figures in results.values()),
-        "params": str(arguments.params),
-        "repeats": arguments.repeats,
-        "load_average_before": load_before,
-        "load_average_after": os.getloadavg(),
-        "cpu_count": os.cpu_count(),
-        "python": sys.version.split()[0],
+        "flights": results, "summary": summary, "targets": TARGETS,
+        "all_targets_met": summary_met and all(all(f["meets_target"].values()) for f in results.values()),
+        "params": str(arguments.params), "repeats": arguments.repeats, "load_average_before": load_before,
+        "load_average_after": os.getloadavg(), "cpu_count": os.cpu_count(), "python": sys.version.split()[0],
         "platform": platform.platform(),
     }
     arguments.json.parent.mkdir(parents=True, exist_ok=True)
     arguments.json.write_text(json.dumps(document, indent=2) + "\n")
-    print(f"load average before {load_before}, after {document['load_average_after']}; all targets met: "
-          f"{document['all_targets_met']}; written {arguments.json}")
+    print(f"mean RMSE motion {summary['rmse_motion_m_mean']:.3f} m (worst {summary['rmse_motion_m_max']:.3f} m), "
+          f"mean RMSE whole {summary['rmse_whole_m_mean']:.3f} m; load average before {load_before}, after "
+          f"{document['load_average_after']}; all targets met: {document['all_targets_met']}; written {arguments.json}")
     return 0
 
 

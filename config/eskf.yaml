@@ -22,27 +22,34 @@
     reset_on_time_jump: true          # an IMU time jump (looped bag, reset clock) restarts the whole estimator
 
     # ---- the estimator -----------------------------------------------------------------------
+    # One set for every shipped UTIL flight, chosen by benchmarks/eskf_tuning.py (grid over the
+    # noise model, leave-one-out checked); the reasons for each mechanism are in the README.
     lever_arm_m: [-0.01245, 0.00127, 0.0908]   # IMU -> UWB antenna, body frame (Crazyflie + LPS deck)
-    # IMU noise densities; larger than a datasheet's because they also absorb the
-    # vibration of a flying Crazyflie and the unmodelled lag of the TDOA data.
-    accel_noise_density: 0.5          # m/s^2/sqrt(Hz)
+    # IMU noise densities. The accelerometer's covers a flying Crazyflie's vibration (its
+    # datasheet density is ~0.002 m/s^2/sqrt(Hz)); larger values let the ground's TDOA after
+    # landing drag the estimate away.
+    accel_noise_density: 0.08         # m/s^2/sqrt(Hz)
     gyro_noise_density: 0.005         # rad/s/sqrt(Hz)
     accel_bias_random_walk: 0.01      # m/s^3/sqrt(Hz)
     gyro_bias_random_walk: 0.0005     # rad/s^2/sqrt(Hz)
-    # Real TDOA errors are ~0.15 m with per-pair biases of up to 0.2 m: 0.25 m keeps the
-    # filter from trusting them more than they deserve.
-    tdoa_std_m: 0.25
-    # Nominal pairs (nominal_pairs / outside_nominal_variance_m2) are left unset: 0.25² m²
-    # already exceeds the 0.025 m² the reference system gave out-of-sequence TDoA2 pairs.
-    # Mahalanobis distance |r|/sqrt(S); a TDOA with r^2/S > threshold^2 is rejected.
+    # TDOA error model: white noise plus one NLOS range bias per anchor (a Gauss-Markov
+    # state each; a TDOA carries beta_b - beta_a). On the UTIL flights per-anchor biases
+    # fitted per 0.5 s explain the residuals from 0.30 m down to 0.17 m RMS.
+    tdoa_std_m: 0.08
+    anchor_bias_std_m: 0.25           # stationary std of each anchor's bias
+    anchor_bias_time_constant_s: 5.0
+    # Robust fusion: full weight up to 2.5 sigma, a weight falling as (2.5/d)^2 beyond,
+    # rejection past 4 sigma (Mahalanobis distance |r|/sqrt(S), compared as r^2/S > t^2).
+    tdoa_full_weight_threshold: 2.5
     tdoa_rejection_threshold: 4.0
+    # Nominal pairs (nominal_pairs / outside_nominal_variance_m2) are left unset.
     tdoa_max_lag_s: 0.05              # a TDOA this far from the newest IMU stamp is not fused
     covariance_period_s: 0.005        # 200 Hz covariance propagation; the nominal state follows every IMU sample
     imu_gap_s: 0.01                   # longer IMU intervals are counted as gaps
     imu_max_gap_s: 0.5                # longer: a time jump
     initial_yaw_rad: 0.0
     initial_yaw_std_rad: 0.2
-    # Zero-velocity updates while at rest: limits no block of a flying Crazyflie meets.
+    # Zero-velocity and zero-rate updates while at rest (motors off, a handheld on a table).
     zero_velocity_updates: true
     rest_max_gyro_rad_s: 0.04
     rest_max_accel_deviation_m_s2: 0.1
@@ -54,8 +61,12 @@
     fix_min_inlier_fraction: 0.8
     fix_min_pairs: 6
     workspace_margin_m: 0.5
-    # Lock-out detection over blocks of TDOA updates, and the recovery.
+    # Never stop listening: a suspect block of updates re-initialises the position only when a
+    # passing fix disagrees with the state by more than fix_disagreement_threshold std; a
+    # stretch of max_unfused_s with no TDOA fused re-initialises from a fix or widens.
     lockout_window: 40
     lockout_rejection_fraction: 0.6
     lockout_median_nis: 3.0
-    recovery_std_m: 1.0               # widen position/velocity std to this when no fix passes
+    fix_disagreement_threshold: 4.0
+    max_unfused_s: 0.5
+    recovery_std_m: 1.0                 # widen position/velocity std to this when no fix passes

@@ -159,7 +159,7 @@ def test_gate_compares_the_mahalanobis_distance_with_the_threshold(sigmas, accep
     predicted = 0.0 - probe_innovation
     measured = predicted + sigmas * math.sqrt(probe_variance)
     innovation, variance, was_accepted = filt.update_tdoa(ANCHOR_A, ANCHOR_B, measured, 0.01, rejection_threshold=3.0)
-    assert was_accepted is accepted
+    assert (was_accepted > 0) is accepted
     assert abs(innovation) / math.sqrt(variance) == pytest.approx(sigmas)
 
 

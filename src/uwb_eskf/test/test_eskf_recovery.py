@@ -4,7 +4,6 @@ import dataclasses
 
 import numpy as np
 
-from uwb_eskf.core.config import MAX_ORDERED_PAIRS
 from uwb_eskf.core.estimator import Phase, UwbImuEstimator
 from uwb_eskf.core.simulator import FlightPlan
 
@@ -33,17 +32,17 @@ def test_lock_out_is_detected_and_the_position_re_initialised(config, anchors, s
     assert np.linalg.norm(positions[-1] - flight.truth_position_m[-1]) < 0.3
 
 
-def test_with_too_few_tdoa_for_a_fix_the_covariance_is_widened(config, anchors, simulate, feed, split):
+def test_a_stretch_unfused_for_max_unfused_s_without_a_passing_fix_widens_the_covariance(
+        config, anchors, simulate, feed):
     flight = simulate(6, plan=PLAN)
-    before, after = split(flight, LOCK_OUT_AT_S)
-    # No fix can ever pass: tracking starts from set_pose, and a lock-out has no fix to use.
-    estimator = UwbImuEstimator(dataclasses.replace(config, fix_min_pairs=MAX_ORDERED_PAIRS), anchors)
-    feed(estimator, before)
-    now = len(before.imu) - 1
-    estimator.set_pose(flight.truth_position_m[now], flight.truth_quaternion[now], np.zeros((6, 6)))
-    lock_out(estimator, (1.5, 1.5, 1.5))
-    positions = feed(estimator, after)
-    assert "widened" in estimator.recoveries[1].action
+    tdoa = flight.tdoa.copy()
+    jammed = (tdoa[:, 0] >= LOCK_OUT_AT_S) & (tdoa[:, 0] < LOCK_OUT_AT_S + 1.0)
+    tdoa[jammed, 3] += 20.0  # far beyond any gate, and no position explains them
+    estimator = UwbImuEstimator(config, anchors)
+    positions = feed(estimator, dataclasses.replace(flight, tdoa=tdoa))
+    (event,) = [event for event in estimator.recoveries if "widened" in event.action]
+    assert event.cause == f"no TDOA fused for {config.max_unfused_s:g} s"
+    assert LOCK_OUT_AT_S + config.max_unfused_s <= event.time_s < LOCK_OUT_AT_S + config.max_unfused_s + 0.05
     assert np.linalg.norm(positions[-1] - flight.truth_position_m[-1]) < 0.3
 
 
@@ -55,24 +54,23 @@ def corrupt(flight, start_s: float, duration_s: float, seed: int):
     return dataclasses.replace(flight, tdoa=tdoa)
 
 
-def test_when_no_position_explains_the_tdoa_fusion_is_suspended(config, anchors, simulate, feed, split):
+def test_tdoa_no_position_explains_are_outweighed_not_a_reason_to_stop_listening(config, anchors, simulate, feed):
+    robust = dataclasses.replace(config, tdoa_full_weight_threshold=2.5, tdoa_rejection_threshold=8.0)
     flight = simulate(8, plan=PLAN)
-    noisy = corrupt(flight, LOCK_OUT_AT_S, 1.5, seed=8)
-    estimator = UwbImuEstimator(config, anchors)
-    positions = feed(estimator, split(noisy, LOCK_OUT_AT_S + 1.5)[0])
-    assert [("suspended" in event.action) for event in estimator.recoveries] == [True]
-    assert estimator.counters.tdoa_while_suspended > 0
-    assert np.linalg.norm(positions[-1] - flight.truth_position_m[len(positions) - 1]) < 0.5
-
-
-def test_fusion_resumes_once_a_fix_explains_the_tdoa_again(config, anchors, simulate, feed):
-    flight = simulate(9, plan=PLAN)
-    estimator = UwbImuEstimator(config, anchors)
-    positions = feed(estimator, corrupt(flight, LOCK_OUT_AT_S, 1.5, seed=9))
-    assert "resumed" in estimator.recoveries[-1].action
+    estimator = UwbImuEstimator(robust, anchors)
+    positions = feed(estimator, corrupt(flight, LOCK_OUT_AT_S, 1.5, seed=8))
+    longest = estimator.longest_unfused
+    assert longest is None or longest.duration_s <= robust.max_unfused_s
+    assert estimator.counters.tdoa_accepted > estimator.counters.tdoa_full_weight  # the corrupted ones, outweighed
     assert np.linalg.norm(positions[-1] - flight.truth_position_m[-1]) < 0.3
 
 
+def test_a_suspect_block_that_a_fix_agrees_with_changes_nothing(config, anchors, simulate, feed):
+    every_block_suspect = dataclasses.replace(config, lockout_median_nis=1e-6)
+    estimator = UwbImuEstimator(every_block_suspect, anchors)
+    feed(estimator, simulate(9, plan=PLAN))
+    assert estimator.counters.tdoa_accepted > 20 * every_block_suspect.lockout_window  # many blocks judged
+    assert estimator.recoveries == []
 def test_clean_flight_needs_no_recovery(config, anchors, simulate, feed):
     estimator = UwbImuEstimator(config, anchors)
     feed(estimator, simulate(7, plan=PLAN))

@@ -31,6 +31,13 @@ def test_at_rest_the_velocity_is_pinned_to_zero(quiet_config, anchors, simulate_
     assert np.diag(estimator.filter.covariance)[3:6].max() < 0.02 ** 2
 
 
+def test_at_rest_the_gyro_reads_its_bias(quiet_config, anchors, simulate_with, feed):
+    gyro_bias = np.array([0.004, -0.003, 0.002])
+    flight = simulate_with(quiet_config, 32, plan=RESTING, gyro_bias_rad_s=gyro_bias)
+    estimator = run(quiet_config, anchors, flight, feed)
+    assert np.abs(np.array(estimator.filter.gyro_bias_rad_s) - flight.truth_gyro_bias_rad_s[-1]).max() < 3e-4
+
+
 def test_zero_velocity_updates_can_be_switched_off(quiet_config, anchors, simulate_with, feed):
     config = dataclasses.replace(quiet_config, zero_velocity_updates=False)
     estimator = run(config, anchors, simulate_with(config, 31, plan=RESTING), feed)

@@ -72,6 +72,7 @@ class _MessageBuilder:
             header=self._header(innovation.time_s), anchor_a=innovation.anchor_a, anchor_b=innovation.anchor_b,
             innovation=innovation.innovation_m, innovation_variance=innovation.innovation_variance_m2,
             mahalanobis_distance=innovation.mahalanobis_distance, accepted=bool(innovation.accepted),
+            weight=float(innovation.weight),
         )
 
     def odometry(self, time_s: float, state: np.ndarray, covariance: np.ndarray, rate_rad_s: np.ndarray):

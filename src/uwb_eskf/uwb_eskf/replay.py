@@ -87,6 +87,7 @@ def build_report(flight: Flight, estimator: UwbImuEstimator, innovations: list[I
         "n_imu": counters.imu,
         "n_tdoa": counters.tdoa,
         "n_tdoa_accepted": counters.tdoa_accepted,
+        "n_tdoa_full_weight": counters.tdoa_full_weight,
         "n_tdoa_rejected": counters.tdoa_rejected,
         "n_estimates": len(trajectory.time_s),
         "initialised_at_s": estimator.initialised_at_s,
@@ -97,6 +98,7 @@ def build_report(flight: Flight, estimator: UwbImuEstimator, innovations: list[I
         "pairs": {f"{a}-{b}": {"accepted": counters.pair_accepted[(a, b)], "rejected": counters.pair_rejected[(a, b)]}
                   for a, b in pairs},
         "recovery_events": [asdict(event) for event in estimator.recoveries],
+        "longest_unfused": None if estimator.longest_unfused is None else asdict(estimator.longest_unfused),
         "nis": _nis_stats(innovations),
         "duration_s": _duration_s(flight),
     }
@@ -130,10 +132,14 @@ def describe_run(report: dict, config: EskfConfig, anchors: AnchorConstellation)
 
 
 def _nis_stats(innovations: list[Innovation]) -> dict:
+    """NIS r²/S of every update, and of those fused at full weight (χ²(1) for a consistent
+    filter, truncated at the full-weight threshold)."""
     if not innovations:
-        return {"mean": None, "median": None}
+        return {"mean": None, "median": None, "mean_full_weight": None}
     nis = np.array([innovation.nis for innovation in innovations])
-    return {"mean": float(nis.mean()), "median": float(np.median(nis)), "dof": 1}
+    full = np.array([innovation.weight == 1.0 for innovation in innovations])
+    return {"mean": float(nis.mean()), "median": float(np.median(nis)),
+            "mean_full_weight": float(nis[full].mean()) if full.any() else None, "dof": 1}
 
 
 def _duration_s(flight: Flight) -> float:

@@ -60,6 +60,14 @@ class EskfConfig:
     tdoa_rejection_threshold: float = _parameter(
         3.0, "Mahalanobis distance |r|/√S above which a TDOA is rejected (compared as r²/S > threshold²).",
         high=1000.0, **_POSITIVE)
+    tdoa_full_weight_threshold: float = _parameter(
+        3.0, "Mahalanobis distance up to which a TDOA is fused at full weight; beyond it the weight falls as "
+        "(threshold/distance)² (robust, Cauchy-like) until tdoa_rejection_threshold.", high=1000.0, **_POSITIVE)
+    # Per-anchor NLOS range biases (Gauss–Markov states): a TDOA carries β_b − β_a.
+    anchor_bias_std_m: float = _parameter(
+        0.0, "Stationary std of each anchor's range bias (m); 0: no bias states.", 0.0, 10.0)
+    anchor_bias_time_constant_s: float = _parameter(
+        1.0, "Correlation time of the anchor range biases (s).", high=1000.0, **_POSITIVE)
     tdoa_max_lag_s: float = _parameter(
         0.05, "A TDOA stamped more than this before (or after) the newest IMU sample is not fused (s).", high=1.0,
         **_POSITIVE)
@@ -113,12 +121,19 @@ class EskfConfig:
     workspace_margin_m: float = _parameter(0.5, "Fixes are bounded to the anchors' box grown by this (m).", 0.0,
                                            100.0)
 
-    # Lock-out detection and recovery, judged over consecutive blocks of TDOA updates.
+    # Lock-out: blocks of TDOA updates that look wrong make the estimator check the state
+    # against a fix; it is re-initialised only when a fix explains the data and disagrees.
     lockout_window: int = _parameter(40, "TDOA updates per judged block.", 5, 10_000)
-    lockout_rejection_fraction: float = _parameter(0.6, "A block with this share rejected is a lock-out.",
+    lockout_rejection_fraction: float = _parameter(0.6, "A block with this share rejected is suspect.",
                                                    high=1.0, **_POSITIVE)
-    lockout_median_nis: float = _parameter(3.0, "A block with a larger median NIS is a lock-out (χ²(1) median "
+    lockout_median_nis: float = _parameter(3.0, "A block with a larger median NIS is suspect (χ²(1) median "
                                            "0.455).", high=1e6, **_POSITIVE)
+    fix_disagreement_threshold: float = _parameter(
+        4.0, "A passing fix this many std (Mahalanobis, fix and state covariance) from the state proves the state "
+        "wrong: the position is re-initialised from it.", high=1000.0, **_POSITIVE)
+    max_unfused_s: float = _parameter(
+        0.5, "Tracking this long without a fused TDOA while TDOA from 4 or more pairs arrive: re-initialise from a "
+        "fix, or widen the covariance when none passes (s).", high=60.0, **_POSITIVE)
     recovery_std_m: float = _parameter(
         1.0, "Without a usable fix, position (m) and velocity (m/s) std are widened to at least this.", high=100.0,
         **_POSITIVE)

@@ -1,8 +1,17 @@
-"""16-state nominal / 15-state error ESKF for IMU + UWB TDOA (Solà 2017, §5–7).
+"""16-state nominal / 15-state error ESKF for IMU + UWB TDOA (Solà 2017, §5–7), with optional
+per-anchor NLOS bias states.
 
 Nominal state: position p and velocity v in the world frame (z up, m, m/s), orientation q
-(Hamilton, body→world, w-first), accelerometer bias b_a (m/s²), gyro bias b_ω (rad/s).
-Error state (15): δp, δv, δθ (local: q_true = q ⊗ Exp(δθ)), δb_a, δb_ω.
+(Hamilton, body→world, w-first), accelerometer bias b_a (m/s²), gyro bias b_ω (rad/s), and
+one range bias β_i (m) per anchor when `AnchorBiases` are given.
+Error state (15 + anchors): δp, δv, δθ (local: q_true = q ⊗ Exp(δθ)), δb_a, δb_ω, δβ.
+
+Why anchor biases: on the UTIL flights each anchor's range is late by a bias that changes
+with where the tag is (NLOS, antenna pattern): a TDOA then carries β_b − β_a. Fitted per
+0.5 s window, seven per-anchor biases explain the TDOA residuals down from 0.30 to 0.17 m
+RMS; treated as white noise they make the filter overconfident. A first-order Gauss–Markov
+process per anchor (stationary std σ_β, time constant τ) models them; their sum is not
+observable from differences and stays at its prior, which is harmless.
 
 The cost of a small filter in Python is call overhead, not arithmetic: the nominal state is
 kept in Python floats, only the covariance lives in numpy, F is preallocated and only its
@@ -19,8 +28,7 @@ from dataclasses import dataclass
 import numpy as np
 
 GRAVITY_M_S2 = 9.80665
-STATE_SIZE = 15
-_DIAGONAL = slice(None, None, STATE_SIZE + 1)
+STATE_SIZE = 15  # the IMU error states; anchor biases follow them
 
 
 @dataclass(frozen=True)
@@ -37,6 +45,15 @@ class ImuNoise:
         blocks = (0.0, self.accel_noise_density, self.gyro_noise_density,
                   self.accel_bias_random_walk, self.gyro_bias_random_walk)
         return np.repeat(np.square(blocks), 3)
+
+
+@dataclass(frozen=True)
+class AnchorBiases:
+    """Gauss–Markov range biases, one per anchor: stationary std (m), time constant (s)."""
+
+    count: int
+    std_m: float
+    time_constant_s: float
 
 
 def quaternion_to_matrix(w: float, x: float, y: float, z: float) -> tuple[float, ...]:
@@ -85,26 +102,32 @@ class ErrorStateKalmanFilter:
     """
 
     def __init__(self, imu_noise: ImuNoise, lever_arm_m: tuple[float, float, float],
-                 covariance_period_s: float = 0.0) -> None:
+                 covariance_period_s: float = 0.0, anchor_biases: AnchorBiases | None = None) -> None:
         self.lever_arm_m = tuple(float(value) for value in lever_arm_m)
         self.covariance_period_s = covariance_period_s
-        self._noise_per_second = imu_noise.diagonal_per_second()
+        biases = anchor_biases or AnchorBiases(0, 1.0, 1.0)
+        self._biases = biases
+        self.size = size = STATE_SIZE + biases.count
+        self._noise_per_second = np.concatenate([imu_noise.diagonal_per_second(), np.zeros(biases.count)])
+        self._diagonal = slice(None, None, size + 1)
         self.position_m = [0.0, 0.0, 0.0]
         self.velocity_m_s = [0.0, 0.0, 0.0]
         self.quaternion = (1.0, 0.0, 0.0, 0.0)
         self.accel_bias_m_s2 = [0.0, 0.0, 0.0]
         self.gyro_bias_rad_s = [0.0, 0.0, 0.0]
-        self._covariance = np.eye(STATE_SIZE)
-        self._transition = np.eye(STATE_SIZE)
+        self.anchor_bias_m = [0.0] * biases.count
+        self._covariance = np.eye(size)
+        self._transition = np.eye(size)
         self._transition_flat = self._transition.reshape(-1)
-        self._scratch = np.empty((STATE_SIZE, STATE_SIZE))
-        self._transition_entries = _changing_transition_entries()
-        self._jacobian = np.zeros(STATE_SIZE)
+        self._scratch = np.empty((size, size))
+        self._transition_entries = _changing_transition_entries(size)
+        self._bias_diagonal = [(STATE_SIZE + k) * (size + 1) for k in range(biases.count)]
+        self._jacobian = np.zeros(size)
         self._clear_pending()
 
     @property
     def covariance(self) -> np.ndarray:
-        """The 15×15 error covariance, propagated up to the last IMU sample."""
+        """The error covariance (size × size), propagated up to the last IMU sample."""
         if self._pending_s > 0.0:
             self._propagate_covariance()
         return self._covariance
@@ -122,10 +145,11 @@ class ErrorStateKalmanFilter:
 
     def reset(self, position_m, velocity_m_s, quaternion, accel_bias_m_s2, gyro_bias_rad_s,
               covariance: np.ndarray) -> None:
-        """Set the whole state; `covariance` is the 15×15 error covariance."""
+        """Set the IMU part of the state and the whole error covariance (size × size); the
+        anchor biases keep their values."""
         covariance = np.array(covariance, dtype=float)
-        if covariance.shape != (STATE_SIZE, STATE_SIZE) or not np.all(np.isfinite(covariance)):
-            raise ValueError("covariance must be a finite 15×15 matrix")
+        if covariance.shape != (self.size, self.size) or not np.all(np.isfinite(covariance)):
+            raise ValueError(f"covariance must be a finite {self.size}×{self.size} matrix")
         self.position_m = [float(value) for value in position_m]
         self.velocity_m_s = [float(value) for value in velocity_m_s]
         w, x, y, z = (float(value) for value in quaternion)
@@ -200,25 +224,39 @@ class ErrorStateKalmanFilter:
             e00, e10, e20, e01, e11, e21, e02, e12, e22,
             -dt_s, -dt_s, -dt_s,
         )
+        biases = self._biases
+        if biases.count:
+            # Gauss–Markov: β ← φβ with φ = exp(−T/τ), variance σ²(1 − φ²) added per interval.
+            decay = math.exp(-dt_s / biases.time_constant_s)
+            self.anchor_bias_m = [value * decay for value in self.anchor_bias_m]
+            self._transition_flat[self._bias_diagonal] = decay
+            self._noise_per_second[STATE_SIZE:] = biases.std_m ** 2 * (1.0 - decay * decay) / dt_s
         covariance = self._covariance
         np.matmul(self._transition, covariance, out=self._scratch)
         np.matmul(self._scratch, self._transition.T, out=covariance)
-        covariance.reshape(-1)[_DIAGONAL] += self._noise_per_second * dt_s
+        covariance.reshape(-1)[self._diagonal] += self._noise_per_second * dt_s
         covariance += covariance.T  # F P Fᵀ in floating point is only nearly symmetric
         covariance *= 0.5
         self._clear_pending()
 
     def update_tdoa(self, anchor_a_m, anchor_b_m, distance_diff_m: float, variance_m2: float,
-                    rejection_threshold: float, lag_s: float = 0.0) -> tuple[float, float, bool]:
-        """Scalar update with d = ‖t − a_b‖ − ‖t − a_a‖ (a_a the reference anchor), measured
-        `lag_s` before the nominal state's time (negative: after it); returns (innovation r m,
-        its prior variance S m², accepted).
+                    rejection_threshold: float, full_weight_threshold: float = math.inf, lag_s: float = 0.0,
+                    bias_a: int = -1, bias_b: int = -1) -> tuple[float, float, float]:
+        """Scalar update with d = ‖t − a_b‖ − ‖t − a_a‖ + β_b − β_a (a_a the reference anchor;
+        `bias_a`/`bias_b` index the anchors' biases, −1: none), measured `lag_s` before the
+        nominal state's time (negative: after it). Returns (innovation r m, its prior
+        variance S m², weight: 1 full, 0 rejected).
 
         The antenna is moved back along the velocity by the lag (t = p + R l − v·lag), so a
         TDOA that reaches a live node a few ms after the IMU sample of its stamp is fused where
         the tag was when it was measured, as a replay in stamp order fuses it.
-        Gate: rejected when the Mahalanobis distance |r|/√S exceeds `rejection_threshold`,
-        i.e. when r²/S > threshold² (the robot_localization `*_rejection_threshold` meaning).
+        Robust weight of the Mahalanobis distance e = |r|/√S: full up to
+        `full_weight_threshold`, then (threshold/e)², rejected beyond `rejection_threshold`
+        (r²/S > threshold², the robot_localization `*_rejection_threshold` meaning). A weighted
+        update uses S/weight in place of S: an ordinary Kalman update with the measurement
+        variance raised to S/weight − HPHᵀ, so the covariance stays honest, and the pull of a
+        residual falls as 1/|r| beyond the threshold whatever P and R are (Cauchy-like; Zhao et
+        al., RA-L 2021, use Geman–McClure weights for the same end).
         """
         r00, r01, r02, r10, r11, r12, r20, r21, r22 = quaternion_to_matrix(*self.quaternion)
         lx, ly, lz = self.lever_arm_m
@@ -230,43 +268,67 @@ class ErrorStateKalmanFilter:
         bx, by, bz = tx - anchor_b_m[0], ty - anchor_b_m[1], tz - anchor_b_m[2]
         range_a = math.sqrt(ax * ax + ay * ay + az * az)
         range_b = math.sqrt(bx * bx + by * by + bz * bz)
-        innovation = distance_diff_m - (range_b - range_a)
+        predicted = range_b - range_a
+        jacobian = self._jacobian  # 1×n H with its non-zeros written in place
+        if bias_a >= 0:
+            predicted += self.anchor_bias_m[bias_b] - self.anchor_bias_m[bias_a]
+            jacobian[STATE_SIZE + bias_a], jacobian[STATE_SIZE + bias_b] = -1.0, 1.0
+        innovation = distance_diff_m - predicted
         gx, gy, gz = bx / range_b - ax / range_a, by / range_b - ay / range_a, bz / range_b - az / range_a
         # ∂d/∂δθ = -(Rᵀg)ᵀ[l]× = (l × Rᵀg)ᵀ
         wx = r00 * gx + r10 * gy + r20 * gz
         wy = r01 * gx + r11 * gy + r21 * gz
         wz = r02 * gx + r12 * gy + r22 * gz
-        jacobian = self._jacobian  # 1×15 H with its nine non-zeros written in place
         jacobian[0], jacobian[1], jacobian[2] = gx, gy, gz
         jacobian[3], jacobian[4], jacobian[5] = -lag_s * gx, -lag_s * gy, -lag_s * gz
         jacobian[6], jacobian[7], jacobian[8] = ly * wz - lz * wy, lz * wx - lx * wz, lx * wy - ly * wx
         covariance = self._covariance
         p_ht = covariance @ jacobian
-        innovation_variance = float(jacobian @ p_ht) + variance_m2
-        accepted = innovation * innovation <= rejection_threshold * rejection_threshold * innovation_variance
-        if accepted:
+        state_variance = float(jacobian @ p_ht)
+        innovation_variance = state_variance + variance_m2
+        squared_distance = innovation * innovation / innovation_variance
+        weight = 1.0
+        if squared_distance > rejection_threshold * rejection_threshold:
+            weight = 0.0
+        elif squared_distance > full_weight_threshold * full_weight_threshold:
+            weight = full_weight_threshold * full_weight_threshold / squared_distance
+        if weight > 0.0:
+            fused_variance = innovation_variance / weight
             # P − P Hᵀ H P / S: the outer product of one vector is exactly symmetric.
             downdate = np.outer(p_ht, p_ht)
-            downdate /= innovation_variance
+            downdate /= fused_variance
             covariance -= downdate
-            self._inject((p_ht * (innovation / innovation_variance)).tolist())
-        return innovation, innovation_variance, accepted
+            self._inject((p_ht * (innovation / fused_variance)).tolist())
+        if bias_a >= 0:
+            jacobian[STATE_SIZE + bias_a] = jacobian[STATE_SIZE + bias_b] = 0.0
+        return innovation, innovation_variance, weight
 
     def update_zero_velocity(self, variance_m2_s2: float) -> None:
         """Three scalar updates of v = 0 (a pseudo-measurement while at rest), ungated."""
-        for axis in range(3, 6):
-            covariance = self.covariance
-            p_ht = covariance[:, axis].copy()
-            innovation_variance = p_ht[axis] + variance_m2_s2
-            downdate = np.outer(p_ht, p_ht)
-            downdate /= innovation_variance
-            covariance -= downdate
-            self._inject((p_ht * (-self.velocity_m_s[axis - 3] / innovation_variance)).tolist())
+        for axis in range(3):
+            self._update_state_directly(3 + axis, -self.velocity_m_s[axis], variance_m2_s2)
 
-    def widen(self, states: slice, min_variance: float) -> None:
-        """Raise the variances of `states` to at least `min_variance` and drop their
-        correlations: after a lock-out those correlations are wrong, and updates through
-        them would corrupt the attitude and biases along with the position."""
+    def update_zero_rate(self, mean_rate_rad_s, variance_rad2_s2: float) -> None:
+        """Three scalar updates of the gyro bias from the mean rate of an at-rest block (the
+        true rate is zero there, so the gyro reads its bias)."""
+        for axis in range(3):
+            self._update_state_directly(12 + axis, mean_rate_rad_s[axis] - self.gyro_bias_rad_s[axis],
+                                        variance_rad2_s2)
+
+    def _update_state_directly(self, index: int, innovation: float, variance: float) -> None:
+        """Scalar update of a measurement of one error state (H a unit vector)."""
+        covariance = self.covariance
+        p_ht = covariance[:, index].copy()
+        innovation_variance = p_ht[index] + variance
+        downdate = np.outer(p_ht, p_ht)
+        downdate /= innovation_variance
+        covariance -= downdate
+        self._inject((p_ht * (innovation / innovation_variance)).tolist())
+
+    def widen(self, states: slice, min_variance) -> None:
+        """Raise the variances of `states` to at least `min_variance` (one value, or one per
+        state) and drop their correlations: after a lock-out those correlations are wrong, and
+        updates through them would corrupt the attitude and biases along with the position."""
         covariance = self.covariance
         variances = np.maximum(np.diag(covariance)[states], min_variance)
         covariance[states, :] = 0.0
@@ -281,14 +343,18 @@ class ErrorStateKalmanFilter:
             self.accel_bias_m_s2[axis] += dx[9 + axis]
             self.gyro_bias_rad_s[axis] += dx[12 + axis]
         self.quaternion = quaternion_multiply(self.quaternion, rotation_vector_to_quaternion(*dx[6:9]))
+        if self._biases.count:
+            self.anchor_bias_m = [value + delta for value, delta in zip(self.anchor_bias_m, dx[STATE_SIZE:],
+                                                                          strict=True)]
 
 
-def _changing_transition_entries() -> np.ndarray:
-    """Flat indices into F written by `_propagate_covariance`, in the order it writes them."""
+def _changing_transition_entries(size: int) -> np.ndarray:
+    """Flat indices into F (size × size) written by `_propagate_covariance` for the IMU error
+    states, in the order it writes them (the bias decay is written separately)."""
     def block(row: int, col: int) -> list[int]:
-        return [(row + i) * STATE_SIZE + col + j for i in range(3) for j in range(3)]
+        return [(row + i) * size + col + j for i in range(3) for j in range(3)]
 
-    identity_dt = [i * STATE_SIZE + 3 + i for i in range(3)]
-    gyro_bias = [(6 + i) * STATE_SIZE + 12 + i for i in range(3)]
+    identity_dt = [i * size + 3 + i for i in range(3)]
+    gyro_bias = [(6 + i) * size + 12 + i for i in range(3)]
     return np.array(identity_dt + block(0, 6) + block(0, 9) + block(3, 6) + block(3, 9) + block(3, 12)
                     + block(6, 6) + gyro_bias)

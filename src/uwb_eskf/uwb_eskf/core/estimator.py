@@ -8,11 +8,15 @@ Feed IMU samples and TDOA measurements in arrival order (`process_imu`, `process
 - POSITIONING: the gyro carries the attitude and a multilateration fix of the recent TDOA is
   tried every `fix_interval_s`; only a fix that explains most of them starts the filter
   (`FixScheduler`);
-- TRACKING: IMU propagation and gated scalar TDOA updates (`ErrorStateKalmanFilter`), with
-  a zero-velocity update after every at-rest block while the estimate is slow, and lock-out
-  recovery (`LockoutMonitor`): re-initialise the position from a passing fix; when no
-  position explains the recent TDOA, blame the data, keep the state and suspend fusion until
-  a fix passes; with too few TDOA to tell, widen the position/velocity covariance.
+- TRACKING: IMU propagation and robust scalar TDOA updates (`ErrorStateKalmanFilter`: full
+  weight up to `tdoa_full_weight_threshold`, a falling weight beyond, rejection past
+  `tdoa_rejection_threshold`), per-anchor NLOS bias states when `anchor_bias_std_m` > 0,
+  and zero-velocity and zero-rate updates after every at-rest block. It never stops
+  listening: a suspect block of updates (`LockoutMonitor`) makes it check the state against
+  a multilateration fix, and only a fix that explains the data and disagrees with the state
+  (`fix_disagreement_threshold`) re-initialises the position; a stretch of `max_unfused_s`
+  without a fused TDOA while four or more pairs arrive (`FusionWatch`) re-initialises from a
+  passing fix, or widens the position/velocity covariance so that the data get in again.
 
 Every recovery, reset and set pose is recorded with its cause in `recoveries`; bad input is
 counted in `counters` (`InputGate`) and never raises. `innovations` collects every update
@@ -28,11 +32,11 @@ import numpy as np
 
 from uwb_common.core.anchors import AnchorConstellation
 from uwb_eskf.core.config import EskfConfig
-from uwb_eskf.core.eskf import ErrorStateKalmanFilter, quaternion_to_matrix
+from uwb_eskf.core.eskf import STATE_SIZE, AnchorBiases, ErrorStateKalmanFilter, quaternion_to_matrix
 from uwb_eskf.core.fixes import FixScheduler
 from uwb_eskf.core.input_gate import ImuVerdict, InputGate
 from uwb_eskf.core.levelling import AttitudeBootstrap
-from uwb_eskf.core.lockout import LockoutMonitor
+from uwb_eskf.core.lockout import FusionWatch, LockoutMonitor
 from uwb_eskf.core.measurements import TdoaMeasurement
 from uwb_eskf.core.multilateration import PositionFix
 from uwb_eskf.core.records import Counters, Innovation, RecoveryEvent
@@ -56,6 +60,12 @@ class UwbImuEstimator:
         self._gate = InputGate(config, anchors, self.counters)
         self._fixes = FixScheduler(config, self._gate.anchor_position)
         self._lockout = LockoutMonitor(config)
+        self._unfused = FusionWatch(config.max_unfused_s)
+        # Index of each anchor's bias state (−1 for all: no bias states).
+        with_biases = config.anchor_bias_std_m > 0
+        self._bias_index = {anchor: index if with_biases else -1 for index, anchor in enumerate(anchors.ids)}
+        self._anchor_biases = (AnchorBiases(len(anchors.ids), config.anchor_bias_std_m,
+                                            config.anchor_bias_time_constant_s) if with_biases else None)
         # At rest: limits like levelling's but far stricter, met by no block of a flying Crazyflie.
         self._at_rest = StillDetector(config.still_window_s, config.rest_max_gyro_rad_s,
                                       config.rest_max_accel_deviation_m_s2)
@@ -64,18 +74,24 @@ class UwbImuEstimator:
     def _start_over(self) -> None:
         """Everything the data taught forgotten (counters and the event log are kept)."""
         config = self.config
-        self.filter = ErrorStateKalmanFilter(config.imu_noise(), config.lever_arm_m, config.covariance_period_s)
+        self.filter = ErrorStateKalmanFilter(config.imu_noise(), config.lever_arm_m, config.covariance_period_s,
+                                             self._anchor_biases)
         self.phase = Phase.LEVELLING
         self._bootstrap = AttitudeBootstrap(config)
-        self._fusion_suspended = False
         self._fixes.clear()
         self._lockout.clear()
+        self._unfused.restart(None)
         self._at_rest.clear()
 
     @property
     def time_s(self) -> float | None:
         """The stamp of the last IMU sample used: the time of the state."""
         return self._gate.last_imu_s
+
+    @property
+    def longest_unfused(self):
+        """The longest stretch in tracking without a fused TDOA while four or more pairs arrived."""
+        return self._unfused.longest
 
     def drain_innovations(self) -> list[Innovation]:
         """The innovations since the last drain (oldest first); the estimator forgets them."""
@@ -128,8 +144,10 @@ class UwbImuEstimator:
         if verdict is ImuVerdict.USE:
             if self.phase is Phase.TRACKING:
                 self.filter.predict(accel_m_s2, gyro_rad_s, dt_s)
-                if self.config.zero_velocity_updates and self._at_rest.add(accel_m_s2, gyro_rad_s, dt_s) is not None:
-                    self._zero_velocity_update()
+                if self.config.zero_velocity_updates:
+                    at_rest = self._at_rest.add(accel_m_s2, gyro_rad_s, dt_s)
+                    if at_rest is not None:
+                        self._rest_update(at_rest[1])
             else:
                 self._bootstrap.add(accel_m_s2, gyro_rad_s, dt_s)
                 if self.phase is Phase.LEVELLING and self._bootstrap.levelled:
@@ -150,12 +168,16 @@ class UwbImuEstimator:
         else:
             self._fixes.clear()
 
-    def _zero_velocity_update(self) -> None:
-        """v = 0 after an at-rest IMU block, unless the filter believes it is moving: the IMU
-        alone cannot tell rest from smooth constant-velocity motion."""
+    def _rest_update(self, mean_rate_rad_s) -> None:
+        """v = 0 and ω = 0 (the gyro reads its bias) after an at-rest IMU block, unless the
+        filter believes it is moving: the IMU alone cannot tell rest from smooth
+        constant-velocity motion."""
+        config = self.config
         vx, vy, vz = self.filter.velocity_m_s
-        if vx * vx + vy * vy + vz * vz <= self.config.rest_max_speed_m_s ** 2:
-            self.filter.update_zero_velocity(self.config.zero_velocity_std_m_s ** 2)
+        if vx * vx + vy * vy + vz * vz <= config.rest_max_speed_m_s ** 2:
+            self.filter.update_zero_velocity(config.zero_velocity_std_m_s ** 2)
+            # The block's mean rate has the gyro's white noise averaged over the block.
+            self.filter.update_zero_rate(mean_rate_rad_s, config.gyro_noise_density ** 2 / config.still_window_s)
             self.counters.zero_velocity_updates += 1
 
     # --------------------------------------------------------------------- TDOA
@@ -167,59 +189,76 @@ class UwbImuEstimator:
         if anchors is None:
             return False
         self._fixes.record(measurement)
-        if self.phase is not Phase.TRACKING:
+        if self.phase is Phase.TRACKING:
+            self._update(measurement, *anchors)
+        else:
             self.counters.tdoa_before_tracking += 1
             fix = self._fixes.due_fix(time_s) if self.phase is Phase.POSITIONING else None
             if fix is not None:
                 self._start_tracking(time_s, fix)
-        elif self._fusion_suspended:
-            self.counters.tdoa_while_suspended += 1
-            fix = self._fixes.due_fix(time_s)
-            if fix is not None:
-                self._reset_position(fix)
-                self._fusion_suspended = False
-                self._record("a fix explains the recent TDOA again",
-                             "fusion resumed, position re-initialised from multilateration")
-        else:
-            self._update(measurement, *anchors)
         return True
 
     def _update(self, measurement: TdoaMeasurement, position_a, position_b) -> None:
         time_s, anchor_a, anchor_b, distance_diff_m, variance_m2 = measurement
-        variance = self.noise.variance_m2(anchor_a, anchor_b, variance_m2)
-        innovation_m, innovation_variance_m2, accepted = self.filter.update_tdoa(
-            position_a, position_b, distance_diff_m, variance, self.config.tdoa_rejection_threshold,
-            self._gate.last_imu_s - time_s)
+        config = self.config
         pair = (anchor_a, anchor_b)
+        variance = self.noise.variance_m2(anchor_a, anchor_b, variance_m2)
+        innovation_m, innovation_variance_m2, weight = self.filter.update_tdoa(
+            position_a, position_b, distance_diff_m, variance, config.tdoa_rejection_threshold,
+            config.tdoa_full_weight_threshold, self._gate.last_imu_s - time_s, self._bias_index[anchor_a],
+            self._bias_index[anchor_b])
         counters = self.counters
-        if accepted:
+        if weight > 0.0:
             counters.tdoa_accepted += 1
+            counters.tdoa_full_weight += weight == 1.0
             counters.pair_accepted[pair] += 1
+            self._unfused.fused(time_s)
         else:
             counters.tdoa_rejected += 1
             counters.pair_rejected[pair] += 1
-        innovation = Innovation(time_s, anchor_a, anchor_b, innovation_m, innovation_variance_m2, accepted)
+            if self._unfused.not_fused(time_s, pair, "every TDOA rejected by the gate"):
+                self._recover_unfused(time_s)
+        innovation = Innovation(time_s, anchor_a, anchor_b, innovation_m, innovation_variance_m2, weight)
         self.innovations.append(innovation)
-        cause = self._lockout.add(innovation.nis, accepted)
+        cause = self._lockout.add(innovation.nis, weight > 0.0)
         if cause is not None:
-            self._recover(time_s, cause)
+            self._check_against_a_fix(time_s, cause)
 
-    def _recover(self, time_s: float, cause: str) -> None:
-        fix, candidate = self._fixes.fix(time_s)
+    def _check_against_a_fix(self, time_s: float, cause: str) -> None:
+        """A suspect block: re-initialise only if a fix explains the data and disagrees. When no
+        fix explains them, nothing proves the state wrong: the data are the suspects (on the
+        UTIL flights: the ground after landing, where TDOA are off by metres), the robust
+        weights keep them outweighed, and widening the covariance would let them in (tried:
+        it doubled the whole-flight RMSE)."""
+        fix = self._fixes.fix(time_s, self._antenna_position())[0]
+        if fix is None:
+            return
+        distance = self._disagreement(fix)
+        if distance > self.config.fix_disagreement_threshold:
+            self._reset_position(fix)
+            self._record(cause, f"position re-initialised from a fix {distance:.1f} std from the state")
+
+    def _recover_unfused(self, time_s: float) -> None:
+        fix = self._fixes.fix(time_s, self._antenna_position())[0]
+        cause = f"no TDOA fused for {self.config.max_unfused_s:g} s"
         if fix is not None:
             self._reset_position(fix)
-            action = "position re-initialised from multilateration"
-        elif candidate is not None and candidate.inlier_fraction < self.config.fix_min_inlier_fraction:
-            # No position explains the recent TDOA: the data are the suspects (ground-phase
-            # multipath looks like this), and widening would let them in.
-            self._fusion_suspended = True
-            self._fixes.postpone(time_s)
-            action = (f"state kept, TDOA fusion suspended until a fix explains the data: no position "
-                      f"explains the recent TDOA (best fix {candidate.inlier_fraction:.0%} inliers)")
+            self._record(cause, "position re-initialised from multilateration")
         else:
             self.filter.widen(slice(0, 6), self.config.recovery_std_m ** 2)
-            action = f"position/velocity covariance widened to {self.config.recovery_std_m:g} m, m/s std"
-        self._record(cause, action)
+            self._record(cause, f"no fix explains the data: position/velocity covariance widened to "
+                                f"{self.config.recovery_std_m:g} m, m/s std")
+        self._unfused.restart(time_s)
+
+    def _antenna_position(self) -> np.ndarray:
+        r = np.array(quaternion_to_matrix(*self.filter.quaternion)).reshape(3, 3)
+        return np.array(self.filter.position_m) + r @ np.array(self.config.lever_arm_m)
+
+    def _disagreement(self, fix: PositionFix) -> float:
+        """Mahalanobis distance between the fix and the state's antenna position."""
+        difference = fix.position_m - self._antenna_position()
+        combined = self._position_covariance_of(fix) + self.filter.propagated_covariance[:3, :3]
+        return float(np.sqrt(difference @ np.linalg.solve(combined, difference)))
 
     # ------------------------------------------------------------------ (re)initialisation
     def _start_tracking(self, time_s: float, fix: PositionFix) -> None:
@@ -232,8 +271,8 @@ class UwbImuEstimator:
 
     def _enter_tracking(self) -> None:
         self.phase = Phase.TRACKING
-        self._fusion_suspended = False
         self._lockout.clear()
+        self._unfused.restart(self._gate.last_imu_s)
         self._at_rest.clear()
         if self.initialised_at_s is None:
             self.initialised_at_s = self._gate.last_imu_s
@@ -244,11 +283,12 @@ class UwbImuEstimator:
 
     def _initial_covariance(self) -> np.ndarray:
         """Diagonal: position 0 (the caller sets it), the configured initial velocity,
-        attitude and bias uncertainties."""
+        attitude and IMU bias uncertainties, and the anchor biases at their stationary std."""
         config = self.config
         return np.diag(np.concatenate([
             np.zeros(3), np.full(3, config.initial_velocity_std_m_s ** 2), self._initial_attitude_variances(),
             np.full(3, config.initial_accel_bias_std_m_s2 ** 2), np.full(3, config.initial_gyro_bias_std_rad_s ** 2),
+            np.full(self.filter.size - STATE_SIZE, config.anchor_bias_std_m ** 2),
         ]))
 
     def _bias_estimates(self) -> tuple[tuple[float, ...], tuple[float, ...]]:
@@ -270,9 +310,9 @@ class UwbImuEstimator:
 
     def _restart_positioning(self) -> None:
         self.phase = Phase.POSITIONING
-        self._fusion_suspended = False
         self._fixes.clear()
         self._lockout.clear()
+        self._unfused.restart(None)
 
     def _record(self, cause: str, action: str) -> None:
         self.recoveries.append(RecoveryEvent(self._gate.last_imu_s or 0.0, cause, action))

@@ -48,9 +48,10 @@ class FixScheduler:
         self.postpone(time_s)
         return self.fix(time_s)[0]
 
-    def fix(self, time_s: float) -> tuple[PositionFix | None, PositionFix | None]:
+    def fix(self, time_s: float, near_m: np.ndarray | None = None) -> tuple[PositionFix | None, PositionFix | None]:
         """(fix, candidate): the fix of the recent TDOA when it passes, and the best candidate
-        whether or not it passed (None when the window held too few measurements to solve)."""
+        whether or not it passed (None when the window held too few measurements to solve).
+        `near_m` (the tracked antenna position) is tried first and kept when it passes."""
         config = self._config
         horizon = time_s - config.fix_window_s
         window = [m for m in self._recent if m.time_s >= horizon]
@@ -61,7 +62,8 @@ class FixScheduler:
         pairs = np.array([(m.anchor_a, m.anchor_b) for m in window])
         measured = np.array([m.distance_diff_m for m in window])
         candidate = multilaterate(anchor_a, anchor_b, measured, pairs, *self._workspace,
-                                  config.fix_inlier_threshold_m, config.tdoa_std_m)
+                                  config.fix_inlier_threshold_m, config.tdoa_std_m, near_m,
+                                  config.fix_min_inlier_fraction)
         passed = (candidate is not None and candidate.inlier_fraction >= config.fix_min_inlier_fraction
                   and candidate.n_pairs >= config.fix_min_pairs)
         return (candidate if passed else None), candidate

@@ -33,10 +33,14 @@ def tdoa_residuals_m(position_m: np.ndarray, anchor_a_m: np.ndarray, anchor_b_m:
 
 def multilaterate(anchor_a_m: np.ndarray, anchor_b_m: np.ndarray, distance_diff_m: np.ndarray,
                   pairs: np.ndarray, workspace_min_m: np.ndarray, workspace_max_m: np.ndarray,
-                  inlier_threshold_m: float, noise_std_m: float) -> PositionFix | None:
+                  inlier_threshold_m: float, noise_std_m: float, start_m: np.ndarray | None = None,
+                  enough_inlier_fraction: float = 1.0) -> PositionFix | None:
     """Best bounded fix of n ≥ 4 TDOA measurements, or None when there are too few.
 
-    `pairs` (n, 2) holds each measurement's anchor ids (a, b).
+    `pairs` (n, 2) holds each measurement's anchor ids (a, b). `start_m`, when given (the
+    tracked position), is tried first, and its solution is taken without trying the others
+    when it explains `enough_inlier_fraction` of the measurements: a recovery check while
+    tracking then costs one solve instead of five (each ≈ 3 ms, in the live node's callback).
     """
     if len(distance_diff_m) < 4:
         return None
@@ -49,14 +53,23 @@ def multilaterate(anchor_a_m: np.ndarray, anchor_b_m: np.ndarray, distance_diff_
     def jacobian(position: np.ndarray) -> np.ndarray:
         return _residual_jacobian(position, anchor_a_m, anchor_b_m)
 
+    def inlier_fraction(position: np.ndarray) -> float:
+        return float(np.mean(np.abs(residuals(position)) <= inlier_threshold_m))
+
+    starts = list(centre + _START_OFFSETS * half)
+    if start_m is not None:
+        margin = 1e-3 * half  # least_squares wants a start strictly inside the bounds
+        starts.insert(0, np.clip(start_m, low + margin, high - margin))
     best = None
-    for offset in _START_OFFSETS:
-        solution = least_squares(residuals, centre + offset * half, jac=jacobian, bounds=(low, high), loss="soft_l1",
+    for number, start in enumerate(starts):
+        solution = least_squares(residuals, start, jac=jacobian, bounds=(low, high), loss="soft_l1",
                                  f_scale=inlier_threshold_m, method="trf", max_nfev=50)
         if best is None or solution.cost < best.cost:
             best = solution
+        if number == 0 and start_m is not None and inlier_fraction(solution.x) >= enough_inlier_fraction:
+            break
     position = best.x
-    final = tdoa_residuals_m(position, anchor_a_m, anchor_b_m, distance_diff_m)
+    final = residuals(position)
     inliers = np.abs(final) <= inlier_threshold_m
     return PositionFix(
         position_m=position,

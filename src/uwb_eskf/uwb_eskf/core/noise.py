@@ -43,3 +43,4 @@ class TdoaNoiseModel:
         if self.nominal_pairs and self.outside_nominal_variance_m2 is not None and pair not in self.nominal_pairs:
             return self.outside_nominal_variance_m2
         return self.default_variance_m2
+

@@ -9,14 +9,19 @@ from typing import NamedTuple
 
 
 class Innovation(NamedTuple):
-    """One TDOA update, accepted or not: innovation r (m) and its prior variance S (m²)."""
+    """One TDOA update, fused or not: innovation r (m), its prior variance S (m²) and the
+    robust weight it was fused with (1: full, 0: rejected)."""
 
     time_s: float
     anchor_a: int
     anchor_b: int
     innovation_m: float
     innovation_variance_m2: float
-    accepted: bool
+    weight: float
+
+    @property
+    def accepted(self) -> bool:
+        return self.weight > 0.0
 
     @property
     def nis(self) -> float:
@@ -38,6 +43,16 @@ class RecoveryEvent:
     action: str
 
 
+@dataclass(frozen=True)
+class UnfusedStretch:
+    """Time in tracking without a fused TDOA while TDOA from `pairs` distinct pairs arrived."""
+
+    start_s: float
+    duration_s: float
+    pairs: int
+    cause: str
+
+
 @dataclass
 class Counters:
     imu: int = 0
@@ -54,8 +69,8 @@ class Counters:
     tdoa_stale: int = 0
     tdoa_ahead_of_imu: int = 0
     tdoa_before_tracking: int = 0
-    tdoa_while_suspended: int = 0
-    tdoa_accepted: int = 0
+    tdoa_accepted: int = 0  # fused, at any weight
+    tdoa_full_weight: int = 0
     tdoa_rejected: int = 0
     tdoa_unknown_anchor: Counter = field(default_factory=Counter)  # by anchor id
     pair_accepted: Counter = field(default_factory=Counter)  # by (a, b)
@@ -73,6 +88,5 @@ class Counters:
             "tdoa_stale": self.tdoa_stale,
             "tdoa_ahead_of_imu": self.tdoa_ahead_of_imu,
             "tdoa_before_tracking": self.tdoa_before_tracking,
-            "tdoa_while_suspended": self.tdoa_while_suspended,
             "tdoa_unknown_anchor": {str(anchor): n for anchor, n in sorted(self.tdoa_unknown_anchor.items())},
         }

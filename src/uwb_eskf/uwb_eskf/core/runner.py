@@ -20,6 +20,7 @@ from typing import NamedTuple
 
 import numpy as np
 
+from uwb_eskf.core.eskf import STATE_SIZE
 from uwb_eskf.core.estimator import Phase, UwbImuEstimator
 from uwb_eskf.core.measurements import ImuSample, Measurement, TdoaMeasurement
 
@@ -34,7 +35,7 @@ class EstimateOutput(NamedTuple):
     accel_bias_m_s2: Vector
     gyro_bias_rad_s: Vector
     rate_rad_s: Vector  # the sample's rate less the gyro bias, body frame
-    covariance: np.ndarray  # (15, 15) error covariance (δp, δv, δθ local, δb_a, δb_ω), a copy
+    covariance: np.ndarray  # (15, 15) error covariance of δp, δv, δθ (local), δb_a, δb_ω: a copy
 
     @property
     def state(self) -> tuple[float, ...]:
@@ -71,7 +72,7 @@ class MeasurementRunner:
         return EstimateOutput(time_s, tuple(filt.position_m), tuple(filt.velocity_m_s), filt.quaternion,
                               tuple(filt.accel_bias_m_s2), tuple(bias),
                               (gyro[0] - bias[0], gyro[1] - bias[1], gyro[2] - bias[2]),
-                              filt.propagated_covariance.copy())
+                              filt.propagated_covariance[:STATE_SIZE, :STATE_SIZE].copy())
 
     def add_tdoa(self, measurement: TdoaMeasurement) -> bool:
         """Fuse (or use for a fix); False when the measurement was counted and skipped."""

@@ -44,6 +44,10 @@ class TdoaSpec:
     outlier_magnitude_m: tuple[float, float] = (1.0, 5.0)
     ground_error_std_m: float = 0.0  # extra error while the vehicle is below ground_height_m
     ground_height_m: float = 0.3
+    # Per-anchor range biases, a Gauss–Markov process each (what the UTIL data show): a TDOA
+    # carries β_b − β_a at its stamp.
+    anchor_bias_std_m: float = 0.0
+    anchor_bias_time_constant_s: float = 2.0
 
 
 @dataclass(frozen=True)
@@ -56,6 +60,7 @@ class SimulatedFlight:
     truth_quaternion: np.ndarray  # (n, 4) w-first, body→world
     truth_accel_bias_m_s2: np.ndarray  # (n, 3)
     truth_gyro_bias_rad_s: np.ndarray  # (n, 3)
+    truth_anchor_bias_m: np.ndarray  # (n, anchors) in the order of the anchors mapping (zeros without biases)
 
 
 def _ease(t: np.ndarray, plan: FlightPlan) -> np.ndarray:
@@ -114,17 +119,33 @@ def simulate_flight(anchors_m: dict[int, np.ndarray], plan: FlightPlan, tdoa: Td
     accel = specific_force + accel_bias + rng.normal(0.0, imu_noise.accel_noise_density / np.sqrt(dt_s), (n, 3))
     gyro = _body_rates(t, plan) + gyro_bias + rng.normal(0.0, imu_noise.gyro_noise_density / np.sqrt(dt_s), (n, 3))
     antenna = position + np.einsum("nij,j->ni", rotation, np.asarray(lever_arm_m, float))
+    anchor_bias = _gauss_markov(n, len(anchors_m), dt_s, tdoa.anchor_bias_std_m, tdoa.anchor_bias_time_constant_s, rng)
     return SimulatedFlight(
         imu=np.column_stack([t, accel, gyro]),
-        tdoa=_simulate_tdoa(t, antenna, anchors_m, tdoa, rng),
+        tdoa=_simulate_tdoa(t, antenna, anchors_m, anchor_bias, tdoa, rng),
         truth_time_s=t, truth_position_m=position, truth_velocity_m_s=velocity,
         truth_quaternion=attitude.as_quat(canonical=True, scalar_first=True),
-        truth_accel_bias_m_s2=accel_bias, truth_gyro_bias_rad_s=gyro_bias,
+        truth_accel_bias_m_s2=accel_bias, truth_gyro_bias_rad_s=gyro_bias, truth_anchor_bias_m=anchor_bias,
     )
 
 
+def _gauss_markov(n: int, count: int, dt_s: float, std: float, time_constant_s: float,
+                  rng: np.random.Generator) -> np.ndarray:
+    """(n, count) first-order Gauss–Markov processes started in their stationary distribution
+    (zeros, drawing nothing from `rng`, when `std` is 0: other simulations stay as they were)."""
+    if std == 0.0:
+        return np.zeros((n, count))
+    decay = np.exp(-dt_s / time_constant_s)
+    values = np.empty((n, count))
+    values[0] = rng.normal(0.0, std, count)
+    shocks = rng.normal(0.0, std * np.sqrt(1.0 - decay * decay), (n, count))
+    for k in range(1, n):
+        values[k] = decay * values[k - 1] + shocks[k]
+    return values
+
+
 def _simulate_tdoa(imu_time_s: np.ndarray, antenna_m: np.ndarray, anchors_m: dict[int, np.ndarray],
-                   spec: TdoaSpec, rng: np.random.Generator) -> np.ndarray:
+                   anchor_bias_m: np.ndarray, spec: TdoaSpec, rng: np.random.Generator) -> np.ndarray:
     pairs = spec.pairs or tuple((a, b) for a in anchors_m for b in anchors_m if a != b)
     stamps = np.arange(imu_time_s[0], imu_time_s[-1], 1.0 / spec.rate_hz)
     # Stamped between IMU samples, as real data is; the antenna position is interpolated.
@@ -135,6 +156,10 @@ def _simulate_tdoa(imu_time_s: np.ndarray, antenna_m: np.ndarray, anchors_m: dic
     position_a = np.array([anchors_m[a] for a in chosen[:, 0]])
     position_b = np.array([anchors_m[b] for b in chosen[:, 1]])
     diff = np.linalg.norm(where - position_b, axis=1) - np.linalg.norm(where - position_a, axis=1)
+    column = {anchor: k for k, anchor in enumerate(anchors_m)}
+    at = np.clip(np.searchsorted(imu_time_s, stamps), 0, len(imu_time_s) - 1)
+    bias_a = anchor_bias_m[at, [column[a] for a in chosen[:, 0]]]
+    diff += anchor_bias_m[at, [column[b] for b in chosen[:, 1]]] - bias_a
     diff += rng.normal(0.0, spec.std_m, len(stamps))
     nlos = rng.random(len(stamps)) < spec.nlos_probability
     diff[nlos] += rng.uniform(*spec.nlos_bias_m, nlos.sum())

@@ -50,6 +50,7 @@ class OutputMessages:
         message.anchor_a, message.anchor_b = innovation.anchor_a, innovation.anchor_b
         message.innovation, message.innovation_variance = innovation.innovation_m, innovation.innovation_variance_m2
         message.mahalanobis_distance, message.accepted = innovation.mahalanobis_distance, bool(innovation.accepted)
+        message.weight = float(innovation.weight)
 
 
 def pose_covariance_of(message: PoseWithCovarianceStamped) -> np.ndarray:
