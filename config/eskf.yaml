@@ -28,7 +28,7 @@
     # IMU noise densities. The accelerometer's covers a flying Crazyflie's vibration (its
     # datasheet density is ~0.002 m/s^2/sqrt(Hz)); larger values let the ground's TDOA after
     # landing drag the estimate away.
-    accel_noise_density: 0.08         # m/s^2/sqrt(Hz)
+    accel_noise_density: 0.06         # m/s^2/sqrt(Hz)
     gyro_noise_density: 0.005         # rad/s/sqrt(Hz)
     accel_bias_random_walk: 0.01      # m/s^3/sqrt(Hz)
     gyro_bias_random_walk: 0.0005     # rad/s^2/sqrt(Hz)
@@ -44,7 +44,7 @@
     tdoa_rejection_threshold: 4.0
     # Nominal pairs (nominal_pairs / outside_nominal_variance_m2) are left unset.
     tdoa_max_lag_s: 0.05              # a TDOA this far from the newest IMU stamp is not fused
-    covariance_period_s: 0.005        # 200 Hz covariance propagation; the nominal state follows every IMU sample
+    covariance_period_s: 0.01         # 100 Hz covariance propagation (as good as 200 Hz on every flight); the nominal state follows every IMU sample
     imu_gap_s: 0.01                   # longer IMU intervals are counted as gaps
     imu_max_gap_s: 0.5                # longer: a time jump
     initial_yaw_rad: 0.0

@@ -1,5 +1,5 @@
-"""The project's main job: localise the four shipped UTIL flights with the ESKF and set the
-result against the theoretical bound of the arena's anchor layout.
+"""The project's main job: localise the shipped UTIL flights with the ESKF and set the result
+against the theoretical bound of the arena's anchor layout.
 
 Per flight, into OUTPUT_DIR/<flight>/: the replay (bag → ESKF → MCAP estimate bag, JSON
 report, plot), then the RMSE bound √M of the placement model along the true trajectory of
@@ -28,7 +28,8 @@ from uwb_placement.core.environment import load_environment
 from uwb_placement.core.pairs import pair_indices
 
 ROOT = pathlib.Path(__file__).resolve().parents[1]
-FLIGHTS = ("0426-traj1", "0426-traj2", "0426-traj5", "0426-traj6")
+FLIGHTS = ("0426-traj1", "0426-traj2", "0426-traj3", "0426-traj5", "0426-traj6", "0426-traj9", "0426-traj13",
+           "0426-traj14")
 BOUND_SAMPLE_PERIOD_S = 0.1
 MIN_PAIR_SHARE = 0.2
 OUTPUT_RATE_HZ = 100.0
@@ -82,6 +83,7 @@ def evaluate_flight(bag: pathlib.Path, output_dir: pathlib.Path, anchors, config
         "rmse_motion_m": report["rmse_motion_m"],
         "p95_error_m": report["p95_error_m"],
         "rmse_m": report["rmse_m"],
+        "share_inside_95": report["position_nees"]["fraction_within_95"],
         "diverged": report["diverged"],
         "n_tdoa_rejected": report["n_tdoa_rejected"],
         "n_tdoa": report["n_tdoa"],
@@ -92,15 +94,15 @@ def evaluate_flight(bag: pathlib.Path, output_dir: pathlib.Path, anchors, config
     }
 
 
-TABLE_HEADER = "flight      pairs  RMSE motion  p95 motion    bound  rejected TDOA  recoveries  real time"
+TABLE_HEADER = ("flight       pairs  RMSE motion  RMSE whole  p95 motion  in 95%    bound  rejected TDOA"
+                "  recoveries  real time")
 
 
 def table_row(name: str, result: dict) -> str:
     rejected = f"{result['n_tdoa_rejected']}/{result['n_tdoa']}"
-    return (f"{name:<11} {result['pairs_measured']:>5} {result['rmse_motion_m']:>10.3f} m"
-            f" {result['p95_error_m']:>8.3f} m {result['bound_mean_rmse_m']:>6.3f} m {rejected:>12}"
-            f" {result['recovery_events']:>11}"
-            f" {result['realtime_factor']:>9.0f}x")
+    return (f"{name:<12} {result['pairs_measured']:>5} {result['rmse_motion_m']:>10.3f} m {result['rmse_m']:>9.3f} m"
+            f" {result['p95_error_m']:>9.3f} m {result['share_inside_95']:>6.0%} {result['bound_mean_rmse_m']:>6.3f} m"
+            f" {rejected:>14} {result['recovery_events']:>11} {result['realtime_factor']:>9.0f}x")
 
 
 def main(argv: list[str] | None = None) -> int:

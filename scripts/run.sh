@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# The project's main job: localise the four shipped UTIL flights with the ESKF and compare
+# The project's main job: localise the eight shipped UTIL flights with the ESKF and compare
 # each with the placement bound of the arena's anchors (scripts/evaluate_util.py; arguments
 # go to it). Sets up what is missing first.
 set -euo pipefail

@@ -85,3 +85,11 @@ def test_message_lacking_a_needed_field_is_refused(tmp_path, simulate, write_pro
     bag = write_project_bag(tmp_path / "bag", simulate(0, plan=SHORT), tdoa_definition=without_variance)
     with pytest.raises(BagError, match=r"/tdoa \(uwb_tdoa_msgs/msg/Tdoa\) lacks a field the replay needs"):
         read_flight([bag], LAYOUT)
+
+
+def test_reading_in_forked_workers_gives_the_same_flight(util_data_dir):
+    bag = util_data_dir / "0426-traj5.bag"
+    alone, in_workers = read_flight([bag], UTIL_LAYOUT), read_flight([bag], UTIL_LAYOUT, workers=3)
+    assert np.array_equal(alone.imu, in_workers.imu)
+    assert np.array_equal(alone.tdoa, in_workers.tdoa)
+    assert np.array_equal(alone.truth, in_workers.truth)

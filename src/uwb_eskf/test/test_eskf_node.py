@@ -179,7 +179,7 @@ def test_a_looping_bag_restarts_the_estimator_instead_of_corrupting_it(launch_no
     finally:
         player.terminate()
         player.wait(timeout=10)
-    assert _value(probe.status("imu"), "time jumps") == "1"
+    assert int(_value(probe.status("imu"), "time jumps")) >= 1  # one per lap played
     node.wait_for_output("IMU time jump of -", timeout_s=5.0)
     assert "estimator reset" in node.output()
     second_lap = _after_the_jump(probe.odometry)

@@ -6,6 +6,9 @@ needs are kept, as rows of floats.
 
 from __future__ import annotations
 
+import contextlib
+import itertools
+import multiprocessing
 import pathlib
 from collections.abc import Sequence
 from dataclasses import dataclass
@@ -82,20 +85,50 @@ _TRUTH_TYPES = {"geometry_msgs/msg/PoseWithCovarianceStamped": _pose_with_covari
                 "geometry_msgs/msg/PoseStamped": _pose_row}
 
 
-def read_flight(paths: Sequence[str | pathlib.Path], layout: TopicLayout) -> Flight:
-    """All IMU, TDOA and (when the layout names one and it is present) truth messages."""
+def read_flight(paths: Sequence[str | pathlib.Path], layout: TopicLayout, workers: int = 1) -> Flight:
+    """All IMU, TDOA and (when the layout names one and it is present) truth messages.
+
+    With `workers` > 1 the recording's time span is cut into that many windows, each
+    deserialised in a forked process (rosbags spends ≈ 10 µs on each message: most of a
+    replay's reading time). Only for a process without threads of its own (a CLI): forking
+    one that runs DDS threads can deadlock the child.
+    """
     paths = [pathlib.Path(path) for path in paths]
     missing = [str(path) for path in paths if not path.exists()]
     if missing:
         raise BagError(f"bag not found: {', '.join(missing)}")
+    source = ", ".join(map(str, paths))
+    with _reader(paths, source) as reader:
+        wanted = _wanted_topics(reader, layout, source)
+        if workers <= 1:
+            return _flight_of(_read_rows(reader, wanted, layout, source, None, None), layout)
+        edges = np.linspace(reader.start_time, reader.end_time + 1, workers + 1).round().astype(int).tolist()
+    windows = [(paths, layout, source, start, stop) for start, stop in itertools.pairwise(edges)]
+    with multiprocessing.get_context("fork").Pool(workers) as pool:
+        parts = pool.starmap(_read_window, windows)
+    return _flight_of({topic: np.concatenate([part[topic] for part in parts]) for topic in parts[0]}, layout)
+
+
+@contextlib.contextmanager
+def _reader(paths: list[pathlib.Path], source: str):
     try:
         with AnyReader(paths, default_typestore=get_typestore(Stores.ROS2_JAZZY)) as reader:
-            return _read(reader, layout, ", ".join(map(str, paths)))
+            yield reader
     except (AnyReaderError, OSError) as error:  # OSError: e.g. a directory without a ROS 2 bag's metadata
-        raise BagError(f"cannot read {', '.join(map(str, paths))}: {error}") from None
+        raise BagError(f"cannot read {source}: {error}") from None
 
 
-def _read(reader: AnyReader, layout: TopicLayout, source: str) -> Flight:
+def _read_window(paths, layout: TopicLayout, source: str, start: int, stop: int) -> dict[str, np.ndarray]:
+    """The rows of [start, stop) ns as arrays (in a worker process: arrays travel back faster
+    than lists of tuples)."""
+    with _reader(paths, source) as reader:
+        rows = _read_rows(reader, _wanted_topics(reader, layout, source), layout, source, start, stop)
+    width = {layout.imu_topic: 7, layout.tdoa_topic: 5, layout.truth_topic: 4}
+    return {topic: np.array(values, dtype=float).reshape(-1, width[topic]) for topic, values in rows.items()}
+
+
+def _wanted_topics(reader: AnyReader, layout: TopicLayout, source: str) -> dict[str, dict]:
+    """Topic → {message type → row function}; BagError when the bag lacks or mistypes one."""
     available = {connection.topic: connection.msgtype for connection in reader.connections}
     listing = ", ".join(f"{topic} ({msgtype})" for topic, msgtype in sorted(available.items())) or "nothing"
     wanted = {layout.imu_topic: _IMU_TYPES, layout.tdoa_topic: _TDOA_TYPES}
@@ -108,10 +141,15 @@ def _read(reader: AnyReader, layout: TopicLayout, source: str) -> Flight:
         if available[topic] not in types:
             raise BagError(f"{source}: topic {topic} has type {available[topic]}, "
                            f"expected one of {', '.join(sorted(types))}")
+    return wanted
+
+
+def _read_rows(reader: AnyReader, wanted: dict[str, dict], layout: TopicLayout, source: str, start: int | None,
+               stop: int | None) -> dict[str, list]:
     connections = [connection for connection in reader.connections if connection.topic in wanted]
     rows: dict[str, list] = {topic: [] for topic in wanted}
     deserialize = reader.deserialize
-    for connection, _, raw in reader.messages(connections=connections):
+    for connection, _, raw in reader.messages(connections=connections, start=start, stop=stop):
         message = deserialize(raw, connection.msgtype)
         try:
             row = wanted[connection.topic][connection.msgtype](message)
@@ -120,12 +158,16 @@ def _read(reader: AnyReader, layout: TopicLayout, source: str) -> Flight:
             raise BagError(f"{source}: {connection.topic} ({connection.msgtype}) lacks a field the replay needs: "
                            f"{error}") from None
         rows[connection.topic].append(row)
+    return rows
+
+
+def _flight_of(rows: dict, layout: TopicLayout) -> Flight:
+    """The flight of rows per topic (lists of tuples or arrays)."""
     imu = np.array(rows[layout.imu_topic], dtype=float).reshape(-1, 7)
     imu[:, 1:4] *= layout.accel_scale
     imu[:, 4:7] *= layout.gyro_scale
     tdoa = np.array(rows[layout.tdoa_topic], dtype=float).reshape(-1, 5)
     truth = None
-    if rows.get(layout.truth_topic):
+    if len(rows.get(layout.truth_topic, ())):
         truth = np.array(rows[layout.truth_topic], dtype=float).reshape(-1, 4)
     return Flight(imu, tdoa, truth)
-

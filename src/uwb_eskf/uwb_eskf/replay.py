@@ -16,6 +16,7 @@ import contextlib
 import gc
 import json
 import math
+import os
 import pathlib
 import sys
 import time
@@ -44,6 +45,7 @@ INSTALLED_PARAMS = "package://uwb_eskf/config/eskf.yaml"
 SUMMARY_KEYS = ("n_imu", "n_tdoa", "n_tdoa_rejected", "initialised_at_s", "duration_s", "rmse_m", "rmse_motion_m",
                 "p95_error_m", "diverged")
 ESTIMATE_TOPIC = "/eskf/odometry"
+READ_WORKERS = 4  # at most: a Pi 4 has four cores
 INNOVATION_TOPIC = "/eskf/innovations"
 
 
@@ -152,11 +154,13 @@ def _duration_s(flight: Flight) -> float:
 
 
 def replay(bags: list[pathlib.Path], anchors: AnchorConstellation, config: EskfConfig, layout: TopicLayout,
-           output: pathlib.Path | None, output_rate_hz: float, child_frame_id: str) -> tuple[dict, Trajectory, Flight]:
-    """Read, estimate, and write the output bag; the report's wall time covers all three."""
+           output: pathlib.Path | None, output_rate_hz: float, child_frame_id: str,
+           read_workers: int = 1) -> tuple[dict, Trajectory, Flight]:
+    """Read (in `read_workers` processes: see read_flight), estimate, and write the output
+    bag; the report's wall time covers all three."""
     with _cyclic_gc_paused():
         stage_ends_s = [time.perf_counter()]
-        flight = read_flight(bags, layout)
+        flight = read_flight(bags, layout, read_workers)
         stage_ends_s.append(time.perf_counter())
         estimator = UwbImuEstimator(config, anchors)
         trajectory = run_estimator(flight, estimator, output_rate_hz)
@@ -222,8 +226,10 @@ def main(argv: list[str] | None = None) -> int:
         anchors = load_anchors(arguments.anchors)
         config = load_config(resolve_path(arguments.params))
         arguments.output.parent.mkdir(parents=True, exist_ok=True)
+        # This process runs no threads of its own, so the bag may be read by forked workers.
         report, trajectory, flight = replay(arguments.bags, anchors, config, layout, arguments.output,
-                                            arguments.output_rate_hz, arguments.child_frame_id)
+                                            arguments.output_rate_hz, arguments.child_frame_id,
+                                            read_workers=min(READ_WORKERS, os.cpu_count() or 1))
     except (ConfigurationError, BagError) as error:
         print(f"replay: {error}", file=sys.stderr)
         return 2

@@ -293,12 +293,12 @@ class ErrorStateKalmanFilter:
         elif squared_distance > full_weight_threshold * full_weight_threshold:
             weight = full_weight_threshold * full_weight_threshold / squared_distance
         if weight > 0.0:
-            fused_variance = innovation_variance / weight
-            # P − P Hᵀ H P / S: the outer product of one vector is exactly symmetric.
+            scale = weight / innovation_variance  # 1 / (S / weight)
+            # P − P Hᵀ H P · scale: the outer product of one vector is exactly symmetric.
             downdate = np.outer(p_ht, p_ht)
-            downdate /= fused_variance
+            downdate *= scale
             covariance -= downdate
-            self._inject((p_ht * (innovation / fused_variance)).tolist())
+            self._inject((p_ht * (innovation * scale)).tolist())
         if bias_a >= 0:
             jacobian[STATE_SIZE + bias_a] = jacobian[STATE_SIZE + bias_b] = 0.0
         return innovation, innovation_variance, weight

@@ -29,6 +29,7 @@ class FixScheduler:
         self._workspace = (positions.min(axis=0) - margin, positions.max(axis=0) + margin)
         self._recent: deque[TdoaMeasurement] = deque(maxlen=_RECENT_TDOA_CAPACITY)
         self._next_fix_s = -math.inf
+        self._last_candidate_m: np.ndarray | None = None  # where the last solve ended: the next one starts there
 
     def record(self, measurement: TdoaMeasurement) -> None:
         self._recent.append(measurement)
@@ -36,6 +37,7 @@ class FixScheduler:
     def clear(self) -> None:
         self._recent.clear()
         self._next_fix_s = -math.inf
+        self._last_candidate_m = None
 
     def postpone(self, time_s: float) -> None:
         """No fix before `fix_interval_s` from `time_s` (one was just tried)."""
@@ -55,15 +57,18 @@ class FixScheduler:
         config = self._config
         horizon = time_s - config.fix_window_s
         window = [m for m in self._recent if m.time_s >= horizon]
-        if len(window) < config.fix_min_pairs:
-            return None, None
+        if len({(m.anchor_a, m.anchor_b) for m in window}) < config.fix_min_pairs:
+            return None, None  # no solve can pass with fewer distinct pairs
         anchor_a = np.array([self._anchor_position[m.anchor_a] for m in window])
         anchor_b = np.array([self._anchor_position[m.anchor_b] for m in window])
         pairs = np.array([(m.anchor_a, m.anchor_b) for m in window])
         measured = np.array([m.distance_diff_m for m in window])
         candidate = multilaterate(anchor_a, anchor_b, measured, pairs, *self._workspace,
-                                  config.fix_inlier_threshold_m, config.tdoa_std_m, near_m,
+                                  config.fix_inlier_threshold_m, config.tdoa_std_m,
+                                  self._last_candidate_m if near_m is None else near_m,
                                   config.fix_min_inlier_fraction)
+        if candidate is not None:
+            self._last_candidate_m = candidate.position_m
         passed = (candidate is not None and candidate.inlier_fraction >= config.fix_min_inlier_fraction
                   and candidate.n_pairs >= config.fix_min_pairs)
         return (candidate if passed else None), candidate

@@ -37,13 +37,20 @@ class StillDetector:
         """(mean specific force m/s², mean rate rad/s) at the end of a still block, else None."""
         self._duration_s += dt_s
         self._count += 1
-        accel_norm = math.sqrt(accel[0] ** 2 + accel[1] ** 2 + accel[2] ** 2)
-        self._accel_norm_sum += accel_norm
-        self._accel_norm_square_sum += accel_norm * accel_norm
-        self._gyro_norm_sum += math.sqrt(gyro[0] ** 2 + gyro[1] ** 2 + gyro[2] ** 2)
-        for k in range(3):
-            self._accel_sum[k] += accel[k]
-            self._gyro_sum[k] += gyro[k]
+        ax, ay, az = accel
+        wx, wy, wz = gyro
+        squared_norm = ax * ax + ay * ay + az * az
+        self._accel_norm_sum += math.sqrt(squared_norm)
+        self._accel_norm_square_sum += squared_norm
+        self._gyro_norm_sum += math.sqrt(wx * wx + wy * wy + wz * wz)
+        sums = self._accel_sum
+        sums[0] += ax
+        sums[1] += ay
+        sums[2] += az
+        sums = self._gyro_sum
+        sums[0] += wx
+        sums[1] += wy
+        sums[2] += wz
         if self._duration_s < self._window_s:
             return None
         n = self._count
