@@ -23,6 +23,7 @@ correction is second order in δθ, Solà §6.3).
 from __future__ import annotations
 
 import math
+import operator
 from dataclasses import dataclass
 
 import numpy as np
@@ -295,7 +296,7 @@ class ErrorStateKalmanFilter:
         if weight > 0.0:
             scale = weight / innovation_variance  # 1 / (S / weight)
             # P − P Hᵀ H P · scale: the outer product of one vector is exactly symmetric.
-            downdate = np.outer(p_ht, p_ht)
+            downdate = np.multiply(p_ht[:, None], p_ht[None, :], out=self._scratch)
             downdate *= scale
             covariance -= downdate
             self._inject((p_ht * (innovation * scale)).tolist())
@@ -344,8 +345,7 @@ class ErrorStateKalmanFilter:
             self.gyro_bias_rad_s[axis] += dx[12 + axis]
         self.quaternion = quaternion_multiply(self.quaternion, rotation_vector_to_quaternion(*dx[6:9]))
         if self._biases.count:
-            self.anchor_bias_m = [value + delta for value, delta in zip(self.anchor_bias_m, dx[STATE_SIZE:],
-                                                                          strict=True)]
+            self.anchor_bias_m = list(map(operator.add, self.anchor_bias_m, dx[STATE_SIZE:]))
 
 
 def _changing_transition_entries(size: int) -> np.ndarray:
