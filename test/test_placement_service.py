@@ -79,6 +79,9 @@ def test_bad_requests_get_a_reason_and_the_node_keeps_serving(placement_node, ro
                       EvaluatePlacement.Request(environment="util_arena", anchors=anchors, pairs="ring"))
     assert not inf_anchor.success and f"anchor {anchors[2].id} has a non-finite position" in inf_anchor.message
     anchors = anchors_of(util_data_dir / "anchors_0426.yaml")
+    huge_sigma = call(ros_probe, EvaluatePlacement, "evaluate_placement",
+                      EvaluatePlacement.Request(environment="util_arena", anchors=anchors, pairs="ring", sigma=1e300))
+    assert not huge_sigma.success and "sigma (the LOS TDOA noise std) must be within" in huge_sigma.message
     good = call(ros_probe, EvaluatePlacement, "evaluate_placement",
                 EvaluatePlacement.Request(environment="util_arena", anchors=anchors, pairs="all"))
     assert good.success and math.isfinite(good.mean_rmse)

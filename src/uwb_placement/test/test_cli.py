@@ -53,3 +53,33 @@ def test_bad_input_exits_2_with_the_reason(tmp_path, environments_dir, util_data
                            "--report", tmp_path / "report.json")
     assert result.returncode == 2
     assert message in result.stderr
+
+
+@pytest.mark.parametrize("sigma", ["1e200", "-1", "0", "nan", "abc"])
+def test_a_sigma_outside_its_range_is_refused_naming_the_range(tmp_path, environments_dir, util_data_dir, sigma):
+    result = run_placement("evaluate", "--environment", environments_dir / "util_arena.yaml",
+                           "--anchors", util_data_dir / "anchors_0426.yaml", "--pairs", "ring", "--sigma", sigma,
+                           "--report", tmp_path / "report.json")
+    assert result.returncode == 2
+    assert "--sigma" in result.stderr and "Traceback" not in result.stderr
+    assert not (tmp_path / "report.json").exists()
+
+
+def test_pairs_that_observe_nothing_give_a_report_that_says_so(tmp_path, environments_dir, util_data_dir):
+    result = run_placement("evaluate", "--environment", environments_dir / "util_arena.yaml",
+                           "--anchors", util_data_dir / "anchors_0426.yaml", "--pairs", "0-1",
+                           "--report", tmp_path / "report.json")
+    assert result.returncode == 0, result.stderr
+    assert "no point is observable with these pairs" in result.stdout
+    assert json.loads((tmp_path / "report.json").read_text())["mean_rmse_m"] is None
+
+
+def test_an_unwritable_png_is_refused_before_the_work_and_nothing_is_written(tmp_path, environments_dir,
+                                                                              util_data_dir):
+    (tmp_path / "file").write_text("not a directory")
+    result = run_placement("evaluate", "--environment", environments_dir / "util_arena.yaml",
+                           "--anchors", util_data_dir / "anchors_0426.yaml", "--pairs", "ring",
+                           "--report", tmp_path / "report.json", "--png", tmp_path / "file" / "heatmap.png")
+    assert result.returncode == 2
+    assert "cannot write --png" in result.stderr and "Traceback" not in result.stderr
+    assert sorted(path.name for path in tmp_path.iterdir()) == ["file"]

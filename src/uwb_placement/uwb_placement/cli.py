@@ -26,8 +26,9 @@ import time
 
 import numpy as np
 
-from uwb_common.core.anchors import AnchorConstellation, dump_anchors, load_anchors
-from uwb_placement.core.bound import evaluate_bound, summarise
+from uwb_common.core.anchors import AnchorConstellation, anchors_yaml, load_anchors
+from uwb_common.core.output_files import check_writable, write_text_atomically, written_atomically
+from uwb_placement.core.bound import check_sigma, evaluate_bound, summarise
 from uwb_placement.core.environment import Environment, load_environment
 from uwb_placement.core.heatmap import Heatmap, compute_heatmap, render_heatmap_png
 from uwb_placement.core.optimizer import OptimizerSettings, optimize_placement
@@ -53,6 +54,13 @@ def _finite(text: str) -> float:
     return value
 
 
+def _sigma(text: str) -> float:
+    try:
+        return check_sigma(float(text))
+    except ValueError as error:  # not a number, or out of range
+        raise argparse.ArgumentTypeError(f"{error}" if "sigma" in str(error) else f"not a number: {text}") from None
+
+
 def _positive(text: str) -> float:
     value = _finite(text)
     if not value > 0:
@@ -67,7 +75,7 @@ def build_parser() -> argparse.ArgumentParser:
                             ("optimize", "choose anchor count and positions for a target bound")):
         command = commands.add_parser(name, help=help_text)
         command.add_argument("--environment", required=True, type=pathlib.Path, help="environment YAML")
-        command.add_argument("--sigma", type=_positive, default=0.1, help="LOS TDOA noise std (m), default 0.1")
+        command.add_argument("--sigma", type=_sigma, default=0.1, help="LOS TDOA noise std (m), default 0.1")
         command.add_argument("--height", type=_finite, default=1.5, help="heatmap height (m), default 1.5")
         command.add_argument("--resolution", type=_positive, default=0.1, help="heatmap cell size (m), default 0.1")
         command.add_argument("--region", type=_region, help="heatmap region XMIN,XMAX,YMIN,YMAX (default: rooms)")
@@ -110,7 +118,8 @@ def _evaluate(arguments: argparse.Namespace) -> dict:
     heatmap = compute_heatmap(environment, constellation.positions_m, pairs, arguments.sigma, arguments.height,
                               arguments.resolution, arguments.region, uniform=arguments.uniform_crb)
     if arguments.png:
-        render_heatmap_png(heatmap, environment, constellation.positions_m, constellation.ids, pairs, arguments.png)
+        with written_atomically(arguments.png) as png:
+            render_heatmap_png(heatmap, environment, constellation.positions_m, constellation.ids, pairs, png)
     heatmap_section = _heatmap_section(heatmap, arguments.region)
     return {
         "command": "evaluate", "environment": environment.name, "anchors_file": str(arguments.anchors),
@@ -132,15 +141,17 @@ def _optimize(arguments: argparse.Namespace) -> dict:
     ids = tuple(range(len(result.positions_m)))
     constellation = AnchorConstellation(environment.frame_id, ids, result.positions_m, str(arguments.output))
     verdict = "meets" if result.target_met else "cannot meet (infeasible with these limits)"
-    dump_anchors(constellation, arguments.output,
-                 f"placement optimize: {environment.name}, {len(ids)} anchors, {arguments.pairs} pairs\n"
-                 f"mean bound {result.objective_m:.4f} m over '{arguments.samples or environment.default_samples}', "
-                 f"{verdict} the {arguments.target} m target")
+    samples = arguments.samples or environment.default_samples
+    write_text_atomically(arguments.output, anchors_yaml(
+        constellation, f"placement optimize: {environment.name}, {len(ids)} anchors, {arguments.pairs} pairs\n"
+                       f"mean bound {result.objective_m:.4f} m over '{samples}', {verdict} the {arguments.target} m "
+                       "target"))
     pairs = np.array(result.pairs)
     heatmap = compute_heatmap(environment, result.positions_m, pairs, arguments.sigma, arguments.height,
                               arguments.resolution, arguments.region)
     if arguments.png:
-        render_heatmap_png(heatmap, environment, result.positions_m, ids, pairs, arguments.png)
+        with written_atomically(arguments.png) as png:
+            render_heatmap_png(heatmap, environment, result.positions_m, ids, pairs, png)
     heatmap_section = _heatmap_section(heatmap, arguments.region)
     return {
         "command": "optimize", "environment": environment.name, "sigma_m": arguments.sigma, "seed": arguments.seed,
@@ -162,13 +173,30 @@ def _optimize(arguments: argparse.Namespace) -> dict:
 def main(argv: list[str] | None = None) -> int:
     arguments = build_parser().parse_args(argv)
     try:
+        # Every output is checked before the work and written whole (or not at all).
+        for what, path in _outputs(arguments):
+            check_writable(path, what)
         report = _evaluate(arguments) if arguments.command == "evaluate" else _optimize(arguments)
+        write_text_atomically(arguments.report, json.dumps(report, indent=2) + "\n")
     except ValueError as error:  # ConfigurationError, PairSpecError and numeric refusals
         print(f"placement {arguments.command}: {error}", file=sys.stderr)
         return EXIT_BAD_INPUT
-    arguments.report.write_text(json.dumps(report, indent=2) + "\n")
-    print(f"mean bound {report['mean_rmse_m']:.4f} m; report written to {arguments.report}")
+    except OSError as error:  # the disk filled up or went away during the work
+        print(f"placement {arguments.command}: cannot write {error.filename}: {error.strerror}", file=sys.stderr)
+        return EXIT_BAD_INPUT
+    mean = report["mean_rmse_m"]
+    verdict = "no point is observable with these pairs" if mean is None else f"mean bound {mean:.4f} m"
+    print(f"{verdict}; report written to {arguments.report}")
     return 0
+
+
+def _outputs(arguments: argparse.Namespace) -> list[tuple[str, pathlib.Path]]:
+    outputs = [("report", arguments.report)]
+    if arguments.png is not None:
+        outputs.append(("--png", arguments.png))
+    if arguments.command == "optimize":
+        outputs.append(("--output", arguments.output))
+    return outputs
 
 
 if __name__ == "__main__":

@@ -24,6 +24,7 @@ J's six distinct entries.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -124,12 +125,26 @@ def bound_from_information(fisher: np.ndarray, projection: np.ndarray,
     )
 
 
+# TDOA noise std a bound can be asked for (m): a DW1000 measures to centimetres, nothing
+# localises with metres of noise, and squares of values outside overflow or underflow.
+SIGMA_RANGE_M = (1e-4, 10.0)
+
+
+def check_sigma(sigma_m: float) -> float:
+    """`sigma_m` when it is a finite TDOA noise std within SIGMA_RANGE_M, else ValueError."""
+    low, high = SIGMA_RANGE_M
+    if not (isinstance(sigma_m, (int, float)) and math.isfinite(sigma_m) and low <= sigma_m <= high):
+        raise ValueError(f"sigma (the LOS TDOA noise std) must be within [{low:g}, {high:g}] m, got {sigma_m!r}")
+    return float(sigma_m)
+
+
 def evaluate_bound(environment: Environment, points_m: np.ndarray, anchors_m: np.ndarray, pairs: np.ndarray,
                    sigma_m: float, uniform: bool = False) -> BoundResult:
     """The bound at every point for anchors (K, 3) and pairs (M, 2) of anchor rows.
 
     `uniform`: the uniform CRB (bias gradient included, see the module docstring).
     """
+    check_sigma(sigma_m)
     points, anchors = np.asarray(points_m, float).reshape(-1, 3), np.asarray(anchors_m, float).reshape(-1, 3)
     pairs = np.asarray(pairs, int).reshape(-1, 2)
     tag, anchor = tag_link_stats(environment, points, anchors), anchor_link_stats(environment, anchors)

@@ -23,6 +23,7 @@ Deterministic for a given seed.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable
 from dataclasses import dataclass, field
 
@@ -32,6 +33,7 @@ from uwb_placement.core.bound import (
     BoundResult,
     PairRows,
     bound_from_information,
+    check_sigma,
     information,
     pair_rows,
     unit_vectors,
@@ -68,9 +70,10 @@ class OptimizerSettings:
             raise ValueError(
                 f"pair kind must be one of {', '.join(PAIR_SET_KINDS)} to optimize, got {self.pair_kind!r}"
             )
-        for name in ("sigma_m", "target_rmse_m", "cap_m"):
-            if not getattr(self, name) > 0:
-                raise ValueError(f"{name} must be > 0, got {getattr(self, name)}")
+        check_sigma(self.sigma_m)
+        for name in ("target_rmse_m", "cap_m"):
+            if not (getattr(self, name) > 0 and math.isfinite(getattr(self, name))):
+                raise ValueError(f"{name} must be a finite number > 0, got {getattr(self, name)}")
         if self.restarts < 0 or self.max_sweeps < 1 or self.new_anchor_samples < 1:
             raise ValueError("restarts must be ≥ 0, max_sweeps and new_anchor_samples ≥ 1")
         if self.max_anchors > MAX_ANCHORS:

@@ -10,6 +10,7 @@ lines, heatmap cells as a coloured cube list), `placement_anchors` (AnchorArray)
 from __future__ import annotations
 
 import math
+import traceback
 
 import numpy as np
 from geometry_msgs.msg import Point
@@ -104,6 +105,8 @@ class PlacementNode(Node):
             heatmap = self._heatmap(request, environment, constellation.positions_m, pairs, sigma_m)
         except ValueError as error:  # RequestError, ConfigurationError, PairSpecError and numeric refusals
             return self._refuse(response, "evaluate_placement", error)
+        except Exception as error:
+            return self._refuse_unexpected(response, "evaluate_placement", error)
         summary = summarise(result)
         response.success = True
         response.points = [Point(x=float(x), y=float(y), z=float(z)) for x, y, z in points]
@@ -130,6 +133,8 @@ class PlacementNode(Node):
             heatmap = self._heatmap(request, environment, result.positions_m, pairs, settings.sigma_m)
         except ValueError as error:  # RequestError, ConfigurationError and numeric refusals
             return self._refuse(response, "optimize_placement", error)
+        except Exception as error:
+            return self._refuse_unexpected(response, "optimize_placement", error)
         constellation = AnchorConstellation(environment.frame_id, tuple(range(len(result.positions_m))),
                                             result.positions_m, f"optimize_placement({environment.name})")
         response.success, response.target_met = True, result.target_met
@@ -146,7 +151,13 @@ class PlacementNode(Node):
         self._publish(environment, constellation, pairs, heatmap, response)
         return response
 
-    def _refuse(self, response, service: str, error: Exception):
+    def _refuse_unexpected(self, response, service: str, error: Exception):
+        """A failure no check foresaw: answered with its name, logged with its traceback for the
+        maintainers; the node goes on serving."""
+        self.get_logger().error(f"{service} failed unexpectedly:\n{traceback.format_exc()}")
+        return self._refuse(response, service, f"internal error ({type(error).__name__}: {error}); please report it")
+
+    def _refuse(self, response, service: str, error: Exception | str):
         response.success = False
         response.message = str(error)
         self.get_logger().warning(f"{service} refused: {error}")

@@ -1,0 +1,35 @@
+"""Output files are whole or absent, and unwritable places are named before any work."""
+
+import pytest
+
+from uwb_common.core.errors import ConfigurationError
+from uwb_common.core.output_files import check_writable, write_text_atomically, written_atomically
+
+
+def test_a_writable_place_passes_and_leaves_nothing_behind(tmp_path):
+    check_writable(tmp_path / "new" / "report.json", "report")
+    assert list((tmp_path / "new").iterdir()) == []
+
+
+def test_a_path_under_a_file_is_refused_by_name(tmp_path):
+    (tmp_path / "file").write_text("x")
+    with pytest.raises(ConfigurationError, match=r"cannot write report .*file/report.json"):
+        check_writable(tmp_path / "file" / "report.json", "report")
+
+
+def test_a_directory_is_no_output_file(tmp_path):
+    with pytest.raises(ConfigurationError, match="is a directory"):
+        check_writable(tmp_path, "report")
+
+
+def test_a_failed_write_leaves_neither_the_file_nor_a_temporary(tmp_path):
+    with pytest.raises(RuntimeError), written_atomically(tmp_path / "out.png") as temporary:
+        temporary.write_bytes(b"half")
+        raise RuntimeError("disk full")
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_a_complete_write_replaces_the_file_in_one_step(tmp_path):
+    (tmp_path / "report.json").write_text("old")
+    write_text_atomically(tmp_path / "report.json", "new")
+    assert (tmp_path / "report.json").read_text() == "new" and len(list(tmp_path.iterdir())) == 1

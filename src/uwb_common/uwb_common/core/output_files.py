@@ -1,0 +1,48 @@
+"""Output files that are whole or absent: checked before the work, written under a temporary
+name and renamed when complete, so a full disk or a crash never leaves half a file behind
+that a re-run would mistake for a result."""
+
+from __future__ import annotations
+
+import contextlib
+import os
+import pathlib
+import tempfile
+from collections.abc import Iterator
+
+from uwb_common.core.errors import ConfigurationError
+
+
+def check_writable(path: pathlib.Path, what: str) -> None:
+    """ConfigurationError naming `what` and `path` unless a file can be created there (its
+    directory is made when missing)."""
+    path = pathlib.Path(path)
+    if path.is_dir():
+        raise ConfigurationError(f"{what} {path} is a directory")
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        with tempfile.NamedTemporaryFile(dir=path.parent, prefix=f".{path.name}.", suffix=".check"):
+            pass
+    except OSError as error:
+        raise ConfigurationError(f"cannot write {what} {path}: {error.strerror or error}") from None
+
+
+@contextlib.contextmanager
+def written_atomically(path: pathlib.Path) -> Iterator[pathlib.Path]:
+    """A temporary path beside `path` to write to; renamed onto `path` when the block ends
+    without an exception, removed otherwise."""
+    path = pathlib.Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    descriptor, temporary = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=path.suffix)
+    os.close(descriptor)
+    temporary = pathlib.Path(temporary)
+    try:
+        yield temporary
+        temporary.replace(path)
+    finally:
+        temporary.unlink(missing_ok=True)
+
+
+def write_text_atomically(path: pathlib.Path, text: str) -> None:
+    with written_atomically(path) as temporary:
+        temporary.write_text(text)
