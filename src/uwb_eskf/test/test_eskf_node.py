@@ -10,6 +10,7 @@ import subprocess
 import numpy as np
 import pytest
 from diagnostic_msgs.msg import DiagnosticArray
+from geometry_msgs.msg import PoseWithCovarianceStamped
 from nav_msgs.msg import Odometry
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 from std_srvs.srv import Trigger
@@ -18,6 +19,7 @@ from uwb_common.testing import executable_path
 from uwb_eskf.core.config import EskfConfig
 from uwb_eskf.core.eskf import GRAVITY_M_S2
 from uwb_eskf.core.simulator import FlightPlan
+from uwb_tdoa_msgs.msg import TdoaInnovation
 from uwb_tdoa_msgs.srv import SetPose
 
 PLAN = FlightPlan(duration_s=6.0, hold_s=1.0)
@@ -96,6 +98,21 @@ def test_odometry_follows_the_played_flight_with_the_data_stamps(launch_node, pr
     position = np.array([last.pose.pose.position.x, last.pose.pose.position.y, last.pose.pose.position.z])
     assert np.linalg.norm(position - flight.truth_position_m[-1]) < 0.3
     assert (last.header.frame_id, last.child_frame_id) == ("map", "base_link")
+
+
+def test_pose_and_innovations_reach_their_subscribers(launch_node, probe, flight_bag, config_dir):
+    bag, _ = flight_bag
+    poses, innovations = [], []
+    probe.ros.node.create_subscription(PoseWithCovarianceStamped, "/pose", poses.append, RELIABLE)
+    probe.ros.node.create_subscription(TdoaInnovation, "/innovations", innovations.append, RELIABLE)
+    start_node(launch_node, config_dir)
+    probe.ros.spin_until(lambda: probe.ros.node.count_publishers("/innovations") > 0, 10.0, "the node's publishers")
+    probe.play(bag)
+    assert len(poses) > 0.8 * len(probe.odometry) > 0
+    last_pose = poses[-1]
+    (odometry,) = [m for m in probe.odometry if m.header.stamp == last_pose.header.stamp]
+    assert odometry.pose.pose == last_pose.pose.pose
+    assert len(innovations) > 100 and all(0.0 <= m.weight <= 1.0 for m in innovations)
 
 
 def test_nan_imu_samples_and_unknown_anchors_are_counted_and_reported_not_fatal(

@@ -19,6 +19,7 @@ from builtin_interfaces.msg import Time
 from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import PoseWithCovarianceStamped
 from nav_msgs.msg import Odometry
+from rclpy.event_handler import PublisherEventCallbacks
 from rclpy.experimental import EventsExecutor
 from rclpy.node import Node
 from rclpy.qos import QoSProfile, qos_profile_sensor_data
@@ -65,9 +66,14 @@ class EskfNode(Node):
         overridable = QoSOverridingOptions.with_default_policies()
         self._odometry_publisher = self.create_publisher(Odometry, "odometry", OUTPUT_DEPTH,
                                                          qos_overriding_options=overridable)
+        # `pose` and `innovations` are built only while someone subscribes (matched events):
+        # on a robot that reads only `odometry` they cost nothing.
+        self._subscribed = {"pose": False, "innovations": False}
         self._pose_publisher = self.create_publisher(PoseWithCovarianceStamped, "pose", OUTPUT_DEPTH,
-                                                     qos_overriding_options=overridable)
-        self._innovation_publisher = (self.create_publisher(TdoaInnovation, "innovations", 100)
+                                                     qos_overriding_options=overridable,
+                                                     event_callbacks=self._watch("pose"))
+        self._innovation_publisher = (self.create_publisher(TdoaInnovation, "innovations", 100,
+                                                            event_callbacks=self._watch("innovations"))
                                       if settings.publish_innovations else None)
         self._diagnostics_publisher = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
         self._transform_broadcaster = self._make_transform_broadcaster() if settings.publish_tf else None
@@ -85,6 +91,12 @@ class EskfNode(Node):
         source = settings.anchors_file or "the `anchors` topic"
         self.get_logger().info(f"odometry at {settings.publish_rate_hz:g} Hz in '{settings.map_frame}'; "
                                f"anchors from {source}")
+
+    def _watch(self, topic: str) -> PublisherEventCallbacks:
+        def on_matched(status) -> None:
+            self._subscribed[topic] = status.current_count > 0
+
+        return PublisherEventCallbacks(matched=on_matched)
 
     def _make_transform_broadcaster(self):
         try:
@@ -131,7 +143,8 @@ class EskfNode(Node):
             return
         odometry, pose = self._messages.serialise(output, seconds, nanoseconds)  # the IMU sample's own stamp
         self._odometry_publisher.publish(odometry)
-        self._pose_publisher.publish(pose)
+        if self._subscribed["pose"]:
+            self._pose_publisher.publish(pose)
         if self._transform_broadcaster is not None:
             self._messages.fill_transform(output, Time(sec=seconds, nanosec=nanoseconds))
             self._transform_broadcaster.sendTransform(self._messages.transform)
@@ -145,7 +158,7 @@ class EskfNode(Node):
             return
         runner.add_tdoa(TdoaMeasurement(*tdoa_fields(data)))
         innovations = runner.estimator.drain_innovations()
-        if self._innovation_publisher is not None:
+        if self._subscribed["innovations"]:
             message = self._messages.innovation
             for innovation in innovations:
                 self._messages.fill_innovation(innovation)
