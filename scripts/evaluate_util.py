@@ -19,11 +19,13 @@ from collections import Counter
 import numpy as np
 
 from uwb_common.core.anchors import AnchorConstellation, load_anchors
-from uwb_eskf.bag_io import UTIL_LAYOUT, Flight
+from uwb_common.core.errors import ConfigurationError
+from uwb_common.core.output_files import check_writable, write_text_atomically
+from uwb_eskf.bag_io import UTIL_LAYOUT, BagError, Flight
 from uwb_eskf.core.metrics import motion_span_s, truth_at
 from uwb_eskf.plot import plot_replay
 from uwb_eskf.replay import load_config, replay
-from uwb_placement.core.bound import evaluate_bound, summarise
+from uwb_placement.core.bound import check_sigma, evaluate_bound, summarise
 from uwb_placement.core.environment import load_environment
 from uwb_placement.core.pairs import pair_indices
 
@@ -33,6 +35,14 @@ FLIGHTS = ("0426-traj1", "0426-traj2", "0426-traj3", "0426-traj5", "0426-traj6",
 BOUND_SAMPLE_PERIOD_S = 0.1
 MIN_PAIR_SHARE = 0.2
 OUTPUT_RATE_HZ = 100.0
+EXIT_BAD_INPUT, EXIT_FLIGHT_FAILED = 2, 1
+
+
+def _sigma(text: str) -> float:
+    try:
+        return check_sigma(float(text))
+    except ValueError as error:
+        raise argparse.ArgumentTypeError(str(error) if "sigma" in str(error) else f"not a number: {text}") from None
 
 
 def parse_arguments(argv: list[str] | None) -> argparse.Namespace:
@@ -42,7 +52,7 @@ def parse_arguments(argv: list[str] | None) -> argparse.Namespace:
     parser.add_argument("--params", type=pathlib.Path, default=ROOT / "config" / "eskf.yaml")
     parser.add_argument("--environment", type=pathlib.Path,
                         default=ROOT / "config" / "environments" / "util_arena.yaml")
-    parser.add_argument("--sigma-m", type=float, default=0.1, help="LOS TDOA noise std of the bound (m)")
+    parser.add_argument("--sigma-m", type=_sigma, default=0.1, help="LOS TDOA noise std of the bound (m)")
     parser.add_argument("--flights", nargs="+", default=FLIGHTS, choices=FLIGHTS, metavar="FLIGHT",
                         help=f"a subset of {', '.join(FLIGHTS)}")
     return parser.parse_args(argv)
@@ -60,7 +70,10 @@ def measured_pairs(flight: Flight, anchors: AnchorConstellation) -> list[tuple[i
 def bound_along_truth(flight: Flight, anchors: AnchorConstellation, environment, pairs, sigma_m: float) -> dict:
     """The bound at the true positions of the motion span, every BOUND_SAMPLE_PERIOD_S."""
     truth = flight.truth
-    start_s, end_s = motion_span_s(truth[:, 0], truth[:, 3])
+    span = None if truth is None else motion_span_s(truth[:, 0], truth[:, 3])
+    if span is None:
+        raise BagError("the truth never leaves the ground (or is missing): there is no motion span to bound")
+    start_s, end_s = span
     times_s = np.arange(start_s, end_s, BOUND_SAMPLE_PERIOD_S)
     points_m = truth_at(times_s, truth)
     rows = pair_indices(pairs, anchors.ids)
@@ -99,27 +112,46 @@ TABLE_HEADER = ("flight       pairs  RMSE motion  RMSE whole  p95 motion  in 95%
 
 
 def table_row(name: str, result: dict) -> str:
+    def metres(key: str, width: int) -> str:
+        value = result[key]
+        return f"{'-':>{width}}  " if value is None else f"{value:>{width}.3f} m"
+
     rejected = f"{result['n_tdoa_rejected']}/{result['n_tdoa']}"
-    return (f"{name:<12} {result['pairs_measured']:>5} {result['rmse_motion_m']:>10.3f} m {result['rmse_m']:>9.3f} m"
-            f" {result['p95_error_m']:>9.3f} m {result['share_inside_95']:>6.0%} {result['bound_mean_rmse_m']:>6.3f} m"
+    share = "-" if result["share_inside_95"] is None else f"{result['share_inside_95']:.0%}"
+    return (f"{name:<12} {result['pairs_measured']:>5} {metres('rmse_motion_m', 10)} {metres('rmse_m', 9)}"
+            f" {metres('p95_error_m', 9)} {share:>6} {metres('bound_mean_rmse_m', 6)}"
             f" {rejected:>14} {result['recovery_events']:>11} {result['realtime_factor']:>9.0f}x")
 
 
 def main(argv: list[str] | None = None) -> int:
     arguments = parse_arguments(argv)
-    anchors = load_anchors(arguments.data_dir / "anchors_0426.yaml")
-    config = load_config(arguments.params)
-    environment = load_environment(arguments.environment)
+    summary_path = arguments.output_dir / "summary.json"
+    try:
+        check_writable(summary_path, "summary")
+        anchors = load_anchors(arguments.data_dir / "anchors_0426.yaml")
+        config = load_config(arguments.params)
+        environment = load_environment(arguments.environment)
+    except ConfigurationError as error:
+        print(f"evaluate_util: {error}", file=sys.stderr)
+        return EXIT_BAD_INPUT
     results = {}
     print(TABLE_HEADER)
     for name in arguments.flights:
-        result = evaluate_flight(arguments.data_dir / f"{name}.bag", arguments.output_dir / name, anchors, config,
-                                 environment, arguments.sigma_m)
+        try:
+            result = evaluate_flight(arguments.data_dir / f"{name}.bag", arguments.output_dir / name, anchors,
+                                     config, environment, arguments.sigma_m)
+        except (BagError, ConfigurationError) as error:  # one damaged or missing flight: the others still run
+            results[name] = {"error": str(error)}
+            print(f"{name:<12} failed: {error}")
+            continue
         results[name] = result
         print(table_row(name, result))
-    summary_path = arguments.output_dir / "summary.json"
-    summary_path.write_text(json.dumps(results, indent=2) + "\n")
+    write_text_atomically(summary_path, json.dumps(results, indent=2) + "\n")
     print(f"reports, estimate bags and plots under {arguments.output_dir}; summary {summary_path}")
+    failed = [name for name, result in results.items() if "error" in result]
+    if failed:
+        print(f"evaluate_util: {len(failed)} of {len(results)} flights failed: {', '.join(failed)}", file=sys.stderr)
+        return EXIT_FLIGHT_FAILED
     return 0
 
 
