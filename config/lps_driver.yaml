@@ -8,6 +8,10 @@
     tdoa_variance_m2: 0.0             # published variance; 0 = the consumer uses its own noise model
     max_clock_offset_ppm: 50.0        # tag/anchor clock offsets beyond this are taken for garbage
     baseline_margin_m: 0.2            # accept |Δd| up to the anchor baseline plus this
+    # Surveyed anchors (a path or package://): the baseline becomes the surveyed distance and a
+    # time of flight more than surveyed_tof_tolerance_m off it is a corrupted frame (no checksum).
+    anchors_file: ""
+    surveyed_tof_tolerance_m: 0.5
     silent_anchor_timeout_s: 1.0      # an anchor not heard for this long is reported silent
     diagnostics_period_s: 1.0
     reconnect_backoff_max_s: 2.0      # retry interval cap while the USB device is gone

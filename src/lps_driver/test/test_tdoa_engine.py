@@ -1,6 +1,7 @@
 """The TDOA engine reproduces the true distance differences and applies its rejection rules."""
 
 import math
+import random
 
 import pytest
 
@@ -8,7 +9,8 @@ from lps_driver.core.clock_mapping import SnifferClockUnwrapper
 from lps_driver.core.dw1000 import ANCHOR_TIMESTAMP_MODULUS, TICK_FREQUENCY_HZ
 from lps_driver.core.frames import FrameReader
 from lps_driver.core.packets import TDOA3_TYPE, AnchorPacket, PacketDecoder, RemoteReport
-from lps_driver.core.tdoa_engine import TdoaEngine
+from lps_driver.core.sniffer_pipeline import SnifferPipeline
+from lps_driver.core.tdoa_engine import Rejection, TdoaEngine
 from lps_driver.emulator.radio import DeviceClock
 
 
@@ -103,3 +105,35 @@ def test_clock_offsets_are_reported_per_anchor_in_ppm(make_world):
         expected = ((1 + sniffer * 1e-6) / (1 + world.anchors[anchor_id].clock.rate_ppm(1.0) * 1e-6) - 1) * 1e6
         assert abs(offset_ppm - expected) < 0.05
 
+
+
+def corrupted_frames(make_world, protocol: str, duration_s: float, share: float, seed: int) -> list[bytes]:
+    """The world's frames with one random byte overwritten in `share` of them (the framing has
+    no checksum)."""
+    rng = random.Random(seed)
+    frames = []
+    for reception in make_world(protocol, seed=9).receptions(duration_s):
+        frame = bytearray(reception.sniffer_frame())
+        if rng.random() < share:
+            frame[rng.randrange(len(frame))] = rng.randrange(256)
+        frames.append(bytes(frame))
+    return frames
+
+
+def largest_excess_over_geometry_m(frames, engine, anchors_m) -> float:
+    """The most any TDOA between surveyed anchors exceeds their distance (m)."""
+    pipeline, excess = SnifferPipeline(engine), 0.0
+    for index, frame in enumerate(frames):
+        for measurement in pipeline.feed(frame, 1e9 + 0.001 * index):
+            a, b = anchors_m.get(measurement.reference_id), anchors_m.get(measurement.sender_id)
+            if a is not None and b is not None:
+                excess = max(excess, abs(measurement.distance_diff_m) - math.dist(a, b))
+    return excess
+
+
+def test_with_surveyed_anchors_a_corrupted_time_of_flight_cannot_give_an_impossible_tdoa(make_world, anchors_m):
+    frames = corrupted_frames(make_world, "tdoa2", 20.0, share=0.02, seed=3)
+    assert largest_excess_over_geometry_m(frames, TdoaEngine(), anchors_m) > 10.0  # what the survey prevents
+    surveyed = TdoaEngine(surveyed_m=anchors_m)
+    assert largest_excess_over_geometry_m(frames, surveyed, anchors_m) <= 0.2
+    assert surveyed.rejections[Rejection.TOF_DISAGREES] > 0

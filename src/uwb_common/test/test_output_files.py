@@ -3,7 +3,12 @@
 import pytest
 
 from uwb_common.core.errors import ConfigurationError
-from uwb_common.core.output_files import check_writable, write_text_atomically, written_atomically
+from uwb_common.core.output_files import (
+    check_writable,
+    directory_written_atomically,
+    write_text_atomically,
+    written_atomically,
+)
 
 
 def test_a_writable_place_passes_and_leaves_nothing_behind(tmp_path):
@@ -33,3 +38,18 @@ def test_a_complete_write_replaces_the_file_in_one_step(tmp_path):
     (tmp_path / "report.json").write_text("old")
     write_text_atomically(tmp_path / "report.json", "new")
     assert (tmp_path / "report.json").read_text() == "new" and len(list(tmp_path.iterdir())) == 1
+
+
+def test_a_directory_output_appears_only_when_complete(tmp_path):
+    with directory_written_atomically(tmp_path / "bag") as temporary:
+        temporary.mkdir()
+        (temporary / "data.mcap").write_bytes(b"x")
+        assert not (tmp_path / "bag").exists()
+    assert (tmp_path / "bag" / "data.mcap").read_bytes() == b"x"
+
+
+def test_a_failed_directory_output_leaves_nothing(tmp_path):
+    with pytest.raises(OSError), directory_written_atomically(tmp_path / "bag") as temporary:
+        temporary.mkdir()
+        raise OSError(28, "No space left on device")
+    assert list(tmp_path.iterdir()) == []

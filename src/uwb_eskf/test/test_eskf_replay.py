@@ -1,5 +1,6 @@
 """The replay tool: estimate bag, report, plot, and clear errors; on simulated and real flights."""
 
+import dataclasses
 import json
 import subprocess
 from types import SimpleNamespace
@@ -167,6 +168,71 @@ def test_unwritable_report_exits_with_a_message_naming_it(tmp_path, project_bag,
     (tmp_path / "report.json").mkdir()
     status, _, _ = run_replay(tmp_path, bag, config_dir / "anchors" / "util_0426.yaml")
     assert status == 2 and "cannot write" in capsys.readouterr().err
+
+
+def test_util_units_read_as_si_are_refused_naming_the_unit_and_leaving_no_output(tmp_path, util_data_dir, capsys):
+    output, report = tmp_path / "estimate", tmp_path / "report.json"
+    status = main([str(util_data_dir / "0426-traj5.bag"), "--anchors", str(util_data_dir / "anchors_0426.yaml"),
+                   "--output", str(output), "--report", str(report), "--tdoa-topic", "/tdoa_data", "--imu-topic",
+                   "/imu_data", "--truth-topic", "/pose_data"])
+    error = capsys.readouterr().err
+    assert status == 2 and "it looks like g" in error and "--profile util" in error
+    assert not output.exists() and not report.exists()
+
+
+def test_the_unit_options_read_an_imu_in_g_and_degrees(tmp_path, project_bag, config_dir, write_project_bag):
+    _, flight = project_bag
+    imu = flight.imu.copy()
+    imu[:, 1:4] /= 9.80665
+    imu[:, 4:7] = np.degrees(imu[:, 4:7])
+    bag = write_project_bag(tmp_path / "in_g", dataclasses.replace(flight, imu=imu))
+    status, _, report = run_replay(tmp_path, bag, config_dir / "anchors" / "util_0426.yaml", "--imu-accel-unit", "g",
+                                   "--imu-gyro-unit", "deg/s")
+    assert status == 0 and json.loads(report.read_text())["rmse_motion_m"] < 0.2
+
+
+def test_a_run_that_never_tracks_exits_1_and_says_why(tmp_path, project_bag, anchors, capsys):
+    bag, _ = project_bag
+    three = tmp_path / "three_anchors.yaml"
+    three.write_text("frame_id: map\nanchors:\n" + "".join(
+        f"  - id: {i}\n    position: [{x}, {y}, {z}]\n"
+        for i, (x, y, z) in list(zip(anchors.ids, anchors.positions_m, strict=True))[:3]))
+    status, _, report = run_replay(tmp_path, bag, three)
+    error = capsys.readouterr().err
+    assert status == 1 and "no estimate: no multilateration fix: TDOA name anchors [3, 4, 5, 6, 7]" in error
+    assert json.loads(report.read_text())["no_estimate_reason"].startswith("no multilateration fix")
+
+
+def test_a_truth_topic_the_bag_lacks_is_named(tmp_path, project_bag, config_dir, capsys):
+    bag, _ = project_bag
+    status = main([str(bag), "--anchors", str(config_dir / "anchors" / "util_0426.yaml"), "--output",
+                   str(tmp_path / "estimate"), "--report", str(tmp_path / "report.json"), "--truth-topic", "/mocap"])
+    assert status == 2 and "missing topic(s) /mocap" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize(("scale", "offset_m", "problem"), [
+    (1000.0, 0.0, "are their positions in millimetres?"),
+    (1.0, 100.0, "outside the anchors' box: are they in another frame"),
+])
+def test_anchors_that_do_not_fit_the_recording_are_refused(tmp_path, project_bag, anchors, capsys, scale,
+                                                           offset_m, problem):
+    bag, _ = project_bag
+    wrong = tmp_path / "wrong.yaml"
+    wrong.write_text("frame_id: map\nanchors:\n" + "".join(
+        f"  - id: {i}\n    position: [{x * scale + offset_m}, {y * scale}, {z * scale}]\n"
+        for i, (x, y, z) in zip(anchors.ids, anchors.positions_m, strict=True)))
+    status, _, _ = run_replay(tmp_path, bag, wrong)
+    assert status == 2 and problem in capsys.readouterr().err
+
+
+def test_an_output_under_a_file_is_refused_before_any_work(tmp_path, project_bag, config_dir, capsys):
+    bag, _ = project_bag
+    (tmp_path / "file").write_text("x")
+    status = main([str(bag), "--anchors", str(config_dir / "anchors" / "util_0426.yaml"), "--output",
+                   str(tmp_path / "file" / "estimate"), "--report", str(tmp_path / "report.json")])
+    error = capsys.readouterr().err
+    assert status == 2 and "cannot write --output" in error and "Traceback" not in error
+    assert sorted(path.name for path in tmp_path.iterdir()) == ["file"]
 
 
 def test_installed_replay_localises_a_real_flight(tmp_path, util_data_dir, config_dir):

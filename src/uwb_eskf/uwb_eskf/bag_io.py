@@ -31,17 +31,19 @@ class TopicLayout:
     truth_topic: str | None
     accel_scale: float  # to m/s²
     gyro_scale: float  # to rad/s
+    truth_required: bool = True  # a truth topic named but absent is an error, not silence
 
 
 # UTIL's IMU reports specific force in g (standard gravity) and rates in deg/s.
 UTIL_LAYOUT = TopicLayout("/tdoa_data", "/imu_data", "/pose_data", ACCEL_UNITS_TO_M_S2["g"],
-                          GYRO_UNITS_TO_RAD_S["deg/s"])
+                          GYRO_UNITS_TO_RAD_S["deg/s"], truth_required=False)
 
 
-def project_layout(tdoa_topic: str = "/tdoa", imu_topic: str = "/imu",
-                   truth_topic: str | None = None) -> TopicLayout:
-    """The project's own topics (lps_driver_node publishes `tdoa` and `imu`): uwb_tdoa_msgs/Tdoa, SI Imu."""
-    return TopicLayout(tdoa_topic, imu_topic, truth_topic, 1.0, 1.0)
+def project_layout(tdoa_topic: str = "/tdoa", imu_topic: str = "/imu", truth_topic: str | None = None,
+                   accel_scale: float = 1.0, gyro_scale: float = 1.0) -> TopicLayout:
+    """The project's own topics (lps_driver_node publishes `tdoa` and `imu`): uwb_tdoa_msgs/Tdoa,
+    an Imu in SI units unless scales to m/s² and rad/s are given."""
+    return TopicLayout(tdoa_topic, imu_topic, truth_topic, accel_scale, gyro_scale)
 
 
 @dataclass(frozen=True)
@@ -132,9 +134,9 @@ def _wanted_topics(reader: AnyReader, layout: TopicLayout, source: str) -> dict[
     available = {connection.topic: connection.msgtype for connection in reader.connections}
     listing = ", ".join(f"{topic} ({msgtype})" for topic, msgtype in sorted(available.items())) or "nothing"
     wanted = {layout.imu_topic: _IMU_TYPES, layout.tdoa_topic: _TDOA_TYPES}
-    if layout.truth_topic is not None and layout.truth_topic in available:
+    if layout.truth_topic is not None and (layout.truth_topic in available or layout.truth_required):
         wanted[layout.truth_topic] = _TRUTH_TYPES
-    absent = [topic for topic in (layout.imu_topic, layout.tdoa_topic) if topic not in available]
+    absent = [topic for topic in wanted if topic not in available]
     if absent:
         raise BagError(f"{source}: missing topic(s) {', '.join(absent)}; the bag holds: {listing}")
     for topic, types in wanted.items():

@@ -27,12 +27,19 @@ import yaml
 
 from uwb_common.core.anchors import AnchorConstellation, anchors_yaml, load_anchors
 from uwb_common.core.errors import ConfigurationError
+from uwb_common.core.output_files import (
+    check_writable,
+    directory_written_atomically,
+    write_text_atomically,
+    written_atomically,
+)
 from uwb_common.core.yaml_files import node_section_key, read_node_parameters
 from uwb_common.ros.paths import resolve_path
 from uwb_eskf.bag_io import UTIL_LAYOUT, BagError, Flight, TopicLayout, project_layout, read_flight
 from uwb_eskf.core.config import PARAMS_FILE_NODE, EskfConfig
 from uwb_eskf.core.estimator import UwbImuEstimator
-from uwb_eskf.core.measurements import in_stamp_order
+from uwb_eskf.core.input_checks import no_estimate_reason, recording_problems
+from uwb_eskf.core.measurements import ACCEL_UNITS_TO_M_S2, GYRO_UNITS_TO_RAD_S, in_stamp_order
 from uwb_eskf.core.metrics import evaluate
 from uwb_eskf.core.records import Innovation
 from uwb_eskf.core.runner import MeasurementRunner
@@ -45,6 +52,9 @@ INSTALLED_PARAMS = "package://uwb_eskf/config/eskf.yaml"
 SUMMARY_KEYS = ("n_imu", "n_tdoa", "n_tdoa_rejected", "initialised_at_s", "duration_s", "rmse_m", "rmse_motion_m",
                 "p95_error_m", "diverged")
 ESTIMATE_TOPIC = "/eskf/odometry"
+EXIT_NO_RESULT, EXIT_BAD_INPUT = 1, 2
+UNITS_HINT = ("--profile util reads UTIL's g and deg/s; --imu-accel-unit and --imu-gyro-unit set other units; "
+              "--anchors must be the recording's constellation in metres")
 READ_WORKERS = 4  # at most: a Pi 4 has four cores
 INNOVATION_TOPIC = "/eskf/innovations"
 
@@ -57,6 +67,10 @@ class Trajectory:
     state: np.ndarray  # (n, 16): p (3), v (3), q w-first (4), b_a (3), b_ω (3)
     covariance: np.ndarray  # (n, 15, 15)
     rate_rad_s: np.ndarray  # (n, 3): the last IMU rate less the gyro bias, body frame
+
+
+class RecordingMismatchError(ConfigurationError):
+    """The recording cannot be what the arguments say (units, anchors, frames)."""
 
 
 def load_config(path: pathlib.Path) -> EskfConfig:
@@ -161,12 +175,17 @@ def replay(bags: list[pathlib.Path], anchors: AnchorConstellation, config: EskfC
     with _cyclic_gc_paused():
         stage_ends_s = [time.perf_counter()]
         flight = read_flight(bags, layout, read_workers)
+        problems = recording_problems(flight.imu, flight.tdoa, flight.truth, anchors)
+        if problems:
+            raise RecordingMismatchError("; ".join(problems))
         stage_ends_s.append(time.perf_counter())
         estimator = UwbImuEstimator(config, anchors)
         trajectory = run_estimator(flight, estimator, output_rate_hz)
         innovations = estimator.drain_innovations()
         stage_ends_s.append(time.perf_counter())
         report = build_report(flight, estimator, innovations, trajectory)
+        if not len(trajectory.time_s):
+            report["no_estimate_reason"] = no_estimate_reason(estimator, anchors)
         add_timing(report, stage_ends_s)
         if output is not None:
             write_estimate_bag(output, trajectory, innovations, anchors.frame_id, child_frame_id,
@@ -201,7 +220,11 @@ def parse_arguments(argv: list[str] | None) -> argparse.Namespace:
                         help="util: /tdoa_data cf_msgs/Tdoa, /imu_data in g and deg/s, /pose_data truth")
     parser.add_argument("--tdoa-topic", default="/tdoa", help="project profile: uwb_tdoa_msgs/Tdoa topic")
     parser.add_argument("--imu-topic", default="/imu", help="project profile: SI sensor_msgs/Imu topic")
-    parser.add_argument("--truth-topic", help="project profile: optional PoseStamped/PoseWithCovarianceStamped")
+    parser.add_argument("--truth-topic", help="project profile: PoseStamped/PoseWithCovarianceStamped truth topic")
+    parser.add_argument("--imu-accel-unit", choices=sorted(ACCEL_UNITS_TO_M_S2), default="m/s^2",
+                        help="project profile: unit of the IMU's linear_acceleration")
+    parser.add_argument("--imu-gyro-unit", choices=sorted(GYRO_UNITS_TO_RAD_S), default="rad/s",
+                        help="project profile: unit of the IMU's angular_velocity")
     parser.add_argument("--output", required=True, type=pathlib.Path, help="output ROS 2 bag directory (MCAP)")
     parser.add_argument("--report", required=True, type=pathlib.Path, help="JSON report path")
     parser.add_argument("--plot", type=pathlib.Path, help="PNG: trajectory over the anchors, error with ±3σ")
@@ -215,38 +238,59 @@ def main(argv: list[str] | None = None) -> int:
     if arguments.profile == "util":
         layout = UTIL_LAYOUT
     else:
-        layout = project_layout(arguments.tdoa_topic, arguments.imu_topic, arguments.truth_topic)
+        layout = project_layout(arguments.tdoa_topic, arguments.imu_topic, arguments.truth_topic,
+                                ACCEL_UNITS_TO_M_S2[arguments.imu_accel_unit],
+                                GYRO_UNITS_TO_RAD_S[arguments.imu_gyro_unit])
     if not (arguments.output_rate_hz > 0 and math.isfinite(arguments.output_rate_hz)):
         print("replay: --output-rate-hz must be > 0", file=sys.stderr)
-        return 2
+        return EXIT_BAD_INPUT
     if arguments.output.exists():
         print(f"replay: output {arguments.output} exists; choose a new directory", file=sys.stderr)
-        return 2
+        return EXIT_BAD_INPUT
     try:
+        # Every output can be written, or nothing starts; the bag appears only when complete.
+        for what, path in (("--output", arguments.output), ("--report", arguments.report),
+                           ("--plot", arguments.plot)):
+            if path is not None:
+                check_writable(path, what)
         anchors = load_anchors(arguments.anchors)
         config = load_config(resolve_path(arguments.params))
-        arguments.output.parent.mkdir(parents=True, exist_ok=True)
-        # This process runs no threads of its own, so the bag may be read by forked workers.
-        report, trajectory, flight = replay(arguments.bags, anchors, config, layout, arguments.output,
-                                            arguments.output_rate_hz, arguments.child_frame_id,
-                                            read_workers=min(READ_WORKERS, os.cpu_count() or 1))
-    except (ConfigurationError, BagError) as error:
-        print(f"replay: {error}", file=sys.stderr)
-        return 2
-    try:
-        arguments.report.parent.mkdir(parents=True, exist_ok=True)
-        arguments.report.write_text(json.dumps(report, indent=2) + "\n")
-        if arguments.plot is not None:
+        with directory_written_atomically(arguments.output) as partial_bag:
+            report, trajectory, flight = replay(arguments.bags, anchors, config, layout, partial_bag,
+                                                arguments.output_rate_hz, arguments.child_frame_id,
+                                                read_workers=_fork_safe_workers())
+        write_text_atomically(arguments.report, json.dumps(report, indent=2) + "\n")
+        if arguments.plot is not None and len(trajectory.time_s):
             from uwb_eskf.plot import plot_replay  # matplotlib is imported only when a plot is asked for
 
-            plot_replay(arguments.plot, trajectory.time_s, trajectory.state[:, :3],
-                        trajectory.covariance[:, :3, :3], flight.truth, anchors)
-    except OSError as error:
-        print(f"replay: cannot write {error.filename}: {error.strerror} (the estimate bag is written: "
-              f"{arguments.output})", file=sys.stderr)
-        return 2
+            with written_atomically(arguments.plot) as plot:
+                plot_replay(plot, trajectory.time_s, trajectory.state[:, :3], trajectory.covariance[:, :3, :3],
+                            flight.truth, anchors)
+    except RecordingMismatchError as error:
+        print(f"replay: {error} ({UNITS_HINT})", file=sys.stderr)
+        return EXIT_BAD_INPUT
+    except (ConfigurationError, BagError) as error:
+        print(f"replay: {error}", file=sys.stderr)
+        return EXIT_BAD_INPUT
+    except OSError as error:  # the disk filled up or went away during the run: nothing partial is left
+        print(f"replay: cannot write {error.filename or arguments.output}: {error.strerror}", file=sys.stderr)
+        return EXIT_BAD_INPUT
     _print_summary(report)
+    if "no_estimate_reason" in report:
+        print(f"replay: no estimate: {report['no_estimate_reason']}", file=sys.stderr)
+        return EXIT_NO_RESULT
     return 0
+
+
+def _fork_safe_workers() -> int:
+    """Workers to read the bag in: up to READ_WORKERS cores, but forking only a process with a
+    single thread (the CLI; not a test process with DDS threads, whose locks a child could
+    inherit held)."""
+    try:
+        single_threaded = len(os.listdir("/proc/self/task")) == 1
+    except OSError:
+        single_threaded = False
+    return min(READ_WORKERS, os.cpu_count() or 1) if single_threaded else 1
 
 
 def _print_summary(report: dict) -> None:

@@ -12,6 +12,11 @@ For a packet from anchor An received at tag time rxT(An), the engine
    the anchors' times of flight carry) plus a margin, or when the reference packet is older
    than one 32-bit wrap.
 
+The frames carry no checksum: one corrupted byte in a time of flight both shifts Δd and
+raises the baseline meant to catch it. When the anchors' surveyed positions are given
+(`surveyed_m`), the baseline is the surveyed distance, and a time of flight that disagrees
+with it by more than `tof_tolerance_m` is rejected as a corrupted frame.
+
 The distance difference is ‖p - a_An‖ - ‖p - a_Ar‖ (anchor_a = Ar, anchor_b = An). Tag
 times are the sniffer's 40-bit timestamps unwrapped to an unbounded tick count, so every
 interval is exact; anchor fields (32 bits) are unwrapped against the tag's interval.
@@ -21,7 +26,9 @@ Crazyflie applies (up to about ±11 cm) cannot be applied here.
 
 from __future__ import annotations
 
+import math
 from collections import Counter, OrderedDict
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 from enum import StrEnum
 
@@ -45,6 +52,7 @@ class Rejection(StrEnum):
     NO_REFERENCE = "no reference anchor heard the same packet"
     STALE_REFERENCE = "reference packet older than a 32-bit wrap"
     BEYOND_BASELINE = "distance difference beyond the anchor baseline"
+    TOF_DISAGREES = "time of flight disagrees with the surveyed anchor distance"
 
 
 @dataclass(frozen=True, slots=True)
@@ -69,11 +77,16 @@ class TdoaEngine:
     """Per-anchor contexts (least recently heard evicted beyond `max_anchors`) and the TDOA rules."""
 
     def __init__(self, max_anchors: int = 16, max_clock_offset_ppm: float = 50.0,
-                 baseline_margin_m: float = 0.2, antenna_offset_m: float = ANTENNA_OFFSET_M) -> None:
+                 baseline_margin_m: float = 0.2, antenna_offset_m: float = ANTENNA_OFFSET_M,
+                 surveyed_m: Mapping[int, tuple[float, float, float]] | None = None,
+                 tof_tolerance_m: float = 0.5) -> None:
+        """`surveyed_m`: anchor id → surveyed position (m), when known."""
         self._max_anchors = max_anchors
         self._max_clock_offset_ppm = max_clock_offset_ppm
         self._baseline_margin_m = baseline_margin_m
         self._antenna_offset_m = antenna_offset_m
+        self._surveyed_m = dict(surveyed_m or {})
+        self._tof_tolerance_m = tof_tolerance_m
         self._contexts: OrderedDict[int, _AnchorContext] = OrderedDict()
         self.rejections: Counter[Rejection] = Counter()
 
@@ -138,10 +151,20 @@ class TdoaEngine:
         anchor_interval = tof + unwrap_near(packet.tx_time_ticks - report.rx_time_ticks, tag_interval - tof)
         distance_diff_m = (tag_interval - context.clock.ratio * anchor_interval) * METRES_PER_TICK
         baseline_m = tof * METRES_PER_TICK - self._antenna_offset_m
+        surveyed_m = self._surveyed_distance_m(reference_id, packet.anchor_id)
+        if surveyed_m is not None:
+            if abs(baseline_m - surveyed_m) > self._tof_tolerance_m:
+                self.rejections[Rejection.TOF_DISAGREES] += 1
+                return None
+            baseline_m = surveyed_m
         if abs(distance_diff_m) > baseline_m + self._baseline_margin_m:
             self.rejections[Rejection.BEYOND_BASELINE] += 1
             return None
         return TdoaMeasurement(reference_id, packet.anchor_id, distance_diff_m, rx_tag_ticks)
+
+    def _surveyed_distance_m(self, anchor_a: int, anchor_b: int) -> float | None:
+        a, b = self._surveyed_m.get(anchor_a), self._surveyed_m.get(anchor_b)
+        return None if a is None or b is None else math.dist(a, b)
 
     @staticmethod
     def _time_of_flight(context: _AnchorContext, remote_id: int, reported: int | None, now_ticks: int) -> int | None:

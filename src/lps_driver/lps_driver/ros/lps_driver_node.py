@@ -27,7 +27,7 @@ from lps_driver.core.lsm9ds1 import ACCEL_SCALES_G, GYRO_SCALES_DPS, ODR_CODES_H
 from lps_driver.core.serial_link import SerialLink
 from lps_driver.core.sniffer_pipeline import SnifferPipeline
 from lps_driver.core.tdoa_engine import TdoaEngine
-from uwb_common.core.anchors import AnchorConstellation
+from uwb_common.core.anchors import AnchorConstellation, load_anchors
 from uwb_common.core.errors import ConfigurationError
 from uwb_common.core.parameter_spec import ParameterSpec
 from uwb_common.core.time_stamps import split_seconds
@@ -35,6 +35,7 @@ from uwb_common.ros.anchor_msgs import to_anchor_array
 from uwb_common.ros.diagnostics import to_diagnostic_array
 from uwb_common.ros.node_main import spin_node
 from uwb_common.ros.parameters import declare_parameters
+from uwb_common.ros.paths import resolve_path
 from uwb_common.ros.qos import LATCHED
 from uwb_tdoa_msgs.msg import AnchorArray, Tdoa
 
@@ -66,6 +67,11 @@ PARAMETERS = (
                   float_range=(1.0, 500.0), read_only=True),
     ParameterSpec("baseline_margin_m", 0.2, "Accept |Δd| up to the anchor baseline plus this (m).",
                   float_range=(0.0, 10.0), read_only=True),
+    ParameterSpec("anchors_file", "", "Surveyed anchor constellation (a path or package://pkg/path); when given, "
+                  "the baseline is the surveyed distance and a time of flight that disagrees with it is rejected "
+                  "as a corrupted frame (the serial framing has no checksum).", read_only=True),
+    ParameterSpec("surveyed_tof_tolerance_m", 0.5, "Largest disagreement of a time of flight with the surveyed "
+                  "anchor distance (m).", float_range=(0.01, 10.0), read_only=True),
     ParameterSpec("silent_anchor_timeout_s", 1.0, "An anchor unheard this long is reported silent (s).",
                   float_range=(0.05, 3600.0), read_only=True),
     ParameterSpec("diagnostics_period_s", 1.0, "Period of /diagnostics (s).", float_range=(0.05, 60.0),
@@ -132,6 +138,12 @@ class LpsDriverNode(LifecycleNode):
     def on_configure(self, state: State) -> TransitionCallbackReturn:
         p = self._parameters
         try:
+            surveyed = load_anchors(resolve_path(p["anchors_file"])) if p["anchors_file"] else None
+        except ConfigurationError as error:
+            self._configure_error = f"anchors_file: {error}"
+            self.get_logger().error(self._configure_error)
+            return TransitionCallbackReturn.FAILURE
+        try:
             imu = self._configure_imu() if p["imu_source"] == "lsm9ds1" else None
         except (ConfigurationError, OSError) as error:
             self._configure_error = f"IMU (imu_source lsm9ds1, I2C bus {p['i2c_bus']}): {error}"
@@ -146,8 +158,10 @@ class LpsDriverNode(LifecycleNode):
         self._anchors_publisher = (self.create_lifecycle_publisher(AnchorArray, "anchors", LATCHED)
                                    if p["publish_anchor_positions"] else None)
         self._diagnostics_publisher = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
-        self._pipeline = SnifferPipeline(TdoaEngine(max_clock_offset_ppm=p["max_clock_offset_ppm"],
-                                                    baseline_margin_m=p["baseline_margin_m"]))
+        self._pipeline = SnifferPipeline(TdoaEngine(
+            max_clock_offset_ppm=p["max_clock_offset_ppm"], baseline_margin_m=p["baseline_margin_m"],
+            surveyed_m=None if surveyed is None else {i: tuple(surveyed.position_m(i)) for i in surveyed.ids},
+            tof_tolerance_m=p["surveyed_tof_tolerance_m"]))
         self._link = SerialLink(p["port"], self._on_serial_data, on_connect=self._on_serial_connect,
                                 backoff_max_s=p["reconnect_backoff_max_s"])
         self._link.start()

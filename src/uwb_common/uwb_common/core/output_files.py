@@ -7,6 +7,7 @@ from __future__ import annotations
 import contextlib
 import os
 import pathlib
+import shutil
 import tempfile
 from collections.abc import Iterator
 
@@ -46,3 +47,19 @@ def written_atomically(path: pathlib.Path) -> Iterator[pathlib.Path]:
 def write_text_atomically(path: pathlib.Path, text: str) -> None:
     with written_atomically(path) as temporary:
         temporary.write_text(text)
+
+
+@contextlib.contextmanager
+def directory_written_atomically(path: pathlib.Path) -> Iterator[pathlib.Path]:
+    """A not-yet-existing temporary directory path beside `path` to create and fill; renamed
+    onto `path` when the block ends without an exception, removed otherwise (a bag directory
+    half written by a full disk must not block the re-run as "output exists")."""
+    path = pathlib.Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    temporary = path.parent / f".{path.name}.partial-{os.getpid()}"
+    shutil.rmtree(temporary, ignore_errors=True)
+    try:
+        yield temporary
+        temporary.rename(path)
+    finally:
+        shutil.rmtree(temporary, ignore_errors=True)

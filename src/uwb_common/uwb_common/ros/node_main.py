@@ -7,6 +7,7 @@ from collections.abc import Callable
 
 import rclpy
 from rclpy.executors import Executor, ExternalShutdownException, SingleThreadedExecutor
+from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 from rclpy.node import Node
 
 from uwb_common.core.errors import ConfigurationError
@@ -27,7 +28,11 @@ def spin_node(make_node: Callable[[], Node], args: list[str] | None = None,
     when given, activates it (opens ports, starts threads) before spinning. A configuration
     error from either is printed as one line naming the problem, not a traceback.
     """
-    rclpy.init(args=args)
+    try:
+        rclpy.init(args=args)
+    except _rclpy.RCLError as error:  # a params file missing or not valid YAML, an unknown --ros-args option
+        print(f"configuration error: cannot start: {_first_line(error)}", file=sys.stderr)
+        return EXIT_CONFIGURATION_ERROR
     node = None
     executor = None
     try:
@@ -50,3 +55,8 @@ def spin_node(make_node: Callable[[], Node], args: list[str] | None = None,
             node.destroy_node()
         rclpy.try_shutdown()
     return 0
+
+
+def _first_line(error: Exception) -> str:
+    """rcl's message without its backtrace of C source locations."""
+    return str(error).strip().splitlines()[0].split(", at /")[0]
