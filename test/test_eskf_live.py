@@ -21,11 +21,15 @@ RECEIVED = QoSProfile(depth=10_000, reliability=ReliabilityPolicy.RELIABLE)
 SAME_STAMP_S = 1e-6
 
 
-def node_parameters(util_data_dir, **overrides):
+def node_parameters(util_data_dir, namespace: str = ""):
     """eskf_node's parameters on top of config/eskf.yaml: the flights' anchors, UTIL's 1 kHz
-    IMU, and room in the odometry queue for a test probe in Python."""
+    IMU, room in the odometry queue for a test probe in Python, and reliable inputs (a QoS
+    override, as for any replay that must not lose a sample: a node starved by the rest of
+    the machine drops best-effort samples, and its estimate then differs from the replay)."""
+    reliable = {"subscription": {"reliability": "reliable", "depth": 1000}}
     return {"anchors_file": str(util_data_dir / "anchors_0426.yaml"), "expected_imu_rate_hz": 1000.0,
-            "qos_overrides": {"/odometry": {"publisher": {"depth": 1000}}}, **overrides}
+            "qos_overrides": {f"{namespace}/odometry": {"publisher": {"depth": 1000}},
+                              f"{namespace}/imu": reliable, f"{namespace}/tdoa": reliable}}
 
 
 def play(bag, *arguments: str, timeout_s: float = 120.0) -> subprocess.CompletedProcess:
@@ -92,12 +96,7 @@ def test_five_agents_in_their_namespaces_each_match_their_replay(launch_node, ro
     recorders, players = [], []
     for number in range(len(FIVE_FLIGHTS)):
         namespace = f"agent{number}"
-        # Reliable inputs (a QoS override, as for any replay that must not lose a sample): a
-        # starved node drops best-effort samples, and the estimate then differs from the replay.
-        parameters = node_parameters(util_data_dir, qos_overrides={
-            f"/{namespace}/odometry": {"publisher": {"depth": 1000}},
-            **{f"/{namespace}/{topic}": {"subscription": {"reliability": "reliable", "depth": 1000}}
-               for topic in ("imu", "tdoa")}})
+        parameters = node_parameters(util_data_dir, f"/{namespace}")
         launch_node("uwb_eskf", "eskf_node", parameters, params_files=[config_dir / "eskf.yaml"],
                     ros_arguments=["-r", f"__ns:=/{namespace}"])
         recorders.append(OdometryRecorder(ros_probe, f"/{namespace}/odometry"))

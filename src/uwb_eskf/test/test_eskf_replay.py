@@ -166,8 +166,8 @@ def test_existing_output_is_not_overwritten(tmp_path, project_bag, config_dir, c
 def test_unwritable_report_exits_with_a_message_naming_it(tmp_path, project_bag, config_dir, capsys):
     bag, _ = project_bag
     (tmp_path / "report.json").mkdir()
-    status, _, _ = run_replay(tmp_path, bag, config_dir / "anchors" / "util_0426.yaml")
-    assert status == 2 and "cannot write" in capsys.readouterr().err
+    status, output, _ = run_replay(tmp_path, bag, config_dir / "anchors" / "util_0426.yaml")
+    assert status == 2 and "--report" in capsys.readouterr().err and not output.exists()
 
 
 def test_util_units_read_as_si_are_refused_naming_the_unit_and_leaving_no_output(tmp_path, util_data_dir, capsys):

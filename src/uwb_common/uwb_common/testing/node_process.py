@@ -24,9 +24,17 @@ def executable_path(package: str, executable: str) -> pathlib.Path:
     return path
 
 
+class _NoAliasDumper(yaml.SafeDumper):
+    """rcl's params-file parser refuses YAML aliases, which PyYAML writes for a repeated object."""
+
+    def ignore_aliases(self, data) -> bool:
+        return True
+
+
 def write_params_file(path: pathlib.Path, parameters: Mapping[str, Any], node_name: str = "/**") -> pathlib.Path:
     """Write `parameters` as a ROS params file applying to `node_name` (default: every node)."""
-    path.write_text(yaml.safe_dump({node_name: {"ros__parameters": dict(parameters)}}, sort_keys=False))
+    path.write_text(yaml.dump({node_name: {"ros__parameters": dict(parameters)}}, Dumper=_NoAliasDumper,
+                              sort_keys=False))
     return path
 
 
@@ -83,10 +91,14 @@ class NodeProcess:
             time.sleep(0.05)
         raise AssertionError(f"'{text}' not seen from {self.command[0]}; its output:\n{self.output()}")
 
+    def send_signal(self, signal_number: int) -> None:
+        """Signal the node's whole process group, as a terminal's Ctrl-C or a supervisor would."""
+        os.killpg(self._process.pid, signal_number)
+
     def stop(self, timeout_s: float = 10.0) -> int:
         """Ctrl-C the node (as a terminal would), kill it if it does not exit in time."""
         if self._process.poll() is None:
-            os.killpg(self._process.pid, signal.SIGINT)
+            self.send_signal(signal.SIGINT)
             try:
                 self._process.wait(timeout=timeout_s)
             except subprocess.TimeoutExpired:

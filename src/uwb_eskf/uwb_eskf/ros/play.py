@@ -23,6 +23,7 @@ import time
 
 import rclpy
 from rclpy.duration import Duration
+from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 from rclpy.node import Node
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 from rosgraph_msgs.msg import Clock
@@ -173,9 +174,7 @@ def _run(node: Node, playback: BagPlayback, arguments: argparse.Namespace) -> in
               f"({(playback.end_ns - playback.start_ns) * 1e-9:.3f} s)", file=sys.stderr)
         return EXIT_USAGE
     wall_start_s = time.monotonic()
-    while player.play(start_ns, stop_ns, arguments.rate) and arguments.loop and playback.damage is None:
-        pass
-    player.drain()
+    _play_until_done_or_interrupted(player, playback, arguments, start_ns, stop_ns)
     elapsed_s = time.monotonic() - wall_start_s
     print(f"play: published {player.published} messages on {', '.join(player.topic_names)} in {elapsed_s:.1f} s "
           f"({player.late} more than 5 ms late)")
@@ -183,6 +182,20 @@ def _run(node: Node, playback: BagPlayback, arguments: argparse.Namespace) -> in
         print(f"play: stopped: {playback.damage}", file=sys.stderr)
         return EXIT_DAMAGED
     return 0
+
+
+def _play_until_done_or_interrupted(player: Player, playback: BagPlayback, arguments: argparse.Namespace,
+                                    start_ns: int, stop_ns: int | None) -> None:
+    try:
+        while player.play(start_ns, stop_ns, arguments.rate) and arguments.loop and playback.damage is None:
+            pass
+        player.drain()
+    except KeyboardInterrupt:
+        pass
+    except _rclpy.RCLError:
+        if rclpy.ok():
+            raise
+        # SIGTERM shut the context down between the loop's check and a publish or the drain.
 
 
 if __name__ == "__main__":

@@ -1,0 +1,82 @@
+"""System test: every node executable stops on SIGINT and on SIGTERM within 2 s, exit 0, every time.
+
+Several instances of a node run at once (each under its own name) and are signalled at
+random moments after they joined the graph: idle, serving, or streaming data.
+"""
+
+from __future__ import annotations
+
+import random
+import signal
+import subprocess
+import time
+
+import pytest
+
+from uwb_common.testing import executable_path
+
+INSTANCES = 6   # per signal, at once
+STOP_LIMIT_S = 2.0
+
+
+@pytest.fixture
+def serial_link(tmp_path, config_dir):
+    """A pty fed by the LPS emulator: a live serial port for the drivers to read."""
+    link = tmp_path / "ttyLPS"
+    emulator = subprocess.Popen(
+        [str(executable_path("lps_driver", "lps_emulator")), "--link", str(link), "--protocol", "tdoa3",
+         "--anchors", str(config_dir / "anchors" / "util_0426.yaml"), "--truth", str(tmp_path / "truth.jsonl")],
+        stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    assert emulator.stdout.readline().startswith("ready"), "lps_emulator did not start"
+    yield link
+    emulator.terminate()
+    emulator.wait(timeout=10)
+
+
+def node_commands(config_dir, util_data_dir, serial_link):
+    """(package, executable, arguments before --ros-args, ROS arguments) of each node to stop."""
+    return {
+        "anchor_publisher": ("uwb_common", "anchor_publisher", [],
+                             ["--params-file", str(config_dir / "anchor_publisher.yaml")]),
+        "placement_node": ("uwb_placement", "placement_node", [],
+                           ["--params-file", str(config_dir / "placement.yaml")]),
+        "eskf_node": ("uwb_eskf", "eskf_node", [],
+                      ["--params-file", str(config_dir / "eskf.yaml"),
+                       "-p", f"anchors_file:={util_data_dir / 'anchors_0426.yaml'}"]),
+        "lps_driver_node": ("lps_driver", "lps_driver_node", [],
+                            ["--params-file", str(config_dir / "lps_driver.yaml"),
+                             "-p", f"port:={serial_link}", "-p", "imu_source:=none"]),
+        "play": ("uwb_eskf", "play", [str(util_data_dir / "0426-traj1.bag"), "--profile", "util", "--loop"], []),
+    }
+
+
+@pytest.mark.parametrize("node", ["anchor_publisher", "placement_node", "eskf_node", "lps_driver_node", "play"])
+@pytest.mark.parametrize("signal_number", [signal.SIGINT, signal.SIGTERM], ids=["SIGINT", "SIGTERM"])
+def test_node_exits_0_within_2_s_of_the_signal_every_time(
+        node, signal_number, launch_node, ros_probe, config_dir, util_data_dir, request):
+    serial_link = request.getfixturevalue("serial_link") if node == "lps_driver_node" else None
+    package, executable, arguments, ros_arguments = node_commands(config_dir, util_data_dir, serial_link)[node]
+    # A namespace each: the shipped params files apply to /**/<node>.
+    expected = {(executable, f"/instance_{index}") for index in range(INSTANCES)}
+    processes = [launch_node(package, executable, arguments=arguments,
+                             ros_arguments=[*ros_arguments, "-r", f"__ns:={namespace}"]) for _, namespace in expected]
+    ros_probe.spin_until(lambda: expected <= set(ros_probe.node.get_node_names_and_namespaces())
+                         or any(process.returncode is not None for process in processes), 30,
+                         f"all {INSTANCES} {executable} instances in the graph")
+    for process in processes:
+        assert process.returncode is None, f"{executable} exited before the signal:\n{process.output()}"
+    signalled_at_s = {}
+    start_s = time.monotonic()
+    delays_s = sorted(random.Random(signal_number).uniform(0.0, 0.5) for _ in processes)
+    for process, delay_s in zip(processes, delays_s, strict=True):
+        ros_probe.spin_for(start_s + delay_s - time.monotonic())
+        process.send_signal(signal_number)
+        signalled_at_s[process] = time.monotonic()
+    for process in processes:
+        remaining_s = signalled_at_s[process] + STOP_LIMIT_S - time.monotonic()
+        try:
+            status = process.wait(timeout_s=max(remaining_s, 0.01))
+        except subprocess.TimeoutExpired:
+            pytest.fail(f"{executable} still running {STOP_LIMIT_S} s after the signal:\n{process.output()}")
+        assert status == 0, f"{executable} exited {status}:\n{process.output()}"
+        assert "Traceback" not in process.output(), process.output()
