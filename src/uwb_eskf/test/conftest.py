@@ -9,7 +9,7 @@ from rosbags.typesys import Stores, get_types_from_msg, get_typestore
 
 from uwb_common.core.anchors import load_anchors
 from uwb_eskf.core.config import EskfConfig
-from uwb_eskf.core.measurements import ImuSample, in_stamp_order
+from uwb_eskf.core.measurements import ImuSample, in_arrival_order
 from uwb_eskf.core.runner import MeasurementRunner
 from uwb_eskf.core.simulator import FlightPlan, TdoaSpec, simulate_flight
 from uwb_eskf.output_bag import stamped_header
@@ -78,7 +78,7 @@ def feed():
         runner = MeasurementRunner(estimator, output_rate_hz=1e9)
         positions = np.full((len(flight.imu), 3), np.nan)
         imu_index = 0
-        for measurement in in_stamp_order(flight.imu, flight.tdoa):
+        for measurement in in_arrival_order(flight.imu, flight.tdoa):
             output = runner.add(measurement)
             if isinstance(measurement, ImuSample):
                 if output is not None:
@@ -96,9 +96,12 @@ def write_project_bag():
     `truth_type`).
 
     `tdoa_definition` replaces the Tdoa definition (same type name, other fields) to test
-    that the reader goes by the bag's own definitions."""
+    that the reader goes by the bag's own definitions. `window_s` = (start, stop) keeps only
+    the messages logged in [start, stop) s (one part of a split bag); `clock_jump_s` = (at,
+    jump) adds `jump` to every header stamp from log time `at` on (a recorder's clock reset)."""
 
-    def write(path, flight, storage: str = "mcap", tdoa_definition: str | None = None, truth_type: str = POSE_TYPE):
+    def write(path, flight, storage: str = "mcap", tdoa_definition: str | None = None, truth_type: str = POSE_TYPE,
+              window_s: tuple[float, float] = (-np.inf, np.inf), clock_jump_s: tuple[float, float] = (np.inf, 0.0)):
         typestore = get_typestore(Stores.ROS2_JAZZY)
         typestore.register(get_types_from_msg(tdoa_definition or uwb_tdoa_msgs_definition("Tdoa"), TDOA_TYPE))
         types = typestore.types
@@ -107,7 +110,7 @@ def write_project_bag():
         imu_type, tdoa_type = types[IMU_TYPE], types[TDOA_TYPE]
 
         def make_header(t):
-            return stamped_header(types, t, "map")
+            return stamped_header(types, t + clock_jump_s[1] if t >= clock_jump_s[0] else t, "map")
 
         zeros = np.zeros(9)
         records = [(t, "/imu", imu_type(
@@ -127,7 +130,8 @@ def write_project_bag():
             if truth_type == POSE_WITH_COVARIANCE_TYPE:
                 truth_pose = types["geometry_msgs/msg/PoseWithCovariance"](pose=truth_pose, covariance=np.zeros(36))
             records.append((t, "/truth", types[truth_type](header=make_header(t), pose=truth_pose), truth_type))
-        records.sort(key=lambda record: record[0])
+        records = sorted((record for record in records if window_s[0] <= record[0] < window_s[1]),
+                         key=lambda record: record[0])
         plugin = StoragePlugin.MCAP if storage == "mcap" else StoragePlugin.SQLITE3
         with Writer(path, version=9, storage_plugin=plugin) as writer:
             connections = {topic: writer.add_connection(topic, msgtype, typestore=typestore)

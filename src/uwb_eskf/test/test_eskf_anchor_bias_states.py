@@ -7,7 +7,7 @@ import pytest
 
 from uwb_eskf.core.config import EskfConfig
 from uwb_eskf.core.estimator import UwbImuEstimator
-from uwb_eskf.core.measurements import ImuSample, in_stamp_order
+from uwb_eskf.core.measurements import ImuSample, in_arrival_order
 from uwb_eskf.core.metrics import CHI2_3DOF_95
 from uwb_eskf.core.runner import MeasurementRunner
 from uwb_eskf.core.simulator import FlightPlan, TdoaSpec
@@ -33,7 +33,7 @@ def modelled(config):
 def tracked(estimator, flight):
     """(position error, position covariance, anchor biases) of every output after SCORED_FROM_S."""
     runner, k = MeasurementRunner(estimator, 1e9), 0
-    for measurement in in_stamp_order(flight.imu, flight.tdoa):
+    for measurement in in_arrival_order(flight.imu, flight.tdoa):
         output = runner.add(measurement)
         if isinstance(measurement, ImuSample):
             if output is not None and flight.truth_time_s[k] >= SCORED_FROM_S:

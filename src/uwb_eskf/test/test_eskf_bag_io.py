@@ -93,3 +93,33 @@ def test_reading_in_forked_workers_gives_the_same_flight(util_data_dir):
     assert np.array_equal(alone.imu, in_workers.imu)
     assert np.array_equal(alone.tdoa, in_workers.tdoa)
     assert np.array_equal(alone.truth, in_workers.truth)
+
+
+def test_parts_of_a_split_recording_read_as_the_whole(tmp_path, simulate, write_project_bag):
+    flight = simulate(0, plan=SHORT)
+    whole = read_flight([write_project_bag(tmp_path / "whole", flight)], LAYOUT)
+    parts = [write_project_bag(tmp_path / name, flight, window_s=window)
+             for name, window in (("part_1", (-np.inf, 0.5)), ("part_0", (0.5, np.inf)))]
+    joined = read_flight(parts, LAYOUT)
+    assert np.array_equal(joined.imu, whole.imu) and np.array_equal(joined.tdoa, whole.tdoa)
+
+
+def test_two_flights_passed_as_one_recording_are_refused(util_data_dir):
+    with pytest.raises(BagError, match=r"traj1\.bag and .*traj2\.bag overlap by [\d.]+ s: they are not parts of one"):
+        read_flight([util_data_dir / "0426-traj2.bag", util_data_dir / "0426-traj1.bag"], UTIL_LAYOUT)
+
+
+def test_bags_that_overlap_in_time_are_refused(tmp_path, simulate, write_project_bag):
+    flight = simulate(0, plan=FlightPlan(duration_s=4.0))
+    parts = [write_project_bag(tmp_path / name, flight, window_s=window)
+             for name, window in (("a", (-np.inf, 3.0)), ("b", (1.0, np.inf)))]
+    with pytest.raises(BagError, match=r"overlap by 2\.0 s"):
+        read_flight(parts, LAYOUT)
+
+
+def test_rows_keep_the_order_and_log_times_they_were_recorded_in(tmp_path, simulate, write_project_bag):
+    flight = simulate(0, plan=SHORT)
+    read = read_flight([write_project_bag(tmp_path / "bag", flight, clock_jump_s=(0.5, -10.0))], LAYOUT)
+    later = flight.imu[:, 0] >= 0.5
+    assert np.allclose(read.imu[:, 0], np.where(later, flight.imu[:, 0] - 10.0, flight.imu[:, 0]))
+    assert np.array_equal(read.imu_arrival_ns, np.round(flight.imu[:, 0] * 1e9).astype(np.int64))

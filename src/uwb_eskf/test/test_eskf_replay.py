@@ -235,6 +235,24 @@ def test_an_output_under_a_file_is_refused_before_any_work(tmp_path, project_bag
     assert sorted(path.name for path in tmp_path.iterdir()) == ["file"]
 
 
+def test_stamps_that_jump_back_mid_flight_are_a_time_jump_and_are_scored_stretch_by_stretch(
+        tmp_path, simulate_with, write_project_bag, config_dir, capsys):
+    # The recorder's clock is set back 10 s at 7 s: live, the node would have seen the jump.
+    flight = simulate_with(EskfConfig(), 21, plan=FlightPlan(duration_s=14.0, hold_s=1.0))
+    bag = write_project_bag(tmp_path / "jumpy", flight, clock_jump_s=(7.0, -10.0))
+    parameters = yaml.safe_load((config_dir / "eskf.yaml").read_text())
+    parameters["/**/eskf_node"]["ros__parameters"]["reset_on_time_jump"] = False  # keep the attitude, fix again
+    params_path = tmp_path / "eskf.yaml"
+    params_path.write_text(yaml.safe_dump(parameters))
+    status, _, report_path = run_replay(tmp_path, bag, config_dir / "anchors" / "util_0426.yaml",
+                                        "--params", str(params_path))
+    report = json.loads(report_path.read_text())
+    assert status == 0 and report["imu_time_jumps"] == 1
+    assert [event["cause"][:22] for event in report["recovery_events"]] == ["IMU time jump of -9.99"]
+    assert len(report["motion_spans_s"]) == 2 and report["rmse_motion_m"] < 0.2 and not report["diverged"]
+    assert "stamps jumped 1 time(s)" in capsys.readouterr().err
+
+
 def test_installed_replay_localises_a_real_flight(tmp_path, util_data_dir, config_dir):
     report = tmp_path / "report.json"
     completed = subprocess.run(

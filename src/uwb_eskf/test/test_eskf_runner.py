@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from uwb_eskf.core.estimator import Phase, UwbImuEstimator
-from uwb_eskf.core.measurements import ImuSample, TdoaMeasurement, in_stamp_order
+from uwb_eskf.core.measurements import ImuSample, TdoaMeasurement, in_arrival_order
 from uwb_eskf.core.runner import MeasurementRunner
 from uwb_eskf.core.simulator import FlightPlan
 
@@ -15,7 +15,7 @@ PLAN = FlightPlan(duration_s=6.0, hold_s=1.0)
 
 def outputs_of(config, anchors, flight, rate_hz):
     runner = MeasurementRunner(UwbImuEstimator(config, anchors), rate_hz)
-    return list(runner.run(in_stamp_order(flight.imu, flight.tdoa)))
+    return list(runner.run(in_arrival_order(flight.imu, flight.tdoa)))
 
 
 def with_jitter(flight, rate_hz, jitter_s, seed=0):
@@ -41,7 +41,7 @@ def test_an_imu_at_the_output_rate_gives_an_output_after_every_sample_despite_ji
     flight = with_jitter(simulate(42, plan=PLAN), 420.0, 0.0004)
     runner = MeasurementRunner(UwbImuEstimator(config, anchors), 420.0)
     outputs = tracked = 0
-    for measurement in in_stamp_order(flight.imu, flight.tdoa):
+    for measurement in in_arrival_order(flight.imu, flight.tdoa):
         output = runner.add(measurement)
         if isinstance(measurement, ImuSample) and runner.estimator.phase is Phase.TRACKING:
             tracked += 1
@@ -60,7 +60,7 @@ def test_a_faster_imu_gives_the_output_rate_on_average_with_small_gaps(config, a
 def test_outputs_stop_while_the_estimator_is_not_tracking(config, anchors, simulate):
     flight = simulate(44, plan=PLAN)
     runner = MeasurementRunner(UwbImuEstimator(config, anchors), 100.0)
-    measurements = in_stamp_order(flight.imu, flight.tdoa)
+    measurements = in_arrival_order(flight.imu, flight.tdoa)
     half = len(measurements) // 2
     assert any(runner.add(m) is not None for m in measurements[:half])
     runner.estimator.reset("test")
@@ -68,11 +68,11 @@ def test_outputs_stop_while_the_estimator_is_not_tracking(config, anchors, simul
     assert after_reset and all(output is None for output in after_reset)
 
 
-def test_a_tdoa_arriving_a_few_ms_after_the_imu_moved_on_is_fused_as_if_in_stamp_order(config, anchors, simulate):
+def test_a_tdoa_arriving_a_few_ms_after_the_imu_moved_on_is_fused_as_if_in_arrival_order(config, anchors, simulate):
     """The live case: each TDOA delivered after the IMU samples of the next 3 ms."""
     flight = simulate(45, plan=PLAN)
     in_order = outputs_of(config, anchors, flight, 100.0)
-    measurements = in_stamp_order(flight.imu, flight.tdoa)
+    measurements = in_arrival_order(flight.imu, flight.tdoa)
     delayed = sorted(measurements, key=lambda m: m.time_s + (0.003 if isinstance(m, TdoaMeasurement) else 0.0))
     runner = MeasurementRunner(UwbImuEstimator(config, anchors), 100.0)
     live = {o.time_s: o.position_m for o in runner.run(delayed)}

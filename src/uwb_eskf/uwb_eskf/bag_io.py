@@ -1,7 +1,12 @@
 """Read flights from ROS 1 `.bag` and ROS 2 (sqlite3 / MCAP) bags into plain arrays.
 
 rosbags reads and deserialises every message (≈6 µs each); only the fields the replay
-needs are kept, as rows of floats.
+needs are kept, as rows of floats, with the log time each message was recorded at (its
+arrival: a replay feeds the estimator in that order, as the live node was fed).
+
+Several bags are one recording split by `rosbag record --split`: refused when they are not
+(they overlap in time, or a pause lies between them), since merging two flights gives a
+plausible-looking but meaningless estimate.
 """
 
 from __future__ import annotations
@@ -46,11 +51,22 @@ def project_layout(tdoa_topic: str = "/tdoa", imu_topic: str = "/imu", truth_top
     return TopicLayout(tdoa_topic, imu_topic, truth_topic, accel_scale, gyro_scale)
 
 
+# rosbag's --split closes one file and opens the next between two messages: the parts of one
+# recording follow each other without overlap or pause (s, for the stamps' rounding and jitter).
+SPLIT_SLACK_S = 1.0
+
+
 @dataclass(frozen=True)
 class Flight:
+    """Rows in the order they were recorded; the arrival times are the log times (ns), None for
+    a flight that was never recorded (simulated: stamp order is arrival order)."""
+
     imu: np.ndarray  # (n, 7): stamp s, specific force m/s² (3), rate rad/s (3), body frame
     tdoa: np.ndarray  # (m, 5): stamp s, anchor a, anchor b, distance_diff m, variance m² (0 = configured)
     truth: np.ndarray | None  # (k, 4): stamp s, position m (3)
+    imu_arrival_ns: np.ndarray | None = None  # (n,) int64
+    tdoa_arrival_ns: np.ndarray | None = None  # (m,) int64
+    truth_arrival_ns: np.ndarray | None = None  # (k,) int64
 
 
 def _imu_row(msg) -> tuple[float, ...]:
@@ -101,14 +117,29 @@ def read_flight(paths: Sequence[str | pathlib.Path], layout: TopicLayout, worker
         raise BagError(f"bag not found: {', '.join(missing)}")
     source = ", ".join(map(str, paths))
     with _reader(paths, source) as reader:
+        check_one_recording(reader.readers)
         wanted = _wanted_topics(reader, layout, source)
         if workers <= 1:
-            return _flight_of(_read_rows(reader, wanted, layout, source, None, None), layout)
+            return _flight_of(*_read_rows(reader, wanted, layout, source, None, None), layout)
         edges = np.linspace(reader.start_time, reader.end_time + 1, workers + 1).round().astype(int).tolist()
     windows = [(paths, layout, source, start, stop) for start, stop in itertools.pairwise(edges)]
     with multiprocessing.get_context("fork").Pool(workers) as pool:
         parts = pool.starmap(_read_window, windows)
-    return _flight_of({topic: np.concatenate([part[topic] for part in parts]) for topic in parts[0]}, layout)
+    rows, log_times = ({topic: np.concatenate([part[k][topic] for part in parts]) for topic in parts[0][k]}
+                       for k in (0, 1))
+    return _flight_of(rows, log_times, layout)
+
+
+def check_one_recording(readers) -> None:
+    """BagError unless the bags (rosbags readers, open) are consecutive parts of one recording."""
+    spans = sorted((reader.start_time, reader.end_time, reader.path) for reader in readers if reader.message_count)
+    for (_, end_ns, path), (start_ns, _, next_path) in itertools.pairwise(spans):
+        between_s = (start_ns - end_ns) * 1e-9
+        if abs(between_s) > SPLIT_SLACK_S:
+            relation = (f"overlap by {-between_s:.1f} s" if between_s < 0
+                        else f"are {between_s:.1f} s apart")
+            raise BagError(f"{path} and {next_path} {relation}: they are not parts of one split recording "
+                           "(replay or play each flight on its own)")
 
 
 @contextlib.contextmanager
@@ -120,13 +151,14 @@ def _reader(paths: list[pathlib.Path], source: str):
         raise BagError(f"cannot read {source}: {error}") from None
 
 
-def _read_window(paths, layout: TopicLayout, source: str, start: int, stop: int) -> dict[str, np.ndarray]:
-    """The rows of [start, stop) ns as arrays (in a worker process: arrays travel back faster
-    than lists of tuples)."""
+def _read_window(paths, layout: TopicLayout, source: str, start: int, stop: int):
+    """The rows and log times of [start, stop) ns as arrays (in a worker process: arrays
+    travel back faster than lists of tuples)."""
     with _reader(paths, source) as reader:
-        rows = _read_rows(reader, _wanted_topics(reader, layout, source), layout, source, start, stop)
+        rows, log_times = _read_rows(reader, _wanted_topics(reader, layout, source), layout, source, start, stop)
     width = {layout.imu_topic: 7, layout.tdoa_topic: 5, layout.truth_topic: 4}
-    return {topic: np.array(values, dtype=float).reshape(-1, width[topic]) for topic, values in rows.items()}
+    return ({topic: np.array(values, dtype=float).reshape(-1, width[topic]) for topic, values in rows.items()},
+            {topic: np.array(values, dtype=np.int64) for topic, values in log_times.items()})
 
 
 def _wanted_topics(reader: AnyReader, layout: TopicLayout, source: str) -> dict[str, dict]:
@@ -147,11 +179,13 @@ def _wanted_topics(reader: AnyReader, layout: TopicLayout, source: str) -> dict[
 
 
 def _read_rows(reader: AnyReader, wanted: dict[str, dict], layout: TopicLayout, source: str, start: int | None,
-               stop: int | None) -> dict[str, list]:
+               stop: int | None) -> tuple[dict[str, list], dict[str, list]]:
+    """Per topic: the rows, and the log times (ns) they were recorded at."""
     connections = [connection for connection in reader.connections if connection.topic in wanted]
     rows: dict[str, list] = {topic: [] for topic in wanted}
+    log_times: dict[str, list] = {topic: [] for topic in wanted}
     deserialize = reader.deserialize
-    for connection, _, raw in reader.messages(connections=connections, start=start, stop=stop):
+    for connection, log_time_ns, raw in reader.messages(connections=connections, start=start, stop=stop):
         message = deserialize(raw, connection.msgtype)
         try:
             row = wanted[connection.topic][connection.msgtype](message)
@@ -160,16 +194,19 @@ def _read_rows(reader: AnyReader, wanted: dict[str, dict], layout: TopicLayout, 
             raise BagError(f"{source}: {connection.topic} ({connection.msgtype}) lacks a field the replay needs: "
                            f"{error}") from None
         rows[connection.topic].append(row)
-    return rows
+        log_times[connection.topic].append(log_time_ns)
+    return rows, log_times
 
 
-def _flight_of(rows: dict, layout: TopicLayout) -> Flight:
-    """The flight of rows per topic (lists of tuples or arrays)."""
+def _flight_of(rows: dict, log_times: dict, layout: TopicLayout) -> Flight:
+    """The flight of rows and log times (ns) per topic (lists or arrays)."""
     imu = np.array(rows[layout.imu_topic], dtype=float).reshape(-1, 7)
     imu[:, 1:4] *= layout.accel_scale
     imu[:, 4:7] *= layout.gyro_scale
     tdoa = np.array(rows[layout.tdoa_topic], dtype=float).reshape(-1, 5)
-    truth = None
+    truth = truth_arrival_ns = None
     if len(rows.get(layout.truth_topic, ())):
         truth = np.array(rows[layout.truth_topic], dtype=float).reshape(-1, 4)
-    return Flight(imu, tdoa, truth)
+        truth_arrival_ns = np.asarray(log_times[layout.truth_topic], dtype=np.int64)
+    return Flight(imu, tdoa, truth, np.asarray(log_times[layout.imu_topic], dtype=np.int64),
+                  np.asarray(log_times[layout.tdoa_topic], dtype=np.int64), truth_arrival_ns)

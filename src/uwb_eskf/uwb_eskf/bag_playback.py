@@ -26,7 +26,7 @@ from rosbags.rosbag1 import ReaderError as Rosbag1ReaderError
 from rosbags.rosbag2 import ReaderError as Rosbag2ReaderError
 from rosbags.serde import SerdeError
 
-from uwb_eskf.bag_io import UTIL_LAYOUT, BagError
+from uwb_eskf.bag_io import UTIL_LAYOUT, BagError, check_one_recording
 from uwb_eskf.mcap_recovery import McapDamageError, SequentialMcapReader, mcap_file_of
 from uwb_eskf.typestore import TDOA_TYPE, project_typestore
 
@@ -82,7 +82,6 @@ class BagPlayback:
         try:
             reader = AnyReader(paths, default_typestore=self._typestore)
             reader.open()
-            return reader
         except (AnyReaderError, OSError) as error:
             mcap_file = mcap_file_of(paths[0]) if len(paths) == 1 else None
             if mcap_file is None:
@@ -93,6 +92,12 @@ class BagPlayback:
                 raise BagError(f"cannot read {self._source}: {error}; front to back: {damage}") from None
             self.read_front_to_back = True
             return reader
+        try:
+            check_one_recording(reader.readers)
+        except BagError:
+            reader.close()
+            raise
+        return reader
 
     @property
     def start_ns(self) -> int:

@@ -28,21 +28,26 @@ class RunDescription:
     attachments: tuple[tuple[str, str, bytes], ...]  # (file name, media type, content)
 
 
-def write_estimate_bag(path: pathlib.Path, trajectory, innovations: Sequence[Innovation], frame_id: str,
-                       child_frame_id: str, estimate_topic: str, innovation_topic: str,
-                       description: RunDescription | None = None) -> None:
+def write_estimate_bag(path: pathlib.Path, trajectory, innovations: Sequence[Innovation],
+                       innovation_arrivals_ns: np.ndarray, frame_id: str, child_frame_id: str, estimate_topic: str,
+                       innovation_topic: str, description: RunDescription | None = None) -> None:
+    """Every message is logged at the arrival time (ns) of the input it followed
+    (`trajectory.arrival_ns`, `innovation_arrivals_ns`) and stamped with the data's time, as
+    the live node would have published it: a clock reset in the input stays in the stamps."""
     typestore = project_typestore()
     messages = _MessageBuilder(typestore, frame_id, child_frame_id)
-    records = [(time_s, ODOMETRY_TYPE, messages.odometry(time_s, state, covariance, rate))
-               for time_s, state, covariance, rate in zip(trajectory.time_s.tolist(), trajectory.state,
-                                                          trajectory.covariance, trajectory.rate_rad_s, strict=True)]
-    records.extend((innovation.time_s, INNOVATION_TYPE, messages.innovation(innovation)) for innovation in innovations)
+    records = [(arrival_ns, ODOMETRY_TYPE, messages.odometry(time_s, state, covariance, rate))
+               for arrival_ns, time_s, state, covariance, rate in zip(
+                   trajectory.arrival_ns.tolist(), trajectory.time_s.tolist(), trajectory.state,
+                   trajectory.covariance, trajectory.rate_rad_s, strict=True)]
+    records.extend((arrival_ns, INNOVATION_TYPE, messages.innovation(innovation))
+                   for arrival_ns, innovation in zip(innovation_arrivals_ns.tolist(), innovations, strict=True))
     records.sort(key=lambda record: record[0])
     with AnnotatedBagWriter(path) as writer:
         connections = {ODOMETRY_TYPE: writer.add_connection(estimate_topic, ODOMETRY_TYPE, typestore=typestore),
                        INNOVATION_TYPE: writer.add_connection(innovation_topic, INNOVATION_TYPE, typestore=typestore)}
-        for time_s, msgtype, message in records:
-            writer.write(connections[msgtype], round(time_s * 1e9), typestore.serialize_cdr(message, msgtype))
+        for arrival_ns, msgtype, message in records:
+            writer.write(connections[msgtype], arrival_ns, typestore.serialize_cdr(message, msgtype))
         if description is not None:
             for name, values in description.metadata.items():
                 writer.storage.add_metadata(name, values)

@@ -4,7 +4,9 @@ JSON report (with accuracy figures when the bag holds truth), and optionally a p
     replay BAG [BAG ...] --anchors ANCHORS.yaml [--params PARAMS.yaml] [--profile util]
            --output OUT_BAG_DIR --report REPORT.json [--plot PLOT.png]
 
-Several BAGs are read as one recording (split ROS 1 bags). The output bag (MCAP) holds
+Several BAGs are read as one recording (the parts of a split bag; bags that are not are
+refused). Messages reach the estimator in the order they were recorded, as they reached a
+live node: stamps that jump back are time jumps it restarts after. The output bag (MCAP) holds
 `nav_msgs/Odometry` on `/eskf/odometry` (full covariance, data time stamps) and every TDOA
 update with its innovation and gate decision on `/eskf/innovations`.
 """
@@ -39,7 +41,7 @@ from uwb_eskf.bag_io import UTIL_LAYOUT, BagError, Flight, TopicLayout, project_
 from uwb_eskf.core.config import PARAMS_FILE_NODE, EskfConfig
 from uwb_eskf.core.estimator import UwbImuEstimator
 from uwb_eskf.core.input_checks import no_estimate_reason, recording_problems
-from uwb_eskf.core.measurements import ACCEL_UNITS_TO_M_S2, GYRO_UNITS_TO_RAD_S, in_stamp_order
+from uwb_eskf.core.measurements import ACCEL_UNITS_TO_M_S2, GYRO_UNITS_TO_RAD_S, ImuSample, recorded_stream
 from uwb_eskf.core.metrics import evaluate
 from uwb_eskf.core.records import Innovation
 from uwb_eskf.core.runner import MeasurementRunner
@@ -67,6 +69,7 @@ class Trajectory:
     state: np.ndarray  # (n, 16): p (3), v (3), q w-first (4), b_a (3), b_ω (3)
     covariance: np.ndarray  # (n, 15, 15)
     rate_rad_s: np.ndarray  # (n, 3): the last IMU rate less the gyro bias, body frame
+    arrival_ns: np.ndarray  # (n,) int64: arrival (log time) of the IMU sample each estimate follows
 
 
 class RecordingMismatchError(ConfigurationError):
@@ -80,17 +83,33 @@ def load_config(path: pathlib.Path) -> EskfConfig:
                                       other_names=SHELL_PARAMETER_NAMES)
 
 
-def run_estimator(flight: Flight, estimator: UwbImuEstimator, output_rate_hz: float) -> Trajectory:
-    """Feed IMU and TDOA in stamp order; the estimate sampled at `output_rate_hz`."""
+def run_estimator(flight: Flight, estimator: UwbImuEstimator,
+                  output_rate_hz: float) -> tuple[Trajectory, list[Innovation], np.ndarray]:
+    """Feed IMU and TDOA in the order they were recorded: the estimate sampled at
+    `output_rate_hz`, every TDOA update, and the arrival time (ns) of the TDOA each update came
+    with (the log time it gets in the estimate bag, as the estimates get their IMU sample's)."""
     runner = MeasurementRunner(estimator, output_rate_hz)
-    times, states, covariances, rates = [], [], [], []
-    for output in runner.run(in_stamp_order(flight.imu, flight.tdoa)):
-        times.append(output.time_s)
-        states.append(output.state)
-        covariances.append(output.covariance)
-        rates.append(output.rate_rad_s)
-    return Trajectory(np.array(times), np.array(states).reshape(-1, 16),
-                      np.array(covariances).reshape(-1, 15, 15), np.array(rates).reshape(-1, 3))
+    times, states, covariances, rates, arrivals_ns = [], [], [], [], []
+    innovations, innovation_arrivals_ns = [], []
+    for arrival_ns, measurement in recorded_stream(flight.imu, flight.tdoa, flight.imu_arrival_ns,
+                                                   flight.tdoa_arrival_ns):
+        if isinstance(measurement, ImuSample):
+            output = runner.add_imu(measurement)
+            if output is not None:
+                times.append(output.time_s)
+                states.append(output.state)
+                covariances.append(output.covariance)
+                rates.append(output.rate_rad_s)
+                arrivals_ns.append(arrival_ns)
+        else:
+            runner.add_tdoa(measurement)
+            updates = estimator.drain_innovations()
+            innovations.extend(updates)
+            innovation_arrivals_ns.extend([arrival_ns] * len(updates))
+    trajectory = Trajectory(np.array(times), np.array(states).reshape(-1, 16),
+                            np.array(covariances).reshape(-1, 15, 15), np.array(rates).reshape(-1, 3),
+                            np.array(arrivals_ns, dtype=np.int64))
+    return trajectory, innovations, np.array(innovation_arrivals_ns, dtype=np.int64)
 
 
 def build_report(flight: Flight, estimator: UwbImuEstimator, innovations: list[Innovation],
@@ -120,7 +139,8 @@ def build_report(flight: Flight, estimator: UwbImuEstimator, innovations: list[I
     }
     if flight.truth is not None and len(trajectory.time_s):
         report.update(evaluate(trajectory.time_s, trajectory.state[:, :3], trajectory.covariance[:, :3, :3],
-                               flight.truth))
+                               flight.truth, arrival_ns=trajectory.arrival_ns,
+                               truth_arrival_ns=flight.truth_arrival_ns))
     return report
 
 
@@ -159,6 +179,10 @@ def _nis_stats(innovations: list[Innovation]) -> dict:
 
 
 def _duration_s(flight: Flight) -> float:
+    """The recording's length (s): by its log times, which a clock reset does not fold back."""
+    if flight.imu_arrival_ns is not None and len(flight.imu_arrival_ns) + len(flight.tdoa_arrival_ns):
+        log_times_ns = np.concatenate([flight.imu_arrival_ns, flight.tdoa_arrival_ns])
+        return float(log_times_ns.max() - log_times_ns.min()) * 1e-9
     stamps = [array[:, 0] for array in (flight.imu, flight.tdoa) if len(array)]
     if not stamps:
         return 0.0
@@ -180,16 +204,15 @@ def replay(bags: list[pathlib.Path], anchors: AnchorConstellation, config: EskfC
             raise RecordingMismatchError("; ".join(problems))
         stage_ends_s.append(time.perf_counter())
         estimator = UwbImuEstimator(config, anchors)
-        trajectory = run_estimator(flight, estimator, output_rate_hz)
-        innovations = estimator.drain_innovations()
+        trajectory, innovations, innovation_arrivals_ns = run_estimator(flight, estimator, output_rate_hz)
         stage_ends_s.append(time.perf_counter())
         report = build_report(flight, estimator, innovations, trajectory)
         if not len(trajectory.time_s):
             report["no_estimate_reason"] = no_estimate_reason(estimator, anchors)
         add_timing(report, stage_ends_s)
         if output is not None:
-            write_estimate_bag(output, trajectory, innovations, anchors.frame_id, child_frame_id,
-                               ESTIMATE_TOPIC, INNOVATION_TOPIC, describe_run(report, config, anchors))
+            write_estimate_bag(output, trajectory, innovations, innovation_arrivals_ns, anchors.frame_id,
+                               child_frame_id, ESTIMATE_TOPIC, INNOVATION_TOPIC, describe_run(report, config, anchors))
         stage_ends_s.append(time.perf_counter())
     add_timing(report, stage_ends_s)
     return report, trajectory, flight
@@ -302,6 +325,9 @@ def _print_summary(report: dict) -> None:
     print(" ".join(f"{key}={report[key]:.3f}" if isinstance(report.get(key), float) else f"{key}={report.get(key)}"
                    for key in keys))
     print(f"recovery events: {len(report['recovery_events'])}")
+    if report["imu_time_jumps"]:
+        print(f"replay: the IMU stamps jumped {report['imu_time_jumps']} time(s) (a reset clock or an outage "
+              "longer than imu_max_gap_s): the estimator started again at each (recovery_events)", file=sys.stderr)
 
 
 if __name__ == "__main__":

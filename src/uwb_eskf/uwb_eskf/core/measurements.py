@@ -31,13 +31,26 @@ class TdoaMeasurement(NamedTuple):
 Measurement = ImuSample | TdoaMeasurement
 
 
-def in_stamp_order(imu_rows: np.ndarray, tdoa_rows: np.ndarray) -> list[Measurement]:
-    """A recording's rows as measurements in stamp order: IMU rows (stamp s, specific force
-    m/s² (3), rate rad/s (3)) and TDOA rows (stamp s, anchor a, anchor b, distance diff m,
-    variance m²). At equal stamps the IMU sample comes first (stable sort), so it propagates
-    before the update, as it would have arrived live."""
+def recorded_stream(imu_rows: np.ndarray, tdoa_rows: np.ndarray, imu_arrival_ns: np.ndarray | None = None,
+                    tdoa_arrival_ns: np.ndarray | None = None) -> list[tuple[int, Measurement]]:
+    """A recording's rows as (arrival ns, measurement) in the order they arrived: IMU rows
+    (stamp s, specific force m/s² (3), rate rad/s (3)) and TDOA rows (stamp s, anchor a,
+    anchor b, distance diff m, variance m²), ordered by their arrival (log) times, or by their
+    stamps when there are none (a simulated flight). A live node sees the same order, stamps
+    that jump back included. At equal times the IMU sample comes first (stable sort), so it
+    propagates before the update."""
     measurements: list[Measurement] = [ImuSample(t, (ax, ay, az), (wx, wy, wz))
                                        for t, ax, ay, az, wx, wy, wz in imu_rows.tolist()]
     measurements.extend(TdoaMeasurement(t, int(a), int(b), d, v) for t, a, b, d, v in tdoa_rows.tolist())
-    order = np.argsort(np.concatenate([imu_rows[:, 0], tdoa_rows[:, 0]]), kind="stable")
-    return [measurements[index] for index in order.tolist()]
+    if imu_arrival_ns is None or tdoa_arrival_ns is None:
+        arrivals_ns = np.round(np.concatenate([imu_rows[:, 0], tdoa_rows[:, 0]]) * 1e9).astype(np.int64)
+    else:
+        arrivals_ns = np.concatenate([imu_arrival_ns, tdoa_arrival_ns]).astype(np.int64)
+    order = np.argsort(arrivals_ns, kind="stable")
+    return list(zip(arrivals_ns[order].tolist(), [measurements[index] for index in order.tolist()], strict=True))
+
+
+def in_arrival_order(imu_rows: np.ndarray, tdoa_rows: np.ndarray, imu_arrival_ns: np.ndarray | None = None,
+                     tdoa_arrival_ns: np.ndarray | None = None) -> list[Measurement]:
+    """The measurements of `recorded_stream`, without their arrival times."""
+    return [measurement for _, measurement in recorded_stream(imu_rows, tdoa_rows, imu_arrival_ns, tdoa_arrival_ns)]

@@ -1,9 +1,10 @@
 """One measurement path for a live node and a replay: feed, and decide when to output.
 
 `MeasurementRunner` hands measurements to a `UwbImuEstimator` in arrival order (a replay
-passes them in stamp order, `in_stamp_order`; a live node as its callbacks receive them) and
-returns an `EstimateOutput` after an IMU sample whenever one is due at `output_rate_hz`, so a
-flight replayed and the same flight played into the node give the same estimate.
+passes them in the order they were recorded, `in_arrival_order`; a live node as its
+callbacks receive them) and returns an `EstimateOutput` after an IMU sample whenever one is
+due at `output_rate_hz`, so a flight replayed and the same flight played into the node give
+the same estimate.
 
 Outputs are due on a fixed grid of 1/rate from the first tracked sample, taking the sample
 nearest each due time (up to half an IMU interval early): a 420 Hz IMU gives an output after
