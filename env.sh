@@ -12,9 +12,10 @@ if "$_uwb_root/scripts/setup.sh"; then
   # shellcheck disable=SC1091
   source "$_uwb_root/install/setup.bash"
   eval "$_uwb_nounset"; unset _uwb_nounset
-  # Never let DDS discovery leave this machine.
+  # Never let DDS discovery leave this machine, nor DDS listen on any address but 127.0.0.1.
   export ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST
-  unset ROS_STATIC_PEERS
+  export FASTRTPS_DEFAULT_PROFILES_FILE="$_uwb_root/config/dds/fastdds_loopback.xml"
+  unset ROS_STATIC_PEERS ROS_DISCOVERY_SERVER
 else
   echo "env.sh: setup failed; see the messages above" >&2
 fi

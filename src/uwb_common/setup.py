@@ -14,6 +14,7 @@ setup(
         # The workspace's config/ is the one copy of every parameter and anchor file.
         (f"share/{package_name}/config", ["../../config/anchor_publisher.yaml"]),
         (f"share/{package_name}/config/anchors", glob("../../config/anchors/*.yaml")),
+        (f"share/{package_name}/config/dds", ["../../config/dds/fastdds_loopback.xml"]),
     ],
     install_requires=["setuptools"],
     zip_safe=True,

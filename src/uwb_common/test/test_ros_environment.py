@@ -10,21 +10,49 @@ from uwb_common.core.ros_environment import (
     LoopbackRequiredError,
     claim_private_domain,
     enforce_loopback_environment,
+    loopback_profile_path,
     require_loopback,
 )
 
 
-def test_enforce_sets_localhost_range_and_private_domain():
-    environ = {"ROS_AUTOMATIC_DISCOVERY_RANGE": "SUBNET", "ROS_STATIC_PEERS": "10.0.0.1"}
+def test_enforce_sets_localhost_range_loopback_profile_and_private_domain():
+    environ = {"ROS_AUTOMATIC_DISCOVERY_RANGE": "SUBNET", "ROS_STATIC_PEERS": "10.0.0.1",
+               "ROS_DISCOVERY_SERVER": "10.0.0.2:11811", "FASTRTPS_DEFAULT_PROFILES_FILE": "/etc/robot.xml"}
     domain_id = enforce_loopback_environment(environ)
     assert environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] == "LOCALHOST"
+    assert environ["FASTRTPS_DEFAULT_PROFILES_FILE"] == str(loopback_profile_path())
     assert environ["ROS_DOMAIN_ID"] == str(domain_id) != "0"
     assert "ROS_STATIC_PEERS" not in environ
+    assert "ROS_DISCOVERY_SERVER" not in environ
+    require_loopback(environ)
 
 
 @pytest.mark.parametrize("environ", [{}, {"ROS_AUTOMATIC_DISCOVERY_RANGE": "SUBNET"}])
 def test_require_loopback_fails_loudly_otherwise(environ):
     with pytest.raises(LoopbackRequiredError, match="DDS discovery would leave this machine"):
+        require_loopback(environ)
+
+
+@pytest.mark.parametrize("profile", [None, "/etc/robot.xml"])
+def test_require_loopback_fails_loudly_without_the_loopback_profile(profile):
+    environ = {"ROS_AUTOMATIC_DISCOVERY_RANGE": "LOCALHOST"}
+    if profile is not None:
+        environ["FASTRTPS_DEFAULT_PROFILES_FILE"] = profile
+    with pytest.raises(LoopbackRequiredError, match="DDS would listen on every interface"):
+        require_loopback(environ)
+
+
+def test_require_loopback_accepts_the_workspace_profile_env_sh_names(config_dir):
+    # The installed share holds a link to this file (symlink install), so both name one profile.
+    require_loopback({"ROS_AUTOMATIC_DISCOVERY_RANGE": "LOCALHOST",
+                      "FASTRTPS_DEFAULT_PROFILES_FILE": str(config_dir / "dds" / "fastdds_loopback.xml")})
+
+
+def test_require_loopback_fails_loudly_with_a_discovery_server():
+    environ = {"ROS_AUTOMATIC_DISCOVERY_RANGE": "LOCALHOST",
+               "FASTRTPS_DEFAULT_PROFILES_FILE": str(loopback_profile_path()),
+               "ROS_DISCOVERY_SERVER": "10.0.0.2:11811"}
+    with pytest.raises(LoopbackRequiredError, match="discovery server"):
         require_loopback(environ)
 
 
