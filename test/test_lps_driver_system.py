@@ -10,11 +10,13 @@ import subprocess
 import time
 
 import pytest
-from diagnostic_msgs.msg import DiagnosticArray
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from lifecycle_msgs.msg import Transition
 from lifecycle_msgs.srv import ChangeState
 from rclpy.qos import qos_profile_sensor_data
 
+from lps_driver.core.tdoa_engine import Rejection
+from uwb_common.core.anchors import load_anchors
 from uwb_common.ros.qos import LATCHED
 from uwb_common.testing import executable_path
 from uwb_tdoa_msgs.msg import AnchorArray, Tdoa
@@ -157,6 +159,25 @@ def diagnostics_status(ros_probe, name: str, condition, timeout_s: float):
 
 def values_of(status) -> dict[str, str]:
     return {value.key: value.value for value in status.values}
+
+
+def test_with_surveyed_anchors_corrupted_frames_give_no_impossible_tdoa_and_are_counted(
+        start_emulator, launch_node, ros_probe, config_dir):
+    # One byte overwritten in 20% of the frames: the framing has no checksum, and without the
+    # survey a corrupted time of flight gives TDOA over 100 m off (seen with this seed).
+    emulator = start_emulator("--protocol", "tdoa2", "--corrupt-probability", "0.2", "--seed", "3")
+    anchors_path = config_dir / "anchors" / "util_0426.yaml"
+    start_driver(launch_node, config_dir, emulator, anchors_file=str(anchors_path))
+    messages = ros_probe.collect(Tdoa, "tdoa", qos_profile_sensor_data, count=3000, timeout_s=60)
+    anchors = load_anchors(anchors_path)
+    excess_m = max(abs(message.distance_diff) - math.dist(anchors.position_m(message.anchor_a),
+                                                          anchors.position_m(message.anchor_b))
+                   for message in messages)
+    assert excess_m <= 0.2
+    caught = (f"rejected: {Rejection.TOF_DISAGREES}", f"rejected: {Rejection.BEYOND_BASELINE}")
+    status = diagnostics_status(ros_probe, "lps_driver: sniffer",
+                                lambda s: sum(int(values_of(s)[key]) for key in caught) > 0, timeout_s=10)
+    assert status.level == DiagnosticStatus.OK
 
 
 def test_driver_survives_unplug_and_replug_and_diagnostics_report_it(

@@ -60,6 +60,8 @@ def parse_arguments(argv: list[str] | None) -> argparse.Namespace:
     parser.add_argument("--packet-loss", type=probability, default=0.0, help="probability the sniffer misses a packet")
     parser.add_argument("--garbage-probability", type=probability, default=0.0, help="garbage bytes before a frame")
     parser.add_argument("--cut-probability", type=probability, default=0.0, help="a frame cut short")
+    parser.add_argument("--corrupt-probability", type=probability, default=0.0,
+                        help="one random byte of a frame overwritten")
     parser.add_argument("--no-banner", action="store_true", help="no boot text when the port appears")
     parser.add_argument("--seed", type=int, default=0)
     return parser.parse_args(argv)
@@ -121,7 +123,8 @@ def main(argv: list[str] | None = None) -> int:
     signal.signal(signal.SIGINT, lambda *_: stop.set())
     signal.signal(signal.SIGUSR1, lambda *_: replug.set())
     device = PtyDevice(args.link)
-    node = SnifferNodeEmulator(device, args.garbage_probability, args.cut_probability, not args.no_banner, args.seed)
+    node = SnifferNodeEmulator(device, args.garbage_probability, args.cut_probability, not args.no_banner, args.seed,
+                               args.corrupt_probability)
     truth = open(args.truth, "w", buffering=1) if args.truth else None  # noqa: SIM115 - closed below
     try:
         if truth is not None:

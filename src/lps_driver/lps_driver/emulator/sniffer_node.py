@@ -2,7 +2,8 @@
 
 Until the host sends `b` it prints text lines; after that it writes binary frames. Each
 time the port appears it writes its boot banner. Optional faults: garbage bytes between
-frames and frames cut short, as a slow host or a noisy USB link produces them.
+frames, frames cut short, as a slow host or a noisy USB link produces them, and one byte of
+a frame overwritten (the framing has no checksum: such a frame still parses).
 """
 
 from __future__ import annotations
@@ -25,10 +26,11 @@ BOOT_BANNER = (
 
 class SnifferNodeEmulator:
     def __init__(self, device: PtyDevice, garbage_probability: float = 0.0, cut_probability: float = 0.0,
-                 boot_banner: bool = True, seed: int = 0) -> None:
+                 boot_banner: bool = True, seed: int = 0, corrupt_probability: float = 0.0) -> None:
         self.device = device
         self._garbage_probability = garbage_probability
         self._cut_probability = cut_probability
+        self._corrupt_probability = corrupt_probability
         self._boot_banner = boot_banner
         self._random = random.Random(seed)
         self.binary_mode = False
@@ -54,6 +56,10 @@ class SnifferNodeEmulator:
         if self._random.random() < self._garbage_probability:
             self.device.write(self._random.randbytes(self._random.randint(1, 40)))
         frame = reception.sniffer_frame()
+        if self._random.random() < self._corrupt_probability:
+            corrupted = bytearray(frame)
+            corrupted[self._random.randrange(len(frame))] = self._random.randrange(256)
+            frame = bytes(corrupted)
         if self._random.random() < self._cut_probability:
             self.device.write(frame[:self._random.randrange(1, len(frame))])
             return False
