@@ -1,4 +1,4 @@
-# placement_node: serves EvaluatePlacement (evaluate_placement) and OptimizePlacement
+# placement_node: serves EvaluatePlacement (evaluate_placement) and the OptimizePlacement action
 # (optimize_placement), and publishes each result's anchors, pairs and heatmap for RViz.
 /**/placement_node:
   ros__parameters:
@@ -8,4 +8,6 @@
     heatmap_resolution_m: 0.1    # when a request leaves heatmap_resolution at 0
     max_heatmap_cells: 250000    # larger heatmap requests are refused with the reason
     restarts: 3                  # random restarts per anchor count
+    max_memory_mb: 0             # goals estimated to need more are aborted; 0: 80% of the memory available
+    max_duration_s: 600.0        # goals whose least estimated run time here is longer are aborted
     marker_scale_m: 0.25         # anchor sphere diameter in RViz

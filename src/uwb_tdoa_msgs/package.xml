@@ -3,7 +3,7 @@
 <package format="3">
   <name>uwb_tdoa_msgs</name>
   <version>0.1.0</version>
-  <description>Messages and services of the UWB TDOA localisation stack: TDOA measurements and anchor constellations.</description>
+  <description>Messages, services and actions of the UWB TDOA localisation stack: TDOA measurements, anchor constellations and anchor placement.</description>
   <maintainer email="maintainers@uwb-tdoa.org">UWB TDOA maintainers</maintainer>
   <license>BSD-3-Clause</license>
 
@@ -13,6 +13,7 @@
   <depend>builtin_interfaces</depend>
   <depend>std_msgs</depend>
   <depend>geometry_msgs</depend>
+  <depend>action_msgs</depend>
 
   <exec_depend>rosidl_default_runtime</exec_depend>
 

@@ -1,6 +1,7 @@
 """The installed `placement` executable: evaluate and optimize write usable files."""
 
 import json
+import signal
 import subprocess
 
 import pytest
@@ -83,3 +84,34 @@ def test_an_unwritable_png_is_refused_before_the_work_and_nothing_is_written(tmp
     assert result.returncode == 2
     assert "cannot write --png" in result.stderr and "Traceback" not in result.stderr
     assert sorted(path.name for path in tmp_path.iterdir()) == ["file"]
+
+
+def fine_grid_environment(tmp_path, environments_dir, resolution_m):
+    """The UTIL arena with its flight space sampled every `resolution_m`."""
+    text = (environments_dir / "util_arena.yaml").read_text().replace("resolution_m: 0.25",
+                                                                     f"resolution_m: {resolution_m}", 1)
+    path = tmp_path / "fine_arena.yaml"
+    path.write_text(text)
+    return path
+
+
+def test_an_optimization_too_large_for_the_memory_is_refused_before_it_starts(tmp_path, environments_dir):
+    environment = fine_grid_environment(tmp_path, environments_dir, 0.0075)  # 933 × 1066 cells
+    result = run_placement("optimize", "--environment", environment, "--max-memory-mb", "2000",
+                           "--output", tmp_path / "anchors.yaml", "--report", tmp_path / "report.json")
+    assert result.returncode == 2
+    assert "needs ≈ " in result.stderr and "994,578 sample points × 618 mounting candidates" in result.stderr
+    assert not list(tmp_path.glob("*.json")) and not (tmp_path / "anchors.yaml").exists()
+
+
+@pytest.mark.parametrize("signal_number", [signal.SIGINT, signal.SIGTERM], ids=["SIGINT", "SIGTERM"])
+def test_an_interrupted_optimization_exits_130_and_writes_nothing(tmp_path, environments_dir, signal_number):
+    environment = fine_grid_environment(tmp_path, environments_dir, 0.05)  # 140 × 160 cells: minutes
+    process = subprocess.Popen([str(executable_path("uwb_placement", "placement")), "optimize", "--environment",
+                                str(environment), "--output", str(tmp_path / "anchors.yaml"), "--report",
+                                str(tmp_path / "report.json")], stderr=subprocess.PIPE, text=True)
+    assert "Ctrl-C stops it" in process.stderr.readline()
+    process.send_signal(signal_number)
+    assert process.wait(timeout=2) == 130
+    assert "interrupted; nothing written" in process.stderr.read()
+    assert sorted(path.name for path in tmp_path.iterdir()) == ["fine_arena.yaml"]

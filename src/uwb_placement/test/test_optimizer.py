@@ -64,11 +64,40 @@ def test_unreachable_target_is_reported_with_the_best_bound(util_arena):
     assert result.objective_m == pytest.approx(result.history[-1].objective_m)
 
 
-def test_progress_is_reported(util_arena):
-    messages = []
+def test_progress_is_reported_after_every_step_with_the_work_done(util_arena):
+    reports = []
     settings = OptimizerSettings(pair_kind="ring", target_rmse_m=1.0, restarts=0)
-    optimize_placement(util_arena, util_arena.samples("flight_volume_corners"), settings, progress=messages.append)
-    assert any("mean bound" in message for message in messages)
+    optimize_placement(util_arena, util_arena.samples("flight_volume_corners"), settings, progress=reports.append)
+    assert [report.event for report in reports][:2] == ["start", "step"] and reports[-1].event == "count"
+    assert "mean bound" in reports[-1].describe()
+    terms = [report.terms_done for report in reports]
+    assert terms == sorted(terms) and terms[-1] > 0
+
+
+def test_a_checkpoint_that_raises_stops_the_run(util_arena):
+    class RunStoppedError(Exception):
+        pass
+
+    calls = []
+
+    def checkpoint():
+        calls.append(None)
+        if len(calls) == 5:
+            raise RunStoppedError
+
+    with pytest.raises(RunStoppedError):
+        optimize_placement(util_arena, util_arena.samples(), OptimizerSettings(), checkpoint=checkpoint)
+    assert len(calls) == 5
+
+
+def test_blocked_link_tables_equal_the_tables_built_at_once(cafeteria, cafeteria_model, monkeypatch):
+    monkeypatch.setattr("uwb_placement.core.optimizer._BUILD_BLOCK_LINKS", 1000)
+    blocked = PlacementModel(cafeteria, cafeteria.samples(), mounting_candidates(cafeteria), 0.1, 5.0)
+    np.testing.assert_array_equal(blocked.units, cafeteria_model.units)
+    np.testing.assert_array_equal(blocked.tag_links.blocked, cafeteria_model.tag_links.blocked)
+    # The obstruction sums are float32 products, rounded as BLAS blocks them.
+    np.testing.assert_allclose(blocked.tag_links.excess_delay_m, cafeteria_model.tag_links.excess_delay_m, rtol=1e-6)
+    np.testing.assert_allclose(blocked.tag_links.variance_m2, cafeteria_model.tag_links.variance_m2, rtol=1e-6)
 
 
 def test_max_anchors_below_four_pairs_is_refused():

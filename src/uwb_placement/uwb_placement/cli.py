@@ -21,20 +21,24 @@ import argparse
 import json
 import math
 import pathlib
+import signal
 import sys
 import time
 
 import numpy as np
 
 from uwb_common.core.anchors import AnchorConstellation, anchors_yaml, load_anchors
+from uwb_common.core.arguments import path_argument
 from uwb_common.core.output_files import check_writable, write_text_atomically, written_atomically
 from uwb_placement.core.bound import check_sigma, evaluate_bound, summarise
 from uwb_placement.core.environment import Environment, load_environment
 from uwb_placement.core.heatmap import Heatmap, compute_heatmap, render_heatmap_png
-from uwb_placement.core.optimizer import OptimizerSettings, optimize_placement
+from uwb_placement.core.optimizer import OptimizerProgress, OptimizerSettings, optimize_placement
 from uwb_placement.core.pairs import PAIR_SET_KINDS, pair_indices, pairs_for
+from uwb_placement.core.workload import admit, describe_duration
 
 EXIT_BAD_INPUT = 2
+EXIT_INTERRUPTED = 130  # 128 + SIGINT, as a shell reports Ctrl-C
 
 
 def _region(text: str) -> tuple[float, float, float, float]:
@@ -68,22 +72,39 @@ def _positive(text: str) -> float:
     return value
 
 
+def _integer(low: int, high: int | None = None):
+    """argparse type: an integer in [low, high] (no upper bound when high is None)."""
+    def parse(text: str) -> int:
+        try:
+            value = int(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"not an integer: {text!r}") from None
+        if value < low or (high is not None and value > high):
+            raise argparse.ArgumentTypeError(f"must be within {low}..{high if high is not None else ''}, got {value}")
+        return value
+    return parse
+
+
+# Each restart is a whole descent: more than the node's `restarts` parameter allows is a typo.
+MAX_RESTARTS = 100
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="placement", description=__doc__.split("\n")[0])
     commands = parser.add_subparsers(dest="command", required=True)
     for name, help_text in (("evaluate", "bound and heatmap of a given anchor layout"),
                             ("optimize", "choose anchor count and positions for a target bound")):
         command = commands.add_parser(name, help=help_text)
-        command.add_argument("--environment", required=True, type=pathlib.Path, help="environment YAML")
+        command.add_argument("--environment", required=True, type=path_argument, help="environment YAML")
         command.add_argument("--sigma", type=_sigma, default=0.1, help="LOS TDOA noise std (m), default 0.1")
         command.add_argument("--height", type=_finite, default=1.5, help="heatmap height (m), default 1.5")
         command.add_argument("--resolution", type=_positive, default=0.1, help="heatmap cell size (m), default 0.1")
         command.add_argument("--region", type=_region, help="heatmap region XMIN,XMAX,YMIN,YMAX (default: rooms)")
         command.add_argument("--samples", help="sample set of the environment (default: its default_samples)")
-        command.add_argument("--report", required=True, type=pathlib.Path, help="JSON report to write")
-        command.add_argument("--png", type=pathlib.Path, help="heatmap picture to write")
+        command.add_argument("--report", required=True, type=path_argument, help="JSON report to write")
+        command.add_argument("--png", type=path_argument, help="heatmap picture to write")
         if name == "evaluate":
-            command.add_argument("--anchors", required=True, type=pathlib.Path, help="anchor constellation YAML")
+            command.add_argument("--anchors", required=True, type=path_argument, help="anchor constellation YAML")
             command.add_argument("--pairs", required=True, help=f"{'|'.join(PAIR_SET_KINDS)} or ids like 0-1,2-3")
             command.add_argument("--uniform-crb", action="store_true",
                                  help="use the uniform CRB (adds the bias gradient) instead of Tr J⁻¹ + ‖b‖²")
@@ -91,9 +112,14 @@ def build_parser() -> argparse.ArgumentParser:
             command.add_argument("--pairs", choices=PAIR_SET_KINDS, default="disjoint", help="pair set kind")
             command.add_argument("--target", type=_positive, default=0.20, help="target mean bound (m), default 0.20")
             command.add_argument("--max-anchors", type=int, default=16, help="most anchors to use, default 16")
-            command.add_argument("--restarts", type=int, default=3, help="random restarts per anchor count")
-            command.add_argument("--seed", type=int, default=0, help="random seed (results are deterministic)")
-            command.add_argument("--output", required=True, type=pathlib.Path, help="anchor YAML to write")
+            command.add_argument("--restarts", type=_integer(0, MAX_RESTARTS), default=3,
+                                 help=f"random restarts per anchor count (0..{MAX_RESTARTS})")
+            command.add_argument("--seed", type=_integer(0), default=0, help="random seed (results are deterministic)")
+            command.add_argument("--output", required=True, type=path_argument, help="anchor YAML to write")
+            command.add_argument("--max-memory-mb", type=_integer(1), help="refuse a run estimated to need more "
+                                 "(default: 80%% of the memory available)")
+            command.add_argument("--max-duration-s", type=_positive, default=3600.0,
+                                 help="refuse a run estimated to take at least this long here (default 3600)")
     return parser
 
 
@@ -135,8 +161,14 @@ def _optimize(arguments: argparse.Namespace) -> dict:
     settings = OptimizerSettings(sigma_m=arguments.sigma, pair_kind=arguments.pairs, target_rmse_m=arguments.target,
                                  max_anchors=arguments.max_anchors, restarts=arguments.restarts, seed=arguments.seed)
     points = environment.samples(arguments.samples)
+    workload, seconds_per_term = admit(environment, points, settings,
+                                       arguments.max_memory_mb and arguments.max_memory_mb * 1e6,
+                                       arguments.max_duration_s)
+    print(f"estimated {describe_duration(workload.least_terms * seconds_per_term)} to "
+          f"{describe_duration(workload.most_terms * seconds_per_term)} here, "
+          f"{workload.memory_bytes / 1e6:,.0f} MB; Ctrl-C stops it", file=sys.stderr)
     started = time.perf_counter()
-    result = optimize_placement(environment, points, settings, progress=lambda line: print(line, file=sys.stderr))
+    result = optimize_placement(environment, points, settings, progress=_print_progress)
     elapsed_s = time.perf_counter() - started
     ids = tuple(range(len(result.positions_m)))
     constellation = AnchorConstellation(environment.frame_id, ids, result.positions_m, str(arguments.output))
@@ -170,8 +202,14 @@ def _optimize(arguments: argparse.Namespace) -> dict:
     }
 
 
+def _print_progress(progress: OptimizerProgress) -> None:
+    if progress.event != "step":
+        print(progress.describe(), file=sys.stderr)
+
+
 def main(argv: list[str] | None = None) -> int:
     arguments = build_parser().parse_args(argv)
+    signal.signal(signal.SIGTERM, signal.default_int_handler)
     try:
         # Every output is checked before the work and written whole (or not at all).
         for what, path in _outputs(arguments):
@@ -184,6 +222,9 @@ def main(argv: list[str] | None = None) -> int:
     except OSError as error:  # the disk filled up or went away during the work
         print(f"placement {arguments.command}: cannot write {error.filename}: {error.strerror}", file=sys.stderr)
         return EXIT_BAD_INPUT
+    except KeyboardInterrupt:  # Ctrl-C, or SIGTERM (routed here above): outputs are written whole or not at all
+        print(f"placement {arguments.command}: interrupted; nothing written", file=sys.stderr)
+        return EXIT_INTERRUPTED
     mean = report["mean_rmse_m"]
     verdict = "no point is observable with these pairs" if mean is None else f"mean bound {mean:.4f} m"
     print(f"{verdict}; report written to {arguments.report}")

@@ -30,8 +30,11 @@ def spin_node(make_node: Callable[[], Node], args: list[str] | None = None,
     """
     try:
         rclpy.init(args=args)
-    except _rclpy.RCLError as error:  # a params file missing or not valid YAML, an unknown --ros-args option
+    except _rclpy.RCLError as error:  # a params file missing or not valid YAML, an incomplete --ros-args option
         print(f"configuration error: cannot start: {_first_line(error)}", file=sys.stderr)
+        return EXIT_CONFIGURATION_ERROR
+    except _rclpy.UnknownROSArgsError as error:  # not an RCLError: e.g. `--ros-args bogus`
+        print(f"configuration error: cannot start: unknown --ros-args argument(s) {error}", file=sys.stderr)
         return EXIT_CONFIGURATION_ERROR
     node = None
     executor = None
@@ -48,6 +51,10 @@ def spin_node(make_node: Callable[[], Node], args: list[str] | None = None,
         return EXIT_CONFIGURATION_ERROR
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
+    except _rclpy.RCLError:
+        if rclpy.ok():
+            raise
+        # SIGINT/SIGTERM shut the context down under a callback a worker thread was running.
     finally:
         if executor is not None:
             executor.shutdown()

@@ -22,6 +22,9 @@ class LinkStats:
     variance_m2: np.ndarray
     blocked: np.ndarray
 
+    def arrays(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        return self.excess_delay_m, self.variance_m2, self.blocked
+
 
 def _material_columns(environment: Environment, anchor_link: bool) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     materials = [environment.materials[box.material] for box in environment.obstructions]
@@ -49,7 +52,7 @@ def tag_link_stats(environment: Environment, points_m: np.ndarray, anchors_m: np
     starts = np.broadcast_to(anchors[None], (*shape, 3)).reshape(-1, 3)
     ends = np.broadcast_to(points[:, None], (*shape, 3)).reshape(-1, 3)
     stats = segment_stats(environment, starts, ends, anchor_link=False)
-    return LinkStats(*(array.reshape(shape) for array in (stats.excess_delay_m, stats.variance_m2, stats.blocked)))
+    return LinkStats(*(array.reshape(shape) for array in stats.arrays()))
 
 
 def anchor_link_stats(environment: Environment, anchors_m: np.ndarray) -> LinkStats:
@@ -58,7 +61,7 @@ def anchor_link_stats(environment: Environment, anchors_m: np.ndarray) -> LinkSt
     first, second = np.triu_indices(len(anchors), k=1)
     stats = segment_stats(environment, anchors[first], anchors[second], anchor_link=True)
     arrays = []
-    for values, dtype in ((stats.excess_delay_m, float), (stats.variance_m2, float), (stats.blocked, bool)):
+    for values, dtype in zip(stats.arrays(), (float, float, bool), strict=True):
         full = np.zeros((len(anchors), len(anchors)), dtype)
         full[first, second] = values
         full[second, first] = values

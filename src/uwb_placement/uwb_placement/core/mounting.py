@@ -94,6 +94,11 @@ def mounting_candidates(environment: Environment) -> np.ndarray:
     return np.unique(np.round(np.concatenate(chunks), 6), axis=0)
 
 
+def corner_midpoint_capacity(environment: Environment) -> int:
+    """The most anchors `corner_midpoint_layout` places: each room's 4 corners and 4 midpoints, twice."""
+    return 16 * len(environment.rooms)
+
+
 def corner_midpoint_layout(environment: Environment, candidates_m: np.ndarray, count: int) -> np.ndarray:
     """Candidate rows of the trivial layout: room corners and side midpoints, heights alternating."""
     heights = [surface.z_range_m for surface in environment.mounting if surface.z_range_m is not None]

@@ -19,6 +19,10 @@ while 𝓜 > target add one pair (two anchors for disjoint pairs, one otherwise,
 best of up to `new_anchor_samples` candidate choices), re-run BCM; stop at the target or at
 `max_anchors` (then the target is reported infeasible with the best 𝓜 reached).
 Deterministic for a given seed.
+
+Long runs report `OptimizerProgress` after every block step and call `checkpoint()` between
+pieces of work of well under a second, so a caller can stop one (the checkpoint raises);
+`workload.py` says what a run will cost before it starts.
 """
 
 from __future__ import annotations
@@ -39,16 +43,19 @@ from uwb_placement.core.bound import (
     unit_vectors,
 )
 from uwb_placement.core.environment import Environment
-from uwb_placement.core.links import anchor_link_stats, tag_link_stats
-from uwb_placement.core.mounting import corner_midpoint_layout, mounting_candidates
+from uwb_placement.core.links import LinkStats, anchor_link_stats, tag_link_stats
+from uwb_placement.core.mounting import corner_midpoint_capacity, corner_midpoint_layout, mounting_candidates
 from uwb_placement.core.pairs import PAIR_SET_KINDS, pair_indices, pairs_for
 
 MINIMUM_PAIRS = 4
 MAX_ANCHORS = 256  # anchor ids are uint8
 # Work arrays of one vectorised scoring call stay below this many float64 values.
 _CHUNK_VALUES = 3_000_000
+# The link tables are built this many (point, candidate) links at a time: the obstruction
+# tests' temporaries (≈ 90 + 14 per obstruction bytes a link) stay near 50 MB.
+_BUILD_BLOCK_LINKS = 400_000
 
-Progress = Callable[[str], None]
+Checkpoint = Callable[[], None]
 
 
 @dataclass(frozen=True)
@@ -97,19 +104,40 @@ class OptimizerSettings:
 
 
 class PlacementModel:
-    """Link tables between mounting candidates and sample points, and the objective on them."""
+    """Link tables between mounting candidates and sample points, and the objective on them.
+
+    `checkpoint()` is called between pieces of work (table blocks, scoring chunks); it may
+    raise to stop. `evaluations` counts the (point, candidate, moving pair) terms scored.
+    """
 
     def __init__(self, environment: Environment, samples_m: np.ndarray, candidates_m: np.ndarray,
-                 sigma_m: float, cap_m: float) -> None:
+                 sigma_m: float, cap_m: float, checkpoint: Checkpoint | None = None) -> None:
         self.environment = environment
         self.samples_m = np.asarray(samples_m, float).reshape(-1, 3)
         self.candidates_m = np.asarray(candidates_m, float).reshape(-1, 3)
         if not len(self.samples_m):
             raise ValueError("the sample set is empty")
         self.sigma_m, self.cap_m = sigma_m, cap_m
-        self.units = unit_vectors(self.samples_m, self.candidates_m)
-        self.tag_links = tag_link_stats(environment, self.samples_m, self.candidates_m)
+        self.checkpoint = checkpoint or (lambda: None)
+        self.evaluations = 0
+        self.units, self.tag_links = self._tag_tables()
         self.anchor_links = anchor_link_stats(environment, self.candidates_m)
+
+    def _tag_tables(self) -> tuple[np.ndarray, LinkStats]:
+        """Unit vectors (N, K, 3) and anchor–tag link statistics (N, K), built a block of points
+        at a time into their final arrays (no second copy, bounded temporaries)."""
+        shape = (len(self.samples_m), len(self.candidates_m))
+        units = np.empty((*shape, 3))
+        tag = LinkStats(np.empty(shape), np.empty(shape), np.empty(shape, bool))
+        block = max(1, _BUILD_BLOCK_LINKS // max(shape[1], 1))
+        for start in range(0, shape[0], block):
+            self.checkpoint()
+            points = self.samples_m[start:start + block]
+            units[start:start + block] = unit_vectors(points, self.candidates_m)
+            stats = tag_link_stats(self.environment, points, self.candidates_m)
+            for table, values in zip(tag.arrays(), stats.arrays(), strict=True):
+                table[start:start + block] = values
+        return units, tag
 
     def rows(self, candidate_pairs: np.ndarray) -> PairRows:
         """Rows for pairs of candidate rows, any leading shape (..., 2) → (N, ..., )."""
@@ -135,9 +163,12 @@ class PlacementModel:
         variants = np.repeat(layout[None], len(options), axis=0)
         variants[:, moving] = options
         scores = np.empty(len(options))
-        chunk = max(1, _CHUNK_VALUES // (len(self.samples_m) * max(len(moving_pairs), 1) * 9))
+        terms_per_option = len(self.samples_m) * max(len(moving_pairs), 1)
+        chunk = max(1, _CHUNK_VALUES // (terms_per_option * 9))
         for start in range(0, len(options), chunk):
+            self.checkpoint()
             block = variants[start:start + chunk]
+            self.evaluations += len(block) * terms_per_option
             fisher, projection = information(self.rows(block[:, moving_pairs]))
             result = bound_from_information(fisher + fixed_fisher[:, :, None],
                                             projection + fixed_projection[:, :, None])
@@ -168,9 +199,50 @@ class PlacementResult:
     candidates: int = 0
 
 
+@dataclass(frozen=True)
+class OptimizerProgress:
+    """Where a run stands, after each block step (event "step") and at each start ("start")
+    and anchor count ("count")."""
+
+    event: str
+    anchors: int
+    pairs: int
+    start: int  # 1-based, of `starts` at this count
+    starts: int
+    best_objective_m: float  # best 𝓜 at this count so far (inf before the first start ends)
+    terms_done: int  # scoring terms so far (PlacementModel.evaluations)
+
+    def describe(self) -> str:
+        where = f"{self.anchors} anchors / {self.pairs} pairs"
+        if self.event == "count":
+            return f"{where}: mean bound {self.best_objective_m:.4f} m"
+        return f"{where}, start {self.start} of {self.starts}"
+
+
+StepReport = Callable[[float], None]
+
+
+class _ProgressReporter:
+    """Tells `progress` (when there is one) where the run stands."""
+
+    def __init__(self, progress: Callable[[OptimizerProgress], None] | None, model: PlacementModel) -> None:
+        self._progress, self._model = progress, model
+        self._where = (0, 0, 0, 0, math.inf)
+
+    def now_at(self, anchors: int, pairs: int, start: int, starts: int, best_objective_m: float) -> None:
+        self._where = (anchors, pairs, start, starts, best_objective_m)
+
+    def __call__(self, event: str, objective_m: float = math.inf) -> None:
+        if self._progress is not None:
+            anchors, pairs, start, starts, best_m = self._where
+            self._progress(OptimizerProgress(event, anchors, pairs, start, starts, min(best_m, objective_m),
+                                             self._model.evaluations))
+
+
 def coordinate_descent(model: PlacementModel, layout: np.ndarray, pairs: np.ndarray,
-                       settings: OptimizerSettings) -> tuple[np.ndarray, float]:
-    """BCM from `layout` (candidate rows); returns the improved layout and its 𝓜."""
+                       settings: OptimizerSettings, after_step: StepReport | None = None) -> tuple[np.ndarray, float]:
+    """BCM from `layout` (candidate rows); returns the improved layout and its 𝓜.
+    `after_step(𝓜)` is called after each anchor's step."""
     layout = layout.copy()
     current = model.objective(layout, pairs)
     all_candidates = np.arange(len(model.candidates_m))[:, None]
@@ -181,6 +253,8 @@ def coordinate_descent(model: PlacementModel, layout: np.ndarray, pairs: np.ndar
             best = int(np.argmin(scores))
             if scores[best] < current:
                 layout[anchor], current = best, float(scores[best])
+            if after_step is not None:
+                after_step(current)
         if at_sweep_start - current < settings.tolerance_m:
             break
     return layout, current
@@ -204,16 +278,22 @@ def _grow(model: PlacementModel, layout: np.ndarray, count: int, settings: Optim
 
 
 def optimize_placement(environment: Environment, samples_m: np.ndarray, settings: OptimizerSettings,
-                       progress: Progress | None = None) -> PlacementResult:
-    """Find the anchor count and positions meeting `settings.target_rmse_m` (or the best reachable)."""
+                       progress: Callable[[OptimizerProgress], None] | None = None,
+                       checkpoint: Checkpoint | None = None) -> PlacementResult:
+    """Find the anchor count and positions meeting `settings.target_rmse_m` (or the best reachable).
+
+    `progress` hears of every step; `checkpoint()` is called between pieces of work and may
+    raise to stop the run (the exception propagates)."""
     rng = np.random.default_rng(settings.seed)
     candidates_m = mounting_candidates(environment)
-    model = PlacementModel(environment, samples_m, candidates_m, settings.sigma_m, settings.cap_m)
-    if progress:
-        progress(f"{len(candidates_m)} mounting candidates, {len(model.samples_m)} sample points")
+    model = PlacementModel(environment, samples_m, candidates_m, settings.sigma_m, settings.cap_m, checkpoint)
+    reporter = _ProgressReporter(progress, model)
     history: list[CountStep] = []
     best_layout: np.ndarray | None = None
     count = settings.first_count()
+    # No more anchors fit than there are candidates (or corners and midpoints for the baseline):
+    # there the target is reported infeasible, as at max_anchors.
+    most_anchors = min(settings.max_anchors, len(candidates_m), corner_midpoint_capacity(environment))
     while True:
         pairs = pair_indices(pairs_for(settings.pair_kind, range(count)), range(count))
         baseline = corner_midpoint_layout(environment, candidates_m, count)
@@ -222,17 +302,16 @@ def optimize_placement(environment: Environment, samples_m: np.ndarray, settings
             starts.insert(1, _grow(model, best_layout, count, settings, rng))
         best_objective = np.inf
         for number, start in enumerate(starts):
-            if progress:
-                progress(f"{count} anchors / {len(pairs)} pairs, start {number + 1} of {len(starts)}")
-            layout, objective = coordinate_descent(model, start, pairs, settings)
+            reporter.now_at(count, len(pairs), number + 1, len(starts), best_objective)
+            reporter("start")
+            layout, objective = coordinate_descent(model, start, pairs, settings,
+                                                   lambda objective_m: reporter("step", objective_m))
             if objective < best_objective:
                 best_layout, best_objective = layout, objective
         baseline_objective = model.objective(baseline, pairs)
         history.append(CountStep(count, len(pairs), best_objective, baseline_objective))
-        if progress:
-            progress(f"{count} anchors / {len(pairs)} pairs: mean bound {best_objective:.4f} m "
-                     f"(corners and midpoints {baseline_objective:.4f} m)")
-        if best_objective <= settings.target_rmse_m or count + settings.growth > settings.max_anchors:
+        reporter("count", best_objective)
+        if best_objective <= settings.target_rmse_m or count + settings.growth > most_anchors:
             break
         count += settings.growth
     return PlacementResult(

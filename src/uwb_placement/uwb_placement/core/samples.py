@@ -8,6 +8,7 @@ out by the environment, see `Environment.free_space_mask`).
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -48,6 +49,13 @@ class GridSamples:
     resolution_m: float
 
     def __post_init__(self) -> None:
+        x_min, x_max, y_min, y_max = self.region_m
+        # In floats first: a span that overflows to inf (a 1e308 m region, a 5e-324 m cell)
+        # would otherwise crash int() in shape() instead of being refused here.
+        if not math.isfinite((x_max - x_min) / self.resolution_m * ((y_max - y_min) / self.resolution_m)):
+            raise ValueError(f"a grid over x {x_min:g}..{x_max:g} m, y {y_min:g}..{y_max:g} m at "
+                             f"{self.resolution_m:g} m has more than {MAX_GRID_CELLS} cells; use a coarser "
+                             "resolution or a smaller region")
         rows, columns = self.shape()
         if rows * columns > MAX_GRID_CELLS:
             raise ValueError(f"a {columns} × {rows} grid at {self.resolution_m} m has more than "

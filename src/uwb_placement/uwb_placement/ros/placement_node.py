@@ -1,20 +1,30 @@
-"""placement_node: the EvaluatePlacement and OptimizePlacement services over the core.
+"""placement_node: the EvaluatePlacement service and the OptimizePlacement action over the core.
 
 A bad request (unknown environment, empty sample set, fewer than 4 anchors, bad pairs, too
 large a heatmap) is answered with success = false and the reason, never a crash. Each
 successful result is published, latched, for RViz: `placement_markers` (anchors, pair
 lines, heatmap cells as a coloured cube list), `placement_anchors` (AnchorArray) and
 `placement_heatmap` (PlacementHeatmap, when one was computed).
+
+An optimization runs in a thread of its own, so evaluate_placement keeps answering; goals
+run one at a time in arrival order. Before one starts its memory and least run time are
+estimated (`core/workload.py`) and a goal beyond `max_memory_mb` or `max_duration_s` is
+aborted with the reason. A running goal publishes its progress as feedback, and stops within
+a fraction of a second when cancelled or when the node shuts down.
 """
 
 from __future__ import annotations
 
 import math
+import time
 import traceback
 
 import numpy as np
 from geometry_msgs.msg import Point
 from matplotlib import colormaps
+from rclpy.action import ActionServer, CancelResponse
+from rclpy.callback_groups import MutuallyExclusiveCallbackGroup
+from rclpy.executors import MultiThreadedExecutor
 from rclpy.node import Node
 from std_msgs.msg import ColorRGBA, Header
 from visualization_msgs.msg import Marker, MarkerArray
@@ -30,11 +40,13 @@ from uwb_common.ros.qos import LATCHED
 from uwb_placement.core.bound import evaluate_bound, summarise
 from uwb_placement.core.environment import Environment, load_environment
 from uwb_placement.core.heatmap import Heatmap, compute_heatmap, heatmap_grid
-from uwb_placement.core.optimizer import OptimizerSettings, optimize_placement
+from uwb_placement.core.optimizer import OptimizerProgress, OptimizerSettings, optimize_placement
 from uwb_placement.core.pairs import PAIR_SET_KINDS, pair_indices, pairs_for
 from uwb_placement.core.samples import MAX_GRID_CELLS
+from uwb_placement.core.workload import Workload, admit
+from uwb_tdoa_msgs.action import OptimizePlacement
 from uwb_tdoa_msgs.msg import AnchorArray, PlacementHeatmap
-from uwb_tdoa_msgs.srv import EvaluatePlacement, OptimizePlacement
+from uwb_tdoa_msgs.srv import EvaluatePlacement
 
 EXPLICIT_SAMPLES = "explicit"
 MINIMUM_ANCHORS = 4
@@ -42,6 +54,14 @@ MINIMUM_ANCHORS = 4
 
 class RequestError(ValueError):
     """A service request cannot be served; the message is the response's reason."""
+
+
+class GoalStoppedError(Exception):
+    """The running goal was cancelled, or the node is shutting down."""
+
+
+# Feedback after a block step at most this often (s); starts and anchor counts always.
+_FEEDBACK_PERIOD_S = 0.25
 
 
 def _non_empty(value: str) -> str | None:
@@ -65,6 +85,10 @@ PARAMETERS = (
     ParameterSpec("max_heatmap_cells", 250_000, "Largest heatmap a request may ask for (cells).",
                   integer_range=(1, MAX_GRID_CELLS)),
     ParameterSpec("restarts", 3, "Random restarts per anchor count in the optimizer.", integer_range=(0, 100)),
+    ParameterSpec("max_memory_mb", 0, "Largest estimated memory an optimization may take (MB); 0: 80% of the "
+                  "memory available when it starts.", integer_range=(0, 1 << 20)),
+    ParameterSpec("max_duration_s", 600.0, "Goals whose least estimated run time here exceeds this are aborted "
+                  "before they start (s).", float_range=(1.0, 86400.0)),
     ParameterSpec("marker_scale_m", 0.25, "Anchor sphere diameter in RViz (m).", float_range=(0.01, 2.0)),
 )
 
@@ -79,8 +103,12 @@ class PlacementNode(Node):
         self._markers_publisher = self.create_publisher(MarkerArray, "placement_markers", LATCHED)
         self._anchors_publisher = self.create_publisher(AnchorArray, "placement_anchors", LATCHED)
         self._heatmap_publisher = self.create_publisher(PlacementHeatmap, "placement_heatmap", LATCHED)
-        self.create_service(EvaluatePlacement, "evaluate_placement", self._on_evaluate)
-        self.create_service(OptimizePlacement, "optimize_placement", self._on_optimize)
+        # Separate groups on a multi-threaded executor: evaluations answer during an optimization.
+        self.create_service(EvaluatePlacement, "evaluate_placement", self._on_evaluate,
+                            callback_group=MutuallyExclusiveCallbackGroup())
+        self._optimize_server = ActionServer(
+            self, OptimizePlacement, "optimize_placement", self._execute_optimize,
+            callback_group=MutuallyExclusiveCallbackGroup(), cancel_callback=lambda _goal: CancelResponse.ACCEPT)
         self.get_logger().info(f"serving evaluate_placement and optimize_placement; environments in "
                                f"{self._environments_directory}")
 
@@ -119,7 +147,8 @@ class PlacementNode(Node):
         self._publish(environment, constellation, pairs, heatmap, response)
         return response
 
-    def _on_optimize(self, request: OptimizePlacement.Request, response: OptimizePlacement.Response):
+    def _execute_optimize(self, goal_handle) -> OptimizePlacement.Result:
+        request, result = goal_handle.request, OptimizePlacement.Result()
         try:
             environment = self._environment(request.environment)
             points = self._samples(environment, request.sample_set, request.points)
@@ -128,28 +157,58 @@ class PlacementNode(Node):
                 target_rmse_m=request.target_rmse, max_anchors=request.max_anchors,
                 min_anchors=request.min_anchors or None, restarts=self._parameter("restarts"), seed=request.seed,
             )
-            result = optimize_placement(environment, points, settings, progress=self.get_logger().debug)
-            pairs = np.array(result.pairs)
-            heatmap = self._heatmap(request, environment, result.positions_m, pairs, settings.sigma_m)
+            feedback = self._admit(goal_handle, environment, points, settings)
+            outcome = optimize_placement(environment, points, settings, progress=feedback,
+                                         checkpoint=lambda: self._check_running(goal_handle))
+            pairs = np.array(outcome.pairs)
+            heatmap = self._heatmap(request, environment, outcome.positions_m, pairs, settings.sigma_m)
+        except GoalStoppedError:
+            return self._stop(goal_handle, result)
         except ValueError as error:  # RequestError, ConfigurationError and numeric refusals
-            return self._refuse(response, "optimize_placement", error)
+            goal_handle.abort()
+            return self._refuse(result, "optimize_placement", error)
         except Exception as error:
-            return self._refuse_unexpected(response, "optimize_placement", error)
-        constellation = AnchorConstellation(environment.frame_id, tuple(range(len(result.positions_m))),
-                                            result.positions_m, f"optimize_placement({environment.name})")
-        response.success, response.target_met = True, result.target_met
-        response.anchors = to_anchor_array(constellation, self.get_clock().now().to_msg())
-        response.pair_first = [int(i) for i, _ in result.pairs]
-        response.pair_second = [int(j) for _, j in result.pairs]
-        response.mean_rmse, response.baseline_rmse = result.objective_m, result.baseline_objective_m
-        response.pairs_tried = [step.pairs for step in result.history]
-        response.mean_rmse_tried = [step.objective_m for step in result.history]
-        response.rmse = [float(v) for v in result.bound.rmse_m]
-        verdict = "meets" if result.target_met else "cannot meet (infeasible within max_anchors)"
-        response.message = (f"{environment.name}: {len(constellation)} anchors / {len(result.pairs)} pairs, mean bound "
-                            f"{result.objective_m:.3f} m {verdict} the {request.target_rmse} m target")
-        self._publish(environment, constellation, pairs, heatmap, response)
-        return response
+            goal_handle.abort()
+            return self._refuse_unexpected(result, "optimize_placement", error)
+        constellation = AnchorConstellation(environment.frame_id, tuple(range(len(outcome.positions_m))),
+                                            outcome.positions_m, f"optimize_placement({environment.name})")
+        result.success, result.target_met = True, outcome.target_met
+        result.anchors = to_anchor_array(constellation, self.get_clock().now().to_msg())
+        result.pair_first = [int(i) for i, _ in outcome.pairs]
+        result.pair_second = [int(j) for _, j in outcome.pairs]
+        result.mean_rmse, result.baseline_rmse = outcome.objective_m, outcome.baseline_objective_m
+        result.pairs_tried = [step.pairs for step in outcome.history]
+        result.mean_rmse_tried = [step.objective_m for step in outcome.history]
+        result.rmse = [float(v) for v in outcome.bound.rmse_m]
+        verdict = "meets" if outcome.target_met else "cannot meet (infeasible within max_anchors)"
+        result.message = (f"{environment.name}: {len(constellation)} anchors / {len(outcome.pairs)} pairs, mean bound "
+                          f"{outcome.objective_m:.3f} m {verdict} the {request.target_rmse} m target")
+        self._publish(environment, constellation, pairs, heatmap, result)
+        goal_handle.succeed()
+        return result
+
+    def _admit(self, goal_handle, environment: Environment, points: np.ndarray,
+               settings: OptimizerSettings) -> _GoalFeedback:
+        """The goal's feedback publisher once its estimated memory and time are within the
+        limits; WorkloadError (a ValueError) with the estimate otherwise."""
+        max_memory_mb = self._parameter("max_memory_mb")
+        workload, seconds_per_term = admit(environment, points, settings, max_memory_mb * 1e6 or None,
+                                           self._parameter("max_duration_s"))
+        return _GoalFeedback(goal_handle, workload, seconds_per_term)
+
+    def _check_running(self, goal_handle) -> None:
+        if goal_handle.is_cancel_requested or not self.context.ok():
+            raise GoalStoppedError
+
+    def _stop(self, goal_handle, result):
+        result.success = False
+        if not self.context.ok():  # shutting down: nobody is left to tell
+            result.message = "the node shut down"
+            return result
+        result.message = "cancelled"
+        self.get_logger().info("optimize_placement goal cancelled")
+        goal_handle.canceled()
+        return result
 
     def _refuse_unexpected(self, response, service: str, error: Exception):
         """A failure no check foresaw: answered with its name, logged with its traceback for the
@@ -218,6 +277,26 @@ class PlacementNode(Node):
         self._anchors_publisher.publish(to_anchor_array(constellation, stamp))
 
 
+class _GoalFeedback:
+    """Publishes an optimization's progress as the goal's feedback (steps rate-limited)."""
+
+    def __init__(self, goal_handle, workload: Workload, seconds_per_term: float) -> None:
+        self._goal_handle, self._workload, self._seconds_per_term = goal_handle, workload, seconds_per_term
+        self._last_s = -math.inf
+
+    def __call__(self, progress: OptimizerProgress) -> None:
+        now_s = time.monotonic()
+        if progress.event == "step" and now_s - self._last_s < _FEEDBACK_PERIOD_S:
+            return
+        self._last_s = now_s
+        remaining_terms = max(self._workload.most_terms - progress.terms_done, 0.0)
+        self._goal_handle.publish_feedback(OptimizePlacement.Feedback(
+            stage=progress.describe(), anchors=progress.anchors, pairs=progress.pairs, start=progress.start,
+            starts=progress.starts, best_mean_rmse=progress.best_objective_m,
+            work_done=min(progress.terms_done / max(self._workload.most_terms, 1.0), 1.0),
+            estimated_remaining_s=remaining_terms * self._seconds_per_term))
+
+
 def _heatmap_message(header: Header, heatmap: Heatmap) -> PlacementHeatmap:
     return PlacementHeatmap(
         header=header, origin_x=heatmap.origin_xy_m[0], origin_y=heatmap.origin_xy_m[1], height=heatmap.height_m,
@@ -253,7 +332,8 @@ def _heatmap_cells(header: Header, heatmap: Heatmap) -> Marker:
 
 
 def main(args: list[str] | None = None) -> int:
-    return spin_node(PlacementNode, args)
+    # Three threads: the running goal, evaluate_placement, and the action's goal/cancel/result services.
+    return spin_node(PlacementNode, args, make_executor=lambda: MultiThreadedExecutor(num_threads=3))
 
 
 if __name__ == "__main__":
