@@ -35,10 +35,12 @@ ensure_venv() {
 
 build_inputs_digest() {
   # --symlink-install links Python sources, so only build inputs count: package manifests,
-  # interfaces, setup files, and config/ (installed into the packages' share directories).
-  # Names, sizes and times, so that added, changed and deleted inputs all trigger a build.
+  # interfaces, setup files, launch files and config/ (installed into the packages' share
+  # directories). Names, sizes and times, so that added, changed and deleted inputs all
+  # trigger a build.
   cat "$venv/.uwb-requirements" "$root/colcon.meta"
-  find "$root/src" "$root/config" -type f \( -name setup.py -o \( -not -name '*.py' -not -name '*.pyc' \) \) \
+  find "$root/src" "$root/config" -type f \( -name setup.py -o -name '*.launch.py' \
+    -o \( -not -name '*.py' -not -name '*.pyc' \) \) \
     -printf '%p %s %T@\n' | sort
 }
 

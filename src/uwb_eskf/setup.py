@@ -1,3 +1,5 @@
+from glob import glob
+
 from setuptools import find_packages, setup
 
 package_name = "uwb_eskf"
@@ -11,6 +13,8 @@ setup(
         (f"share/{package_name}", ["package.xml"]),
         # The workspace's config/ is the one copy of every parameter file.
         (f"share/{package_name}/config", ["../../config/eskf.yaml"]),
+        # Where `ros2 launch uwb_eskf <file>` looks.
+        (f"share/{package_name}/launch", glob("launch/*.launch.py")),
     ],
     install_requires=["setuptools"],
     zip_safe=True,
@@ -23,6 +27,7 @@ setup(
             "replay = uwb_eskf.replay:main",
             "eskf_node = uwb_eskf.ros.eskf_node:main",
             "play = uwb_eskf.ros.play:main",
+            "record = uwb_eskf.ros.record:main",
         ],
     },
 )

@@ -129,6 +129,12 @@ def test_estimate_bag_carries_its_report_parameters_and_anchors(replayed, config
     assert np.array_equal(attached.positions_m, used.positions_m)
 
 
+def test_estimate_bag_file_is_named_after_the_output_and_listed_in_its_metadata(replayed):
+    assert [path.name for path in replayed.output.glob("*.mcap")] == [f"{replayed.output.name}.mcap"]
+    metadata = yaml.safe_load((replayed.output / "metadata.yaml").read_text())["rosbag2_bagfile_information"]
+    assert metadata["relative_file_paths"] == [f"{replayed.output.name}.mcap"]
+
+
 def test_estimate_bag_metadata_holds_the_key_figures_and_the_rosbag2_record(replayed):
     with mcap_file(replayed.output).open("rb") as stream:
         metadata = {record.name: record.metadata for record in make_reader(stream).iter_metadata()}

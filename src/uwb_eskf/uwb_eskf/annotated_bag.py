@@ -9,6 +9,7 @@ and Foxglove shows them next to the topics.
 
 from __future__ import annotations
 
+import functools
 import pathlib
 from collections.abc import Mapping
 from importlib.metadata import version
@@ -24,8 +25,8 @@ from rosbags.rosbag2 import StoragePlugin, Writer
 class AnnotatedMcapStorage:
     """rosbags' StorageWriter protocol over mcap.writer.Writer, plus metadata and attachments."""
 
-    def __init__(self, path: pathlib.Path, compression) -> None:
-        self.path = path / f"{path.name}.mcap"
+    def __init__(self, path: pathlib.Path, compression, file_stem: str | None = None) -> None:
+        self.path = path / f"{file_stem or path.name}.mcap"
         self._file = self.path.open("xb")
         self._mcap = McapFileWriter(self._file, compression=CompressionType.NONE)
         self._mcap.start(profile="ros2", library=f"uwb_eskf with mcap {version('mcap')}")
@@ -75,5 +76,10 @@ class AnnotatedBagWriter(Writer):
     STORAGE_PLUGINS: ClassVar[Mapping[StoragePlugin, type]] = MappingProxyType(
         {StoragePlugin.MCAP: AnnotatedMcapStorage})
 
-    def __init__(self, path: pathlib.Path) -> None:
+    def __init__(self, path: pathlib.Path, file_stem: str | None = None) -> None:
+        """`file_stem` names the .mcap in the bag directory (default: the directory's name). A bag
+        written in a temporary directory and renamed when complete gives its final name here."""
         super().__init__(path, version=9, storage_plugin=StoragePlugin.MCAP)
+        if file_stem is not None:  # Writer.open() builds its storage from this mapping
+            self.STORAGE_PLUGINS = MappingProxyType(
+                {StoragePlugin.MCAP: functools.partial(AnnotatedMcapStorage, file_stem=file_stem)})

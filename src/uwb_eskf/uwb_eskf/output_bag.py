@@ -30,10 +30,13 @@ class RunDescription:
 
 def write_estimate_bag(path: pathlib.Path, trajectory, innovations: Sequence[Innovation],
                        innovation_arrivals_ns: np.ndarray, frame_id: str, child_frame_id: str, estimate_topic: str,
-                       innovation_topic: str, description: RunDescription | None = None) -> None:
+                       innovation_topic: str, description: RunDescription | None = None,
+                       file_stem: str | None = None) -> None:
     """Every message is logged at the arrival time (ns) of the input it followed
     (`trajectory.arrival_ns`, `innovation_arrivals_ns`) and stamped with the data's time, as
-    the live node would have published it: a clock reset in the input stays in the stamps."""
+    the live node would have published it: a clock reset in the input stays in the stamps.
+    `file_stem` names the .mcap (default: the directory's name; a bag written under a
+    temporary name and renamed when complete gives its final name)."""
     typestore = project_typestore()
     messages = _MessageBuilder(typestore, frame_id, child_frame_id)
     records = [(arrival_ns, ODOMETRY_TYPE, messages.odometry(time_s, state, covariance, rate))
@@ -43,7 +46,7 @@ def write_estimate_bag(path: pathlib.Path, trajectory, innovations: Sequence[Inn
     records.extend((arrival_ns, INNOVATION_TYPE, messages.innovation(innovation))
                    for arrival_ns, innovation in zip(innovation_arrivals_ns.tolist(), innovations, strict=True))
     records.sort(key=lambda record: record[0])
-    with AnnotatedBagWriter(path) as writer:
+    with AnnotatedBagWriter(path, file_stem) as writer:
         connections = {ODOMETRY_TYPE: writer.add_connection(estimate_topic, ODOMETRY_TYPE, typestore=typestore),
                        INNOVATION_TYPE: writer.add_connection(innovation_topic, INNOVATION_TYPE, typestore=typestore)}
         for arrival_ns, msgtype, message in records:

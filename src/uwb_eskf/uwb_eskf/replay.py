@@ -28,6 +28,7 @@ import numpy as np
 import yaml
 
 from uwb_common.core.anchors import AnchorConstellation, anchors_yaml, load_anchors
+from uwb_common.core.arguments import path_argument, topic_argument
 from uwb_common.core.errors import ConfigurationError
 from uwb_common.core.output_files import (
     check_writable,
@@ -193,9 +194,10 @@ def _duration_s(flight: Flight) -> float:
 
 def replay(bags: list[pathlib.Path], anchors: AnchorConstellation, config: EskfConfig, layout: TopicLayout,
            output: pathlib.Path | None, output_rate_hz: float, child_frame_id: str,
-           read_workers: int = 1) -> tuple[dict, Trajectory, Flight]:
+           read_workers: int = 1, output_name: str | None = None) -> tuple[dict, Trajectory, Flight]:
     """Read (in `read_workers` processes: see read_flight), estimate, and write the output
-    bag; the report's wall time covers all three."""
+    bag (its .mcap named `output_name`, default the directory's); the report's wall time
+    covers all three."""
     with _cyclic_gc_paused():
         stage_ends_s = [time.perf_counter()]
         flight = read_flight(bags, layout, read_workers)
@@ -212,7 +214,8 @@ def replay(bags: list[pathlib.Path], anchors: AnchorConstellation, config: EskfC
         add_timing(report, stage_ends_s)
         if output is not None:
             write_estimate_bag(output, trajectory, innovations, innovation_arrivals_ns, anchors.frame_id,
-                               child_frame_id, ESTIMATE_TOPIC, INNOVATION_TOPIC, describe_run(report, config, anchors))
+                               child_frame_id, ESTIMATE_TOPIC, INNOVATION_TOPIC, describe_run(report, config, anchors),
+                               file_stem=output_name)
         stage_ends_s.append(time.perf_counter())
     add_timing(report, stage_ends_s)
     return report, trajectory, flight
@@ -234,26 +237,37 @@ def _cyclic_gc_paused():
 
 def parse_arguments(argv: list[str] | None) -> argparse.Namespace:
     parser = argparse.ArgumentParser(prog="replay", description=__doc__.split("\n\n")[0])
-    parser.add_argument("bags", nargs="+", type=pathlib.Path, metavar="BAG")
-    parser.add_argument("--anchors", required=True, type=pathlib.Path, help="anchor constellation YAML")
+    parser.add_argument("bags", nargs="+", type=path_argument, metavar="BAG")
+    parser.add_argument("--anchors", required=True, type=path_argument, help="anchor constellation YAML")
     parser.add_argument("--params", default=INSTALLED_PARAMS,
                         help="ROS params file with eskf_node parameters, a path or package://<package>/<path> "
                              "(default: the installed config/eskf.yaml)")
     parser.add_argument("--profile", choices=("util", "project"), default="project",
                         help="util: /tdoa_data cf_msgs/Tdoa, /imu_data in g and deg/s, /pose_data truth")
-    parser.add_argument("--tdoa-topic", default="/tdoa", help="project profile: uwb_tdoa_msgs/Tdoa topic")
-    parser.add_argument("--imu-topic", default="/imu", help="project profile: SI sensor_msgs/Imu topic")
-    parser.add_argument("--truth-topic", help="project profile: PoseStamped/PoseWithCovarianceStamped truth topic")
+    parser.add_argument("--tdoa-topic", default="/tdoa", type=topic_argument,
+                        help="project profile: uwb_tdoa_msgs/Tdoa topic")
+    parser.add_argument("--imu-topic", default="/imu", type=topic_argument,
+                        help="project profile: SI sensor_msgs/Imu topic")
+    parser.add_argument("--truth-topic", type=topic_argument,
+                        help="project profile: PoseStamped/PoseWithCovarianceStamped truth topic")
     parser.add_argument("--imu-accel-unit", choices=sorted(ACCEL_UNITS_TO_M_S2), default="m/s^2",
                         help="project profile: unit of the IMU's linear_acceleration")
     parser.add_argument("--imu-gyro-unit", choices=sorted(GYRO_UNITS_TO_RAD_S), default="rad/s",
                         help="project profile: unit of the IMU's angular_velocity")
-    parser.add_argument("--output", required=True, type=pathlib.Path, help="output ROS 2 bag directory (MCAP)")
-    parser.add_argument("--report", required=True, type=pathlib.Path, help="JSON report path")
-    parser.add_argument("--plot", type=pathlib.Path, help="PNG: trajectory over the anchors, error with ±3σ")
+    parser.add_argument("--output", required=True, type=path_argument, help="output ROS 2 bag directory (MCAP)")
+    parser.add_argument("--report", required=True, type=path_argument, help="JSON report path")
+    parser.add_argument("--plot", type=path_argument, help="PNG: trajectory over the anchors, error with ±3σ")
     parser.add_argument("--output-rate-hz", type=float, default=100.0, help="estimate rate in the output bag")
     parser.add_argument("--child-frame-id", default="base_link")
-    return parser.parse_args(argv)
+    arguments = parser.parse_args(argv)
+    named_by: dict[str, str] = {}  # one topic cannot be read as two of the recording's streams
+    for option in ("--tdoa-topic", "--imu-topic", "--truth-topic"):
+        topic = getattr(arguments, option[2:].replace("-", "_"))
+        if topic in named_by:
+            parser.error(f"{named_by[topic]} and {option} both name {topic}")
+        if topic is not None:
+            named_by[topic] = option
+    return arguments
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -281,7 +295,7 @@ def main(argv: list[str] | None = None) -> int:
         with directory_written_atomically(arguments.output) as partial_bag:
             report, trajectory, flight = replay(arguments.bags, anchors, config, layout, partial_bag,
                                                 arguments.output_rate_hz, arguments.child_frame_id,
-                                                read_workers=_fork_safe_workers())
+                                                read_workers=_fork_safe_workers(), output_name=arguments.output.name)
         write_text_atomically(arguments.report, json.dumps(report, indent=2) + "\n")
         if arguments.plot is not None and len(trajectory.time_s):
             from uwb_eskf.plot import plot_replay  # matplotlib is imported only when a plot is asked for

@@ -1,0 +1,265 @@
+"""The installed `record` over DDS: what the installed `play` publishes from a real UTIL flight
+arrives whole and replays as the source does; signals, QoS matching and refusals."""
+
+from __future__ import annotations
+
+import json
+import pathlib
+import re
+import signal
+import subprocess
+import time
+
+import numpy as np
+import pytest
+from rclpy.qos import qos_profile_sensor_data
+from rclpy.serialization import deserialize_message
+from rosbags.highlevel import AnyReader
+from rosbags.interfaces import QosDurability
+from rosbags.rosbag2 import StoragePlugin, Writer
+from sensor_msgs.msg import Imu
+
+from uwb_common.core.anchors import load_anchors
+from uwb_common.testing import executable_path
+from uwb_eskf.bag_playback import BagPlayback
+from uwb_eskf.typestore import project_typestore
+
+FLIGHT = "0426-traj1.bag"
+PLAYED_S = 4.0  # of the flight: the filter starts at 2.2 s, so the replays have estimates to compare
+STOP_LIMIT_S = 2.0
+PLAYED_TOPICS = ("tdoa", "imu", "truth")
+
+
+def run_record(*arguments: str, timeout_s: float = 30.0) -> subprocess.CompletedProcess:
+    return subprocess.run([str(executable_path("uwb_eskf", "record")), *arguments], capture_output=True, text=True,
+                          stdin=subprocess.DEVNULL, timeout=timeout_s)
+
+
+def source_window(util_data_dir: pathlib.Path, duration_s: float) -> tuple[dict[str, list[bytes]], list]:
+    """What `play --profile util --duration S` publishes: {topic: [CDR, ...]} and (log time, topic, CDR)."""
+    playback = BagPlayback([util_data_dir / FLIGHT], "util")
+    try:
+        records = [(log_time_ns, f"/{playback.topics[index].name}", data) for log_time_ns, index, data in
+                   playback.messages(playback.start_ns, playback.start_ns + round(duration_s * 1e9))]
+    finally:
+        playback.close()
+    by_topic: dict[str, list[bytes]] = {}
+    for _, topic, data in records:
+        by_topic.setdefault(topic, []).append(data)
+    return by_topic, records
+
+
+def recorded(bag: pathlib.Path) -> tuple[dict[str, list[bytes]], list[int], dict]:
+    """{topic: [CDR, ...]} in log-time order, the log times, and {topic: connection} of a bag."""
+    with AnyReader([bag]) as reader:
+        by_topic: dict[str, list[bytes]] = {}
+        log_times = []
+        for connection, log_time_ns, raw in reader.messages():
+            by_topic.setdefault(connection.topic, []).append(bytes(raw))
+            log_times.append(log_time_ns)
+        return by_topic, log_times, {connection.topic: connection for connection in reader.connections}
+
+
+def replayed(bag: pathlib.Path, output: pathlib.Path, util_data_dir: pathlib.Path) -> tuple[dict, np.ndarray]:
+    """The replay report of a project-profile bag and its estimate's (stamp, x, y, z) rows."""
+    result = subprocess.run([str(executable_path("uwb_eskf", "replay")), str(bag), "--anchors",
+                             str(util_data_dir / "anchors_0426.yaml"), "--truth-topic", "/truth", "--output",
+                             str(output / "estimate"), "--report", str(output / "report.json")],
+                            capture_output=True, text=True, timeout=60)
+    assert result.returncode == 0, result.stdout + result.stderr
+    with AnyReader([output / "estimate"], default_typestore=project_typestore()) as reader:
+        connections = [connection for connection in reader.connections if connection.topic == "/eskf/odometry"]
+        rows = []
+        for connection, _, raw in reader.messages(connections=connections):
+            odometry = reader.deserialize(raw, connection.msgtype)
+            position = odometry.pose.pose.position
+            rows.append((odometry.header.stamp.sec + odometry.header.stamp.nanosec * 1e-9,
+                         position.x, position.y, position.z))
+    return json.loads((output / "report.json").read_text()), np.array(rows)
+
+
+def test_every_message_play_publishes_is_recorded_as_its_cdr_and_replays_as_the_source(
+        launch_node, tmp_path, util_data_dir):
+    expected, records = source_window(util_data_dir, PLAYED_S)
+    bag = tmp_path / "recorded"
+    started_ns = time.time_ns()
+    # --count ends the recording exactly when the last message is in; a lost one runs into --duration.
+    recorder = launch_node("uwb_eskf", "record", arguments=[str(bag), *PLAYED_TOPICS, "--qos", "reliable",
+                                                            "--count", str(len(records)), "--duration", "40"])
+    player = launch_node("uwb_eskf", "play", arguments=[
+        str(util_data_dir / FLIGHT), "--profile", "util", "--duration", str(PLAYED_S),
+        *[argument for topic in PLAYED_TOPICS for argument in ("--wait-for", topic)]])
+    assert player.wait(timeout_s=60) == 0, player.output()
+    assert recorder.wait(timeout_s=60) == 0, recorder.output()
+    published = int(re.search(r"published (\d+) messages", player.output()).group(1))
+    assert published == len(records)
+    summary = recorder.output().strip().splitlines()[-1]
+    assert summary.startswith(f"record: {published} messages in ") and summary.endswith("stopped by --count")
+    assert "warning" not in recorder.output()
+
+    messages, log_times, connections = recorded(bag)
+    assert {topic: len(data) for topic, data in messages.items()} == {topic: len(data)
+                                                                      for topic, data in expected.items()}
+    assert messages == expected  # the bytes play published, in the order published, per topic
+    assert {topic: connection.msgtype for topic, connection in connections.items()} == {
+        "/tdoa": "uwb_tdoa_msgs/msg/Tdoa", "/imu": "sensor_msgs/msg/Imu",
+        "/truth": "geometry_msgs/msg/PoseWithCovarianceStamped"}
+    assert started_ns < log_times[0] and log_times[-1] < time.time_ns()  # receive times on the system clock
+    # At the flight's pace: the recording spans the played seconds (less what play spent waiting).
+    assert (log_times[-1] - log_times[0]) * 1e-9 == pytest.approx(PLAYED_S, abs=0.3)
+
+    # The source's window as a project-profile bag, at its own log times, replayed the same way.
+    source = tmp_path / "source"
+    typestore = project_typestore()
+    with Writer(source, version=9, storage_plugin=StoragePlugin.MCAP) as writer:
+        source_connections = {topic: writer.add_connection(topic, connection.msgtype, typestore=typestore)
+                              for topic, connection in connections.items()}
+        for log_time_ns, topic, data in records:
+            writer.write(source_connections[topic], log_time_ns, data)
+    report_recorded, estimate_recorded = replayed(bag, tmp_path / "replay_recorded", util_data_dir)
+    report_source, estimate_source = replayed(source, tmp_path / "replay_source", util_data_dir)
+    for key in ("n_imu", "n_tdoa", "n_tdoa_accepted", "n_tdoa_rejected", "n_estimates", "initialised_at_s",
+                "rmse_m", "recovery_events"):
+        assert report_recorded[key] == report_source[key], key
+    assert len(estimate_recorded) > 50
+    assert np.array_equal(estimate_recorded, estimate_source)
+
+
+@pytest.mark.parametrize("signal_number", [signal.SIGINT, signal.SIGTERM], ids=["SIGINT", "SIGTERM"])
+def test_a_signal_mid_stream_stops_it_within_2_s_with_a_complete_bag(
+        signal_number, launch_node, tmp_path, util_data_dir):
+    bag = tmp_path / "recorded"
+    recorder = launch_node("uwb_eskf", "record", arguments=[str(bag), "imu", "tdoa"])
+    launch_node("uwb_eskf", "play", arguments=[str(util_data_dir / FLIGHT), "--profile", "util", "--loop",
+                                               "--topics", "/imu_data", "/tdoa_data",
+                                               "--wait-for", "imu", "--wait-for", "tdoa"])
+    recorder.wait_for_output("record: recording", timeout_s=20.0)
+    time.sleep(1.5)  # streaming at ~1.2 kHz when the signal comes
+    signalled_s = time.monotonic()
+    recorder.send_signal(signal_number)
+    assert recorder.wait(timeout_s=10.0) == 0, recorder.output()
+    assert time.monotonic() - signalled_s < STOP_LIMIT_S
+    summary = recorder.output().strip().splitlines()[-1]
+    match = re.fullmatch(rf"record: (\d+) messages in [\d.]+ s into {re.escape(str(bag))} \(/imu (\d+), "
+                         rf"/tdoa (\d+)\); stopped by {signal.Signals(signal_number).name}", summary)
+    assert match, summary
+    total, imu, tdoa = map(int, match.groups())
+    assert imu > 1000 and tdoa > 200
+    messages, _, _ = recorded(bag)
+    assert {topic: len(data) for topic, data in messages.items()} == {"/imu": imu, "/tdoa": tdoa}
+    playback = BagPlayback([bag])  # what `play` reads: the whole bag, nothing damaged
+    try:
+        assert sum(1 for _ in playback.messages()) == total
+        assert playback.damage is None and not playback.read_front_to_back
+    finally:
+        playback.close()
+
+
+def test_a_recorder_killed_outright_leaves_its_written_chunks_where_play_reads_them(
+        launch_node, tmp_path, util_data_dir):
+    bag = tmp_path / "recorded"
+    recorder = launch_node("uwb_eskf", "record", arguments=[str(bag), "imu", "tdoa"])
+    launch_node("uwb_eskf", "play", arguments=[str(util_data_dir / FLIGHT), "--profile", "util", "--loop",
+                                               "--topics", "/imu_data", "/tdoa_data",
+                                               "--wait-for", "imu", "--wait-for", "tdoa"])
+    recorder.wait_for_output("record: recording", timeout_s=20.0)
+    time.sleep(5.0)  # ~0.35 MB/s: the first 1 MiB chunk is on disk
+    recorder.send_signal(signal.SIGKILL)
+    recorder.wait(timeout_s=10.0)
+    assert not bag.exists()
+    (partial,) = tmp_path.glob(".recorded.partial-*")
+    playback = BagPlayback([partial])
+    try:
+        count = sum(1 for _ in playback.messages())
+        assert playback.read_front_to_back and "cut short" in playback.damage
+    finally:
+        playback.close()
+    assert count > 2000
+
+
+def test_auto_qos_receives_a_latched_topic_that_a_volatile_subscription_misses(launch_node, tmp_path, config_dir):
+    anchors_file = config_dir / "anchors" / "util_0426.yaml"
+    launch_node("uwb_common", "anchor_publisher", {"anchors_file": str(anchors_file)})
+    result = run_record(str(tmp_path / "auto"), "anchors", "--count", "1", "--duration", "20")
+    assert result.returncode == 0, result.stdout + result.stderr
+    assert "(uwb_tdoa_msgs/msg/AnchorArray, reliable, transient local)" in result.stdout
+    with AnyReader([tmp_path / "auto"]) as reader:  # the bag's own definition, not a typestore of the test
+        (connection,) = reader.connections
+        (message,) = [reader.deserialize(raw, connection.msgtype) for _, _, raw in reader.messages()]
+        assert connection.ext.offered_qos_profiles[0].durability == QosDurability.TRANSIENT_LOCAL
+    anchors = load_anchors(anchors_file)
+    assert [anchor.id for anchor in message.anchors] == list(anchors.ids)
+    assert message.header.frame_id == anchors.frame_id
+
+    result = run_record(str(tmp_path / "reliable"), "anchors", "--qos", "reliable", "--duration", "1.5")
+    assert result.returncode == 1, result.stdout + result.stderr
+    assert "record: nothing arrived on /anchors in 1.5 s (stopped by --duration); no bag written" in result.stderr
+    assert not (tmp_path / "reliable").exists()
+
+
+def test_auto_qos_receives_a_best_effort_publisher_that_reliable_does_not(ros_probe, tmp_path):
+    publisher = ros_probe.node.create_publisher(Imu, "/probe_imu", qos_profile_sensor_data)
+    sent: list[Imu] = []
+
+    def record_while_publishing(*arguments: str) -> tuple[int, str]:
+        recorder = subprocess.Popen([str(executable_path("uwb_eskf", "record")), *arguments],
+                                    stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+        deadline_s = time.monotonic() + 30.0
+        while recorder.poll() is None and time.monotonic() < deadline_s:
+            message = Imu()
+            message.header.stamp.sec = len(sent)
+            message.linear_acceleration.z = 9.8 + len(sent)
+            publisher.publish(message)
+            sent.append(message)
+            ros_probe.spin_for(0.01)
+        recorder.wait(timeout=10)
+        return recorder.returncode, recorder.stdout.read()
+
+    returncode, output = record_while_publishing(str(tmp_path / "auto"), "/probe_imu", "--count", "20")
+    assert returncode == 0, output
+    assert "(sensor_msgs/msg/Imu, best effort)" in output
+    messages, _, _ = recorded(tmp_path / "auto")
+    # Compared as messages: Fast DDS leaves CDR padding bytes uninitialised on the wire, and the
+    # bag holds the wire's bytes (play's, which rosbags zero-pads, compare equal byte for byte).
+    received = [deserialize_message(data, Imu) for data in messages["/probe_imu"]]
+    first = received[0].header.stamp.sec
+    assert received == sent[first:first + 20]
+
+    returncode, output = record_while_publishing(str(tmp_path / "reliable"), "/probe_imu", "--qos", "reliable",
+                                                 "--duration", "1")
+    assert returncode == 1, output
+    assert ("1 publisher(s) of /probe_imu offer best effort: --qos reliable receives nothing from them "
+            "(--qos auto or sensor would)") in output
+
+
+def test_an_unknown_topic_exits_2_naming_it_and_what_is_published(ros_probe, tmp_path):
+    ros_probe.node.create_publisher(Imu, "/probe_imu", 10)
+    # Long enough for discovery to find the probe on a loaded machine (it takes ~0.1 s idle).
+    result = run_record(str(tmp_path / "bag"), "/probe_imu", "no_such_topic", "--wait-timeout", "4")
+    assert result.returncode == 2, result.stdout + result.stderr
+    (line,) = result.stderr.splitlines()
+    assert line.startswith("record: no publisher on /no_such_topic after 4 s; published now: ")
+    assert "/probe_imu" in line.split("published now: ")[1].split(", ")
+    assert not (tmp_path / "bag").exists()
+
+
+@pytest.mark.parametrize(("arguments", "message"), [
+    (["{existing}", "imu"], "record: output {existing} exists; choose a new directory"),
+    (["{plain_file}/bag", "imu"], "record: cannot write output {plain_file}/bag: {plain_file} is not a directory"),
+    (["{new}", "bad topic"], "record: topic 'bad topic': topic name must not contain characters other than"),
+    (["{new}", "imu", "--ros-args", "--no-such-option"], "record: --ros-args: unknown argument(s)"),
+    (["{new}", "imu", "--count", "0"], "record: error: --count must be ≥ 1"),
+    (["{new}", "imu", "--duration", "nan"], "record: error: --duration must be > 0"),
+    (["{new}", "imu", "--qos", "fast"], "record: error: argument --qos: invalid choice: 'fast'"),
+])
+def test_a_user_error_exits_2_with_a_line_naming_the_problem(tmp_path, arguments, message):
+    paths = {"existing": tmp_path / "existing", "plain_file": tmp_path / "plain_file", "new": tmp_path / "new"}
+    paths["existing"].mkdir()
+    (paths["existing"] / "keep.txt").write_text("an earlier recording")
+    paths["plain_file"].write_text("not a directory")
+    result = run_record(*[argument.format(**paths) for argument in arguments])
+    assert result.returncode == 2, result.stdout + result.stderr
+    assert message.format(**paths) in result.stderr
+    assert "Traceback" not in result.stderr
+    assert (paths["existing"] / "keep.txt").read_text() == "an earlier recording"
+    assert not paths["new"].exists()
