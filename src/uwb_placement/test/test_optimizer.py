@@ -111,7 +111,7 @@ def test_max_anchors_below_four_pairs_is_refused():
      ({"sigma_m": 1e300}, r"sigma \(the LOS TDOA noise std\) must be within"),
      ({"max_anchors": 300}, "exceeds the 256 anchor ids"),
      ({"restarts": -1}, "restarts must be ≥ 0"), ({"pair_kind": "0-1"}, "pair kind must be one of"),
-     ({"min_anchors": 9}, "min_anchors 9 is odd"),
+     ({"min_anchors": 9}, "min_anchors 9 is odd"), ({"seed": -1}, "seed must be ≥ 0, got -1"),
      ({"min_anchors": 20, "max_anchors": 16}, r"below the minimum of 20 anchors \(min_anchors 20\)")],
 )
 def test_unusable_settings_are_refused_with_a_reason(settings, message):

@@ -81,6 +81,8 @@ class OptimizerSettings:
         for name in ("target_rmse_m", "cap_m"):
             if not (getattr(self, name) > 0 and math.isfinite(getattr(self, name))):
                 raise ValueError(f"{name} must be a finite number > 0, got {getattr(self, name)}")
+        if self.seed < 0:  # numpy's generators take none, and would say so without naming it
+            raise ValueError(f"seed must be ≥ 0, got {self.seed}")
         if self.restarts < 0 or self.max_sweeps < 1 or self.new_anchor_samples < 1:
             raise ValueError("restarts must be ≥ 0, max_sweeps and new_anchor_samples ≥ 1")
         if self.max_anchors > MAX_ANCHORS:
