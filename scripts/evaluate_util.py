@@ -19,6 +19,7 @@ from collections import Counter
 import numpy as np
 
 from uwb_common.core.anchors import AnchorConstellation, load_anchors
+from uwb_common.core.arguments import path_argument
 from uwb_common.core.errors import ConfigurationError
 from uwb_common.core.output_files import check_writable, write_text_atomically
 from uwb_eskf.bag_io import UTIL_LAYOUT, BagError, Flight
@@ -46,11 +47,12 @@ def _sigma(text: str) -> float:
 
 
 def parse_arguments(argv: list[str] | None) -> argparse.Namespace:
-    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    parser.add_argument("--data-dir", type=pathlib.Path, default=ROOT.parent / "shared" / "data" / "util")
-    parser.add_argument("--output-dir", type=pathlib.Path, default=ROOT / "out" / "util")
-    parser.add_argument("--params", type=pathlib.Path, default=ROOT / "config" / "eskf.yaml")
-    parser.add_argument("--environment", type=pathlib.Path,
+    # prog: as its own messages name it (argparse would take sys.argv[0], a runner's name in-process).
+    parser = argparse.ArgumentParser(prog="evaluate_util", description=__doc__.split("\n\n")[0])
+    parser.add_argument("--data-dir", type=path_argument, default=ROOT.parent / "shared" / "data" / "util")
+    parser.add_argument("--output-dir", type=path_argument, default=ROOT / "out" / "util")
+    parser.add_argument("--params", type=path_argument, default=ROOT / "config" / "eskf.yaml")
+    parser.add_argument("--environment", type=path_argument,
                         default=ROOT / "config" / "environments" / "util_arena.yaml")
     parser.add_argument("--sigma-m", type=_sigma, default=0.1, help="LOS TDOA noise std of the bound (m)")
     parser.add_argument("--flights", nargs="+", default=FLIGHTS, choices=FLIGHTS, metavar="FLIGHT",

@@ -30,6 +30,7 @@
   <!-- rosbags and mcap have no rosdep keys: pip install rosbags==0.11.9 mcap==1.6.0 (README) -->
 
   <test_depend>python3-pytest</test_depend>
+  <test_depend>python3-hypothesis</test_depend>
 
   <export>
     <build_type>ament_python</build_type>

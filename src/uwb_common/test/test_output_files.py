@@ -34,6 +34,14 @@ def test_a_failed_write_leaves_neither_the_file_nor_a_temporary(tmp_path):
     assert list(tmp_path.iterdir()) == []
 
 
+@pytest.mark.parametrize(("name", "suffix"), [("plot.png", ".png"), ("plot", ""), ("archive.tar.gz", ".gz")])
+def test_the_temporary_has_the_files_extension_and_no_other(tmp_path, name, suffix):
+    """matplotlib picks the format by the name: `replay --plot plot` failed with "Format 'x7k2q'
+    is not supported" after the whole run."""
+    with written_atomically(tmp_path / name) as temporary:
+        assert temporary.suffix == suffix
+
+
 def test_a_complete_write_replaces_the_file_in_one_step(tmp_path):
     (tmp_path / "report.json").write_text("old")
     write_text_atomically(tmp_path / "report.json", "new")

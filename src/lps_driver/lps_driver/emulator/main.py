@@ -21,16 +21,42 @@ from lps_driver.emulator.pty_device import PtyDevice
 from lps_driver.emulator.radio import CircleTrajectory, RadioScenario, RadioWorld, positions_by_id
 from lps_driver.emulator.sniffer_node import SnifferNodeEmulator
 from uwb_common.core.anchors import load_anchors
+from uwb_common.core.arguments import path_argument
 from uwb_common.core.errors import ConfigurationError
+from uwb_common.core.output_files import check_writable
+
+# Beyond these the scenario is a typo, not a flight: clock errors no crystal has (the DW1000's
+# is ±20 ppm; ±1e6 ppm would stop a clock), and distances far past a UWB radio's reach (a tag
+# 1e16 m out is heard a year later: the emulator just waits).
+MAX_PPM = 1000.0
+MAX_DISTANCE_M = 1000.0
+
+
+def bounded(low: float, high: float, unit: str):
+    """argparse type: a number within [low, high] (NaN is not)."""
+    def parse(text: str) -> float:
+        value = float(text)  # a ValueError: argparse names the option and the text
+        if not low <= value <= high:
+            raise argparse.ArgumentTypeError(f"must be within {low:g}..{high:g} {unit}, got {text!r}")
+        return value
+    return parse
+
+
+def duration(text: str) -> float:
+    value = float(text)
+    if not value > 0:  # inf is allowed: until interrupted
+        raise argparse.ArgumentTypeError(f"must be > 0 s, got {text!r}")
+    return value
 
 
 def nlos_bias(text: str) -> tuple[int, float]:
-    """`ID:METRES` -> (anchor id, extra path in metres)."""
+    """`ID:METRES` -> (anchor id, extra path in metres, ≥ 0)."""
     anchor, _, metres = text.partition(":")
     try:
-        return int(anchor), float(metres)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected ID:METRES such as 3:0.5, got {text!r}") from None
+        return int(anchor), bounded(0.0, MAX_DISTANCE_M, "m")(metres)
+    except (ValueError, argparse.ArgumentTypeError):
+        raise argparse.ArgumentTypeError(f"expected ID:METRES such as 3:0.5, got {text!r} "
+                                         f"(0 ≤ METRES ≤ {MAX_DISTANCE_M:g})") from None
 
 
 def probability(text: str) -> float:
@@ -42,19 +68,24 @@ def probability(text: str) -> float:
 
 def parse_arguments(argv: list[str] | None) -> argparse.Namespace:
     parser = argparse.ArgumentParser(prog="lps_emulator", description=__doc__.split("\n\n")[0])
-    parser.add_argument("--link", required=True, help="path the driver opens (a symlink to the pty)")
-    parser.add_argument("--anchors", required=True, help="anchor constellation YAML")
+    parser.add_argument("--link", required=True, type=path_argument,
+                        help="path the driver opens (a symlink to the pty)")
+    parser.add_argument("--anchors", required=True, type=path_argument, help="anchor constellation YAML")
     parser.add_argument("--protocol", choices=("tdoa2", "tdoa3"), default="tdoa2")
-    parser.add_argument("--duration-s", type=float, default=3600.0)
-    parser.add_argument("--truth", help="write the truth (JSON lines) here")
-    parser.add_argument("--radius-m", type=float, default=1.0, help="radius of the tag's circle")
-    parser.add_argument("--speed-m-s", type=float, default=0.1, help="tag speed along the circle")
-    parser.add_argument("--height-m", type=float, default=1.0, help="tag height")
-    parser.add_argument("--anchor-ppm", type=float, default=25.0, help="anchor clock offsets drawn from ±this")
-    parser.add_argument("--anchor-drift-ppm-per-s", type=float, default=0.0,
+    parser.add_argument("--duration-s", type=duration, default=3600.0)
+    parser.add_argument("--truth", type=path_argument, help="write the truth (JSON lines) here")
+    distance, ppm = bounded(0.0, MAX_DISTANCE_M, "m"), bounded(-MAX_PPM, MAX_PPM, "ppm")
+    parser.add_argument("--radius-m", type=distance, default=1.0, help="radius of the tag's circle")
+    parser.add_argument("--speed-m-s", type=bounded(-MAX_DISTANCE_M, MAX_DISTANCE_M, "m/s"), default=0.1,
+                        help="tag speed along the circle")
+    parser.add_argument("--height-m", type=bounded(-MAX_DISTANCE_M, MAX_DISTANCE_M, "m"), default=1.0,
+                        help="tag height")
+    parser.add_argument("--anchor-ppm", type=bounded(0.0, MAX_PPM, "ppm"), default=25.0,
+                        help="anchor clock offsets drawn from ±this")
+    parser.add_argument("--anchor-drift-ppm-per-s", type=bounded(0.0, MAX_PPM, "ppm/s"), default=0.0,
                         help="anchor clock rates change by up to ±this (warming up)")
-    parser.add_argument("--sniffer-ppm", type=float, default=12.0, help="sniffer clock offset")
-    parser.add_argument("--noise-m", type=float, default=0.0, help="range noise standard deviation")
+    parser.add_argument("--sniffer-ppm", type=ppm, default=12.0, help="sniffer clock offset")
+    parser.add_argument("--noise-m", type=distance, default=0.0, help="range noise standard deviation")
     parser.add_argument("--nlos", action="append", default=[], type=nlos_bias, metavar="ID:METRES",
                         help="NLOS bias of one anchor")
     parser.add_argument("--packet-loss", type=probability, default=0.0, help="probability the sniffer misses a packet")
@@ -114,6 +145,9 @@ def run(world: RadioWorld, node: SnifferNodeEmulator, duration_s: float, truth, 
 def main(argv: list[str] | None = None) -> int:
     args = parse_arguments(argv)
     try:
+        for what, path in (("--link", args.link), ("--truth", args.truth)):  # before the port appears
+            if path is not None:
+                check_writable(path, what)
         world = build_world(args)
     except (ConfigurationError, ValueError) as error:
         print(f"lps_emulator: {error}", file=sys.stderr)

@@ -124,6 +124,28 @@ class LpsDriverNode(LifecycleNode):
         self._imu_samples_at_last_report = 0  # of the current stream: a new one counts from 0
         self._last_report_s = time.time()
         self._configure_error = ""
+        self._answer_unavailable_transitions()
+
+    def _answer_unavailable_transitions(self) -> None:
+        """rclpy 7.1's change_state lets the RCLError of a transition the current state does
+        not have (configure when inactive, an unknown id) escape the service and end the node:
+        answer those success = false, as it does an unknown label."""
+        change_state = self._service_change_state.callback
+
+        def guarded(request, response):
+            transition = request.transition
+            available = self._state_machine.available_transitions
+            # As rclpy resolves it: by the label when one is given, else by the id.
+            if not any((label == transition.label) if transition.label else (transition_id == transition.id)
+                       for transition_id, label, *_ in available):
+                self.get_logger().warning(
+                    f"change_state refused: no transition {transition.label or transition.id} from state "
+                    f"'{self._state_machine.current_state[1]}' (available: {', '.join(t[1] for t in available)})")
+                response.success = False
+                return response
+            return change_state(request, response)
+
+        self._service_change_state.callback = guarded
 
     def autostart(self) -> None:
         """Configure and activate when `autostart` is set (nothing else manages the node where

@@ -34,7 +34,9 @@ def written_atomically(path: pathlib.Path) -> Iterator[pathlib.Path]:
     without an exception, removed otherwise."""
     path = pathlib.Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    descriptor, temporary = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=path.suffix)
+    # The temporary ends in the file's own extension and no other ("-", not "."): writers that go
+    # by the name (matplotlib) would take the random part of ".plot.x7k2q" for a format.
+    descriptor, temporary = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}-", suffix=path.suffix)
     os.close(descriptor)
     temporary = pathlib.Path(temporary)
     try:

@@ -17,10 +17,20 @@ def read_yaml_file(
         text = pathlib.Path(path).read_text()
     except OSError as error:
         raise error_type(f"{path}: cannot read {kind}: {error.strerror}") from None
+    except UnicodeDecodeError as error:  # a binary file (a bag, a picture) given by mistake
+        raise error_type(f"{path}: cannot read {kind}: not UTF-8 text (byte {error.start})") from None
     try:
         return yaml.safe_load(text)
     except yaml.YAMLError as error:
-        raise error_type(f"{path}: not valid YAML: {error}") from None
+        raise error_type(f"{path}: not valid YAML: {_one_line(error)}") from None
+
+
+def _one_line(error: yaml.YAMLError) -> str:
+    """PyYAML's message without its multi-line excerpt of the file: errors are one line."""
+    mark, problem = getattr(error, "problem_mark", None), getattr(error, "problem", None)
+    if mark is not None and problem:
+        return f"line {mark.line + 1}, column {mark.column + 1}: {problem}"
+    return " ".join(str(error).split())
 
 
 def node_section_key(node_name: str) -> str:

@@ -20,4 +20,7 @@ def resolve_path(value: str) -> pathlib.Path:
         share = get_package_share_directory(package)
     except PackageNotFoundError:
         raise ConfigurationError(f"{value}: package '{package}' is not installed") from None
+    except ValueError:  # ament_index's refusal of a malformed name such as '' (package:///x)
+        raise ConfigurationError(f"{value}: '{package}' is not a package name; expected "
+                                 f"{PACKAGE_SCHEME}<package>/<path>") from None
     return pathlib.Path(share) / relative

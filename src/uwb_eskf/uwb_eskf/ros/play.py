@@ -17,24 +17,31 @@ from __future__ import annotations
 import argparse
 import importlib
 import math
-import pathlib
 import sys
 import time
 
 import rclpy
 from rclpy.duration import Duration
+from rclpy.exceptions import NameValidationException
 from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 from rclpy.node import Node
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 from rosgraph_msgs.msg import Clock
 
+from uwb_common.core.arguments import path_argument
 from uwb_eskf.bag_io import BagError
-from uwb_eskf.bag_playback import BagPlayback
+from uwb_eskf.bag_playback import BagPlayback, PlayedTopic
 from uwb_eskf.ros.messages import to_stamp
 
 EXIT_DAMAGED, EXIT_USAGE = 1, 2
 PUBLISHER_QOS = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)
 _DELIVERY_TIMEOUT = Duration(seconds=2.0)
+# Slower, a message of a long bag would be due further ahead than time.sleep() can wait.
+MIN_RATE = 1e-3
+
+
+class UsageError(Exception):
+    """A name the arguments give cannot be published or waited for; the message says which."""
 
 
 def message_class(msgtype: str):
@@ -48,7 +55,7 @@ def message_class(msgtype: str):
 
 def parse_arguments(argv: list[str]) -> argparse.Namespace:
     parser = argparse.ArgumentParser(prog="play", description=__doc__.split("\n\n")[0])
-    parser.add_argument("bags", nargs="+", type=pathlib.Path, metavar="BAG")
+    parser.add_argument("bags", nargs="+", type=path_argument, metavar="BAG")
     parser.add_argument("--profile", choices=("project", "util"), default="project",
                         help="util: republish /tdoa_data, /imu_data, /pose_data as tdoa, SI imu, truth")
     parser.add_argument("--topics", nargs="+", default=[], metavar="TOPIC", help="only these bag topics")
@@ -68,6 +75,8 @@ def parse_arguments(argv: list[str]) -> argparse.Namespace:
     for name in ("rate", "wait_timeout", "duration"):
         if not getattr(arguments, name) > 0:
             parser.error(f"--{name.replace('_', '-')} must be > 0")
+    if arguments.rate < MIN_RATE:
+        parser.error(f"--rate must be ≥ {MIN_RATE:g} (bag seconds per wall second)")
     if not (math.isfinite(arguments.start_offset) and arguments.start_offset >= 0):
         parser.error("--start-offset must be a finite number ≥ 0")
     if arguments.clock is not None and not (math.isfinite(arguments.clock) and arguments.clock > 0):
@@ -90,18 +99,26 @@ class Player:
         self.late = 0  # messages published more than 5 ms after their due time
         # Under a namespace every name becomes relative, so the node's namespace applies.
         names = [topic.name.lstrip("/") if namespace else topic.name for topic in playback.topics]
-        self._publishers = [node.create_publisher(message_class(topic.msgtype), name, PUBLISHER_QOS)
+        played_on: dict[str, PlayedTopic] = {}
+        for topic, name in zip(playback.topics, names, strict=True):
+            full_name = _resolve(node, name, f"cannot publish {topic.source} as")
+            other = played_on.setdefault(full_name, topic)
+            if other.msgtype != topic.msgtype:  # rcl refuses a second type on one topic
+                raise UsageError(f"{other.source} and {topic.source} would both be published on {full_name}, as "
+                                 f"{other.msgtype} and {topic.msgtype}: --remap one of them elsewhere")
+        self._publishers = [_publisher(node, message_class(topic.msgtype), name, PUBLISHER_QOS, topic.source)
                             for topic, name in zip(playback.topics, names, strict=True)]
         self._by_name = {publisher.topic_name: publisher for publisher in self._publishers}
         self.topic_names = sorted(self._by_name)
-        self._clock = node.create_publisher(Clock, "/clock", 10) if clock_rate_hz else None
-        self._clock_period_ns = int(1e9 / clock_rate_hz) if clock_rate_hz else 0
+        self._clock = _publisher(node, Clock, "/clock", 10, "--clock") if clock_rate_hz else None
+        # At most 2^62 ns (146 years, a /clock at the start only): 1e9 / 1e-300 Hz is no integer.
+        self._clock_period_ns = int(min(1e9 / clock_rate_hz, 2 ** 62)) if clock_rate_hz else 0
 
     def wait_for(self, topics: list[str], timeout_s: float) -> str | None:
         """None once every topic has a subscriber, else the reason (unknown topic, timeout)."""
         deadline = time.monotonic() + timeout_s
         for topic in topics:
-            name = self._node.resolve_topic_name(topic)
+            name = _resolve(self._node, topic, "--wait-for")
             publisher = self._by_name.get(name)
             if publisher is None:
                 return f"--wait-for {topic}: {name} is not played (played: {', '.join(sorted(self._by_name))})"
@@ -149,16 +166,49 @@ def main(argv: list[str] | None = None) -> int:
         return EXIT_USAGE
     for topic, reason in sorted(playback.skipped.items()):
         print(f"play: not playing {topic}: {reason}", file=sys.stderr)
-    rclpy.init(args=["play", *ros_arguments])
-    node = Node("play", namespace=arguments.namespace)
     try:
+        rclpy.init(args=["play", *ros_arguments])
+    except (_rclpy.RCLError, _rclpy.UnknownROSArgsError) as error:  # an incomplete or unknown --ros-args option
+        playback.close()
+        reason = (f"unknown argument(s) {error}" if isinstance(error, _rclpy.UnknownROSArgsError)
+                  else str(error).strip().splitlines()[0].split(", at /")[0])
+        print(f"play: --ros-args: {reason}", file=sys.stderr)
+        return EXIT_USAGE
+    node = None
+    try:
+        node = Node("play", namespace=arguments.namespace)
         return _run(node, playback, arguments)
+    except NameValidationException as error:  # --namespace
+        # rclpy's message is three lines: the reason, the name, a caret under the bad character.
+        print(f"play: --namespace: {' '.join(line.strip() for line in str(error).splitlines()[:2])}",
+              file=sys.stderr)
+        return EXIT_USAGE
+    except UsageError as error:
+        print(f"play: {error}", file=sys.stderr)
+        return EXIT_USAGE
     except KeyboardInterrupt:
         return 0
     finally:
-        node.destroy_node()
+        if node is not None:
+            node.destroy_node()
         playback.close()
         rclpy.try_shutdown()
+
+
+def _publisher(node: Node, message_type, name: str, qos, what: str):
+    try:
+        return node.create_publisher(message_type, name, qos)
+    except _rclpy.RCLError as error:  # another type already on that name (/rosout, a remapped topic on /clock)
+        raise UsageError(f"cannot publish {what} on {name}: {str(error).split(', at /')[0]}") from None
+
+
+def _resolve(node: Node, topic: str, what: str) -> str:
+    """`topic`'s full name in `node`'s namespace; UsageError saying `what` when it is no valid name."""
+    try:
+        return node.resolve_topic_name(topic)
+    except _rclpy.RCLError as error:
+        reason = str(error).split(", at /")[0].removeprefix("failed to resolve name: ")
+        raise UsageError(f"{what} {topic!r}: {reason}") from None
 
 
 def _run(node: Node, playback: BagPlayback, arguments: argparse.Namespace) -> int:
@@ -167,12 +217,13 @@ def _run(node: Node, playback: BagPlayback, arguments: argparse.Namespace) -> in
     if problem is not None:
         print(f"play: {problem}", file=sys.stderr)
         return EXIT_USAGE
-    start_ns = playback.start_ns + round(arguments.start_offset * 1e9)
-    stop_ns = None if math.isinf(arguments.duration) else start_ns + round(arguments.duration * 1e9)
-    if start_ns > playback.end_ns:
+    # Compared before rounding to ns: round() of an offset or duration beyond 1.8e299 s overflows.
+    if arguments.start_offset * 1e9 > playback.end_ns - playback.start_ns:
         print(f"play: --start-offset {arguments.start_offset:g} s is past the bag's end "
               f"({(playback.end_ns - playback.start_ns) * 1e-9:.3f} s)", file=sys.stderr)
         return EXIT_USAGE
+    start_ns = playback.start_ns + round(arguments.start_offset * 1e9)
+    stop_ns = None if math.isinf(arguments.duration * 1e9) else start_ns + round(arguments.duration * 1e9)
     wall_start_s = time.monotonic()
     _play_until_done_or_interrupted(player, playback, arguments, start_ns, stop_ns)
     elapsed_s = time.monotonic() - wall_start_s

@@ -128,7 +128,8 @@ class PlacementNode(Node):
                 raise RequestError(f"anchor {not_finite[0]} has a non-finite position")
             pairs = pair_indices(pairs_for(request.pairs.strip(), constellation.ids), constellation.ids)
             points = self._samples(environment, request.sample_set, request.points)
-            sigma_m = request.sigma if request.sigma > 0 else self._parameter("sigma_m")
+            # Only a sigma ≤ 0 means "the node's": NaN is refused by the bound's check, not replaced.
+            sigma_m = self._parameter("sigma_m") if request.sigma <= 0 else request.sigma
             result = evaluate_bound(environment, points, constellation.positions_m, pairs, sigma_m)
             heatmap = self._heatmap(request, environment, constellation.positions_m, pairs, sigma_m)
         except ValueError as error:  # RequestError, ConfigurationError, PairSpecError and numeric refusals
