@@ -104,8 +104,9 @@ def schedule(imu: np.ndarray, tdoa: np.ndarray, duration_s: float) -> tuple[np.n
     return offsets[order][keep], kinds[order][keep], rows[order][keep]
 
 
-def publish(imu: np.ndarray, tdoa: np.ndarray, duration_s: float, on_second=None) -> dict:
-    """Publish the flight in real time, stamped at publication; returns the counts."""
+def publish(imu: np.ndarray, tdoa: np.ndarray, duration_s: float, on_second=None, reliable: bool = False) -> dict:
+    """Publish the flight on /imu and /tdoa in real time, stamped at publication (best effort, as
+    a driver does, or reliable); returns the counts."""
     import rclpy
     from rclpy.qos import QoSProfile, ReliabilityPolicy
     from sensor_msgs.msg import Imu
@@ -115,7 +116,8 @@ def publish(imu: np.ndarray, tdoa: np.ndarray, duration_s: float, on_second=None
 
     rclpy.init()
     node = rclpy.create_node("benchmark_publisher")
-    qos = QoSProfile(depth=100, reliability=ReliabilityPolicy.BEST_EFFORT)
+    qos = QoSProfile(depth=1000 if reliable else 100,
+                     reliability=ReliabilityPolicy.RELIABLE if reliable else ReliabilityPolicy.BEST_EFFORT)
     imu_publisher, tdoa_publisher = node.create_publisher(Imu, "/imu", qos), node.create_publisher(Tdoa, "/tdoa", qos)
     while imu_publisher.get_subscription_count() == 0 or tdoa_publisher.get_subscription_count() == 0:
         time.sleep(0.05)
@@ -143,6 +145,9 @@ def publish(imu: np.ndarray, tdoa: np.ndarray, duration_s: float, on_second=None
         if on_second is not None and offset_s >= next_second:
             on_second(offset_s)
             next_second += 1.0
+    if reliable:  # what is still unacknowledged when the publisher goes would not count as dropped
+        for publisher in (imu_publisher, tdoa_publisher):
+            publisher.wait_for_all_acked(rclpy.duration.Duration(seconds=2.0))
     node.destroy_node()
     rclpy.shutdown()
     return {"imu": int(np.sum(kinds == 0)), "tdoa": int(np.sum(kinds == 1)), "duration_s": duration_s}

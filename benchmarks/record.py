@@ -29,7 +29,7 @@ import sys
 import time
 
 import numpy as np
-from eskf_live import cpu_seconds, percentiles_ms, rss_mib, schedule
+from eskf_live import cpu_seconds, percentiles_ms, publish, rss_mib
 from rosbags.highlevel import AnyReader
 
 from uwb_common.core.ros_environment import enforce_loopback_environment
@@ -41,53 +41,6 @@ REPO_ROOT = pathlib.Path(__file__).resolve().parents[1]
 FLIGHT = "0426-traj2.bag"
 WARM_UP_S = 2.0
 TARGETS = {"dropped_max": 0, "process_cpu_share_max": 0.30, "stop_s_max": 2.0}
-
-
-def publish(imu: np.ndarray, tdoa: np.ndarray, duration_s: float, reliable: bool, on_second) -> dict:
-    """Publish the flight on /imu and /tdoa in real time, stamped at publication; the counts."""
-    import rclpy
-    from rclpy.qos import QoSProfile, ReliabilityPolicy
-    from sensor_msgs.msg import Imu
-
-    from uwb_eskf.ros.messages import to_stamp
-    from uwb_tdoa_msgs.msg import Tdoa
-
-    rclpy.init()
-    node = rclpy.create_node("benchmark_publisher")
-    qos = QoSProfile(depth=1000 if reliable else 100,
-                     reliability=ReliabilityPolicy.RELIABLE if reliable else ReliabilityPolicy.BEST_EFFORT)
-    imu_publisher, tdoa_publisher = node.create_publisher(Imu, "/imu", qos), node.create_publisher(Tdoa, "/tdoa", qos)
-    while imu_publisher.get_subscription_count() == 0 or tdoa_publisher.get_subscription_count() == 0:
-        time.sleep(0.05)  # the recorder subscribes once it has seen both publishers
-    imu_message, tdoa_message = Imu(), Tdoa()
-    offsets, kinds, rows = schedule(imu, tdoa, duration_s)
-    imu_rows, tdoa_rows = imu.tolist(), tdoa.tolist()
-    start_s, next_second = time.monotonic(), 1.0
-    for offset_s, kind, row in zip(offsets.tolist(), kinds.tolist(), rows.tolist(), strict=True):
-        delay_s = start_s + offset_s - time.monotonic()
-        if delay_s > 0:
-            time.sleep(delay_s)
-        if kind == 0:
-            _, ax, ay, az, wx, wy, wz = imu_rows[row]
-            acceleration, rate = imu_message.linear_acceleration, imu_message.angular_velocity
-            acceleration.x, acceleration.y, acceleration.z, rate.x, rate.y, rate.z = ax, ay, az, wx, wy, wz
-            imu_message.header.stamp = to_stamp(time.time())
-            imu_publisher.publish(imu_message)
-        else:
-            _, anchor_a, anchor_b, distance_diff, _ = tdoa_rows[row]
-            tdoa_message.anchor_a, tdoa_message.anchor_b = int(anchor_a), int(anchor_b)
-            tdoa_message.distance_diff = distance_diff
-            tdoa_message.header.stamp = to_stamp(time.time())
-            tdoa_publisher.publish(tdoa_message)
-        if offset_s >= next_second:
-            on_second(offset_s)
-            next_second += 1.0
-    if reliable:  # what is still unacknowledged when the publisher goes would not count as dropped
-        for publisher in (imu_publisher, tdoa_publisher):
-            publisher.wait_for_all_acked(rclpy.duration.Duration(seconds=2.0))
-    node.destroy_node()
-    rclpy.shutdown()
-    return {"imu": int(np.sum(kinds == 0)), "tdoa": int(np.sum(kinds == 1)), "duration_s": duration_s}
 
 
 def read_back(bag: pathlib.Path) -> tuple[dict[str, int], np.ndarray]:
@@ -117,7 +70,7 @@ def run(name: str, imu: np.ndarray, tdoa: np.ndarray, duration_s: float, reliabl
         if "start" not in samples and offset_s >= WARM_UP_S:
             samples["start"] = (time.monotonic(), cpu_seconds(pid), cpu_seconds(pid, pid), rss_mib(pid))
 
-    published = publish(imu, tdoa, duration_s, reliable, on_second)
+    published = publish(imu, tdoa, duration_s, on_second, reliable=reliable)
     samples["end"] = (time.monotonic(), cpu_seconds(pid), cpu_seconds(pid, pid), rss_mib(pid))
     time.sleep(0.5)  # the last messages reach the bag
     signalled_s = time.monotonic()
