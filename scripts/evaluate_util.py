@@ -4,7 +4,9 @@ against the theoretical bound of the arena's anchor layout.
 Per flight, into OUTPUT_DIR/<flight>/: the replay (bag → ESKF → MCAP estimate bag, JSON
 report, plot), then the RMSE bound √M of the placement model along the true trajectory of
 the motion span, for the anchor pairs the flight actually measured (the TDoA2 ring or the
-TDoA3 pairs). Prints one line per flight and writes OUTPUT_DIR/summary.json.
+TDoA3 pairs), with σ the estimator's own TDOA noise std (`tdoa_std_m` of --params), and the
+ratio of the measured motion RMSE to the bound's RMS over the same span (the paper's comparison).
+Prints one line per flight and writes OUTPUT_DIR/summary.json (with the mean ratio over flights).
 """
 
 from __future__ import annotations
@@ -54,7 +56,8 @@ def parse_arguments(argv: list[str] | None) -> argparse.Namespace:
     parser.add_argument("--params", type=path_argument, default=ROOT / "config" / "eskf.yaml")
     parser.add_argument("--environment", type=path_argument,
                         default=ROOT / "config" / "environments" / "util_arena.yaml")
-    parser.add_argument("--sigma-m", type=_sigma, default=0.1, help="LOS TDOA noise std of the bound (m)")
+    parser.add_argument("--sigma-m", type=_sigma, default=None,
+                        help="LOS TDOA noise std of the bound (m); default: the estimator's tdoa_std_m")
     parser.add_argument("--flights", nargs="+", default=FLIGHTS, choices=FLIGHTS, metavar="FLIGHT",
                         help=f"a subset of {', '.join(FLIGHTS)}")
     return parser.parse_args(argv)
@@ -92,10 +95,11 @@ def evaluate_flight(bag: pathlib.Path, output_dir: pathlib.Path, anchors, config
                 trajectory.covariance[:, :3, :3], flight.truth, anchors)
     pairs = measured_pairs(flight, anchors)
     bound = bound_along_truth(flight, anchors, environment, pairs, sigma_m)
+    rmse_motion_m, bound_rms_m = report["rmse_motion_m"], bound["rms_rmse_m"]
     return {
         "bag": str(bag),
         "pairs_measured": len(pairs),
-        "rmse_motion_m": report["rmse_motion_m"],
+        "rmse_motion_m": rmse_motion_m,
         "p95_error_m": report["p95_error_m"],
         "rmse_m": report["rmse_m"],
         "share_inside_95": report["position_nees"]["fraction_within_95"],
@@ -104,13 +108,18 @@ def evaluate_flight(bag: pathlib.Path, output_dir: pathlib.Path, anchors, config
         "n_tdoa": report["n_tdoa"],
         "recovery_events": len(report["recovery_events"]),
         "realtime_factor": report["realtime_factor"],
+        "bound_sigma_m": sigma_m,
         "bound_mean_rmse_m": bound["mean_rmse_m"],
+        "bound_rms_m": bound_rms_m,
+        # RMSE over RMS bound on the same truth points: how far the filter is from the bound.
+        "rmse_to_bound_ratio": (None if rmse_motion_m is None or not bound_rms_m
+                                else rmse_motion_m / bound_rms_m),
         "bound": bound,
     }
 
 
-TABLE_HEADER = ("flight       pairs  RMSE motion  RMSE whole  p95 motion  in 95%    bound  rejected TDOA"
-                "  recoveries  real time")
+TABLE_HEADER = ("flight       pairs  RMSE motion  RMSE whole  p95 motion  in 95%    bound  bound RMS  RMSE/bound"
+                "  rejected TDOA  recoveries  real time")
 
 
 def table_row(name: str, result: dict) -> str:
@@ -120,8 +129,10 @@ def table_row(name: str, result: dict) -> str:
 
     rejected = f"{result['n_tdoa_rejected']}/{result['n_tdoa']}"
     share = "-" if result["share_inside_95"] is None else f"{result['share_inside_95']:.0%}"
+    ratio = "-" if result["rmse_to_bound_ratio"] is None else f"{result['rmse_to_bound_ratio']:.2f}"
     return (f"{name:<12} {result['pairs_measured']:>5} {metres('rmse_motion_m', 10)} {metres('rmse_m', 9)}"
             f" {metres('p95_error_m', 9)} {share:>6} {metres('bound_mean_rmse_m', 6)}"
+            f" {metres('bound_rms_m', 8)} {ratio:>11}"
             f" {rejected:>14} {result['recovery_events']:>11} {result['realtime_factor']:>9.0f}x")
 
 
@@ -136,19 +147,28 @@ def main(argv: list[str] | None = None) -> int:
     except ConfigurationError as error:
         print(f"evaluate_util: {error}", file=sys.stderr)
         return EXIT_BAD_INPUT
+    # The bound for the noise the filter assumes, so the ratio measures the filter, not a σ mismatch.
+    sigma_m = config.tdoa_std_m if arguments.sigma_m is None else arguments.sigma_m
     results = {}
     print(TABLE_HEADER)
     for name in arguments.flights:
         try:
             result = evaluate_flight(arguments.data_dir / f"{name}.bag", arguments.output_dir / name, anchors,
-                                     config, environment, arguments.sigma_m)
+                                     config, environment, sigma_m)
         except (BagError, ConfigurationError) as error:  # one damaged or missing flight: the others still run
             results[name] = {"error": str(error)}
             print(f"{name:<12} failed: {error}")
             continue
         results[name] = result
         print(table_row(name, result))
-    write_text_atomically(summary_path, json.dumps(results, indent=2) + "\n")
+    ratios = [result["rmse_to_bound_ratio"] for result in results.values()
+              if result.get("rmse_to_bound_ratio") is not None]
+    mean_ratio = float(np.mean(ratios)) if ratios else None
+    if mean_ratio is not None:
+        print(f"RMSE/bound over {len(ratios)} flight(s): {mean_ratio:.2f} on average")
+    # Beside the flights' entries (the summary stays indexed by flight name).
+    write_text_atomically(summary_path, json.dumps({**results, "mean_rmse_to_bound_ratio": mean_ratio}, indent=2)
+                          + "\n")
     print(f"reports, estimate bags and plots under {arguments.output_dir}; summary {summary_path}")
     failed = [name for name, result in results.items() if "error" in result]
     if failed:

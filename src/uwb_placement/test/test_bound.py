@@ -130,6 +130,7 @@ def test_summary_counts_unobservable_points_and_averages_the_rest(util_arena):
     summary = summarise(evaluate_bound(util_arena, points, flat, ALL_PAIRS, SIGMA_M))
     assert summary["unobservable_points"] == 1
     assert summary["mean_rmse_m"] > 0
+    assert summary["rms_rmse_m"] == pytest.approx(summary["mean_rmse_m"])  # one observable point
 
 
 def test_uniform_crb_equals_the_plain_bound_without_nlos(util_arena):

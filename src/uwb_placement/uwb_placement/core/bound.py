@@ -163,13 +163,15 @@ def evaluate_bound(environment: Environment, points_m: np.ndarray, anchors_m: np
 
 
 def summarise(result: BoundResult) -> dict:
-    """Mean bound over observable points, its distribution, unobservable count (for reports)."""
+    """Mean and RMS bound over observable points, its distribution, unobservable count (for
+    reports). The RMS is the figure to set against a measured RMSE over the same points."""
     finite = result.rmse_m[result.observable]
     percentiles = np.percentile(finite, [5, 25, 50, 75, 95]) if finite.size else np.full(5, np.nan)
     return {
         "points": int(result.rmse_m.size),
         "unobservable_points": int((~result.observable).sum()),
         "mean_rmse_m": float(finite.mean()) if finite.size else None,
+        "rms_rmse_m": float(np.sqrt(np.mean(finite ** 2))) if finite.size else None,
         "max_rmse_m": float(finite.max()) if finite.size else None,
         "percentiles_rmse_m": {f"p{q}": (float(v) if finite.size else None)
                                for q, v in zip((5, 25, 50, 75, 95), percentiles, strict=True)},
