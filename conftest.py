@@ -1,11 +1,21 @@
 """Root conftest: every test process gets loopback-only DDS and a private ROS domain, and
-tests find the workspace's config and the shared real data through these fixtures."""
+tests find the workspace's config and the shared real data through these fixtures.
+
+Hypothesis runs the same examples every time by default (profile "repeatable"), so a test run
+passes or fails for what changed, not by chance; `--hypothesis-profile=explore` searches anew
+with more examples, for hunting (a failure it finds belongs in an @example or a named test).
+"""
 
 import pathlib
 
 import pytest
+from hypothesis import settings
 
 pytest_plugins = ["uwb_common.testing.plugin"]
+
+settings.register_profile("repeatable", derandomize=True)
+settings.register_profile("explore", derandomize=False, max_examples=500)
+settings.load_profile("repeatable")
 
 REPO_ROOT = pathlib.Path(__file__).resolve().parent
 

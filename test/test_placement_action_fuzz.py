@@ -9,7 +9,7 @@ import math
 import pytest
 from action_msgs.msg import GoalStatus
 from geometry_msgs.msg import Point
-from hypothesis import HealthCheck, example, given, settings
+from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 from rclpy.action import ActionClient
 
@@ -85,16 +85,18 @@ def goals(draw):
 
 @settings(max_examples=25, deadline=None, suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large])
 @given(goals())
-# A negative seed reached numpy's generator, whose refusal named no field.
-@example(OptimizePlacement.Goal(**QUICK, seed=-5))
 def test_malformed_goals_end_with_a_reason(placement_node, client, goal):
     outcome = run_goal(client, placement_node, goal)
     assert outcome.status in (GoalStatus.STATUS_SUCCEEDED, GoalStatus.STATUS_ABORTED), outcome.status
     assert outcome.result.message.strip(), "a result without a message"
     assert "internal error" not in outcome.result.message, outcome.result.message
-    if goal.seed < 0:
-        assert "seed must be ≥ 0" in outcome.result.message
     assert outcome.result.success == (outcome.status == GoalStatus.STATUS_SUCCEEDED)
+
+
+def test_a_negative_seed_is_refused_naming_it(placement_node, client):
+    """It reached numpy's generator, whose refusal named no field."""
+    outcome = run_goal(client, placement_node, OptimizePlacement.Goal(**QUICK, seed=-5))
+    assert outcome.status == GoalStatus.STATUS_ABORTED and "seed must be ≥ 0, got -5" in outcome.result.message
 
 
 def test_the_node_still_serves_a_valid_goal_after_the_malformed_ones(placement_node, client):

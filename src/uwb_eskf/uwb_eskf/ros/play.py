@@ -101,7 +101,8 @@ class Player:
         names = [topic.name.lstrip("/") if namespace else topic.name for topic in playback.topics]
         played_on: dict[str, PlayedTopic] = {}
         for topic, name in zip(playback.topics, names, strict=True):
-            full_name = _resolve(node, name, f"cannot publish {topic.source} as")
+            # Profile names are valid: a name that is not came from --remap.
+            full_name = _resolve(node, name, f"--remap: cannot publish {topic.source} as")
             other = played_on.setdefault(full_name, topic)
             if other.msgtype != topic.msgtype:  # rcl refuses a second type on one topic
                 raise UsageError(f"{other.source} and {topic.source} would both be published on {full_name}, as "
