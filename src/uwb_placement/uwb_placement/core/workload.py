@@ -50,8 +50,8 @@ def estimate_workload(points: int, candidates: int, settings: OptimizerSettings)
     links = float(points) * candidates
 
     def sweep_terms(anchors: int) -> float:
-        # Each anchor's step scores every candidate over the pairs it belongs to (2P/K on average).
-        return anchors * links * 2.0 * _pair_count(settings.pair_kind, anchors) / anchors
+        # K steps, each scoring every candidate over the pairs of its anchor (2P/K on average): 2P.
+        return 2.0 * links * _pair_count(settings.pair_kind, anchors)
 
     least = (1 + settings.restarts) * sweep_terms(counts[0])
     most = 0.0
