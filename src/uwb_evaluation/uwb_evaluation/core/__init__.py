@@ -1,0 +1,1 @@
+"""ROS-free parts of the evaluation: judging a run, routes and their IMU, the report."""

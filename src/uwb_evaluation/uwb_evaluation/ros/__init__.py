@@ -1,0 +1,1 @@
+"""The evaluation's processes on the ROS graph."""
