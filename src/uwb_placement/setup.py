@@ -25,6 +25,7 @@ setup(
         "console_scripts": [
             "placement = uwb_placement.cli:main",
             "placement_node = uwb_placement.ros.placement_node:main",
+            "placement_client = uwb_placement.ros.planner_client:main",
         ],
     },
 )
