@@ -30,7 +30,7 @@ import time
 import numpy as np
 
 from uwb_common.core.ros_environment import enforce_loopback_environment
-from uwb_common.testing.node_process import NodeProcess, write_params_file
+from uwb_common.processes import NodeProcess, write_params_file
 from uwb_eskf.bag_io import UTIL_LAYOUT, read_flight
 
 REPO_ROOT = pathlib.Path(__file__).resolve().parents[1]

@@ -94,7 +94,7 @@ def cpu_seconds(pid: int) -> float:
 def node_cpu(protocol: str, warm_up_s: float = 4.0, measure_s: float = 15.0) -> dict:
     from rclpy.qos import qos_profile_sensor_data  # rclpy only after the loopback environment is set
 
-    from uwb_common.testing.node_process import executable_path
+    from uwb_common.processes import executable_path
     from uwb_common.testing.probe import RosProbe
     from uwb_tdoa_msgs.msg import Tdoa
 

@@ -33,7 +33,7 @@ from eskf_live import cpu_seconds, percentiles_ms, publish, rss_mib
 from rosbags.highlevel import AnyReader
 
 from uwb_common.core.ros_environment import enforce_loopback_environment
-from uwb_common.testing.node_process import NodeProcess
+from uwb_common.processes import NodeProcess
 from uwb_eskf.bag_io import UTIL_LAYOUT, read_flight
 from uwb_eskf.typestore import project_typestore
 

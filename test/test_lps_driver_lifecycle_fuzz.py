@@ -11,8 +11,8 @@ from lifecycle_msgs.msg import State, Transition
 from lifecycle_msgs.srv import ChangeState, GetState
 
 from uwb_common.core.ros_environment import require_loopback
+from uwb_common.processes import write_params_file
 from uwb_common.testing import NodeProcess, RosProbe
-from uwb_common.testing.node_process import write_params_file
 
 ANSWER_TIMEOUT_S = 10.0
 SHUTDOWN_IDS = {Transition.TRANSITION_UNCONFIGURED_SHUTDOWN, Transition.TRANSITION_INACTIVE_SHUTDOWN,

@@ -14,8 +14,8 @@ from hypothesis import strategies as st
 from rclpy.action import ActionClient
 
 from uwb_common.core.ros_environment import require_loopback
+from uwb_common.processes import write_params_file
 from uwb_common.testing import NodeProcess, RosProbe
-from uwb_common.testing.node_process import write_params_file
 from uwb_tdoa_msgs.action import OptimizePlacement
 
 RESULT_TIMEOUT_S = 60.0

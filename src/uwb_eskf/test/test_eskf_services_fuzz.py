@@ -16,8 +16,8 @@ from sensor_msgs.msg import Imu
 from std_srvs.srv import Trigger
 
 from uwb_common.core.ros_environment import require_loopback
+from uwb_common.processes import write_params_file
 from uwb_common.testing import NodeProcess, RosProbe
-from uwb_common.testing.node_process import write_params_file
 from uwb_tdoa_msgs.srv import SetPose
 
 ANSWER_TIMEOUT_S = 10.0

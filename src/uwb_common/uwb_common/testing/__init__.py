@@ -3,7 +3,7 @@
 Enable it from a conftest.py with `pytest_plugins = ["uwb_common.testing.plugin"]`.
 """
 
-from uwb_common.testing.node_process import NodeProcess, executable_path
+from uwb_common.processes import NodeProcess, executable_path
 from uwb_common.testing.probe import RosProbe
 
 __all__ = ["NodeProcess", "RosProbe", "executable_path"]

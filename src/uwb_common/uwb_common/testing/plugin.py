@@ -14,7 +14,7 @@ import pathlib
 import pytest
 
 from uwb_common.core.ros_environment import enforce_loopback_environment, require_loopback
-from uwb_common.testing.node_process import NodeProcess, write_params_file
+from uwb_common.processes import NodeProcess, write_params_file
 from uwb_common.testing.probe import RosProbe
 
 _DOMAIN_KEY = pytest.StashKey[int]()

@@ -1,4 +1,5 @@
-"""Start an installed node executable as a child process with a params file."""
+"""Start installed ROS executables as child processes (with params files), stop them as a
+terminal would: the test harness, the benchmarks and the evaluation share this."""
 
 from __future__ import annotations
 
