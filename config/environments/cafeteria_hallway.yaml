@@ -5,7 +5,10 @@
 # cafeteria, and a vending machine against the hallway's south wall, leaving 1.25 m to
 # pass. Anchors go on the rooms' boundary walls (0.3-2.8 m high). The trajectory runs
 # from the cafeteria's centre to the hallway's end, 22 points 1 m apart at 1.2 m (the
-# reference study needed 16 anchors in 8 pairs for a 20 cm average bound along it).
+# reference study needed 16 anchors in 8 pairs for a 20 cm average bound along it). Four more
+# routes through the same space (a loop in the cafeteria, the hallway out and back, past the
+# counter into the hallway, round the cafeteria's west side) give the emulated five-agent
+# deployment one route each; placement keeps optimising for `trajectory`.
 name: cafeteria_hallway
 frame_id: map
 rooms:
@@ -27,6 +30,23 @@ samples:
   trajectory:
     kind: trajectory
     waypoints: [[6.0, 5.0, 1.2], [27.0, 5.0, 1.2]]
+    spacing_m: 1.0
+  cafeteria_loop:
+    kind: trajectory
+    waypoints: [[2.0, 1.5, 1.2], [10.0, 1.5, 1.2], [10.0, 5.0, 1.2], [2.0, 5.0, 1.2], [2.0, 2.5, 1.2]]
+    spacing_m: 1.0
+  hallway_out_and_back:   # a small loop at the hallway's end: a walker turns round, not on the spot
+    kind: trajectory
+    waypoints: [[12.5, 5.0, 1.2], [25.5, 5.0, 1.2], [26.5, 4.5, 1.2], [27.0, 5.0, 1.2], [26.5, 5.5, 1.2],
+                [25.5, 5.4, 1.2], [13.0, 5.4, 1.2]]
+    spacing_m: 1.0
+  counter_to_hallway:
+    kind: trajectory
+    waypoints: [[1.0, 8.5, 1.2], [11.0, 8.5, 1.2], [11.0, 5.0, 1.2], [20.0, 5.0, 1.2]]
+    spacing_m: 1.0
+  cafeteria_west:
+    kind: trajectory
+    waypoints: [[1.0, 9.0, 1.2], [1.0, 1.0, 1.2], [11.0, 1.0, 1.2], [11.0, 4.5, 1.2], [15.0, 4.9, 1.2]]
     spacing_m: 1.0
   floor:
     kind: grid

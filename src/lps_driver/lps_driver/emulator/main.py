@@ -16,9 +16,11 @@ import signal
 import sys
 import threading
 import time
+from collections.abc import Callable, Iterable, Iterator
+from typing import TypeVar
 
 from lps_driver.emulator.pty_device import PtyDevice
-from lps_driver.emulator.radio import CircleTrajectory, RadioScenario, RadioWorld, positions_by_id
+from lps_driver.emulator.radio import CircleTrajectory, RadioScenario, RadioWorld, Reception, positions_by_id
 from lps_driver.emulator.sniffer_node import SnifferNodeEmulator
 from uwb_common.core.anchors import load_anchors
 from uwb_common.core.arguments import path_argument
@@ -30,6 +32,7 @@ from uwb_common.core.output_files import check_writable
 # 1e16 m out is heard a year later: the emulator just waits).
 MAX_PPM = 1000.0
 MAX_DISTANCE_M = 1000.0
+T = TypeVar("T")
 
 
 def bounded(low: float, high: float, unit: str):
@@ -122,24 +125,40 @@ def scenario_record(world: RadioWorld) -> dict:
     }
 
 
-def run(world: RadioWorld, node: SnifferNodeEmulator, duration_s: float, truth, stop: threading.Event,
-        replug: threading.Event) -> None:
-    """Emit every reception at its time on the host clock (`time.time()`), writing the truth."""
-    start_s = time.time()
-    for reception in world.receptions(duration_s):
-        delay_s = start_s + reception.time_s - time.time()
+def paced(timeline: Iterable[T], time_of: Callable[[T], float], start_s: float, stop: threading.Event) -> Iterator[T]:
+    """Yield each item at start_s + time_of(item) on the host clock (`time.time()`, what the
+    driver stamps with) until `stop` is set."""
+    for item in timeline:
+        delay_s = start_s + time_of(item) - time.time()
         if delay_s > 0 and stop.wait(delay_s):
             return
         if stop.is_set():
             return
+        yield item
+
+
+def reception_record(start_s: float, reception: Reception) -> dict:
+    """The truth line of a frame delivered complete."""
+    return {"kind": "rx", "host_time_s": start_s + reception.time_s, "anchor": reception.anchor_id,
+            "position_m": reception.tag_position_m}
+
+
+def run(world: RadioWorld, node: SnifferNodeEmulator, duration_s: float, truth, stop: threading.Event,
+        replug: threading.Event) -> None:
+    """Emit every reception at its time on the host clock, writing the truth."""
+    start_s = time.time()
+    for reception in paced(world.receptions(duration_s), lambda reception: reception.time_s, start_s, stop):
         if replug.is_set():
             replug.clear()
             node.replug()
         if node.emit(reception) and truth is not None:
-            truth.write(json.dumps({
-                "kind": "rx", "host_time_s": start_s + reception.time_s, "anchor": reception.anchor_id,
-                "position_m": reception.tag_position_m,
-            }) + "\n")
+            truth.write(json.dumps(reception_record(start_s, reception)) + "\n")
+
+
+def stop_on_signals(stop: threading.Event) -> None:
+    """SIGINT and SIGTERM set `stop`: the real-time loop ends at its next wait."""
+    signal.signal(signal.SIGTERM, lambda *_: stop.set())
+    signal.signal(signal.SIGINT, lambda *_: stop.set())
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -153,8 +172,7 @@ def main(argv: list[str] | None = None) -> int:
         print(f"lps_emulator: {error}", file=sys.stderr)
         return 2
     stop, replug = threading.Event(), threading.Event()
-    signal.signal(signal.SIGTERM, lambda *_: stop.set())
-    signal.signal(signal.SIGINT, lambda *_: stop.set())
+    stop_on_signals(stop)
     signal.signal(signal.SIGUSR1, lambda *_: replug.set())
     device = PtyDevice(args.link)
     node = SnifferNodeEmulator(device, args.garbage_probability, args.cut_probability, not args.no_banner, args.seed,

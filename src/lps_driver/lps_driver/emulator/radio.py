@@ -7,6 +7,11 @@ their clocks (truncated to whole ticks). Timestamps are raw, as on Bitcraze anch
 signal leaves half the antenna delay after its TX stamp and is stamped half the antenna
 delay after it arrives, and the reported times of flight include both halves. Each
 `Reception` carries the truth: when the sniffer received the packet and where the tag was.
+
+The tag–anchor link may be obstructed: `RadioScenario.tag_link_error` says, for an anchor and
+a tag position, how much longer the path is (excess delay), how much noise the obstruction
+adds and whether the sniffer hears the packet at all. The fixed per-anchor `nlos_bias_m` is
+one such model.
 """
 
 from __future__ import annotations
@@ -14,10 +19,12 @@ from __future__ import annotations
 import heapq
 import math
 import random
-from collections.abc import Iterator, Mapping
+from collections.abc import Callable, Iterator, Mapping
 from dataclasses import dataclass, field
+from typing import Protocol
 
 from lps_driver.core.dw1000 import ANTENNA_OFFSET_M, SPEED_OF_LIGHT_M_S, TICK_FREQUENCY_HZ
+from lps_driver.core.packets import TDOA3_MAX_REMOTES
 from lps_driver.emulator.packets import BROADCAST_ID, encode_frame, encode_tdoa2, encode_tdoa3
 from uwb_common.core.anchors import AnchorConstellation
 
@@ -59,6 +66,23 @@ class DeviceClock:
         return time_s
 
 
+Position = tuple[float, float, float]
+
+
+class Trajectory(Protocol):
+    def position_m(self, time_s: float) -> Position:
+        """Where the tag's antenna is at true time `time_s`."""
+
+
+# (anchor id, tag position) -> (excess delay m, extra noise std m, blocked)
+TagLinkError = Callable[[int, Position], tuple[float, float, bool]]
+
+
+def fixed_nlos_bias(bias_m: Mapping[int, float]) -> TagLinkError:
+    """A constant extra path per anchor wherever the tag is (none for the others)."""
+    return lambda anchor_id, _position_m: (bias_m.get(anchor_id, 0.0), 0.0, False)
+
+
 @dataclass(frozen=True)
 class CircleTrajectory:
     """The tag walks a horizontal circle at constant speed."""
@@ -76,13 +100,14 @@ class CircleTrajectory:
 @dataclass(frozen=True)
 class RadioScenario:
     anchor_positions_m: Mapping[int, tuple[float, float, float]]
-    trajectory: CircleTrajectory
+    trajectory: Trajectory
     protocol: str = "tdoa2"  # "tdoa2" (TDMA slots) or "tdoa3" (random rates)
     anchor_clock_ppm_limit: float = 25.0  # anchor clock offsets drawn from ±limit
     anchor_drift_ppm_per_s_limit: float = 0.0  # and their drift (warming up) from ±this
     sniffer_clock_ppm: float = 12.0
     noise_stddev_m: float = 0.0  # added to the sniffer's range to each anchor
     nlos_bias_m: Mapping[int, float] = field(default_factory=dict)  # extra path to the sniffer, by anchor
+    tag_link_error: TagLinkError | None = None  # instead of nlos_bias_m: an error that depends on the tag's position
     tag_packet_loss: float = 0.0  # probability the sniffer misses a packet
     anchor_packet_loss: float = 0.0  # probability an anchor misses another's packet
     send_positions: bool = True  # append the LPP anchor-position block
@@ -120,7 +145,10 @@ class RadioWorld:
             raise ValueError(f"protocol must be tdoa2 or tdoa3, not {scenario.protocol!r}")
         if scenario.protocol == "tdoa2" and not set(scenario.anchor_positions_m) <= set(range(8)):
             raise ValueError("TDoA2 anchors must have ids 0-7 (one TDMA slot each)")
+        if scenario.nlos_bias_m and scenario.tag_link_error is not None:
+            raise ValueError("give nlos_bias_m or tag_link_error, not both")
         self.scenario = scenario
+        self._tag_link_error = scenario.tag_link_error or fixed_nlos_bias(scenario.nlos_bias_m)
         self._random = random.Random(scenario.seed)
         limit = scenario.anchor_clock_ppm_limit
         self.anchors = {
@@ -178,9 +206,13 @@ class RadioWorld:
         if self._random.random() < self.scenario.tag_packet_loss:
             return None
         tag_position = self.scenario.trajectory.position_m(tx_time_s)
-        path_m = math.dist(tag_position, anchor.position_m) + self.scenario.nlos_bias_m.get(anchor.anchor_id, 0.0)
-        if self.scenario.noise_stddev_m > 0:
-            path_m += self._random.gauss(0.0, self.scenario.noise_stddev_m)
+        excess_delay_m, extra_std_m, blocked = self._tag_link_error(anchor.anchor_id, tag_position)
+        if blocked:
+            return None
+        path_m = math.dist(tag_position, anchor.position_m) + excess_delay_m
+        noise_std_m = math.hypot(self.scenario.noise_stddev_m, extra_std_m)
+        if noise_std_m > 0:
+            path_m += self._random.gauss(0.0, noise_std_m)
         rx_time_s = tx_time_s + path_m / SPEED_OF_LIGHT_M_S
         return Reception(
             time_s=rx_time_s, anchor_id=anchor.anchor_id, destination_id=BROADCAST_ID, payload=payload,
@@ -193,11 +225,13 @@ class RadioWorld:
         if self.scenario.protocol == "tdoa2":
             heard = {other: (seq, rx, tof) for other, (seq, rx, tof, _) in anchor.heard.items()}
             return encode_tdoa2(anchor.anchor_id, anchor.sequence, tx_ticks, heard, position)
+        # The packet has room for TDOA3_MAX_REMOTES reports (the firmware's limit): the freshest.
+        fresh = sorted(((heard_s, other) for other, (_, _, _, heard_s) in anchor.heard.items()
+                        if tx_time_s - heard_s <= REMOTE_REPORT_MAX_AGE_S), reverse=True)[:TDOA3_MAX_REMOTES]
         recent = [
             # Times of flight on every other packet: the tag must also use the ones it stored.
             (other, seq, rx, tof if (anchor.sequence + other) % 2 == 0 else None)
-            for other, (seq, rx, tof, heard_s) in sorted(anchor.heard.items())
-            if tx_time_s - heard_s <= REMOTE_REPORT_MAX_AGE_S
+            for other, (seq, rx, tof, _) in sorted((other, anchor.heard[other]) for _, other in fresh)
         ]
         return encode_tdoa3(anchor.sequence, tx_ticks, recent, position)
 

@@ -48,7 +48,7 @@ class SnifferNodeEmulator:
 
     def emit(self, reception: Reception) -> bool:
         """Send one received packet to the host; True when a complete binary frame went out."""
-        self._read_host_commands()
+        self.read_host_commands()
         if not self.binary_mode:
             self.device.write(text_line(reception.rx_timestamp_ticks, reception.anchor_id, reception.destination_id,
                                         reception.payload))
@@ -65,6 +65,7 @@ class SnifferNodeEmulator:
             return False
         return self.device.write(frame) == len(frame)
 
-    def _read_host_commands(self) -> None:
+    def read_host_commands(self) -> None:
+        """Take in what the host sent: `b` switches to binary frames."""
         if BINARY_MODE_COMMAND in self.device.read_from_host():
             self.binary_mode = True

@@ -1,10 +1,8 @@
 """Flight simulator for tests: a smooth trajectory, IMU synthesis, TDOA with outliers.
 
 The vehicle rests on the ground for `hold_s`, then eases (C² quintic) into a figure-eight
-with small roll/pitch oscillations and a slow yaw swing. Derivatives come from central
-differences of smooth functions (error ~1e-8 m/s²), so the IMU is exactly what the motion
-implies. The IMU carries white noise and random-walk biases with the same densities as the
-filter's ImuNoise; TDOA carries Gaussian noise and, when asked, NLOS biases, gross outliers
+with small roll/pitch oscillations and a slow yaw swing; `imu_synthesis` turns that motion
+into the IMU (white noise, random-walk biases). TDOA carries Gaussian noise and, when asked, NLOS biases, gross outliers
 and the metre-level errors that real data shows while on the ground.
 """
 
@@ -15,9 +13,8 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.spatial.transform import Rotation
 
-from uwb_eskf.core.eskf import GRAVITY_M_S2, ImuNoise
-
-_STEP_S = 1e-4  # central-difference step
+from uwb_eskf.core.eskf import ImuNoise
+from uwb_eskf.core.imu_synthesis import sample_motion, synthesise_imu
 
 
 @dataclass(frozen=True)
@@ -85,47 +82,23 @@ def _euler(t: np.ndarray, plan: FlightPlan) -> np.ndarray:
     return np.column_stack([ease * roll, ease * pitch, plan.initial_yaw_rad + ease * yaw])
 
 
-def _attitudes(euler: np.ndarray) -> Rotation:
-    """Body→world rotations of ZYX Euler angles (rows roll, pitch, yaw)."""
-    return Rotation.from_euler("ZYX", euler[:, ::-1])
-
-
-def _body_rates(t: np.ndarray, plan: FlightPlan) -> np.ndarray:
-    """ω in the body frame: the rotation from t − h to t + h over 2h (central difference)."""
-    before, after = _attitudes(_euler(t - _STEP_S, plan)), _attitudes(_euler(t + _STEP_S, plan))
-    return (before.inv() * after).as_rotvec() / (2 * _STEP_S)
-
-
-def _random_walk(n: int, dt_s: float, density: float, initial: np.ndarray, rng: np.random.Generator) -> np.ndarray:
-    steps = rng.normal(0.0, density * np.sqrt(dt_s), (n, 3))
-    steps[0] = 0.0
-    return initial + np.cumsum(steps, axis=0)
-
-
 def simulate_flight(anchors_m: dict[int, np.ndarray], plan: FlightPlan, tdoa: TdoaSpec, imu_noise: ImuNoise,
                     lever_arm_m, rng: np.random.Generator, imu_rate_hz: float = 200.0,
                     accel_bias_m_s2=(0.0, 0.0, 0.0), gyro_bias_rad_s=(0.0, 0.0, 0.0)) -> SimulatedFlight:
     dt_s = 1.0 / imu_rate_hz
     t = np.arange(1, int(plan.duration_s * imu_rate_hz) + 1) * dt_s
-    n = len(t)
-    position = _position(t, plan)
-    velocity = (_position(t + _STEP_S, plan) - _position(t - _STEP_S, plan)) / (2 * _STEP_S)
-    acceleration = (_position(t + _STEP_S, plan) - 2 * position + _position(t - _STEP_S, plan)) / _STEP_S ** 2
-    attitude = _attitudes(_euler(t, plan))
-    rotation = attitude.as_matrix()
-    accel_bias = _random_walk(n, dt_s, imu_noise.accel_bias_random_walk, np.asarray(accel_bias_m_s2, float), rng)
-    gyro_bias = _random_walk(n, dt_s, imu_noise.gyro_bias_random_walk, np.asarray(gyro_bias_rad_s, float), rng)
-    specific_force = np.einsum("nji,nj->ni", rotation, acceleration + np.array([0.0, 0.0, GRAVITY_M_S2]))
-    accel = specific_force + accel_bias + rng.normal(0.0, imu_noise.accel_noise_density / np.sqrt(dt_s), (n, 3))
-    gyro = _body_rates(t, plan) + gyro_bias + rng.normal(0.0, imu_noise.gyro_noise_density / np.sqrt(dt_s), (n, 3))
-    antenna = position + np.einsum("nij,j->ni", rotation, np.asarray(lever_arm_m, float))
-    anchor_bias = _gauss_markov(n, len(anchors_m), dt_s, tdoa.anchor_bias_std_m, tdoa.anchor_bias_time_constant_s, rng)
+    motion = sample_motion(t, lambda time_s: _position(time_s, plan), lambda time_s: _euler(time_s, plan))
+    imu = synthesise_imu(motion, imu_noise, rng, accel_bias_m_s2, gyro_bias_rad_s)
+    antenna = motion.position_m + motion.attitude.apply(np.asarray(lever_arm_m, float))
+    anchor_bias = _gauss_markov(len(t), len(anchors_m), dt_s, tdoa.anchor_bias_std_m,
+                                tdoa.anchor_bias_time_constant_s, rng)
     return SimulatedFlight(
-        imu=np.column_stack([t, accel, gyro]),
+        imu=imu.imu,
         tdoa=_simulate_tdoa(t, antenna, anchors_m, anchor_bias, tdoa, rng),
-        truth_time_s=t, truth_position_m=position, truth_velocity_m_s=velocity,
-        truth_quaternion=attitude.as_quat(canonical=True, scalar_first=True),
-        truth_accel_bias_m_s2=accel_bias, truth_gyro_bias_rad_s=gyro_bias, truth_anchor_bias_m=anchor_bias,
+        truth_time_s=t, truth_position_m=motion.position_m, truth_velocity_m_s=motion.velocity_m_s,
+        truth_quaternion=motion.attitude.as_quat(canonical=True, scalar_first=True),
+        truth_accel_bias_m_s2=imu.accel_bias_m_s2, truth_gyro_bias_rad_s=imu.gyro_bias_rad_s,
+        truth_anchor_bias_m=anchor_bias,
     )
 
 

@@ -1,0 +1,44 @@
+"""handheld_emulator as a user meets it: bad arguments refused in one line, Ctrl-C obeyed at once."""
+
+from __future__ import annotations
+
+import signal
+import time
+
+import pytest
+
+ENVIRONMENT = "environments/cafeteria_hallway.yaml"
+ANCHORS = "anchors/util_0426.yaml"
+
+
+def emulator_arguments(config_dir, tmp_path, *extra: str) -> list[str]:
+    return ["--environment", str(config_dir / ENVIRONMENT), "--anchors", str(config_dir / ANCHORS),
+            "--link", str(tmp_path / "lps_{index}"), *extra]
+
+
+@pytest.mark.parametrize(("extra", "message"), [
+    (("--route", "nowhere"), "no trajectory sample set 'nowhere'"),
+    (("--route", "trajectory", "--route", "cafeteria_loop", "--truth", "/tmp/one_truth.jsonl"),
+     "--truth needs {index} for 2 agents"),
+    (("--imu-rate-hz", "0"), "must be within 10..2000 Hz"),
+])
+def test_a_bad_argument_is_refused_in_one_line_with_exit_2(launch_node, config_dir, tmp_path, extra, message):
+    emulator = launch_node("uwb_evaluation", "handheld_emulator",
+                           arguments=emulator_arguments(config_dir, tmp_path, *extra))
+    assert emulator.wait(timeout_s=20) == 2
+    output = emulator.output()
+    assert message in output
+    assert "Traceback" not in output
+
+
+def test_sigint_stops_it_within_2_s_without_claiming_the_walk(launch_node, config_dir, tmp_path):
+    emulator = launch_node("uwb_evaluation", "handheld_emulator",
+                           arguments=emulator_arguments(config_dir, tmp_path, "--wait-timeout-s", "60"))
+    emulator.wait_for_output("ready agent_0", timeout_s=20)
+    assert (tmp_path / "lps_0").is_symlink()
+    stopped_s = time.monotonic()
+    emulator.send_signal(signal.SIGINT)
+    assert emulator.wait(timeout_s=5) == 1
+    assert time.monotonic() - stopped_s < 2.0
+    assert "interrupted before the routes were walked" in emulator.output()
+    assert not (tmp_path / "lps_0").exists()  # the port is gone with the device

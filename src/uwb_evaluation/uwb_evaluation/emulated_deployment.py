@@ -1,0 +1,208 @@
+"""An emulated deployment: handhelds walk a designed layout, live through driver and filter, judged.
+
+One `handheld_emulator` plays every agent (its sniffer on a pty, its IMU on agent_i/imu);
+per agent, in namespace agent_i: `lps_driver_node` (config/lps_driver.yaml, then the agent's
+port, the designed anchors and imu_source none), `eskf_node` (config/eskf.yaml, then the
+designed anchors, the route's initial heading as initial_yaw_rad: the walker starts facing
+along the route, as an operator would set it) and `record` of its odometry and TDOA. When
+the emulator has walked every route the recorders are stopped, the recordings and the truth
+files read back and each agent judged over its walk against the design's bound.
+
+`launch` starts a process the way the pytest fixture `launch_node` does, so a test's
+processes are the fixture's (logs printed on failure); `ProcessLauncher` is the same for a
+script.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import pathlib
+import time
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+
+import numpy as np
+import yaml
+
+from uwb_common.core.anchors import AnchorConstellation, load_anchors
+from uwb_common.processes import NodeProcess, write_params_file
+from uwb_eskf.bag_io import read_topic_rows
+from uwb_evaluation.core.judgement import BoundSetup, RunJudgement, Track, judge_run
+from uwb_evaluation.core.routes import route_from_environment
+from uwb_evaluation.ros.handheld_emulator import namespace
+from uwb_placement.core.environment import load_environment
+
+GROUP = "emulated deployment"
+BOUND_LABEL = "the design's bound"
+START_TIMEOUT_S = 30.0  # the drivers, filters and recorders to come up
+FINAL_MESSAGES_WAIT_S = 0.5  # the last odometry to reach the recorders after the walk ends
+CLOCK_TICKS_PER_S = os.sysconf("SC_CLK_TCK")
+
+# (package, executable, parameters=None, params_files=(), ros_arguments=(), arguments=()) -> NodeProcess
+Launch = Callable[..., NodeProcess]
+CPU_SAMPLE_PERIOD_S = 0.5
+
+
+class DeploymentError(RuntimeError):
+    """The deployment could not be run through the graph."""
+
+
+@dataclass(frozen=True)
+class Design:
+    """A placement design: its anchors (file and constellation), the pairs it was optimised for, σ."""
+
+    anchors_file: pathlib.Path
+    anchors: AnchorConstellation
+    pairs: list[tuple[int, int]]
+    sigma_m: float
+
+    @classmethod
+    def load(cls, anchors_file: pathlib.Path, report_file: pathlib.Path) -> Design:
+        """From `placement optimize --output ANCHORS --report REPORT`."""
+        report = json.loads(pathlib.Path(report_file).read_text())
+        return cls(pathlib.Path(anchors_file), load_anchors(anchors_file),
+                   [tuple(map(int, pair)) for pair in report["pairs"]], float(report["sigma_m"]))
+
+
+@dataclass(frozen=True)
+class AgentResult:
+    namespace: str
+    route: str
+    judgement: RunJudgement
+
+
+@dataclass(frozen=True)
+class DeploymentResult:
+    agents: list[AgentResult]
+    cpu_share: dict[str, float]  # per executable: CPU s per wall s up to the walk's end, processes summed
+    wall_time_s: float
+
+
+class ProcessLauncher:
+    """`launch_node` outside pytest: every process's log and params file in `work_dir`."""
+
+    def __init__(self, work_dir: pathlib.Path) -> None:
+        self._work_dir = work_dir
+        self.processes: list[NodeProcess] = []
+
+    def __call__(self, package, executable, parameters=None, params_files=(), ros_arguments=(), arguments=()):
+        files = [pathlib.Path(path) for path in params_files]
+        name = f"{executable}_{len(self.processes)}"
+        if parameters:
+            files.append(write_params_file(self._work_dir / f"{name}.params.yaml", parameters))
+        process = NodeProcess(package, executable, self._work_dir / f"{name}.log", params_files=files,
+                              ros_arguments=ros_arguments, arguments=arguments)
+        self.processes.append(process)
+        return process
+
+    def stop_all(self) -> None:
+        for process in reversed(self.processes):
+            process.stop()
+
+
+def run_emulated_deployment(environment_file: pathlib.Path, design: Design, routes: Sequence[str],
+                            config_dir: pathlib.Path, work_dir: pathlib.Path, launch: Launch,
+                            imu_rate_hz: float = 420.0, hold_s: float = 5.0, seed: int = 0) -> DeploymentResult:
+    """Walk `routes` (one agent each) through the live graph; every agent judged. The caller
+    stops what `launch` started (the fixture does; `ProcessLauncher.stop_all` otherwise)."""
+    environment = load_environment(environment_file)
+    eskf_file, driver_file = config_dir / "eskf.yaml", config_dir / "lps_driver.yaml"
+    lever_arm_m = _eskf_parameters(eskf_file)["lever_arm_m"]
+    started_s = time.monotonic()
+    emulator = launch("uwb_evaluation", "handheld_emulator", arguments=[
+        "--environment", str(environment_file), "--anchors", str(design.anchors_file),
+        *(argument for route in routes for argument in ("--route", route)),
+        "--link", str(work_dir / "lps_{index}"), "--truth", str(work_dir / "truth_{index}.jsonl"),
+        "--imu-rate-hz", str(imu_rate_hz), "--hold-s", str(hold_s), "--lever-arm-m", *map(str, lever_arm_m),
+        "--wait-timeout-s", str(START_TIMEOUT_S), "--seed", str(seed)])
+    emulator.wait_for_output(f"ready {namespace(len(routes) - 1)}", START_TIMEOUT_S)
+    recorders, processes = [], {"handheld_emulator": [emulator]}
+    for index, route in enumerate(routes):
+        in_namespace = ["-r", f"__ns:=/{namespace(index)}"]
+        heading_rad = route_from_environment(environment, route, hold_s).initial_heading_rad()
+        processes.setdefault("lps_driver_node", []).append(launch(
+            "lps_driver", "lps_driver_node", params_files=[driver_file], ros_arguments=in_namespace,
+            parameters={"port": str(work_dir / f"lps_{index}"), "imu_source": "none",
+                        "anchors_file": str(design.anchors_file)}))
+        processes.setdefault("eskf_node", []).append(launch(
+            "uwb_eskf", "eskf_node", params_files=[eskf_file], ros_arguments=in_namespace,
+            parameters={"anchors_file": str(design.anchors_file), "initial_yaw_rad": heading_rad,
+                        "expected_imu_rate_hz": imu_rate_hz}))
+        recorders.append(launch("uwb_eskf", "record", ros_arguments=in_namespace, arguments=[
+            str(work_dir / f"recording_{index}"), "odometry", "tdoa", "--wait-timeout", str(START_TIMEOUT_S)]))
+    processes["record"] = recorders
+    walk_s = max(route_from_environment(environment, route, hold_s).duration_s for route in routes)
+    cpu_share = _wait_measuring_cpu(emulator, processes, started_s, START_TIMEOUT_S + walk_s)
+    if emulator.returncode != 0:
+        raise DeploymentError(f"handheld_emulator exited {emulator.returncode}: {_last_line(emulator)}")
+    wall_time_s = time.monotonic() - started_s
+    time.sleep(FINAL_MESSAGES_WAIT_S)
+    for recorder in recorders:
+        if recorder.stop() != 0:
+            raise DeploymentError(f"record failed: {_last_line(recorder)}")
+    agents = [judge_agent(index, route, work_dir, environment, design) for index, route in enumerate(routes)]
+    return DeploymentResult(agents, cpu_share, wall_time_s)
+
+
+def judge_agent(index: int, route: str, work_dir: pathlib.Path, environment, design: Design) -> AgentResult:
+    """Agent `index`'s recording and truth, judged over its walk against the design's bound."""
+    prefix = f"/{namespace(index)}"
+    rows = read_topic_rows(work_dir / f"recording_{index}", [f"{prefix}/odometry", f"{prefix}/tdoa"])
+    truth, walk_span_s = read_truth(work_dir / f"truth_{index}.jsonl")
+    bound = BoundSetup(environment, design.anchors, design.pairs, design.sigma_m, BOUND_LABEL)
+    judgement = judge_run(f"{route} ({namespace(index)})", GROUP, Track.from_rows(rows[f"{prefix}/odometry"]),
+                          truth, walk_span_s, bound, rows[f"{prefix}/tdoa"])
+    return AgentResult(namespace(index), route, judgement)
+
+
+def read_truth(path: pathlib.Path) -> tuple[Track, tuple[float, float]]:
+    """The IMU's true track (host-clock stamps) and the walk's span of a handheld_emulator truth file."""
+    with open(path) as lines:
+        header = json.loads(next(lines))
+        samples = [json.loads(line) for line in lines]
+    rows = np.array([[sample["host_time_s"], *sample["position_m"]] for sample in samples], float).reshape(-1, 4)
+    start_s, end_s = header["walk_span_host_time_s"]
+    return Track.from_rows(rows), (float(start_s), float(end_s))
+
+
+def _eskf_parameters(path: pathlib.Path) -> dict:
+    document = yaml.safe_load(path.read_text())
+    return next(iter(document.values()))["ros__parameters"]
+
+
+def _wait_measuring_cpu(emulator: NodeProcess, processes: dict[str, list[NodeProcess]], started_s: float,
+                        timeout_s: float) -> dict[str, float]:
+    """Wait for the emulator to exit; the CPU share of each executable (CPU s per wall s since
+    `started_s`, its processes summed) at the last look before it did (an exited process has
+    none left to read)."""
+    deadline = time.monotonic() + timeout_s
+    share: dict[str, float] = {}
+    while emulator.returncode is None:
+        if time.monotonic() > deadline:
+            raise DeploymentError(f"handheld_emulator still running after {timeout_s:.0f} s")
+        elapsed_s = time.monotonic() - started_s
+        share = {name: sum(_cpu_seconds(process) for process in group) / elapsed_s
+                 for name, group in processes.items()}
+        time.sleep(CPU_SAMPLE_PERIOD_S)
+    return share
+
+
+def _cpu_seconds(process: NodeProcess) -> float:
+    """User + system CPU of every live process in `process`'s group (its session's leader and
+    whatever it re-executed)."""
+    total_ticks = 0
+    for stat in pathlib.Path("/proc").glob("[0-9]*/stat"):
+        try:
+            fields = stat.read_text().rsplit(")", 1)[1].split()
+        except (OSError, IndexError):
+            continue  # gone meanwhile
+        if int(fields[2]) == process.pid:  # the process group (field 5 of stat)
+            total_ticks += int(fields[11]) + int(fields[12])  # utime, stime
+    return total_ticks / CLOCK_TICKS_PER_S
+
+
+def _last_line(process: NodeProcess) -> str:
+    lines = process.output().strip().splitlines()
+    return lines[-1] if lines else "(no output)"
+

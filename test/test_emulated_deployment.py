@@ -1,0 +1,52 @@
+"""The emulated handheld deployment: design → deploy → evaluate, through real processes over DDS.
+
+`placement optimize` designs the cafeteria/hallway layout for the 20 cm target; a handheld
+walks the environment's route in real time (its LPS sniffer on a pty hearing the designed
+anchors in TDoA3 over the environment's NLOS model, its IMU on agent_0/imu) into
+lps_driver_node and eskf_node (config/eskf.yaml as shipped). The live estimate must stay
+within twice the design's bound along the route (the paper measured 28 cm against 17 cm).
+"""
+
+from __future__ import annotations
+
+import subprocess
+
+import pytest
+
+from uwb_common.processes import executable_path
+from uwb_evaluation.emulated_deployment import Design, run_emulated_deployment
+
+ENVIRONMENT = "cafeteria_hallway"
+IMU_RATE_HZ = 420.0
+
+
+@pytest.fixture
+def design(tmp_path, config_dir) -> Design:
+    anchors_file, report_file = tmp_path / "design.yaml", tmp_path / "design.json"
+    subprocess.run([str(executable_path("uwb_placement", "placement")), "optimize", "--environment",
+                    str(config_dir / "environments" / f"{ENVIRONMENT}.yaml"), "--target", "0.20", "--max-anchors",
+                    "16", "--seed", "0", "--output", str(anchors_file), "--report", str(report_file)],
+                   check=True, capture_output=True, timeout=60)
+    return Design.load(anchors_file, report_file)
+
+
+def test_live_rmse_along_the_walked_route_is_within_twice_the_designs_bound(tmp_path, config_dir, launch_node,
+                                                                           design):
+    result = run_emulated_deployment(config_dir / "environments" / f"{ENVIRONMENT}.yaml", design, ["trajectory"],
+                                     config_dir, tmp_path, launch_node, imu_rate_hz=IMU_RATE_HZ)
+    judgement = result.agents[0].judgement
+    summary = judgement.summary()
+    walk_s = summary["span_s"][1] - summary["span_s"][0]
+    print(f"\n{len(design.anchors.ids)} anchors, pairs {design.pairs}: RMSE {summary['rmse_m']:.3f} m, "
+          f"bound RMS {summary['bound_rms_m']:.3f} m (mean {summary['bound_mean_m']:.3f} m), ratio "
+          f"{summary['rmse_to_bound_ratio']:.2f}; p95 {summary['p95_error_m']:.3f} m, "
+          f"max {summary['max_error_m']:.3f} m; "
+          f"TDOA residual robust std {summary['tdoa_residual_robust_std_m']:.3f} m over {summary['n_tdoa']} TDOA; "
+          f"CPU share {', '.join(f'{name} {share:.2f}' for name, share in result.cpu_share.items())}")
+    for time_s, bound_m, error_m in zip(judgement.bound_time_s[::10], judgement.bound_m[::10],
+                                        judgement.error_at_bound_m[::10], strict=True):
+        print(f"  {time_s - summary['span_s'][0]:5.1f} s: bound {bound_m:.3f} m, error {error_m:.3f} m")
+    assert walk_s > 15.0  # 21 m at 1.2 m/s
+    assert summary["n_estimates_scored"] > 0.8 * IMU_RATE_HZ * walk_s  # the filter tracked the whole walk
+    assert summary["bound_unobservable_points"] == 0
+    assert summary["rmse_m"] <= 2.0 * summary["bound_rms_m"]
