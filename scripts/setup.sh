@@ -2,6 +2,8 @@
 # Make this checkout ready to run: a .venv with the pinned ROS 2 Jazzy wheels and the
 # project's dependencies, the CMake include-path fix those wheels need, and a colcon build.
 # Idempotent: each step is skipped when its inputs have not changed since it last succeeded.
+# --test-browser (scripts/test.sh): also Debian's headless Chromium and its driver, which the
+# report's browser test drives, when they are missing (apt-get, as root).
 set -euo pipefail
 
 root="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
@@ -71,8 +73,24 @@ ensure_build() {
   printf '%s\n' "$wanted" > "$stamp"
 }
 
+ensure_test_browser() {
+  if [[ -x /usr/bin/chromium && -x /usr/bin/chromedriver ]]; then
+    return
+  fi
+  if [[ "$(id -u)" != 0 ]]; then
+    log "chromium and chromium-driver are missing and installing them needs root: apt-get install chromium chromium-driver"
+    return 1
+  fi
+  log "installing chromium and chromium-driver (Debian) for the report's browser test"
+  apt-get update -qq
+  DEBIAN_FRONTEND=noninteractive apt-get install -y -qq --no-install-recommends chromium chromium-driver >&2
+}
+
 # One setup at a time per checkout: parallel test runs must not build into the same tree.
 exec 9>"$root/.setup.lock"
 flock 9
 ensure_venv
 ensure_build
+if [[ "${1:-}" == --test-browser ]]; then
+  ensure_test_browser
+fi
