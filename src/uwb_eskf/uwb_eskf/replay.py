@@ -235,9 +235,9 @@ def _cyclic_gc_paused():
             gc.enable()
 
 
-def parse_arguments(argv: list[str] | None) -> argparse.Namespace:
-    parser = argparse.ArgumentParser(prog="replay", description=__doc__.split("\n\n")[0])
-    parser.add_argument("bags", nargs="+", type=path_argument, metavar="BAG")
+def add_recording_arguments(parser: argparse.ArgumentParser) -> None:
+    """--anchors, --params and the topic layout (--profile, topic names, IMU units): what any tool
+    that replays recordings asks for; `recording_layout` reads the layout back."""
     parser.add_argument("--anchors", required=True, type=path_argument, help="anchor constellation YAML")
     parser.add_argument("--params", default=INSTALLED_PARAMS,
                         help="ROS params file with eskf_node parameters, a path or package://<package>/<path> "
@@ -254,12 +254,10 @@ def parse_arguments(argv: list[str] | None) -> argparse.Namespace:
                         help="project profile: unit of the IMU's linear_acceleration")
     parser.add_argument("--imu-gyro-unit", choices=sorted(GYRO_UNITS_TO_RAD_S), default="rad/s",
                         help="project profile: unit of the IMU's angular_velocity")
-    parser.add_argument("--output", required=True, type=path_argument, help="output ROS 2 bag directory (MCAP)")
-    parser.add_argument("--report", required=True, type=path_argument, help="JSON report path")
-    parser.add_argument("--plot", type=path_argument, help="PNG: trajectory over the anchors, error with ±3σ")
-    parser.add_argument("--output-rate-hz", type=float, default=100.0, help="estimate rate in the output bag")
-    parser.add_argument("--child-frame-id", default="base_link")
-    arguments = parser.parse_args(argv)
+
+
+def recording_layout(parser: argparse.ArgumentParser, arguments: argparse.Namespace) -> TopicLayout:
+    """The layout `add_recording_arguments`' options name (parser.error when one topic is named twice)."""
     named_by: dict[str, str] = {}  # one topic cannot be read as two of the recording's streams
     for option in ("--tdoa-topic", "--imu-topic", "--truth-topic"):
         topic = getattr(arguments, option[2:].replace("-", "_"))
@@ -267,17 +265,27 @@ def parse_arguments(argv: list[str] | None) -> argparse.Namespace:
             parser.error(f"{named_by[topic]} and {option} both name {topic}")
         if topic is not None:
             named_by[topic] = option
-    return arguments
+    if arguments.profile == "util":
+        return UTIL_LAYOUT
+    return project_layout(arguments.tdoa_topic, arguments.imu_topic, arguments.truth_topic,
+                          ACCEL_UNITS_TO_M_S2[arguments.imu_accel_unit], GYRO_UNITS_TO_RAD_S[arguments.imu_gyro_unit])
+
+
+def parse_arguments(argv: list[str] | None) -> tuple[argparse.Namespace, TopicLayout]:
+    parser = argparse.ArgumentParser(prog="replay", description=__doc__.split("\n\n")[0])
+    parser.add_argument("bags", nargs="+", type=path_argument, metavar="BAG")
+    add_recording_arguments(parser)
+    parser.add_argument("--output", required=True, type=path_argument, help="output ROS 2 bag directory (MCAP)")
+    parser.add_argument("--report", required=True, type=path_argument, help="JSON report path")
+    parser.add_argument("--plot", type=path_argument, help="PNG: trajectory over the anchors, error with ±3σ")
+    parser.add_argument("--output-rate-hz", type=float, default=100.0, help="estimate rate in the output bag")
+    parser.add_argument("--child-frame-id", default="base_link")
+    arguments = parser.parse_args(argv)
+    return arguments, recording_layout(parser, arguments)
 
 
 def main(argv: list[str] | None = None) -> int:
-    arguments = parse_arguments(argv)
-    if arguments.profile == "util":
-        layout = UTIL_LAYOUT
-    else:
-        layout = project_layout(arguments.tdoa_topic, arguments.imu_topic, arguments.truth_topic,
-                                ACCEL_UNITS_TO_M_S2[arguments.imu_accel_unit],
-                                GYRO_UNITS_TO_RAD_S[arguments.imu_gyro_unit])
+    arguments, layout = parse_arguments(argv)
     if not (arguments.output_rate_hz > 0 and math.isfinite(arguments.output_rate_hz)):
         print("replay: --output-rate-hz must be > 0", file=sys.stderr)
         return EXIT_BAD_INPUT
