@@ -101,6 +101,10 @@ _IMU_TYPES = {"sensor_msgs/msg/Imu": _imu_row}
 _TDOA_TYPES = {"cf_msgs/msg/Tdoa": _cf_tdoa_row, "uwb_tdoa_msgs/msg/Tdoa": _uwb_tdoa_row}
 _TRUTH_TYPES = {"geometry_msgs/msg/PoseWithCovarianceStamped": _pose_with_covariance_row,
                 "geometry_msgs/msg/PoseStamped": _pose_row}
+# Anything read_topic_rows reads: an estimate (Odometry) gives the same rows as the truth.
+_ROW_TYPES = {**_IMU_TYPES, **_TDOA_TYPES, **_TRUTH_TYPES, "nav_msgs/msg/Odometry": _pose_with_covariance_row}
+_ROW_WIDTHS = {**dict.fromkeys(_IMU_TYPES, 7), **dict.fromkeys(_TDOA_TYPES, 5), **dict.fromkeys(_TRUTH_TYPES, 4),
+               "nav_msgs/msg/Odometry": 4}
 
 
 def read_flight(paths: Sequence[str | pathlib.Path], layout: TopicLayout, workers: int = 1) -> Flight:
@@ -120,7 +124,7 @@ def read_flight(paths: Sequence[str | pathlib.Path], layout: TopicLayout, worker
         check_one_recording(reader.readers)
         wanted = _wanted_topics(reader, layout, source)
         if workers <= 1:
-            return _flight_of(*_read_rows(reader, wanted, layout, source, None, None), layout)
+            return _flight_of(*_read_rows(reader, wanted, source, None, None), layout)
         edges = np.linspace(reader.start_time, reader.end_time + 1, workers + 1).round().astype(int).tolist()
     windows = [(paths, layout, source, start, stop) for start, stop in itertools.pairwise(edges)]
     with multiprocessing.get_context("fork").Pool(workers) as pool:
@@ -128,6 +132,24 @@ def read_flight(paths: Sequence[str | pathlib.Path], layout: TopicLayout, worker
     rows, log_times = ({topic: np.concatenate([part[k][topic] for part in parts]) for topic in parts[0][k]}
                        for k in (0, 1))
     return _flight_of(rows, log_times, layout)
+
+
+def read_topic_rows(path: pathlib.Path, topics: Sequence[str]) -> dict[str, np.ndarray]:
+    """Per topic, the rows of its messages in recorded order, by their type: IMU as
+    `Flight.imu` (in the bag's units), TDOA as `Flight.tdoa`, a pose or odometry as
+    (stamp s, x, y, z); BagError when a topic is absent or of another type."""
+    source = str(path)
+    with _reader([pathlib.Path(path)], source) as reader:
+        available = {connection.topic: connection.msgtype for connection in reader.connections}
+        absent = [topic for topic in topics if topic not in available]
+        if absent:
+            raise BagError(f"{source}: missing topic(s) {', '.join(absent)}")
+        unreadable = [f"{topic} ({available[topic]})" for topic in topics if available[topic] not in _ROW_TYPES]
+        if unreadable:
+            raise BagError(f"{source}: no rows are read from {', '.join(unreadable)}")
+        wanted = {topic: {available[topic]: _ROW_TYPES[available[topic]]} for topic in topics}
+        rows, _ = _read_rows(reader, wanted, source, None, None)
+    return {topic: np.array(rows[topic], dtype=float).reshape(-1, _ROW_WIDTHS[available[topic]]) for topic in topics}
 
 
 def check_one_recording(readers) -> None:
@@ -155,7 +177,7 @@ def _read_window(paths, layout: TopicLayout, source: str, start: int, stop: int)
     """The rows and log times of [start, stop) ns as arrays (in a worker process: arrays
     travel back faster than lists of tuples)."""
     with _reader(paths, source) as reader:
-        rows, log_times = _read_rows(reader, _wanted_topics(reader, layout, source), layout, source, start, stop)
+        rows, log_times = _read_rows(reader, _wanted_topics(reader, layout, source), source, start, stop)
     width = {layout.imu_topic: 7, layout.tdoa_topic: 5, layout.truth_topic: 4}
     return ({topic: np.array(values, dtype=float).reshape(-1, width[topic]) for topic, values in rows.items()},
             {topic: np.array(values, dtype=np.int64) for topic, values in log_times.items()})
@@ -178,7 +200,7 @@ def _wanted_topics(reader: AnyReader, layout: TopicLayout, source: str) -> dict[
     return wanted
 
 
-def _read_rows(reader: AnyReader, wanted: dict[str, dict], layout: TopicLayout, source: str, start: int | None,
+def _read_rows(reader: AnyReader, wanted: dict[str, dict], source: str, start: int | None,
                stop: int | None) -> tuple[dict[str, list], dict[str, list]]:
     """Per topic: the rows, and the log times (ns) they were recorded at."""
     connections = [connection for connection in reader.connections if connection.topic in wanted]
