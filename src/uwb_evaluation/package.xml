@@ -16,10 +16,15 @@
   <exec_depend>lps_driver</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-scipy</exec_depend>
+  <exec_depend>python3-yaml</exec_depend>
   <exec_depend>python3-matplotlib</exec_depend>
-  <!-- optional: uwb-evaluate --dask ADDRESS (pip install "distributed") -->
+  <!-- optional: uwb-evaluate on a Dask cluster needs distributed (pip install distributed) -->
 
   <test_depend>python3-pytest</test_depend>
+  <!-- the report's browser test: Debian's headless Chromium and its driver, driven by selenium -->
+  <test_depend>chromium</test_depend>
+  <test_depend>chromium-driver</test_depend>
+  <test_depend>python3-selenium</test_depend>
 
   <export>
     <build_type>ament_python</build_type>

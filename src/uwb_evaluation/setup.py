@@ -17,6 +17,9 @@ setup(
     description="System evaluation: runs judged against truth and the placement bound, the report, uwb-evaluate.",
     license="BSD-3-Clause",
     entry_points={
-        "console_scripts": [],
+        "console_scripts": [
+            "uwb-evaluate = uwb_evaluation.evaluate_cli:main",
+            "handheld_emulator = uwb_evaluation.ros.handheld_emulator:main",
+        ],
     },
 )
