@@ -1,14 +1,18 @@
-"""The project's main job: the system evaluation, in parts, each judged against the placement bound.
+"""The project's main job: the system evaluation, from sensor placement to the live graph, in four parts.
 
 [1/4] every UTIL flight through the live graph (`play` → `eskf_node` → `record`, real DDS on
-loopback; `uwb_evaluation.live_flight`), CONCURRENCY flights at a time, each then set against
-the offline replay of the same flight (the largest position difference at the same stamps:
-the live graph lost or reordered nothing when it is 0); [2/4] the emulated cafeteria
-deployment and [3/4] five emulated agents plug in at SECTIONS (not yet wired here); [4/4] the
-report (`uwb_evaluation.core.report`) of every judged run, into OUTPUT_DIR/report/.
+loopback; `uwb_evaluation.live_flight`), CONCURRENCY flights at a time, judged against truth
+and the LOS bound of the pairs it measured, and set against the offline replay of the same
+flight (the largest position difference at the same stamps); [2/4] design → deploy →
+evaluate: `placement optimize` lays out the cafeteria/hallway for the target, then a handheld
+walks the environment's route through the emulated deployment (`handheld_emulator` →
+`lps_driver_node` → `eskf_node`; `uwb_evaluation.emulated_deployment`), judged point by point
+against the design's bound; [3/4] five emulated agents at once on the environment's five
+routes, one driver and one ESKF per namespace; [4/4] the report of every judged run
+(`uwb_evaluation.core.report`) in OUTPUT_DIR/report/ (index.html, figures, report.json).
 
-Prints a line per flight as it ends and writes OUTPUT_DIR/summary.json. A part or flight that
-fails is reported and the others still run (exit 1); a user's mistake exits 2 with one line.
+Prints where it is, a line per run; writes OUTPUT_DIR/summary.json. A part or run that fails
+is reported and the others still run (exit 1); a user's mistake exits 2 with one line.
 """
 
 from __future__ import annotations
@@ -17,8 +21,12 @@ import argparse
 import json
 import pathlib
 import signal
+import subprocess
 import sys
 import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from functools import cached_property
 
 import numpy as np
 
@@ -26,33 +34,41 @@ from uwb_common.core.anchors import load_anchors
 from uwb_common.core.arguments import path_argument
 from uwb_common.core.errors import ConfigurationError
 from uwb_common.core.output_files import check_writable, write_text_atomically
+from uwb_common.core.ros_environment import enforce_loopback_environment
 from uwb_common.core.yaml_files import read_node_parameters
+from uwb_common.processes import executable_path
 from uwb_eskf.bag_io import UTIL_LAYOUT, BagError
 from uwb_eskf.core.config import PARAMS_FILE_NODE
 from uwb_eskf.replay import load_config, replay
-from uwb_evaluation.core.judgement import Track
-from uwb_evaluation.core.report import write_report
+from uwb_evaluation.core.judgement import RunJudgement, Track, group_summary
+from uwb_evaluation.core.report import Layout, write_report
+from uwb_evaluation.core.routes import route_names
+from uwb_evaluation.emulated_deployment import (
+    DeploymentError,
+    DeploymentResult,
+    Design,
+    ProcessLauncher,
+    run_emulated_deployment,
+)
 from uwb_evaluation.live_flight import FlightOutcome, run_live_flights
-from uwb_placement.core.bound import check_sigma
+from uwb_placement.cli import sigma_argument
 from uwb_placement.core.environment import load_environment
+from uwb_placement.core.pairs import pairs_for
 
 PROG = "evaluate_system"
 ROOT = pathlib.Path(__file__).resolve().parents[1]
 FLIGHTS = ("0426-traj1", "0426-traj2", "0426-traj3", "0426-traj5", "0426-traj6", "0426-traj9", "0426-traj13",
            "0426-traj14")
-PARTS = 4
+PARTS = ("util", "deployment", "agents")
 # Two flights side by side at real time: on 2 cores both nodes keep up (measured: README), and
 # the eight take about four and a half minutes.
 CONCURRENCY, RATE = 2, 1.0
 SAME_STAMP_S = 1e-6
+DESIGN_TARGET_M, DESIGN_MAX_ANCHORS, DESIGN_SEED = 0.20, 16, 0
+# One handheld at the ESKF's publish rate; five at a lower IMU rate, so that five drivers, five
+# filters, five recorders and the emulator fit two cores (measured: 1.3 cores at 200 Hz, 2.4 at 420).
+HANDHELD_IMU_RATE_HZ, AGENTS_IMU_RATE_HZ = 420.0, 200.0
 EXIT_FAILED, EXIT_BAD_INPUT, EXIT_INTERRUPTED = 1, 2, 130
-
-
-def _sigma(text: str) -> float:
-    try:
-        return check_sigma(float(text))
-    except ValueError as error:
-        raise argparse.ArgumentTypeError(str(error) if "sigma" in str(error) else f"not a number: {text}") from None
 
 
 def _positive(kind):
@@ -74,19 +90,67 @@ def parse_arguments(argv: list[str] | None) -> argparse.Namespace:
     parser.add_argument("--output-dir", type=path_argument, default=ROOT / "out" / "system")
     parser.add_argument("--params", type=path_argument, default=ROOT / "config" / "eskf.yaml")
     parser.add_argument("--environment", type=path_argument,
-                        default=ROOT / "config" / "environments" / "util_arena.yaml")
-    parser.add_argument("--sigma-m", type=_sigma, default=None,
-                        help="LOS TDOA noise std of the bound (m); default: the estimator's tdoa_std_m")
+                        default=ROOT / "config" / "environments" / "util_arena.yaml",
+                        help="the UTIL flights' building model")
+    parser.add_argument("--deployment-environment", type=path_argument,
+                        default=ROOT / "config" / "environments" / "cafeteria_hallway.yaml",
+                        help="the space designed and deployed in emulation (its trajectory sample sets are the routes)")
+    parser.add_argument("--sigma-m", type=sigma_argument, default=None,
+                        help="LOS TDOA noise std of the UTIL flights' bound (m); default: the estimator's tdoa_std_m")
     parser.add_argument("--flights", nargs="+", default=FLIGHTS, choices=FLIGHTS, metavar="FLIGHT",
                         help=f"a subset of {', '.join(FLIGHTS)}")
+    parser.add_argument("--parts", nargs="+", default=PARTS, choices=PARTS,
+                        help="which parts to run (the report is always written)")
     parser.add_argument("--rate", type=_positive(float), default=RATE, help="bag seconds per wall second")
     parser.add_argument("--concurrency", type=_positive(int), default=CONCURRENCY,
                         help="flights through the graph at a time")
     return parser.parse_args(argv)
 
 
+@dataclass
+class PartResult:
+    entries: dict  # run name → its figures, or {"error": why}
+    judgements: list[RunJudgement] = field(default_factory=list)
+    layouts: list[Layout] = field(default_factory=list)
+
+
+class Job:
+    """What the parts share: the arguments, the filter's configuration, and the design (made once)."""
+
+    def __init__(self, arguments: argparse.Namespace) -> None:
+        self.arguments = arguments
+        self.config = load_config(arguments.params)
+        self.util_environment = load_environment(arguments.environment)
+        self.deployment_environment = load_environment(arguments.deployment_environment)
+        self.util_anchors_file = arguments.data_dir / "anchors_0426.yaml"
+        self.util_anchors = load_anchors(self.util_anchors_file)
+        # The bound for the noise the filter assumes, so the ratio measures the filter, not a σ mismatch.
+        self.sigma_m = self.config.tdoa_std_m if arguments.sigma_m is None else arguments.sigma_m
+
+    @cached_property
+    def design(self) -> tuple[Design, Layout]:
+        """`placement optimize` of the deployment environment for the target (about 2 s)."""
+        directory = self.arguments.output_dir / "design"
+        directory.mkdir(parents=True, exist_ok=True)
+        anchors_file, report_file = directory / "anchors.yaml", directory / "design.json"
+        for stale in (anchors_file, report_file):  # placement never overwrites
+            stale.unlink(missing_ok=True)
+        result = subprocess.run(
+            [str(executable_path("uwb_placement", "placement")), "optimize", "--environment",
+             str(self.arguments.deployment_environment), "--target", str(DESIGN_TARGET_M), "--max-anchors",
+             str(DESIGN_MAX_ANCHORS), "--seed", str(DESIGN_SEED), "--output", str(anchors_file),
+             "--report", str(report_file)], capture_output=True, text=True)
+        if result.returncode != 0:
+            raise DeploymentError(f"placement optimize failed: {result.stderr.strip().splitlines()[-1]}")
+        design = Design.load(anchors_file, report_file)
+        mean_bound_m = json.loads(report_file.read_text())["mean_rmse_m"]
+        layout = Layout(f"{self.deployment_environment.name}: the design", self.deployment_environment,
+                        design.anchors, design.pairs, design.sigma_m, DESIGN_TARGET_M, mean_bound_m, height_m=1.2)
+        return design, layout
+
+
 def progress(part: int, title: str, text: str) -> None:
-    print(f"[{part}/{PARTS}] {title}: {text}", flush=True)
+    print(f"[{part}/{len(PARTS) + 1}] {title}: {text}", flush=True)
 
 
 def difference_to_replay_m(estimate: Track, bag: pathlib.Path, anchors, config, publish_rate_hz: float) -> float | None:
@@ -105,57 +169,117 @@ def flight_entry(outcome: FlightOutcome, replay_difference_m: float) -> dict:
             "max_difference_to_replay_m": replay_difference_m}
 
 
-def flight_line(name: str, entry: dict) -> str:
+def run_line(entry: dict) -> str:
+    """A judged run's figures in one line."""
     ratio = entry["rmse_to_bound_ratio"]
-    return (f"{name:<12} RMSE {entry['rmse_m']:.3f} m  p95 {entry['p95_error_m']:.3f} m  bound RMS "
-            f"{entry['bound_rms_m']:.3f} m  RMSE/bound {'-' if ratio is None else f'{ratio:.2f}'}  rejected "
-            f"{entry['n_tdoa_rejected']}/{entry['node_counters']['tdoa']}  recoveries {len(entry['recoveries'])}  "
-            f"live−replay {_millimetres(entry['max_difference_to_replay_m'])}  ({entry['wall_time_s']:.0f} s)")
+    rejected = "" if entry["n_tdoa_rejected"] is None else f"  rejected {entry['n_tdoa_rejected']}/{entry['n_tdoa']}"
+    return (f"RMSE {entry['rmse_m']:.3f} m  p95 {entry['p95_error_m']:.3f} m  bound RMS {entry['bound_rms_m']:.3f} m"
+            f"  RMSE/bound {'-' if ratio is None else f'{ratio:.2f}'}{rejected}"
+            f"  recoveries {len(entry['recoveries'])}")
 
 
 def _millimetres(value_m: float | None) -> str:
     return "stamps differ" if value_m is None else f"{1e3 * value_m:.3f} mm"
 
 
-def util_flights_live(arguments: argparse.Namespace, config, environment, sigma_m: float) -> tuple[dict, list]:
-    """Part 1: {flight: summary or {"error"}} and the judgements."""
-    title = "UTIL flights through the live graph"
-    anchors_file = arguments.data_dir / "anchors_0426.yaml"
-    anchors = load_anchors(anchors_file)
+def util_flights_live(job: Job, part: int, title: str) -> PartResult:
+    """Part 1: every UTIL flight through the live graph."""
+    arguments = job.arguments
     bags = {name: arguments.data_dir / f"{name}.bag" for name in arguments.flights}
     publish_rate_hz = read_node_parameters(arguments.params, PARAMS_FILE_NODE)["publish_rate_hz"]
-    progress(1, title, f"{len(bags)} flight(s), {arguments.concurrency} at a time at {arguments.rate:g}× real time")
+    progress(part, title, f"{len(bags)} flight(s), {arguments.concurrency} at a time at {arguments.rate:g}× real time")
 
     def on_done(outcome: FlightOutcome) -> None:
         if outcome.error is not None:
-            progress(1, title, f"{outcome.name:<12} failed: {outcome.error}")
+            progress(part, title, f"{outcome.name:<12} failed: {outcome.error}")
         else:
-            summary = outcome.judgement.summary()
-            progress(1, title, f"{outcome.name:<12} live: RMSE {summary['rmse_m']:.3f} m, "
-                               f"{outcome.recording.wall_time_s:.0f} s")
+            progress(part, title, f"{outcome.name:<12} played ({outcome.recording.wall_time_s:.0f} s); "
+                                  "comparing with the offline replay")
 
-    outcomes = run_live_flights(bags, anchors_file, arguments.params, environment, sigma_m,
+    outcomes = run_live_flights(bags, job.util_anchors_file, arguments.params, job.util_environment, job.sigma_m,
                                 arguments.output_dir / "util_live", arguments.rate, arguments.concurrency, on_done)
-    results, judgements = {}, []
+    result = PartResult({})
     for outcome in outcomes:
         if outcome.error is not None:
-            results[outcome.name] = {"error": outcome.error}
+            result.entries[outcome.name] = {"error": outcome.error}
             continue
-        difference_m = difference_to_replay_m(outcome.judgement.estimate, bags[outcome.name], anchors, config,
-                                              publish_rate_hz)
-        results[outcome.name] = entry = flight_entry(outcome, difference_m)
-        judgements.append(outcome.judgement)
-        progress(1, title, flight_line(outcome.name, entry))
-    ratios = [entry["rmse_to_bound_ratio"] for entry in results.values() if entry.get("rmse_to_bound_ratio")]
-    if ratios:
-        progress(1, title, f"RMSE/bound over {len(ratios)} flight(s): {np.mean(ratios):.2f} on average")
-    return results, judgements
+        difference_m = difference_to_replay_m(outcome.judgement.estimate, bags[outcome.name], job.util_anchors,
+                                              job.config, publish_rate_hz)
+        result.entries[outcome.name] = entry = flight_entry(outcome, difference_m)
+        result.judgements.append(outcome.judgement)
+        progress(part, title, f"{outcome.name:<12} {run_line(entry)}  live−replay {_millimetres(difference_m)}")
+    if result.judgements:
+        ring = pairs_for("ring", job.util_anchors.ids)
+        result.layouts.append(Layout("UTIL arena, TDoA2 ring", job.util_environment, job.util_anchors, ring,
+                                     job.sigma_m))
+        _print_group(part, title, result)
+    return result
 
 
-# Parts 2 and 3 (the emulated cafeteria deployment, five emulated agents) are added here as
-# (title, function(arguments, config, environment, sigma_m) -> (results, judgements)) once
-# uwb_evaluation.emulated_deployment has a design to deploy.
-SECTIONS = ((1, "UTIL flights through the live graph", util_flights_live),)
+def emulated_handheld(job: Job, part: int, title: str) -> PartResult:
+    """Part 2: the design, then one handheld walking the environment's own route through it."""
+    design, layout = job.design
+    progress(part, title, f"{len(design.anchors.ids)} anchors in {len(design.pairs)} pairs, mean bound "
+                          f"{layout.mean_bound_m:.3f} m along the route (target {DESIGN_TARGET_M:.2f} m)")
+    route = job.deployment_environment.default_samples
+    progress(part, title, f"a handheld walks '{route}' (TDoA3, NLOS of the environment, IMU at "
+                          f"{HANDHELD_IMU_RATE_HZ:g} Hz), in real time")
+    deployment = _deploy(job, [route], HANDHELD_IMU_RATE_HZ, "handheld")
+    result = _deployment_result(part, title, deployment)
+    result.layouts.append(layout)
+    return result
+
+
+def five_agents(job: Job, part: int, title: str) -> PartResult:
+    """Part 3: five handhelds at once, one per route of the environment, in the same design."""
+    routes = route_names(job.deployment_environment)
+    progress(part, title, f"{len(routes)} handhelds at once ({', '.join(routes)}; IMU at {AGENTS_IMU_RATE_HZ:g} Hz)")
+    deployment = _deploy(job, routes, AGENTS_IMU_RATE_HZ, "agents")
+    # Their own group: judged together, drawn together.
+    for agent in deployment.agents:
+        agent.judgement.group = f"{len(routes)} emulated agents at once"
+    result = _deployment_result(part, title, deployment)
+    _print_group(part, title, result)
+    return result
+
+
+def _deploy(job: Job, routes: list[str], imu_rate_hz: float, name: str) -> DeploymentResult:
+    design, _ = job.design
+    work_dir = job.arguments.output_dir / name
+    work_dir.mkdir(parents=True, exist_ok=True)
+    launcher = ProcessLauncher(work_dir)
+    try:
+        return run_emulated_deployment(job.arguments.deployment_environment, design, routes, ROOT / "config",
+                                       work_dir, launcher, imu_rate_hz=imu_rate_hz)
+    finally:
+        launcher.stop_all()
+
+
+def _deployment_result(part: int, title: str, deployment: DeploymentResult) -> PartResult:
+    result = PartResult({})
+    for agent in deployment.agents:
+        entry = agent.judgement.summary()
+        result.entries[agent.judgement.name] = entry
+        result.judgements.append(agent.judgement)
+        progress(part, title, f"{agent.judgement.name}: {run_line(entry)}")
+    cpu = ", ".join(f"{name} {share:.2f}" for name, share in deployment.cpu_share.items())
+    progress(part, title, f"CPU (cores, all agents): {cpu}; {deployment.wall_time_s:.0f} s")
+    result.entries["cpu_cores"] = deployment.cpu_share
+    return result
+
+
+def _print_group(part: int, title: str, result: PartResult) -> None:
+    for group, figures in group_summary(result.judgements).items():
+        spread = f" ± {figures['std_rmse_m']:.3f} m" if len(figures["runs"]) > 1 else ""
+        progress(part, title, f"{group}: RMSE {figures['mean_rmse_m']:.3f} m{spread} over {len(figures['runs'])} "
+                              f"run(s), RMSE/bound {figures['mean_rmse_to_bound_ratio']:.2f} on average")
+
+
+SECTIONS: tuple[tuple[str, str, Callable[[Job, int, str], PartResult]], ...] = (
+    ("util", "UTIL flights through the live graph", util_flights_live),
+    ("deployment", "design → deploy → evaluate (emulated handheld)", emulated_handheld),
+    ("agents", "five emulated agents at once", five_agents),
+)
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -163,36 +287,38 @@ def main(argv: list[str] | None = None) -> int:
     summary_path = arguments.output_dir / "summary.json"
     try:
         check_writable(summary_path, "summary")
-        config = load_config(arguments.params)
-        environment = load_environment(arguments.environment)
-        load_anchors(arguments.data_dir / "anchors_0426.yaml")
+        job = Job(arguments)
     except ConfigurationError as error:
         print(f"{PROG}: {error}", file=sys.stderr)
         return EXIT_BAD_INPUT
-    # The bound for the noise the filter assumes, so the ratio measures the filter, not a σ mismatch.
-    sigma_m = config.tdoa_std_m if arguments.sigma_m is None else arguments.sigma_m
+    enforce_loopback_environment()  # and a ROS domain of its own, inherited by every node it starts
     # SIGTERM as Ctrl-C: every part stops the processes it started.
     signal.signal(signal.SIGTERM, signal.default_int_handler)
     started_s = time.monotonic()
-    summary, judgements, failed = {}, [], []
+    summary, judgements, layouts, failed = {}, [], [], []
     try:
-        for part, title, section in SECTIONS:
+        for part, (key, title, section) in enumerate(SECTIONS, start=1):
+            if key not in arguments.parts:
+                continue
             try:
-                summary[title], judged = section(arguments, config, environment, sigma_m)
-            except (BagError, ConfigurationError, OSError) as error:
+                result = section(job, part, title)
+            except (BagError, ConfigurationError, DeploymentError, OSError) as error:
                 summary[title] = {"error": str(error)}
                 progress(part, title, f"failed: {error}")
                 failed.append(title)
                 continue
-            judgements += judged
-            failed += [f"{title}: {name}" for name, entry in summary[title].items() if "error" in entry]
-        report_dir = arguments.output_dir / "report"
+            summary[title] = result.entries
+            judgements += result.judgements
+            layouts += result.layouts
+            failed += [f"{title}: {name}" for name, entry in result.entries.items() if "error" in entry]
+        report_part = len(SECTIONS) + 1
         try:
-            index = write_report(report_dir, judgements, title="UWB TDOA localisation: system evaluation",
-                                 notes={"σ of the bound": f"{sigma_m:g} m (the filter's tdoa_std_m)"})
-            progress(4, "report", str(index))
+            index = write_report(arguments.output_dir / "report", judgements, layouts,
+                                 title="UWB TDOA localisation: system evaluation",
+                                 notes={"σ of the UTIL flights' bound": f"{job.sigma_m:g} m (the filter's tdoa_std_m)"})
+            progress(report_part, "report", str(index))
         except (ValueError, ConfigurationError) as error:
-            progress(4, "report", f"failed: {error}")
+            progress(report_part, "report", f"failed: {error}")
             failed.append("report")
     except KeyboardInterrupt:
         print(f"{PROG}: interrupted; {summary_path} not written", file=sys.stderr)

@@ -32,9 +32,10 @@ def test_a_damaged_flight_is_reported_failed_with_status_1(tmp_path, util_data_d
     data.mkdir()
     (data / "anchors_0426.yaml").write_text((util_data_dir / "anchors_0426.yaml").read_text())
     (data / "0426-traj5.bag").write_bytes(b"#ROSBAG V2.0\n" + bytes(64))
-    result = run_main_job("--data-dir", data, "--output-dir", tmp_path / "out", "--flights", "0426-traj5")
+    result = run_main_job("--data-dir", data, "--output-dir", tmp_path / "out", "--flights", "0426-traj5",
+                          "--parts", "util")
     assert result.returncode == 1, result.stdout + result.stderr
-    assert "[1/4] UTIL flights through the live graph: 0426-traj5   failed: play failed:" in result.stdout
+    assert "[1/4] UTIL flights through the live graph: 0426-traj5   failed: cannot read" in result.stdout
     assert "Traceback" not in result.stderr and "0426-traj5" in result.stderr.splitlines()[-1]
     summary = json.loads((tmp_path / "out" / "summary.json").read_text())
     assert "error" in summary["UTIL flights through the live graph"]["0426-traj5"]

@@ -78,6 +78,11 @@ class NodeProcess:
             self._log.flush()
         return self.log_path.read_text(errors="replace")
 
+    def last_output_line(self) -> str:
+        """The last line the node wrote (its one-line error, when it failed)."""
+        lines = self.output().strip().splitlines()
+        return lines[-1] if lines else "(no output)"
+
     def wait(self, timeout_s: float) -> int:
         return self._process.wait(timeout=timeout_s)
 

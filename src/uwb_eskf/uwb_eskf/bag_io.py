@@ -164,6 +164,12 @@ def check_one_recording(readers) -> None:
                            "(replay or play each flight on its own)")
 
 
+def check_readable(path: str | pathlib.Path) -> None:
+    """BagError naming the problem unless rosbags opens `path` (its index is read, no message)."""
+    with _reader([pathlib.Path(path)], str(path)):
+        pass
+
+
 @contextlib.contextmanager
 def _reader(paths: list[pathlib.Path], source: str):
     try:

@@ -135,12 +135,12 @@ def run_emulated_deployment(environment_file: pathlib.Path, design: Design, rout
     walk_s = max(route_from_environment(environment, route, hold_s).duration_s for route in routes)
     cpu_share = _wait_measuring_cpu(emulator, processes, started_s, START_TIMEOUT_S + walk_s)
     if emulator.returncode != 0:
-        raise DeploymentError(f"handheld_emulator exited {emulator.returncode}: {_last_line(emulator)}")
+        raise DeploymentError(f"handheld_emulator exited {emulator.returncode}: {emulator.last_output_line()}")
     wall_time_s = time.monotonic() - started_s
     time.sleep(FINAL_MESSAGES_WAIT_S)
     for recorder in recorders:
         if recorder.stop() != 0:
-            raise DeploymentError(f"record failed: {_last_line(recorder)}")
+            raise DeploymentError(f"record failed: {recorder.last_output_line()}")
     agents = [judge_agent(index, route, work_dir, environment, design) for index, route in enumerate(routes)]
     return DeploymentResult(agents, cpu_share, wall_time_s)
 
@@ -201,8 +201,4 @@ def _cpu_seconds(process: NodeProcess) -> float:
             total_ticks += int(fields[11]) + int(fields[12])  # utime, stime
     return total_ticks / CLOCK_TICKS_PER_S
 
-
-def _last_line(process: NodeProcess) -> str:
-    lines = process.output().strip().splitlines()
-    return lines[-1] if lines else "(no output)"
 

@@ -45,7 +45,7 @@ from uwb_eskf.replay import add_recording_arguments, load_config, recording_layo
 from uwb_evaluation.core.free_space import free_space_around
 from uwb_evaluation.core.judgement import BoundSetup, RunJudgement, Track, judge_run, measured_pairs
 from uwb_evaluation.core.report import REPORT_JSON, write_report
-from uwb_placement.core.bound import check_sigma
+from uwb_placement.cli import sigma_argument
 from uwb_placement.core.environment import Environment, load_environment
 
 PROG = "uwb-evaluate"
@@ -101,12 +101,6 @@ def _positive_int(text: str) -> int:
     return value
 
 
-def _sigma(text: str) -> float:
-    try:
-        return check_sigma(float(text))
-    except ValueError as error:
-        raise argparse.ArgumentTypeError(str(error) if "sigma" in str(error) else f"not a number: {text}") from None
-
 
 def _override(text: str) -> tuple[str, object]:
     name, equals, value = text.partition("=")
@@ -124,7 +118,8 @@ def parse_arguments(argv: Sequence[str] | None) -> tuple[argparse.Namespace, Top
     add_recording_arguments(parser)
     parser.add_argument("--environment", type=path_argument,
                         help="building model for the bound (default: free space around the anchors)")
-    parser.add_argument("--sigma-m", type=_sigma, help="LOS TDOA noise std of the bound (m); default: tdoa_std_m")
+    parser.add_argument("--sigma-m", type=sigma_argument,
+                        help="LOS TDOA noise std of the bound (m); default: tdoa_std_m")
     parser.add_argument("--set", type=_override, action="append", default=[], metavar="NAME=VALUE",
                         dest="overrides", help="override an ESKF parameter of --params (repeatable)")
     where = parser.add_mutually_exclusive_group()

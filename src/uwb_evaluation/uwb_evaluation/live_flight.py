@@ -24,7 +24,7 @@ from rosbags.highlevel import AnyReader
 
 from uwb_common.core.anchors import AnchorConstellation, load_anchors
 from uwb_common.processes import NodeProcess, write_params_file
-from uwb_eskf.bag_io import BagError, read_topic_rows
+from uwb_eskf.bag_io import BagError, check_readable, read_topic_rows
 from uwb_eskf.core.metrics import motion_span_s
 from uwb_evaluation.core.judgement import BoundSetup, RunJudgement, Track, judge_run, measured_pairs
 from uwb_placement.core.environment import Environment
@@ -77,6 +77,7 @@ def run_live_flight(bag: pathlib.Path, anchors_file: pathlib.Path, params_file: 
     kept in `work_dir`/recording, read back. Setting `cancelled` stops the processes and
     raises LiveFlightError within a poll period."""
     cancelled = cancelled or threading.Event()
+    check_readable(bag)  # a damaged bag fails before any process starts
     work_dir.mkdir(parents=True, exist_ok=True)
     recording = work_dir / "recording"
     started_s = time.monotonic()
@@ -103,10 +104,10 @@ def run_live_flight(bag: pathlib.Path, anchors_file: pathlib.Path, params_file: 
             if cancelled.wait(POLL_PERIOD_S):
                 raise LiveFlightError("cancelled")
         if player.returncode != 0:
-            raise LiveFlightError(f"play failed: {_last_line(player)}")
+            raise LiveFlightError(f"play failed: {player.last_output_line()}")
         time.sleep(FINAL_DIAGNOSTICS_WAIT_S)
         if recorder.stop() != 0:
-            raise LiveFlightError(f"record failed: {_last_line(recorder)}")
+            raise LiveFlightError(f"record failed: {recorder.last_output_line()}")
     finally:
         for process in reversed(processes):
             process.stop()
@@ -172,10 +173,6 @@ def judge_live_flight(name: str, recording: LiveRecording, anchors: AnchorConste
     return judge_run(name, GROUP, recording.estimate, truth, span, bound, recording.tdoa,
                      n_tdoa_rejected=recording.node_counters["rejected"], recoveries=recording.recoveries)
 
-
-def _last_line(process: NodeProcess) -> str:
-    lines = process.output().strip().splitlines()
-    return lines[-1] if lines else "(no output)"
 
 
 @dataclass(frozen=True)

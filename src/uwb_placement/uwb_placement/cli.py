@@ -58,7 +58,8 @@ def _finite(text: str) -> float:
     return value
 
 
-def _sigma(text: str) -> float:
+def sigma_argument(text: str) -> float:
+    """argparse type: a LOS TDOA noise std in metres within the bound's range."""
     try:
         return check_sigma(float(text))
     except ValueError as error:  # not a number, or out of range
@@ -96,7 +97,7 @@ def build_parser() -> argparse.ArgumentParser:
                             ("optimize", "choose anchor count and positions for a target bound")):
         command = commands.add_parser(name, help=help_text)
         command.add_argument("--environment", required=True, type=path_argument, help="environment YAML")
-        command.add_argument("--sigma", type=_sigma, default=0.1, help="LOS TDOA noise std (m), default 0.1")
+        command.add_argument("--sigma", type=sigma_argument, default=0.1, help="LOS TDOA noise std (m), default 0.1")
         command.add_argument("--height", type=_finite, default=1.5, help="heatmap height (m), default 1.5")
         command.add_argument("--resolution", type=_positive, default=0.1, help="heatmap cell size (m), default 0.1")
         command.add_argument("--region", type=_region, help="heatmap region XMIN,XMAX,YMIN,YMAX (default: rooms)")
