@@ -193,11 +193,11 @@ def util_flights_live(job: Job, part: int, title: str) -> PartResult:
         if outcome.error is not None:
             progress(part, title, f"{outcome.name:<12} failed: {outcome.error}")
         else:
-            progress(part, title, f"{outcome.name:<12} played ({outcome.recording.wall_time_s:.0f} s); "
-                                  "comparing with the offline replay")
+            progress(part, title, f"{outcome.name:<12} played and recorded in {outcome.recording.wall_time_s:.0f} s")
 
     outcomes = run_live_flights(bags, job.util_anchors_file, arguments.params, job.util_environment, job.sigma_m,
                                 arguments.output_dir / "util_live", arguments.rate, arguments.concurrency, on_done)
+    progress(part, title, "each recording judged, and set against the offline replay of its flight")
     result = PartResult({})
     for outcome in outcomes:
         if outcome.error is not None:

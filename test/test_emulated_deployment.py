@@ -41,7 +41,8 @@ def test_live_rmse_along_the_walked_route_is_within_twice_the_designs_bound(tmp_
           f"bound RMS {summary['bound_rms_m']:.3f} m (mean {summary['bound_mean_m']:.3f} m), ratio "
           f"{summary['rmse_to_bound_ratio']:.2f}; p95 {summary['p95_error_m']:.3f} m, "
           f"max {summary['max_error_m']:.3f} m; "
-          f"TDOA residual robust std {summary['tdoa_residual_robust_std_m']:.3f} m over {summary['n_tdoa']} TDOA; "
+          f"TDOA residual robust std {summary['tdoa_residual_robust_std_m']:.3f} m "
+          f"over {judgement.tdoa_residual_m.size} TDOA; "
           f"CPU share {', '.join(f'{name} {share:.2f}' for name, share in result.cpu_share.items())}")
     for time_s, bound_m, error_m in zip(judgement.bound_time_s[::10], judgement.bound_m[::10],
                                         judgement.error_at_bound_m[::10], strict=True):

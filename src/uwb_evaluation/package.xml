@@ -21,10 +21,8 @@
   <!-- optional: uwb-evaluate on a Dask cluster needs distributed (pip install distributed) -->
 
   <test_depend>python3-pytest</test_depend>
-  <!-- the report's browser test: Debian's headless Chromium and its driver, driven by selenium -->
-  <test_depend>chromium</test_depend>
-  <test_depend>chromium-driver</test_depend>
-  <test_depend>python3-selenium</test_depend>
+  <!-- The report's browser test needs Debian's chromium and chromium-driver and selenium: no rosdep
+       keys on every platform, so scripts/setup.sh (dash dash test-browser) installs them where tests run. -->
 
   <export>
     <build_type>ament_python</build_type>

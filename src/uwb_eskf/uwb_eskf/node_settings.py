@@ -48,6 +48,7 @@ SHELL_PARAMETERS = (
                   read_only=True),
 )
 SHELL_PARAMETER_NAMES = frozenset(spec.name for spec in SHELL_PARAMETERS)
+DEFAULT_PUBLISH_RATE_HZ = next(spec.default for spec in SHELL_PARAMETERS if spec.name == "publish_rate_hz")
 
 
 def _config_spec(rule: ParameterRule) -> ParameterSpec:

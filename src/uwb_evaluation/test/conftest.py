@@ -8,6 +8,7 @@ import pytest
 
 from uwb_common.core.anchors import load_anchors
 from uwb_eskf.bag_io import UTIL_LAYOUT
+from uwb_eskf.node_settings import DEFAULT_PUBLISH_RATE_HZ
 from uwb_eskf.replay import load_config
 from uwb_evaluation.core.judgement import RunJudgement
 from uwb_evaluation.core.report import Layout, write_report
@@ -27,7 +28,7 @@ def util_judgements(util_data_dir, config_dir) -> list[RunJudgement]:
     environment = load_environment(config_dir / "environments" / "util_arena.yaml")
     return [evaluate_bag(util_data_dir / f"{name}.bag",
                          EvaluationSetup(anchors, config, UTIL_LAYOUT, environment, config.tdoa_std_m,
-                                         "LOS bound of the measured pairs", group))
+                                         "LOS bound of the measured pairs", group, DEFAULT_PUBLISH_RATE_HZ))
             for name, group in FLIGHT_GROUPS.items()]
 
 

@@ -36,11 +36,12 @@ from uwb_common.core.anchors import AnchorConstellation, load_anchors
 from uwb_common.core.arguments import path_argument
 from uwb_common.core.errors import ConfigurationError
 from uwb_common.core.output_files import check_writable
+from uwb_common.core.yaml_files import read_node_parameters
 from uwb_common.ros.paths import resolve_path
 from uwb_eskf.bag_io import BagError, TopicLayout
-from uwb_eskf.core.config import EskfConfig
+from uwb_eskf.core.config import PARAMS_FILE_NODE, EskfConfig
 from uwb_eskf.core.metrics import motion_span_s
-from uwb_eskf.node_settings import SHELL_PARAMETER_NAMES
+from uwb_eskf.node_settings import DEFAULT_PUBLISH_RATE_HZ, SHELL_PARAMETER_NAMES
 from uwb_eskf.replay import add_recording_arguments, load_config, recording_layout, replay
 from uwb_evaluation.core.free_space import free_space_around
 from uwb_evaluation.core.judgement import BoundSetup, RunJudgement, Track, judge_run, measured_pairs
@@ -49,7 +50,6 @@ from uwb_placement.cli import sigma_argument
 from uwb_placement.core.environment import Environment, load_environment
 
 PROG = "uwb-evaluate"
-OUTPUT_RATE_HZ = 100.0  # the estimate as the live node publishes it
 DASK_CONNECT_TIMEOUT_S = 3
 EXIT_RUN_FAILED, EXIT_BAD_INPUT, EXIT_INTERRUPTED = 1, 2, 130
 
@@ -65,12 +65,13 @@ class EvaluationSetup:
     sigma_m: float
     bound_label: str
     group: str
+    output_rate_hz: float  # the estimate sampled as eskf_node publishes it (publish_rate_hz of the params)
 
 
 def evaluate_bag(bag: pathlib.Path, setup: EvaluationSetup) -> RunJudgement:
     """One run replayed and judged. A top-level function of picklable arguments and result, so that a
     pool or Dask worker can run it."""
-    report, trajectory, flight = replay([bag], setup.anchors, setup.config, setup.layout, None, OUTPUT_RATE_HZ,
+    report, trajectory, flight = replay([bag], setup.anchors, setup.config, setup.layout, None, setup.output_rate_hz,
                                         "base_link")
     if "no_estimate_reason" in report:
         raise BagError(f"no estimate: {report['no_estimate_reason']}")
@@ -148,7 +149,8 @@ def load_setup(arguments: argparse.Namespace, layout: TopicLayout) -> Evaluation
         label = f"bound in {environment.name} of the measured pairs"
     # By default the bound for the noise the filter assumes, so the ratio measures the filter, not a σ mismatch.
     sigma_m = config.tdoa_std_m if arguments.sigma_m is None else arguments.sigma_m
-    return EvaluationSetup(anchors, config, layout, environment, sigma_m, label, group)
+    output_rate_hz = read_node_parameters(params, PARAMS_FILE_NODE).get("publish_rate_hz", DEFAULT_PUBLISH_RATE_HZ)
+    return EvaluationSetup(anchors, config, layout, environment, sigma_m, label, group, float(output_rate_hz))
 
 
 def check_bags(bags: Sequence[pathlib.Path]) -> None:

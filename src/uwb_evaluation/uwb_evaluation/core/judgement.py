@@ -80,7 +80,7 @@ class RunJudgement:
     bound: BoundSetup
     bound_statistics: dict  # uwb_placement's summary of bound_m
     tdoa_residual_m: np.ndarray  # every TDOA inside the span against the truth
-    n_tdoa: int
+    n_tdoa: int  # of the whole run, as the filter counts its rejections
     n_tdoa_rejected: int | None  # by the filter's gate (None when the run does not say)
     recoveries: list[dict] = field(default_factory=list)  # {"time_s", "cause", "action"}
 
@@ -178,7 +178,7 @@ def judge_run(name: str, group: str, estimate: Track, truth: Track, span_s: tupl
         name=name, group=group, estimate=estimate, truth=truth, span_s=(float(start_s), float(end_s)),
         error_time_s=error_time_s, error_m=error_m, bound_time_s=bound_time_s, bound_m=bound_m,
         error_at_bound_m=error_at_bound_m, bound=bound, bound_statistics=summarise(bound_result),
-        tdoa_residual_m=tdoa_residuals_m(tdoa[in_span], truth, bound.anchors), n_tdoa=int(in_span.sum()),
+        tdoa_residual_m=tdoa_residuals_m(tdoa[in_span], truth, bound.anchors), n_tdoa=len(tdoa),
         n_tdoa_rejected=n_tdoa_rejected, recoveries=list(recoveries or []),
     )
 
