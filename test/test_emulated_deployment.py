@@ -14,10 +14,13 @@ import subprocess
 import pytest
 
 from uwb_common.processes import executable_path
+from uwb_evaluation.core.routes import route_names
 from uwb_evaluation.emulated_deployment import Design, run_emulated_deployment
+from uwb_placement.core.environment import load_environment
 
 ENVIRONMENT = "cafeteria_hallway"
 IMU_RATE_HZ = 420.0
+AGENTS_IMU_RATE_HZ = 200.0
 
 
 @pytest.fixture
@@ -51,3 +54,27 @@ def test_live_rmse_along_the_walked_route_is_within_twice_the_designs_bound(tmp_
     assert summary["n_estimates_scored"] > 0.8 * IMU_RATE_HZ * walk_s  # the filter tracked the whole walk
     assert summary["bound_unobservable_points"] == 0
     assert summary["rmse_m"] <= 2.0 * summary["bound_rms_m"]
+
+
+def test_five_agents_at_once_are_each_tracked_in_their_own_namespace(tmp_path, config_dir, launch_node, design):
+    """The paper's multi-agent experiment: five handhelds on the environment's five routes, one
+    driver and one ESKF per namespace, at 200 Hz IMU (five at 420 Hz would need 2.4 cores here)."""
+    environment_file = config_dir / "environments" / f"{ENVIRONMENT}.yaml"
+    routes = route_names(load_environment(environment_file))
+    assert len(routes) == 5
+    result = run_emulated_deployment(environment_file, design, routes, config_dir, tmp_path, launch_node,
+                                     imu_rate_hz=AGENTS_IMU_RATE_HZ)
+    assert [agent.namespace for agent in result.agents] == [f"agent_{index}" for index in range(5)]
+    assert [agent.route for agent in result.agents] == routes
+    for agent in result.agents:
+        summary = agent.judgement.summary()
+        walk_s = summary["span_s"][1] - summary["span_s"][0]
+        print(f"{agent.namespace} {agent.route}: RMSE {summary['rmse_m']:.3f} m, bound RMS "
+              f"{summary['bound_rms_m']:.3f} m, {summary['n_estimates_scored']} estimates over {walk_s:.1f} s")
+        # Every agent is tracked and follows its bound, also off the designed route (where the
+        # start is poorly covered the filter starts late: 19-52% of the walk seen here).
+        assert summary["n_estimates_scored"] > 0.1 * AGENTS_IMU_RATE_HZ * walk_s, agent.route
+        assert summary["rmse_m"] < 4.0 * max(summary["bound_rms_m"], 0.2), agent.route
+    # The route the design was made for stays within twice its bound with four other agents running.
+    designed = result.agents[0].judgement.summary()
+    assert designed["rmse_m"] <= 2.0 * designed["bound_rms_m"]
