@@ -78,8 +78,9 @@ ensure_test_browser() {
     return
   fi
   if [[ "$(id -u)" != 0 ]]; then
-    log "chromium and chromium-driver are missing and installing them needs root: apt-get install chromium chromium-driver"
-    return 1
+    # The rest of the suite still runs; the browser test fails naming what is missing.
+    log "chromium and chromium-driver are missing and installing them needs root: sudo apt-get install chromium chromium-driver"
+    return 0
   fi
   log "installing chromium and chromium-driver (Debian) for the report's browser test"
   apt-get update -qq
