@@ -41,7 +41,7 @@ from uwb_eskf.bag_io import UTIL_LAYOUT, BagError
 from uwb_eskf.core.config import PARAMS_FILE_NODE
 from uwb_eskf.replay import load_config, replay
 from uwb_evaluation.core.judgement import RunJudgement, Track, group_summary
-from uwb_evaluation.core.report import Layout, write_report
+from uwb_evaluation.core.report import Layout, check_report_directory, write_report
 from uwb_evaluation.core.routes import route_names
 from uwb_evaluation.emulated_deployment import (
     DeploymentError,
@@ -287,6 +287,7 @@ def main(argv: list[str] | None = None) -> int:
     summary_path = arguments.output_dir / "summary.json"
     try:
         check_writable(summary_path, "summary")
+        check_report_directory(arguments.output_dir / "report")
         job = Job(arguments)
     except ConfigurationError as error:
         print(f"{PROG}: {error}", file=sys.stderr)

@@ -156,3 +156,25 @@ def test_sigterm_stops_it_and_its_workers_within_2_s(tmp_path, util_data_dir):
     finally:
         process.kill()
         process.wait()
+
+
+def test_span_whole_scores_all_of_the_truth(tmp_path, util_data_dir, pool_run):
+    """A ground robot's run never leaves the ground: --span whole scores it from the first estimate,
+    take-off and landing included (here: more estimates than the motion span of the same flight)."""
+    _, pool_dir = pool_run
+    bag = util_data_dir / f"{FLIGHTS[1]}.bag"
+    result = run_evaluate(*util_arguments(util_data_dir, tmp_path / "whole", bag), "--span", "whole", "--jobs", "1")
+    assert result.returncode == 0, result.stderr
+    whole, motion = read_runs(tmp_path / "whole")[FLIGHTS[1]], read_runs(pool_dir)[FLIGHTS[1]]
+    assert whole["span_s"][0] < motion["span_s"][0] and whole["span_s"][1] > motion["span_s"][1]
+    assert whole["n_estimates_scored"] > motion["n_estimates_scored"]
+
+
+def test_an_output_directory_holding_other_files_is_refused_before_the_work(tmp_path, util_data_dir):
+    output_dir = tmp_path / "busy"
+    output_dir.mkdir()
+    (output_dir / "notes.txt").write_text("mine\n")
+    result = run_evaluate(*util_arguments(util_data_dir, output_dir))
+    assert result.returncode == 2 and "holds other files (notes.txt)" in result.stderr
+    assert result.stdout == ""  # refused before any bag was replayed (each prints its line)
+    assert sorted(path.name for path in output_dir.iterdir()) == ["notes.txt"]

@@ -1,14 +1,15 @@
 """`uwb-evaluate`: recorded runs (bags with TDOA, IMU and truth) and their anchors → the evaluation report.
 
     uwb-evaluate BAG [BAG ...] --anchors ANCHORS.yaml [--params PARAMS.yaml] [--profile util | topic options]
-                 [--environment ENV.yaml] [--sigma-m S] [--set NAME=VALUE ...]
+                 [--environment ENV.yaml] [--sigma-m S] [--span motion|whole] [--set NAME=VALUE ...]
                  [--jobs N | --dask ADDRESS] --output-dir DIR
 
 Each bag (ROS 1 or ROS 2) is one run: replayed offline through the ESKF as `replay` does, its
-estimate judged against its truth over the motion span, and the true path against the placement
-bound for the anchor pairs the run measured, in --environment (default: free space around the
-anchors, the LOS bound), with σ the estimator's tdoa_std_m unless --sigma-m. `--set` overrides
-parameters of --params (one setting of a sweep: its runs form one group of the report).
+estimate judged against its truth over the motion span (--span whole: all of it), and the true
+path against the placement bound for the anchor pairs the run measured, in --environment
+(default: free space around the anchors, the LOS bound), with σ the estimator's tdoa_std_m
+unless --sigma-m. `--set` overrides parameters of --params (one setting of a sweep: its runs
+form one group of the report).
 
 Bags run in parallel on a local process pool (--jobs), or on an existing Dask cluster with --dask
 (`pip install distributed`; its workers need this workspace installed and must see the bags at
@@ -30,6 +31,7 @@ import sys
 from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass
 
+import numpy as np
 import yaml
 
 from uwb_common.core.anchors import AnchorConstellation, load_anchors
@@ -45,7 +47,7 @@ from uwb_eskf.node_settings import DEFAULT_PUBLISH_RATE_HZ, SHELL_PARAMETER_NAME
 from uwb_eskf.replay import add_recording_arguments, load_config, recording_layout, replay
 from uwb_evaluation.core.free_space import free_space_around
 from uwb_evaluation.core.judgement import BoundSetup, RunJudgement, Track, judge_run, measured_pairs
-from uwb_evaluation.core.report import REPORT_JSON, write_report
+from uwb_evaluation.core.report import REPORT_JSON, check_report_directory, write_report
 from uwb_placement.cli import sigma_argument
 from uwb_placement.core.environment import Environment, load_environment
 
@@ -66,6 +68,7 @@ class EvaluationSetup:
     bound_label: str
     group: str
     output_rate_hz: float  # the estimate sampled as eskf_node publishes it (publish_rate_hz of the params)
+    span: str = "motion"  # the part of each run scored: "motion" (airborne) or "whole" (all the truth)
 
 
 def evaluate_bag(bag: pathlib.Path, setup: EvaluationSetup) -> RunJudgement:
@@ -77,14 +80,23 @@ def evaluate_bag(bag: pathlib.Path, setup: EvaluationSetup) -> RunJudgement:
         raise BagError(f"no estimate: {report['no_estimate_reason']}")
     if flight.truth is None:
         raise BagError(f"holds no truth on {setup.layout.truth_topic or 'any topic (give --truth-topic)'}")
-    span_s = motion_span_s(flight.truth[:, 0], flight.truth[:, 3])
+    span_s = scored_span_s(flight.truth, setup.span)
     if span_s is None:
-        raise BagError("the truth never rises above the ground: there is no motion span to score")
+        raise BagError("the truth never rises above the ground: there is no motion span to score "
+                       "(--span whole scores a ground robot's run)")
     bound = BoundSetup(setup.environment, setup.anchors, measured_pairs(flight.tdoa, setup.anchors), setup.sigma_m,
                        setup.bound_label)
     return judge_run(run_name(bag), setup.group, Track(trajectory.time_s, trajectory.state[:, :3]),
                      Track.from_rows(flight.truth), span_s, bound, flight.tdoa,
                      n_tdoa_rejected=report["n_tdoa_rejected"], recoveries=report["recovery_events"])
+
+
+def scored_span_s(truth: np.ndarray, span: str) -> tuple[float, float] | None:
+    """The motion span (from 2 s after the truth first rises above 0.3 m to 1 s before it last
+    falls below: a flight without its take-off and landing), or all of the truth."""
+    if span == "whole":
+        return float(truth[0, 0]), float(truth[-1, 0])
+    return motion_span_s(truth[:, 0], truth[:, 3])
 
 
 def run_name(bag: pathlib.Path) -> str:
@@ -121,6 +133,9 @@ def parse_arguments(argv: Sequence[str] | None) -> tuple[argparse.Namespace, Top
                         help="building model for the bound (default: free space around the anchors)")
     parser.add_argument("--sigma-m", type=sigma_argument,
                         help="LOS TDOA noise std of the bound (m); default: tdoa_std_m")
+    parser.add_argument("--span", choices=("motion", "whole"), default="motion",
+                        help="scored part of each run: motion (airborne, without take-off and landing; default) "
+                             "or whole (all of the truth, e.g. a ground robot)")
     parser.add_argument("--set", type=_override, action="append", default=[], metavar="NAME=VALUE",
                         dest="overrides", help="override an ESKF parameter of --params (repeatable)")
     where = parser.add_mutually_exclusive_group()
@@ -150,7 +165,8 @@ def load_setup(arguments: argparse.Namespace, layout: TopicLayout) -> Evaluation
     # By default the bound for the noise the filter assumes, so the ratio measures the filter, not a σ mismatch.
     sigma_m = config.tdoa_std_m if arguments.sigma_m is None else arguments.sigma_m
     output_rate_hz = read_node_parameters(params, PARAMS_FILE_NODE).get("publish_rate_hz", DEFAULT_PUBLISH_RATE_HZ)
-    return EvaluationSetup(anchors, config, layout, environment, sigma_m, label, group, float(output_rate_hz))
+    return EvaluationSetup(anchors, config, layout, environment, sigma_m, label, group, float(output_rate_hz),
+                           arguments.span)
 
 
 def check_bags(bags: Sequence[pathlib.Path]) -> None:
@@ -251,6 +267,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     try:
         check_bags(arguments.bags)
         check_writable(arguments.output_dir / REPORT_JSON, "--output-dir")
+        check_report_directory(arguments.output_dir)
         setup = load_setup(arguments, layout)
         workers = (dask_cluster(arguments.dask) if arguments.dask is not None
                    else local_pool(min(arguments.jobs, len(arguments.bags))))

@@ -61,7 +61,7 @@ def write_report(output_dir: pathlib.Path, judgements: list[RunJudgement], layou
     output_dir = pathlib.Path(output_dir)
     if not judgements and not layouts:
         raise ValueError("nothing to report: no judged run and no layout")
-    _check_replaceable(output_dir)
+    check_report_directory(output_dir)
     notes = dict(notes or {})
     with directory_written_atomically(output_dir) as staging:
         (staging / FIGURES).mkdir(parents=True)
@@ -78,7 +78,8 @@ def write_report(output_dir: pathlib.Path, judgements: list[RunJudgement], layou
     return output_dir / INDEX
 
 
-def _check_replaceable(output_dir: pathlib.Path) -> None:
+def check_report_directory(output_dir: pathlib.Path) -> None:
+    """ConfigurationError unless `output_dir` is absent, empty or an earlier report (call before the work)."""
     if output_dir.exists() and not output_dir.is_dir():
         raise ConfigurationError(f"report directory {output_dir} is a file")
     if output_dir.is_dir():
