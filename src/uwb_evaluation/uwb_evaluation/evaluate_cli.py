@@ -222,7 +222,7 @@ def dask_cluster(address: str) -> Iterator[Workers]:
         raise ConfigurationError("--dask needs the distributed package: pip install distributed") from None
     try:
         client = distributed.Client(address, timeout=DASK_CONNECT_TIMEOUT_S)
-    except (OSError, TimeoutError, ValueError) as error:
+    except (OSError, TimeoutError, ValueError, TypeError) as error:  # TypeError: tls:// with no TLS set up, ucx://
         raise ConfigurationError(f"--dask: no Dask scheduler answers at {address} ({error})") from None
     try:
         # pure=False: two runs of one bag (a repeated sweep) are two evaluations, not one cached result.
