@@ -3,8 +3,6 @@ never a traceback; on 2 the last stderr line names the option or value that was 
 placement_node runs, so a request the fuzzer leaves valid waits --timeout-s 0.05 for it and
 fails (exit 1)."""
 
-import signal
-
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
@@ -24,6 +22,7 @@ from uwb_common.testing.cli_fuzz import (
     resolve_arguments,
     resolve_culprit,
     run_main,
+    short_duration_texts,
 )
 from uwb_placement.ros.planner_client import main
 
@@ -35,24 +34,6 @@ ENVIRONMENTS = st.one_of(garbage_texts, st.sampled_from(["cafeteria_hallway", "u
 def inputs(tmp_path_factory, util_data_dir):
     return files_in(tmp_path_factory.mktemp("placement_client_inputs"), {
         **BROKEN_INPUTS, "anchors.yaml": (util_data_dir / "anchors_0426.yaml").read_text()})
-
-
-@pytest.fixture(scope="module", autouse=True)
-def signal_handlers_kept():
-    """main() installs SIGINT/SIGTERM handlers (it is a process of its own in use); give pytest its own back."""
-    kept = {number: signal.getsignal(number) for number in (signal.SIGINT, signal.SIGTERM)}
-    yield
-    for number, handler in kept.items():
-        signal.signal(number, handler)
-
-
-def short_or_invalid(text: str) -> bool:
-    """Not a timeout that makes a valid run long."""
-    try:
-        timeout_s = float(text)
-    except ValueError:
-        return True
-    return not timeout_s > 0.1
 
 
 def after(command: str, options: st.SearchStrategy) -> st.SearchStrategy:
@@ -73,7 +54,7 @@ OPTIMIZE = after("optimize", one_mutation(
     bad={"--environment": ENVIRONMENTS, **{option: number_texts() for option in (
         "--target", "--max-anchors", "--seed", "--max-wait-s")}, "--output": output_paths("design.yaml")}))
 # Before the subcommand: a bad --timeout-s, or a subcommand that is none.
-BAD_TIMEOUT = st.tuples(number_texts().filter(short_or_invalid), st.sampled_from(["evaluate", "optimize"])).map(
+BAD_TIMEOUT = st.tuples(short_duration_texts(), st.sampled_from(["evaluate", "optimize"])).map(
     lambda drawn: (["--timeout-s", drawn[0], drawn[1], "--environment", "cafeteria_hallway", "--anchors",
                     InputPath("anchors.yaml")][:5 if drawn[1] == "optimize" else 7], ["--timeout-s", drawn[0]]))
 BAD_COMMAND = garbage_texts.filter(lambda text: text not in ("evaluate", "optimize")).map(

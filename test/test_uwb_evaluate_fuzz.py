@@ -4,8 +4,6 @@ bag is damaged, so a run the fuzzer leaves valid fails that bag at once (exit 1)
 replaying a flight for seconds; --dask only gets addresses refused at once (an unreachable
 scheduler costs the 3 s connect timeout, which test_uwb_evaluate covers)."""
 
-import signal
-
 import pytest
 from hypothesis import example, given, settings
 from hypothesis import strategies as st
@@ -44,15 +42,6 @@ def inputs(tmp_path_factory, util_data_dir, config_dir):
     (directory / "other").mkdir()
     (directory / "other" / "flight.bag").write_bytes(DAMAGED_BAG)
     return directory
-
-
-@pytest.fixture(scope="module", autouse=True)
-def signal_handlers_kept():
-    """main() routes SIGTERM to KeyboardInterrupt (it is a process of its own in use); give pytest its own back."""
-    kept = {number: signal.getsignal(number) for number in (signal.SIGINT, signal.SIGTERM)}
-    yield
-    for number, handler in kept.items():
-        signal.signal(number, handler)
 
 
 TOPICS = st.one_of(garbage_texts, st.sampled_from(["/tdoa", "/imu", "/truth", "imu", "/", "//imu", "/imu/", "~imu"]))

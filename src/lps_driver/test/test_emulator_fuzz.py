@@ -3,7 +3,6 @@ a traceback; on 2 the last stderr line names the option or value that was wrong.
 runs in real time, so valid runs last 0.05 s and the fuzzer is kept off long valid durations."""
 
 import json
-import signal
 
 import pytest
 from hypothesis import example, given, settings
@@ -25,6 +24,7 @@ from uwb_common.testing.cli_fuzz import (
     resolve_arguments,
     resolve_culprit,
     run_main,
+    short_duration_texts,
 )
 
 TDOA3_ANCHORS = "frame_id: map\nanchors:\n" + "".join(
@@ -40,25 +40,6 @@ def inputs(tmp_path_factory, config_dir):
         "tdoa3_anchors.yaml": TDOA3_ANCHORS})
 
 
-@pytest.fixture(scope="module", autouse=True)
-def signal_handlers_kept():
-    """main() installs SIGINT/SIGTERM/SIGUSR1 handlers (it is a process of its own in use); give
-    pytest its own back."""
-    kept = {number: signal.getsignal(number) for number in (signal.SIGINT, signal.SIGTERM, signal.SIGUSR1)}
-    yield
-    for number, handler in kept.items():
-        signal.signal(number, handler)
-
-
-def short_or_invalid(text: str) -> bool:
-    """Not a duration that makes a valid but long real-time run."""
-    try:
-        duration_s = float(text)
-    except ValueError:
-        return True
-    return not duration_s > 0.1
-
-
 PROBABILITIES = st.one_of(number_texts(), st.floats(0, 1).map(repr))
 EMULATOR = one_mutation(
     valid={"--link": OutputPath("lps0"), "--anchors": InputPath("anchors.yaml"), "--duration-s": "0.05"},
@@ -70,7 +51,7 @@ EMULATOR = one_mutation(
               "--packet-loss": st.sampled_from(["0", "0.5", "1"]), "--garbage-probability": st.just("0.1"),
               "--cut-probability": st.just("0.1"), "--seed": st.sampled_from(["0", "7", str(2 ** 70)])},
     bad={"--link": output_paths("lps0"), "--anchors": st.one_of(input_paths({"anchors.yaml", "tdoa3_anchors.yaml"})),
-         "--protocol": garbage_texts, "--duration-s": number_texts().filter(short_or_invalid),
+         "--protocol": garbage_texts, "--duration-s": short_duration_texts(),
          "--truth": output_paths("truth.jsonl"),
          **{option: number_texts() for option in ("--radius-m", "--speed-m-s", "--height-m", "--anchor-ppm",
                                                   "--anchor-drift-ppm-per-s", "--sniffer-ppm", "--noise-m", "--seed")},

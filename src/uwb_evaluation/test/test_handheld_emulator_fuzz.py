@@ -3,8 +3,6 @@ never a traceback; on 2 the last stderr line names the option or value that was 
 driver ever connects, so a run the fuzzer leaves valid opens its ports, waits 0.05 s for the
 drivers and fails (exit 1) instead of walking a route in real time."""
 
-import signal
-
 import pytest
 from hypothesis import example, given, settings
 from hypothesis import strategies as st
@@ -24,6 +22,7 @@ from uwb_common.testing.cli_fuzz import (
     resolve_arguments,
     resolve_culprit,
     run_main,
+    short_duration_texts,
 )
 from uwb_evaluation.ros.handheld_emulator import main
 
@@ -45,24 +44,6 @@ def inputs(tmp_path_factory, config_dir):
         "util_arena.yaml": (config_dir / "environments" / "util_arena.yaml").read_text()})
 
 
-@pytest.fixture(scope="module", autouse=True)
-def signal_handlers_kept():
-    """main() installs SIGINT/SIGTERM handlers (it is a process of its own in use); give pytest its own back."""
-    kept = {number: signal.getsignal(number) for number in (signal.SIGINT, signal.SIGTERM)}
-    yield
-    for number, handler in kept.items():
-        signal.signal(number, handler)
-
-
-def short_or_invalid(text: str) -> bool:
-    """Not a wait that makes a valid run long."""
-    try:
-        wait_s = float(text)
-    except ValueError:
-        return True
-    return not wait_s > 0.1
-
-
 def not_an_option(text: str) -> bool:
     return not text.startswith("-")
 
@@ -79,7 +60,7 @@ EMULATOR = one_mutation(
          "--link": output_paths("lps_{index}"), "--truth": output_paths("truth_{index}.jsonl"),
          **{option: number_texts() for option in ("--imu-rate-hz", "--hold-s", "--speed-m-s", "--range-noise-m",
                                                   "--seed", "--lever-arm-m")},
-         "--wait-timeout-s": number_texts().filter(short_or_invalid)},
+         "--wait-timeout-s": short_duration_texts()},
     required=("--environment", "--anchors", "--link"),  # left out, --wait-timeout-s would be 30 s
 )
 

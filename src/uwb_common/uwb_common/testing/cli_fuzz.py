@@ -10,6 +10,7 @@ from __future__ import annotations
 import contextlib
 import io
 import pathlib
+import signal
 import tempfile
 from collections.abc import Callable, Iterable, Iterator, Sequence
 from dataclasses import dataclass
@@ -31,15 +32,24 @@ class CliOutcome:
         return lines[-1] if lines else ""
 
 
+# Handlers a main() installs for its own process (stop on SIGINT/SIGTERM, replug on SIGUSR1).
+_SIGNALS_A_MAIN_TAKES = (signal.SIGINT, signal.SIGTERM, signal.SIGUSR1)
+
+
 def run_main(main: Callable[[list[str]], int | None], argv: Sequence[str]) -> CliOutcome:
-    """`main(argv)` with stdout and stderr captured; any exception other than SystemExit
-    propagates, so the fuzz test fails on it with the arguments that raised it."""
+    """`main(argv)` with stdout and stderr captured and pytest's signal handlers given back after
+    it; any exception other than SystemExit propagates, so the fuzz test fails on it with the
+    arguments that raised it."""
     stdout, stderr = io.StringIO(), io.StringIO()
+    kept = {number: signal.getsignal(number) for number in _SIGNALS_A_MAIN_TAKES}
     with contextlib.redirect_stdout(stdout), contextlib.redirect_stderr(stderr):
         try:
             status = main(list(argv))
         except SystemExit as exit_:
             status = exit_.code
+        finally:
+            for number, handler in kept.items():
+                signal.signal(number, handler)
     return CliOutcome(0 if status is None else status, stdout.getvalue(), stderr.getvalue())
 
 
@@ -84,6 +94,18 @@ garbage_texts = st.text(st.characters(exclude_characters="\x00\n\r", exclude_cat
 def number_texts() -> st.SearchStrategy[str]:
     """Numeric-looking arguments: special values, any float (NaN, ±inf, subnormal), huge integers."""
     return st.one_of(st.sampled_from(SPECIAL_NUMBERS), st.floats().map(repr), st.integers(-(2 ** 70), 2 ** 70).map(str))
+
+
+def short_duration_texts(limit_s: float = 0.1) -> st.SearchStrategy[str]:
+    """`number_texts()` but a duration longer than `limit_s` (a valid real-time wait or run that would
+    make an example slow)."""
+    def short_or_invalid(text: str) -> bool:
+        try:
+            return not float(text) > limit_s
+        except ValueError:
+            return True
+
+    return number_texts().filter(short_or_invalid)
 
 
 class OutputPath:
