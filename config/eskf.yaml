@@ -44,6 +44,12 @@
     tdoa_rejection_threshold: 4.0
     # Nominal pairs (nominal_pairs / outside_nominal_variance_m2) are left unset.
     tdoa_max_lag_s: 0.05              # a TDOA this far from the newest IMU stamp is not fused
+    # 0: IMU and TDOA are used as they arrive, the odometry without added latency (a robot).
+    # > 0: stamp order for topics delivered up to this far apart (s), so the estimate is
+    # `replay`'s whatever the machine's load; each IMU sample waits for the TDOA stream to pass
+    # its stamp (a few ms), longer only while that stream stalls. The live evaluation plays
+    # recordings with 60 (uwb_evaluation.live_flight).
+    reorder_window_s: 0.0
     covariance_period_s: 0.01         # 100 Hz covariance propagation (as good as 200 Hz on every flight); the nominal state follows every IMU sample
     imu_gap_s: 0.01                   # longer IMU intervals are counted as gaps
     imu_max_gap_s: 0.5                # longer: a time jump

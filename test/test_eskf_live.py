@@ -3,6 +3,7 @@ over DDS (loopback), set against `replay` of the same flights."""
 
 from __future__ import annotations
 
+import dataclasses
 import subprocess
 
 import numpy as np
@@ -14,6 +15,7 @@ from uwb_common.core.anchors import load_anchors
 from uwb_common.testing import executable_path
 from uwb_eskf.bag_io import UTIL_LAYOUT
 from uwb_eskf.replay import load_config, replay
+from uwb_evaluation import live_flight
 
 PUBLISH_RATE_HZ = 420.0
 RECEIVED = QoSProfile(depth=10_000, reliability=ReliabilityPolicy.RELIABLE)
@@ -21,26 +23,22 @@ RECEIVED = QoSProfile(depth=10_000, reliability=ReliabilityPolicy.RELIABLE)
 SAME_STAMP_S = 1e-6
 
 
-def node_parameters(util_data_dir, namespace: str = ""):
-    """eskf_node's parameters on top of config/eskf.yaml: the flights' anchors, UTIL's 1 kHz
-    IMU, room in the odometry queue for a test probe in Python, and reliable inputs (a QoS
-    override, as for any replay that must not lose a sample: a node starved by the rest of
-    the machine drops best-effort samples, and its estimate then differs from the replay)."""
-    reliable = {"subscription": {"reliability": "reliable", "depth": 1000}}
-    return {"anchors_file": str(util_data_dir / "anchors_0426.yaml"), "expected_imu_rate_hz": 1000.0,
-            "qos_overrides": {f"{namespace}/odometry": {"publisher": {"depth": 1000}},
-                              f"{namespace}/imu": reliable, f"{namespace}/tdoa": reliable}}
-
-
 def play(bag, *arguments: str, timeout_s: float = 120.0) -> subprocess.CompletedProcess:
     command = [str(executable_path("uwb_eskf", "play")), str(bag), "--profile", "util", *arguments]
     return subprocess.run(command, capture_output=True, text=True, timeout=timeout_s)
 
 
+def node_parameters(util_data_dir, namespace: str = "") -> dict:
+    """The live evaluation's (uwb_evaluation.live_flight): lossless inputs in stamp order."""
+    return live_flight.node_parameters(util_data_dir / "anchors_0426.yaml", namespace)
+
+
 def replayed_positions(bag, util_data_dir, config_dir) -> tuple[np.ndarray, np.ndarray]:
-    _, trajectory, _ = replay([bag], load_anchors(util_data_dir / "anchors_0426.yaml"),
-                                   load_config(config_dir / "eskf.yaml"), UTIL_LAYOUT, None, PUBLISH_RATE_HZ,
-                                   "base_link")
+    """The offline replay with the node's configuration (config/eskf.yaml and the reorder window)."""
+    config = dataclasses.replace(load_config(config_dir / "eskf.yaml"),
+                                 reorder_window_s=live_flight.PLAYBACK_REORDER_WINDOW_S)
+    _, trajectory, _ = replay([bag], load_anchors(util_data_dir / "anchors_0426.yaml"), config, UTIL_LAYOUT, None,
+                              PUBLISH_RATE_HZ, "base_link")
     return trajectory.time_s, trajectory.state[:, :3]
 
 
@@ -96,7 +94,7 @@ def test_five_agents_in_their_namespaces_each_match_their_replay(launch_node, ro
     recorders, players = [], []
     for number in range(len(FIVE_FLIGHTS)):
         namespace = f"agent{number}"
-        parameters = node_parameters(util_data_dir, f"/{namespace}")
+        parameters = node_parameters(util_data_dir, namespace)
         launch_node("uwb_eskf", "eskf_node", parameters, params_files=[config_dir / "eskf.yaml"],
                     ros_arguments=["-r", f"__ns:=/{namespace}"])
         recorders.append(OdometryRecorder(ros_probe, f"/{namespace}/odometry"))

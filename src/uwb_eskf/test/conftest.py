@@ -9,7 +9,7 @@ from rosbags.typesys import Stores, get_types_from_msg, get_typestore
 
 from uwb_common.core.anchors import load_anchors
 from uwb_eskf.core.config import EskfConfig
-from uwb_eskf.core.measurements import ImuSample, in_arrival_order
+from uwb_eskf.core.measurements import in_arrival_order
 from uwb_eskf.core.runner import MeasurementRunner
 from uwb_eskf.core.simulator import FlightPlan, TdoaSpec, simulate_flight
 from uwb_eskf.output_bag import stamped_header
@@ -77,13 +77,8 @@ def feed():
     def run(estimator, flight):
         runner = MeasurementRunner(estimator, output_rate_hz=1e9)
         positions = np.full((len(flight.imu), 3), np.nan)
-        imu_index = 0
-        for measurement in in_arrival_order(flight.imu, flight.tdoa):
-            output = runner.add(measurement)
-            if isinstance(measurement, ImuSample):
-                if output is not None:
-                    positions[imu_index] = output.position_m
-                imu_index += 1
+        for output in runner.run(in_arrival_order(flight.imu, flight.tdoa)):
+            positions[np.searchsorted(flight.imu[:, 0], output.time_s)] = output.position_m
         return positions
 
     return run
@@ -98,10 +93,12 @@ def write_project_bag():
     `tdoa_definition` replaces the Tdoa definition (same type name, other fields) to test
     that the reader goes by the bag's own definitions. `window_s` = (start, stop) keeps only
     the messages logged in [start, stop) s (one part of a split bag); `clock_jump_s` = (at,
-    jump) adds `jump` to every header stamp from log time `at` on (a recorder's clock reset)."""
+    jump) adds `jump` to every header stamp from log time `at` on (a recorder's clock reset);
+    `tdoa_delay_s` logs every TDOA that long after its stamp (a driver that delivers it late)."""
 
     def write(path, flight, storage: str = "mcap", tdoa_definition: str | None = None, truth_type: str = POSE_TYPE,
-              window_s: tuple[float, float] = (-np.inf, np.inf), clock_jump_s: tuple[float, float] = (np.inf, 0.0)):
+              window_s: tuple[float, float] = (-np.inf, np.inf), clock_jump_s: tuple[float, float] = (np.inf, 0.0),
+              tdoa_delay_s: float = 0.0):
         typestore = get_typestore(Stores.ROS2_JAZZY)
         typestore.register(get_types_from_msg(tdoa_definition or uwb_tdoa_msgs_definition("Tdoa"), TDOA_TYPE))
         types = typestore.types
@@ -121,7 +118,7 @@ def write_project_bag():
         fields = {field for field, _ in tdoa_type.__dataclass_fields__.items()}
         for t, a, b, diff, variance in flight.tdoa.tolist():
             values = {"anchor_a": int(a), "anchor_b": int(b), "distance_diff": diff, "variance": variance}
-            records.append((t, "/tdoa", tdoa_type(header=make_header(t), **{
+            records.append((t + tdoa_delay_s, "/tdoa", tdoa_type(header=make_header(t), **{
                 key: value for key, value in values.items() if key in fields}), TDOA_TYPE))
         for k in range(0, len(flight.truth_time_s), 4):
             t = float(flight.truth_time_s[k])

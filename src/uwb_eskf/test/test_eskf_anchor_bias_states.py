@@ -7,7 +7,7 @@ import pytest
 
 from uwb_eskf.core.config import EskfConfig
 from uwb_eskf.core.estimator import UwbImuEstimator
-from uwb_eskf.core.measurements import ImuSample, in_arrival_order
+from uwb_eskf.core.measurements import in_arrival_order
 from uwb_eskf.core.metrics import CHI2_3DOF_95
 from uwb_eskf.core.runner import MeasurementRunner
 from uwb_eskf.core.simulator import FlightPlan, TdoaSpec
@@ -32,14 +32,13 @@ def modelled(config):
 
 def tracked(estimator, flight):
     """(position error, position covariance, anchor biases) of every output after SCORED_FROM_S."""
-    runner, k = MeasurementRunner(estimator, 1e9), 0
+    runner = MeasurementRunner(estimator, 1e9)
     for measurement in in_arrival_order(flight.imu, flight.tdoa):
-        output = runner.add(measurement)
-        if isinstance(measurement, ImuSample):
-            if output is not None and flight.truth_time_s[k] >= SCORED_FROM_S:
+        for output in runner.add(measurement):  # the filter's biases are those of this output
+            k = np.searchsorted(flight.imu[:, 0], output.time_s)
+            if flight.truth_time_s[k] >= SCORED_FROM_S:
                 yield (np.subtract(output.position_m, flight.truth_position_m[k]), output.covariance[:3, :3],
                        np.array(estimator.filter.anchor_bias_m), flight.truth_anchor_bias_m[k])
-            k += 1
 
 
 def share_inside_95(estimator, flight) -> float:

@@ -15,10 +15,16 @@ from nav_msgs.msg import Odometry
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 from std_srvs.srv import Trigger
 
+from uwb_common.core.anchors import load_anchors
 from uwb_common.testing import executable_path
+from uwb_eskf.bag_io import project_layout, read_flight
 from uwb_eskf.core.config import EskfConfig
 from uwb_eskf.core.eskf import GRAVITY_M_S2
+from uwb_eskf.core.estimator import UwbImuEstimator
+from uwb_eskf.core.measurements import in_arrival_order
+from uwb_eskf.core.runner import MeasurementRunner
 from uwb_eskf.core.simulator import FlightPlan
+from uwb_eskf.replay import load_config
 from uwb_tdoa_msgs.msg import TdoaInnovation
 from uwb_tdoa_msgs.srv import SetPose
 
@@ -98,6 +104,25 @@ def test_odometry_follows_the_played_flight_with_the_data_stamps(launch_node, pr
     position = np.array([last.pose.pose.position.x, last.pose.pose.position.y, last.pose.pose.position.z])
     assert np.linalg.norm(position - flight.truth_position_m[-1]) < 0.3
     assert (last.header.frame_id, last.child_frame_id) == ("map", "base_link")
+
+
+def test_with_a_reorder_window_tdoa_delivered_late_gives_the_stamp_order_estimate(
+        launch_node, probe, simulate_with, write_project_bag, tmp_path, config_dir):
+    flight = simulate_with(EskfConfig(), 52, plan=PLAN)
+    bag = write_project_bag(tmp_path / "late_tdoa", flight, tdoa_delay_s=0.3)
+    start_node(launch_node, config_dir, reorder_window_s=1.0)
+    probe.play(bag)
+    config = dataclasses.replace(load_config(config_dir / "eskf.yaml"), reorder_window_s=1.0)
+    runner = MeasurementRunner(UwbImuEstimator(config, load_anchors(config_dir / "anchors" / "util_0426.yaml")), 420.0)
+    played = read_flight([bag], project_layout())  # the stamps as the node reads them, sec + nanosec
+    expected = list(runner.run(in_arrival_order(played.imu, played.tdoa)))  # in stamp order
+    # The samples after the last TDOA come once both inputs have been silent for a diagnostics period.
+    probe.ros.spin_until(lambda: len(probe.odometry) >= len(expected), 5.0, "every output")
+    stamps = [m.header.stamp.sec + m.header.stamp.nanosec * 1e-9 for m in probe.odometry]
+    np.testing.assert_allclose(stamps, [o.time_s for o in expected], rtol=0, atol=1e-9)
+    positions = [(m.pose.pose.position.x, m.pose.pose.position.y, m.pose.pose.position.z) for m in probe.odometry]
+    np.testing.assert_allclose(positions, [o.position_m for o in expected], rtol=0, atol=1e-9)
+    assert _value(probe.status("tdoa"), "IMU or TDOA out of stamp order") == "0"
 
 
 def test_pose_and_innovations_reach_their_subscribers(launch_node, probe, flight_bag, config_dir):

@@ -42,10 +42,10 @@ def test_an_imu_at_the_output_rate_gives_an_output_after_every_sample_despite_ji
     runner = MeasurementRunner(UwbImuEstimator(config, anchors), 420.0)
     outputs = tracked = 0
     for measurement in in_arrival_order(flight.imu, flight.tdoa):
-        output = runner.add(measurement)
+        released = runner.add(measurement)
         if isinstance(measurement, ImuSample) and runner.estimator.phase is Phase.TRACKING:
             tracked += 1
-            outputs += output is not None
+            outputs += len(released)
     assert tracked > 1000 and outputs == tracked
 
 
@@ -62,24 +62,57 @@ def test_outputs_stop_while_the_estimator_is_not_tracking(config, anchors, simul
     runner = MeasurementRunner(UwbImuEstimator(config, anchors), 100.0)
     measurements = in_arrival_order(flight.imu, flight.tdoa)
     half = len(measurements) // 2
-    assert any(runner.add(m) is not None for m in measurements[:half])
+    assert any(runner.add(m) for m in measurements[:half])
     runner.estimator.reset("test")
-    after_reset = [runner.add(m) for m in measurements[half:half + 50] if isinstance(m, ImuSample)]
-    assert after_reset and all(output is None for output in after_reset)
+    assert not any(runner.add(m) for m in measurements[half:half + 50])
 
 
-def test_a_tdoa_arriving_a_few_ms_after_the_imu_moved_on_is_fused_as_if_in_arrival_order(config, anchors, simulate):
-    """The live case: each TDOA delivered after the IMU samples of the next 3 ms."""
+def delivered_late(measurements, kind, delay_s):
+    """The measurements as a node would take them with every one of `kind` delivered `delay_s` late."""
+    return sorted(measurements, key=lambda m: m.time_s + (delay_s if isinstance(m, kind) else 0.0))
+
+
+def test_without_a_reorder_window_a_tdoa_arriving_after_the_imu_moved_on_is_fused_with_its_lag(config, anchors,
+                                                                                                simulate):
+    """The live case at no added latency: each TDOA delivered after the IMU samples of the next 3 ms."""
     flight = simulate(45, plan=PLAN)
     in_order = outputs_of(config, anchors, flight, 100.0)
-    measurements = in_arrival_order(flight.imu, flight.tdoa)
-    delayed = sorted(measurements, key=lambda m: m.time_s + (0.003 if isinstance(m, TdoaMeasurement) else 0.0))
     runner = MeasurementRunner(UwbImuEstimator(config, anchors), 100.0)
-    live = {o.time_s: o.position_m for o in runner.run(delayed)}
+    live = {o.time_s: o.position_m for o in runner.run(delivered_late(in_arrival_order(flight.imu, flight.tdoa),
+                                                                       TdoaMeasurement, 0.003))}
     assert runner.estimator.counters.tdoa_stale == 0
+    assert runner.estimator.counters.out_of_stamp_order > 0
     differences = [np.linalg.norm(np.subtract(o.position_m, live[o.time_s])) for o in in_order if o.time_s in live]
     assert len(differences) > 0.9 * len(in_order)
-    assert np.sqrt(np.mean(np.square(differences))) < 0.01
+    assert 0.0 < np.sqrt(np.mean(np.square(differences))) < 0.01
+
+
+@pytest.mark.parametrize("late", [TdoaMeasurement, ImuSample])
+def test_within_the_reorder_window_the_estimate_is_the_in_order_one_whichever_stream_is_late(config, anchors,
+                                                                                             simulate, late):
+    flight = simulate(46, plan=PLAN)
+    windowed = dataclasses.replace(config, reorder_window_s=0.03)
+    in_order = outputs_of(windowed, anchors, flight, 100.0)
+    runner = MeasurementRunner(UwbImuEstimator(windowed, anchors), 100.0)
+    delivered = list(runner.run(delivered_late(in_arrival_order(flight.imu, flight.tdoa), late, 0.02)))
+    assert runner.estimator.counters.out_of_stamp_order == 0
+    assert [o.time_s for o in delivered] == [o.time_s for o in in_order]
+    assert all(a.state == b.state for a, b in zip(delivered, in_order, strict=True))
+
+
+def test_flushing_the_reorder_window_outputs_the_samples_it_held(config, anchors, simulate):
+    """The last second without TDOA: the IMU stream alone, held for the window, then flushed."""
+    flight = simulate(47, plan=PLAN)
+    window_s = 0.4975  # between two 200 Hz stamps
+    runner = MeasurementRunner(UwbImuEstimator(dataclasses.replace(config, reorder_window_s=window_s), anchors), 1e9)
+    last_tdoa_s = flight.imu[-1, 0] - 1.0
+    measurements = [m for m in in_arrival_order(flight.imu, flight.tdoa)
+                    if isinstance(m, ImuSample) or m.time_s < last_tdoa_s]
+    outputs = [output for m in measurements for output in runner.add(m)]
+    held = runner.flush()
+    within_window = flight.imu[flight.imu[:, 0] > flight.imu[-1, 0] - window_s, 0]
+    assert [o.time_s for o in held] == within_window.tolist()
+    assert outputs[-1].time_s < held[0].time_s
 
 
 def test_the_output_rate_must_be_positive(config, anchors):

@@ -42,10 +42,10 @@ from uwb_eskf.bag_io import UTIL_LAYOUT, BagError, Flight, TopicLayout, project_
 from uwb_eskf.core.config import PARAMS_FILE_NODE, EskfConfig
 from uwb_eskf.core.estimator import UwbImuEstimator
 from uwb_eskf.core.input_checks import no_estimate_reason, recording_problems
-from uwb_eskf.core.measurements import ACCEL_UNITS_TO_M_S2, GYRO_UNITS_TO_RAD_S, ImuSample, recorded_stream
+from uwb_eskf.core.measurements import ACCEL_UNITS_TO_M_S2, GYRO_UNITS_TO_RAD_S, recorded_stream
 from uwb_eskf.core.metrics import evaluate
 from uwb_eskf.core.records import Innovation
-from uwb_eskf.core.runner import MeasurementRunner
+from uwb_eskf.core.runner import EstimateOutput, MeasurementRunner
 from uwb_eskf.node_settings import SHELL_PARAMETER_NAMES
 from uwb_eskf.output_bag import RunDescription, write_estimate_bag
 
@@ -87,28 +87,28 @@ def load_config(path: pathlib.Path) -> EskfConfig:
 def run_estimator(flight: Flight, estimator: UwbImuEstimator,
                   output_rate_hz: float) -> tuple[Trajectory, list[Innovation], np.ndarray]:
     """Feed IMU and TDOA in the order they were recorded: the estimate sampled at
-    `output_rate_hz`, every TDOA update, and the arrival time (ns) of the TDOA each update came
-    with (the log time it gets in the estimate bag, as the estimates get their IMU sample's)."""
+    `output_rate_hz`, every TDOA update, and the arrival time (ns) of the measurement each
+    output and update came with (the log time it gets in the estimate bag: when a live node
+    would have published it; the end of the recording for what the reorder window held)."""
     runner = MeasurementRunner(estimator, output_rate_hz)
-    times, states, covariances, rates, arrivals_ns = [], [], [], [], []
+    outputs, arrivals_ns = [], []
     innovations, innovation_arrivals_ns = [], []
+
+    def collect(released: list[EstimateOutput], arrival_ns: int) -> None:
+        outputs.extend(released)
+        arrivals_ns.extend([arrival_ns] * len(released))
+        updates = estimator.drain_innovations()
+        innovations.extend(updates)
+        innovation_arrivals_ns.extend([arrival_ns] * len(updates))
+
+    arrival_ns = 0
     for arrival_ns, measurement in recorded_stream(flight.imu, flight.tdoa, flight.imu_arrival_ns,
                                                    flight.tdoa_arrival_ns):
-        if isinstance(measurement, ImuSample):
-            output = runner.add_imu(measurement)
-            if output is not None:
-                times.append(output.time_s)
-                states.append(output.state)
-                covariances.append(output.covariance)
-                rates.append(output.rate_rad_s)
-                arrivals_ns.append(arrival_ns)
-        else:
-            runner.add_tdoa(measurement)
-            updates = estimator.drain_innovations()
-            innovations.extend(updates)
-            innovation_arrivals_ns.extend([arrival_ns] * len(updates))
-    trajectory = Trajectory(np.array(times), np.array(states).reshape(-1, 16),
-                            np.array(covariances).reshape(-1, 15, 15), np.array(rates).reshape(-1, 3),
+        collect(runner.add(measurement), arrival_ns)
+    collect(runner.flush(), arrival_ns)
+    trajectory = Trajectory(np.array([o.time_s for o in outputs]), np.array([o.state for o in outputs]).reshape(-1, 16),
+                            np.array([o.covariance for o in outputs]).reshape(-1, 15, 15),
+                            np.array([o.rate_rad_s for o in outputs]).reshape(-1, 3),
                             np.array(arrivals_ns, dtype=np.int64))
     return trajectory, innovations, np.array(innovation_arrivals_ns, dtype=np.int64)
 

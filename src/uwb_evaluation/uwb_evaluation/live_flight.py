@@ -1,13 +1,14 @@
 """A recorded flight through the live graph: `play` → `eskf_node` → `record`, then judged.
 
 Per flight, in a namespace of its own (flights run side by side in one ROS domain): the
-installed eskf_node with the flight's anchors and reliable, keep-all inputs (a QoS override:
-a node that falls behind queues the samples instead of losing them, so its estimate is the
-offline replay's), `record` of its odometry, innovations and /diagnostics and of the TDOA and
-truth the player published, and `play --profile util` once both listen. When the player is
-done the node's last diagnostics (its counters) are awaited, then the recorder and the node
-are stopped as a terminal's Ctrl-C would. The MCAP is read back into the estimate, truth and
-TDOA rows and judged with `judge_run`, as `scripts/evaluate_util.py` judged the replay.
+installed eskf_node with the flight's anchors, reliable, keep-all inputs (a QoS override: a
+node that falls behind queues the samples instead of losing them) taken in stamp order (so
+its estimate is the offline replay's however the machine schedules it), `record` of its
+odometry, innovations and /diagnostics and of the TDOA and truth the player published, and
+`play --profile util` once both listen. When the player is done the node's last diagnostics
+(its counters) are awaited, then the recorder and the node are stopped as a terminal's
+Ctrl-C would. The MCAP is read back into the estimate, truth and TDOA rows and judged with
+`judge_run`, as `uwb-evaluate` judges a replay.
 """
 
 from __future__ import annotations
@@ -36,9 +37,16 @@ UTIL_IMU_RATE_HZ = 1000.0
 # Inputs queue without limit rather than drop (the node catches up after a stall); the
 # odometry publisher keeps enough for the recorder to catch up likewise.
 _LOSSLESS = {"reliability": "reliable", "history": "keep_all"}
-# How long the node's counters take to reach /diagnostics after the last input: one
-# diagnostics period (config/eskf.yaml: 1 s) plus the time to deliver it.
-FINAL_DIAGNOSTICS_WAIT_S = 1.5
+# The node takes IMU and TDOA in stamp order (config.reorder_window_s) as the replay does,
+# waiting for the other stream up to the longest window the node accepts: a node that falls
+# behind takes each subscription's backlog in bursts, and on a loaded machine the TDOA reached
+# it over 5 s (of stamps) after the IMU (measured: 5 agents, 2 cores, 3 busy processes). The
+# window costs latency only while a stream stalls; the estimate is then the replay's.
+PLAYBACK_REORDER_WINDOW_S = 60.0
+# How long the node's counters take to reach /diagnostics after the last input: the node
+# processes what its reorder window held at the first diagnostics tick a period after the last
+# input (config/eskf.yaml: 1 s, so within 2 s), plus the time to deliver it.
+FINAL_DIAGNOSTICS_WAIT_S = 2.5
 START_TIMEOUT_S = 30.0
 POLL_PERIOD_S = 0.1
 DIAGNOSTICS_TOPIC = "/diagnostics"
@@ -61,10 +69,11 @@ class LiveRecording:
     wall_time_s: float = 0.0  # from starting the node to the recorder's stop
 
 
-def node_parameters(anchors_file: pathlib.Path, namespace: str) -> dict:
-    """eskf_node's parameters on top of config/eskf.yaml for a UTIL flight in `namespace`."""
-    prefix = f"/{namespace}"
+def node_parameters(anchors_file: pathlib.Path, namespace: str = "") -> dict:
+    """eskf_node's parameters on top of config/eskf.yaml for a UTIL flight in `namespace` ("": none)."""
+    prefix = f"/{namespace}" if namespace else ""
     return {"anchors_file": str(anchors_file), "expected_imu_rate_hz": UTIL_IMU_RATE_HZ,
+            "reorder_window_s": PLAYBACK_REORDER_WINDOW_S,
             "qos_overrides": {f"{prefix}/imu": {"subscription": _LOSSLESS},
                               f"{prefix}/tdoa": {"subscription": _LOSSLESS},
                               f"{prefix}/odometry": {"publisher": _LOSSLESS}}}

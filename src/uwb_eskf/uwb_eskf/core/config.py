@@ -71,6 +71,10 @@ class EskfConfig:
     tdoa_max_lag_s: float = _parameter(
         0.05, "A TDOA stamped more than this before (or after) the newest IMU sample is not fused (s).", high=1.0,
         **_POSITIVE)
+    reorder_window_s: float = _parameter(
+        0.0, "Process IMU and TDOA in stamp order when their topics are delivered up to this far apart (s): an "
+        "IMU sample waits for the TDOA stream to pass its stamp, up to this long, so the estimate does not depend "
+        "on which subscription the machine serves first; 0: arrival order, no added latency.", 0.0, 60.0)
     imu_gap_s: float = _parameter(0.01, "Longer IMU intervals are counted as gaps, still propagated (s).",
                                   high=10.0, **_POSITIVE)
     imu_max_gap_s: float = _parameter(

@@ -69,6 +69,11 @@ class HealthMonitor:
         self._period.tdoa += 1
         self._last_tdoa_s = now_s
 
+    def inputs_silent_for_s(self, now_s: float) -> float:
+        """Time since the last IMU sample or TDOA arrived (since the start while none has)."""
+        last_s = max((s for s in (self._last_imu_s, self._last_tdoa_s) if s is not None), default=self._started_s)
+        return now_s - last_s
+
     def output_published(self, now_s: float, processing_s: float, stamp_age_s: float) -> None:
         """One output: `processing_s` from the IMU callback's start to the end of publishing."""
         period = self._period
@@ -128,7 +133,8 @@ class HealthMonitor:
                   "measurements": str(counters.tdoa), "accepted": str(counters.tdoa_accepted),
                   "rejected": str(counters.tdoa_rejected), "stale": str(counters.tdoa_stale),
                   "ahead of the IMU": str(counters.tdoa_ahead_of_imu), "duplicates": str(counters.tdoa_duplicate),
-                  "non-finite": str(counters.tdoa_non_finite)}
+                  "non-finite": str(counters.tdoa_non_finite),
+                  "IMU or TDOA out of stamp order": str(counters.out_of_stamp_order)}
         values.update({f"rejected {a}-{b}": str(n) for (a, b), n in sorted(counters.pair_rejected.items())})
         values.update({f"unknown anchor {anchor}": str(n)
                        for anchor, n in sorted(counters.tdoa_unknown_anchor.items())})

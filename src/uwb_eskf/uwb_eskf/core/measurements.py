@@ -18,6 +18,7 @@ class ImuSample(NamedTuple):
     time_s: float
     accel_m_s2: tuple[float, float, float]  # specific force, body frame
     gyro_rad_s: tuple[float, float, float]  # body frame
+    stamp: tuple[int, int] | None = None  # (sec, nanosec) as a message carried it, for the output's stamp
 
 
 class TdoaMeasurement(NamedTuple):

@@ -38,7 +38,7 @@ from uwb_common.ros.qos import LATCHED
 from uwb_eskf.core.estimator import UwbImuEstimator
 from uwb_eskf.core.health import HealthLimits, HealthMonitor
 from uwb_eskf.core.measurements import ImuSample, TdoaMeasurement
-from uwb_eskf.core.runner import MeasurementRunner
+from uwb_eskf.core.runner import EstimateOutput, MeasurementRunner
 from uwb_eskf.node_settings import PARAMETERS, settings_from
 from uwb_eskf.ros.messages import OutputMessages, pose_covariance_of, to_stamp
 from uwb_eskf.ros.wire_format import imu_fields, tdoa_fields
@@ -137,27 +137,36 @@ class EskfNode(Node):
             return
         seconds, nanoseconds, accel, gyro = imu_fields(data)
         a, g = self._settings.accel_scale, self._settings.gyro_scale
-        output = runner.add_imu(ImuSample(seconds + nanoseconds * 1e-9, (accel[0] * a, accel[1] * a, accel[2] * a),
-                                          (gyro[0] * g, gyro[1] * g, gyro[2] * g)))
-        if output is None:
-            return
-        odometry, pose = self._messages.serialise(output, seconds, nanoseconds)  # the IMU sample's own stamp
-        self._odometry_publisher.publish(odometry)
-        if self._subscribed["pose"]:
-            self._pose_publisher.publish(pose)
-        if self._transform_broadcaster is not None:
-            self._messages.fill_transform(output, Time(sec=seconds, nanosec=nanoseconds))
-            self._transform_broadcaster.sendTransform(self._messages.transform)
-        published_s = time.monotonic()
-        self._health.output_published(published_s, published_s - received_s, time.time() - output.time_s)
+        self._publish(runner.add(ImuSample(seconds + nanoseconds * 1e-9, (accel[0] * a, accel[1] * a, accel[2] * a),
+                                           (gyro[0] * g, gyro[1] * g, gyro[2] * g), (seconds, nanoseconds))),
+                      received_s)
 
     def _on_tdoa(self, data: bytes) -> None:
-        self._health.tdoa_received(time.monotonic())
+        received_s = time.monotonic()
+        self._health.tdoa_received(received_s)
         runner = self._runner
         if runner is None:
             return
-        runner.add_tdoa(TdoaMeasurement(*tdoa_fields(data)))
-        innovations = runner.estimator.drain_innovations()
+        self._publish(runner.add(TdoaMeasurement(*tdoa_fields(data))), received_s)
+
+    def _publish(self, outputs: list[EstimateOutput], received_s: float) -> None:
+        """The outputs a message released, each stamped with its IMU sample's own stamp, and the
+        innovations of the TDOA it released."""
+        for output in outputs:
+            seconds, nanoseconds = output.stamp
+            odometry, pose = self._messages.serialise(output, seconds, nanoseconds)
+            self._odometry_publisher.publish(odometry)
+            if self._subscribed["pose"]:
+                self._pose_publisher.publish(pose)
+            if self._transform_broadcaster is not None:
+                self._messages.fill_transform(output, Time(sec=seconds, nanosec=nanoseconds))
+                self._transform_broadcaster.sendTransform(self._messages.transform)
+            published_s = time.monotonic()
+            self._health.output_published(published_s, published_s - received_s, time.time() - output.time_s)
+        estimator = self._runner.estimator
+        if not estimator.innovations:
+            return
+        innovations = estimator.drain_innovations()
         if self._subscribed["innovations"]:
             message = self._messages.innovation
             for innovation in innovations:
@@ -196,9 +205,14 @@ class EskfNode(Node):
 
     # ----------------------------------------------------------------- diagnostics
     def _publish_diagnostics(self) -> None:
+        now_s = time.monotonic()
+        if self._runner is not None and self._health.inputs_silent_for_s(now_s) >= self._settings.diagnostics_period_s:
+            # Both inputs stopped (a playback's end, a driver gone): nothing will come to reorder
+            # what the reorder window holds against, so it is processed, as `replay` does at the end.
+            self._publish(self._runner.flush(), now_s)
         estimator = None if self._runner is None else self._runner.estimator
         waiting_for = "" if estimator is not None else "no anchors yet: waiting for the latched `anchors` topic"
-        reports = self._health.reports(time.monotonic(), estimator, waiting_for)
+        reports = self._health.reports(now_s, estimator, waiting_for)
         self._diagnostics_publisher.publish(
             to_diagnostic_array(reports, self.get_fully_qualified_name(), to_stamp(time.time())))
         if estimator is not None:

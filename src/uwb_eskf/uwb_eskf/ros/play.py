@@ -5,7 +5,9 @@ ROS 1 bags and is not installable here; on the Pi `ros2 bag play` serves ROS 2 b
          [--topics T ...] [--remap FROM:=TO ...] [--namespace NS] [--clock [HZ]]
          [--wait-for TOPIC ...] [--ros-args ...]
 
-Messages go out at their log times scaled by `--rate`; `--profile util` republishes UTIL data
+Messages go out at their log times scaled by `--rate`, reliably and with none dropped: a
+reliable subscriber that falls too far behind holds the player back (it then runs late)
+rather than lose a sample, as a replay into a node must not. `--profile util` republishes UTIL data
 as `tdoa` (uwb_tdoa_msgs/Tdoa), SI `imu` and `truth`; `--namespace` puts every topic under
 /NS (one player per agent); `--clock` publishes /clock for nodes with use_sim_time. Several
 BAGs are one recording. A damaged bag is played up to the damage, then the player says what
@@ -25,7 +27,7 @@ from rclpy.duration import Duration
 from rclpy.exceptions import NameValidationException
 from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 from rclpy.node import Node
-from rclpy.qos import QoSProfile, ReliabilityPolicy
+from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rosgraph_msgs.msg import Clock
 
 from uwb_common.core.arguments import path_argument
@@ -34,8 +36,12 @@ from uwb_eskf.bag_playback import BagPlayback, PlayedTopic
 from uwb_eskf.ros.messages import to_stamp
 
 EXIT_DAMAGED, EXIT_USAGE = 1, 2
-PUBLISHER_QOS = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)
+# Keep-all: a keep-last writer overwrites what a lagging reader has not acknowledged yet.
+PUBLISHER_QOS = QoSProfile(history=HistoryPolicy.KEEP_ALL, reliability=ReliabilityPolicy.RELIABLE)
 _DELIVERY_TIMEOUT = Duration(seconds=2.0)
+# A keep-all writer whose history is full of unacknowledged samples refuses the next one (after
+# DDS's own blocking time); the player then waits this long at a time for the readers.
+_BACKPRESSURE_WAIT = Duration(seconds=0.1)
 # Slower, a message of a long bag would be due further ahead than time.sleep() can wait.
 MIN_RATE = 1e-3
 
@@ -97,6 +103,7 @@ class Player:
         self._node, self._playback = node, playback
         self.published = 0
         self.late = 0  # messages published more than 5 ms after their due time
+        self.held_back = 0  # publications refused until a slow reliable subscriber caught up
         # Under a namespace every name becomes relative, so the node's namespace applies.
         names = [topic.name.lstrip("/") if namespace else topic.name for topic in playback.topics]
         played_on: dict[str, PlayedTopic] = {}
@@ -145,9 +152,21 @@ class Player:
             if self._clock is not None and log_time_ns >= next_clock_ns:
                 self._clock.publish(Clock(clock=to_stamp(log_time_ns * 1e-9)))
                 next_clock_ns = log_time_ns + self._clock_period_ns
-            publishers[index].publish(data)
+            self._publish(publishers[index], data)
             self.published += 1
         return True
+
+    def _publish(self, publisher, data: bytes) -> None:
+        """Publish `data`, waiting for the subscribers while the writer's history is full."""
+        while True:
+            try:
+                publisher.publish(data)
+                return
+            except _rclpy.RCLError:
+                if not rclpy.ok():  # shut down by a signal: _play_until_done_or_interrupted ends
+                    raise
+            self.held_back += 1
+            publisher.wait_for_all_acked(_BACKPRESSURE_WAIT)
 
     def drain(self) -> None:
         """Let reliable subscribers acknowledge what was published before the node goes."""
@@ -229,7 +248,7 @@ def _run(node: Node, playback: BagPlayback, arguments: argparse.Namespace) -> in
     _play_until_done_or_interrupted(player, playback, arguments, start_ns, stop_ns)
     elapsed_s = time.monotonic() - wall_start_s
     print(f"play: published {player.published} messages on {', '.join(player.topic_names)} in {elapsed_s:.1f} s "
-          f"({player.late} more than 5 ms late)")
+          f"({player.late} more than 5 ms late, held back {player.held_back} times by a slow subscriber)")
     if playback.damage is not None:
         print(f"play: stopped: {playback.damage}", file=sys.stderr)
         return EXIT_DAMAGED

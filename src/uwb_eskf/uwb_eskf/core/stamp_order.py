@@ -1,0 +1,73 @@
+"""IMU samples and TDOA measurements in stamp order, however their two streams are delivered.
+
+A live node takes IMU and TDOA from two subscriptions: each stream arrives in its own order,
+but which of the two a loaded machine delivers first is chance, and the estimate depends on
+it. `StampOrder` holds a measurement until the other stream has passed its stamp, or until
+its own stream has run `window_s` of stamps further (the other one has stalled), and then
+releases it; so any delivery within the window gives one processing order, the one a
+recording's stamps give (IMU first at equal stamps). The price is latency: an IMU sample
+waits for the next TDOA, up to `window_s`. Window 0 releases everything on arrival.
+
+A stream whose stamps go back (a looped bag, a reset clock) or are not finite releases what
+it held first: there is no order to restore across a time jump, and the estimator's input
+checks judge it.
+"""
+
+from __future__ import annotations
+
+import math
+from collections import deque
+
+from uwb_eskf.core.measurements import ImuSample, Measurement
+from uwb_eskf.core.records import Counters
+
+
+def _precedes(earlier: Measurement, later: Measurement) -> bool:
+    """Stamp order across the streams, IMU first at equal stamps (it propagates to the update)."""
+    return earlier.time_s < later.time_s or (earlier.time_s == later.time_s and type(earlier) is ImuSample)
+
+
+class StampOrder:
+    def __init__(self, window_s: float, counters: Counters) -> None:
+        if not (0.0 <= window_s < math.inf):
+            raise ValueError(f"reorder window must be a finite number ≥ 0 s, got {window_s!r}")
+        self.window_s = window_s
+        self._held: deque[Measurement] = deque()  # of one stream only: both would release each other
+        self._last_released: dict[bool, Measurement | None] = {True: None, False: None}  # by "is IMU"
+        self._counters = counters  # counts `out_of_stamp_order`
+
+    def push(self, measurement: Measurement) -> list[Measurement]:
+        """Take one measurement as it arrives; those it releases, in processing order."""
+        held, released = self._held, []
+        if held and type(held[0]) is not type(measurement):
+            while held and _precedes(held[0], measurement):
+                released.append(held.popleft())
+            if held:  # the other stream is still ahead: this one goes first
+                released.append(measurement)
+                return self._mark(released)
+        elif held and not measurement.time_s >= held[-1].time_s:
+            released.extend(held)
+            held.clear()
+        if not math.isfinite(measurement.time_s):
+            released.append(measurement)
+            return self._mark(released)
+        held.append(measurement)
+        while held and held[-1].time_s - held[0].time_s >= self.window_s:
+            released.append(held.popleft())
+        return self._mark(released)
+
+    def drain(self) -> list[Measurement]:
+        """Everything still held (the end of a recording)."""
+        released = list(self._held)
+        self._held.clear()
+        return self._mark(released)
+
+    def _mark(self, released: list[Measurement]) -> list[Measurement]:
+        last = self._last_released
+        for measurement in released:
+            is_imu = type(measurement) is ImuSample
+            other = last[not is_imu]
+            if other is not None and _precedes(measurement, other):
+                self._counters.out_of_stamp_order += 1
+            last[is_imu] = measurement
+        return released
