@@ -95,11 +95,13 @@ def run_estimator(flight: Flight, estimator: UwbImuEstimator,
     innovations, innovation_arrivals_ns = [], []
 
     def collect(released: list[EstimateOutput], arrival_ns: int) -> None:
-        outputs.extend(released)
-        arrivals_ns.extend([arrival_ns] * len(released))
-        updates = estimator.drain_innovations()
-        innovations.extend(updates)
-        innovation_arrivals_ns.extend([arrival_ns] * len(updates))
+        if released:
+            outputs.extend(released)
+            arrivals_ns.extend([arrival_ns] * len(released))
+        if estimator.innovations:
+            updates = estimator.drain_innovations()
+            innovations.extend(updates)
+            innovation_arrivals_ns.extend([arrival_ns] * len(updates))
 
     arrival_ns = 0
     for arrival_ns, measurement in recorded_stream(flight.imu, flight.tdoa, flight.imu_arrival_ns,

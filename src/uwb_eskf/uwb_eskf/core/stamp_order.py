@@ -33,11 +33,14 @@ class StampOrder:
             raise ValueError(f"reorder window must be a finite number ≥ 0 s, got {window_s!r}")
         self.window_s = window_s
         self._held: deque[Measurement] = deque()  # of one stream only: both would release each other
-        self._last_released: dict[bool, Measurement | None] = {True: None, False: None}  # by "is IMU"
+        self._last_imu_s = self._last_tdoa_s = -math.inf  # stamps of the last released of each stream
         self._counters = counters  # counts `out_of_stamp_order`
 
     def push(self, measurement: Measurement) -> list[Measurement]:
         """Take one measurement as it arrives; those it releases, in processing order."""
+        if not self.window_s:  # arrival order: nothing is ever held (the hot path of a robot)
+            self._mark_one(measurement)
+            return [measurement]
         held, released = self._held, []
         if held and type(held[0]) is not type(measurement):
             while held and _precedes(held[0], measurement):
@@ -63,11 +66,19 @@ class StampOrder:
         return self._mark(released)
 
     def _mark(self, released: list[Measurement]) -> list[Measurement]:
-        last = self._last_released
         for measurement in released:
-            is_imu = type(measurement) is ImuSample
-            other = last[not is_imu]
-            if other is not None and _precedes(measurement, other):
-                self._counters.out_of_stamp_order += 1
-            last[is_imu] = measurement
+            self._mark_one(measurement)
         return released
+
+    def _mark_one(self, measurement: Measurement) -> None:
+        """Count `measurement` when the other stream has already gone past it (`_precedes`
+        written out: this runs for every measurement); it is released."""
+        time_s = measurement.time_s
+        if type(measurement) is ImuSample:
+            if time_s <= self._last_tdoa_s:
+                self._counters.out_of_stamp_order += 1
+            self._last_imu_s = time_s
+        else:
+            if time_s < self._last_imu_s:
+                self._counters.out_of_stamp_order += 1
+            self._last_tdoa_s = time_s
