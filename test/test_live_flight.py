@@ -13,7 +13,13 @@ from uwb_eskf.bag_io import UTIL_LAYOUT, Flight, read_flight
 from uwb_eskf.core.estimator import UwbImuEstimator
 from uwb_eskf.replay import load_config, run_estimator
 from uwb_evaluation.core.judgement import BoundSetup, Track, judge_run, measured_pairs
-from uwb_evaluation.live_flight import BOUND_LABEL, GROUP, judge_live_flight, run_live_flight
+from uwb_evaluation.live_flight import (
+    BOUND_LABEL,
+    GROUP,
+    PLAYBACK_REORDER_WINDOW_S,
+    judge_live_flight,
+    run_live_flight,
+)
 from uwb_placement.core.environment import load_environment
 
 FLIGHT = "0426-traj5"  # TDoA3
@@ -34,7 +40,8 @@ def played_part(flight: Flight, duration_s: float) -> Flight:
 @pytest.mark.slow
 def test_a_flight_through_the_live_graph_is_judged_as_its_offline_replay(tmp_path, util_data_dir, config_dir):
     anchors_file = util_data_dir / "anchors_0426.yaml"
-    anchors, config = load_anchors(anchors_file), load_config(config_dir / "eskf.yaml")
+    anchors = load_anchors(anchors_file)
+    config = dataclasses.replace(load_config(config_dir / "eskf.yaml"), reorder_window_s=PLAYBACK_REORDER_WINDOW_S)
     environment = load_environment(config_dir / "environments" / "util_arena.yaml")
     recording = run_live_flight(util_data_dir / f"{FLIGHT}.bag", anchors_file, config_dir / "eskf.yaml",
                                 tmp_path, "live_test", duration_s=PLAYED_S)
