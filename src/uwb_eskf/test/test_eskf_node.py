@@ -116,7 +116,7 @@ def test_with_a_reorder_window_tdoa_delivered_late_gives_the_stamp_order_estimat
     runner = MeasurementRunner(UwbImuEstimator(config, load_anchors(config_dir / "anchors" / "util_0426.yaml")), 420.0)
     played = read_flight([bag], project_layout())  # the stamps as the node reads them, sec + nanosec
     expected = list(runner.run(in_arrival_order(played.imu, played.tdoa)))  # in stamp order
-    # The samples after the last TDOA come once both inputs have been silent for a diagnostics period.
+    # The samples after the last TDOA come once the player is gone and a diagnostics period passed.
     probe.ros.spin_until(lambda: len(probe.odometry) >= len(expected), 5.0, "every output")
     stamps = [m.header.stamp.sec + m.header.stamp.nanosec * 1e-9 for m in probe.odometry]
     np.testing.assert_allclose(stamps, [o.time_s for o in expected], rtol=0, atol=1e-9)
