@@ -50,19 +50,23 @@ def test_a_flight_through_the_live_graph_is_judged_as_its_offline_replay(tmp_pat
     played = played_part(read_flight([util_data_dir / f"{FLIGHT}.bag"], UTIL_LAYOUT), PLAYED_S)
     estimator = UwbImuEstimator(config, anchors)
     trajectory, _, _ = run_estimator(played, estimator, PUBLISH_RATE_HZ)
+    # The node's reorder window still holds the IMU samples after the last TDOA (none came to
+    # release them); the replay processed them at the recording's end.
+    last_tdoa_s = played.tdoa[-1, 0]
+    released = trajectory.time_s <= last_tdoa_s
+    estimate = Track(trajectory.time_s[released], trajectory.state[released, :3])
     bound = BoundSetup(environment, anchors, measured_pairs(played.tdoa, anchors), config.tdoa_std_m, BOUND_LABEL)
-    offline = judge_run(FLIGHT, GROUP, Track(trajectory.time_s, trajectory.state[:, :3]), Track.from_rows(played.truth),
-                        live.span_s, bound, played.tdoa, estimator.counters.tdoa_rejected,
-                        [dataclasses.asdict(event) for event in estimator.recoveries])
+    offline = judge_run(FLIGHT, GROUP, estimate, Track.from_rows(played.truth), live.span_s, bound, played.tdoa,
+                        estimator.counters.tdoa_rejected, [dataclasses.asdict(event) for event in estimator.recoveries])
 
-    # Nothing lost on the way: the node counted every sample played, the recorder every output.
-    assert recording.node_counters["imu"] == len(played.imu)
+    # Nothing lost on the way: the node counted every sample played (less those held), the recorder every output.
+    assert recording.node_counters["imu"] == np.count_nonzero(played.imu[:, 0] <= last_tdoa_s)
     assert recording.node_counters["tdoa"] == len(played.tdoa) == len(recording.tdoa)
-    assert len(recording.estimate.time_s) == recording.node_counters["odometry"] == len(trajectory.time_s)
+    assert len(recording.estimate.time_s) == recording.node_counters["odometry"] == len(estimate.time_s)
     # One estimator fed the same messages in the same order: the same numbers, to rounding
     # (the recorded stamps pass through float seconds → sec/nanosec → float seconds).
-    np.testing.assert_allclose(recording.estimate.time_s, trajectory.time_s, rtol=0, atol=1e-9)
-    np.testing.assert_allclose(recording.estimate.position_m, trajectory.state[:, :3], rtol=0, atol=1e-9)
+    np.testing.assert_allclose(recording.estimate.time_s, estimate.time_s, rtol=0, atol=1e-9)
+    np.testing.assert_allclose(recording.estimate.position_m, estimate.position_m, rtol=0, atol=1e-9)
     live_summary, offline_summary = live.summary(), offline.summary()
     assert live_summary["n_estimates_scored"] > 0.9 * PUBLISH_RATE_HZ * (live.span_s[1] - live.span_s[0])
     assert live_summary["bound_pairs"] == offline_summary["bound_pairs"] and len(live.bound.pairs) > 8

@@ -110,14 +110,18 @@ def test_with_a_reorder_window_tdoa_delivered_late_gives_the_stamp_order_estimat
         launch_node, probe, simulate_with, write_project_bag, tmp_path, config_dir):
     flight = simulate_with(EskfConfig(), 52, plan=PLAN)
     bag = write_project_bag(tmp_path / "late_tdoa", flight, tdoa_delay_s=0.3)
-    start_node(launch_node, config_dir, reorder_window_s=1.0)
+    lossless = {"subscription": {"reliability": "reliable", "history": "keep_all"}}
+    start_node(launch_node, config_dir, reorder_window_s=1.0,
+               qos_overrides={"/odometry": {"publisher": {"depth": 1000}}, "/imu": lossless, "/tdoa": lossless})
     probe.play(bag)
     config = dataclasses.replace(load_config(config_dir / "eskf.yaml"), reorder_window_s=1.0)
     runner = MeasurementRunner(UwbImuEstimator(config, load_anchors(config_dir / "anchors" / "util_0426.yaml")), 420.0)
     played = read_flight([bag], project_layout())  # the stamps as the node reads them, sec + nanosec
-    expected = list(runner.run(in_arrival_order(played.imu, played.tdoa)))  # in stamp order
-    # The samples after the last TDOA come once the player is gone and a diagnostics period passed.
+    # In stamp order; the samples after the last TDOA stay held, as in the node: none comes to release them.
+    expected = [output for measurement in in_arrival_order(played.imu, played.tdoa)
+                for output in runner.add(measurement)]
     probe.ros.spin_until(lambda: len(probe.odometry) >= len(expected), 5.0, "every output")
+    probe.ros.spin_for(0.5)  # and no more
     stamps = [m.header.stamp.sec + m.header.stamp.nanosec * 1e-9 for m in probe.odometry]
     np.testing.assert_allclose(stamps, [o.time_s for o in expected], rtol=0, atol=1e-9)
     positions = [(m.pose.pose.position.x, m.pose.pose.position.y, m.pose.pose.position.z) for m in probe.odometry]

@@ -43,10 +43,9 @@ _LOSSLESS = {"reliability": "reliable", "history": "keep_all"}
 # it over 5 s (of stamps) after the IMU (measured: 5 agents, 2 cores, 3 busy processes). The
 # window costs latency only while a stream stalls; the estimate is then the replay's.
 PLAYBACK_REORDER_WINDOW_S = 60.0
-# How long the node's counters take to reach /diagnostics after the player is gone: the node
-# processes what its reorder window held at the first diagnostics tick a period after the last
-# input (config/eskf.yaml: 1 s, so within 2 s), plus the time to deliver it.
-FINAL_DIAGNOSTICS_WAIT_S = 2.5
+# How long the node's counters take to reach /diagnostics after the last input: one
+# diagnostics period (config/eskf.yaml: 1 s) plus the time to deliver it.
+FINAL_DIAGNOSTICS_WAIT_S = 1.5
 START_TIMEOUT_S = 30.0
 POLL_PERIOD_S = 0.1
 DIAGNOSTICS_TOPIC = "/diagnostics"

@@ -69,11 +69,6 @@ class HealthMonitor:
         self._period.tdoa += 1
         self._last_tdoa_s = now_s
 
-    def inputs_silent_for_s(self, now_s: float) -> float:
-        """Time since the last IMU sample or TDOA arrived (since the start while none has)."""
-        last_s = max((s for s in (self._last_imu_s, self._last_tdoa_s) if s is not None), default=self._started_s)
-        return now_s - last_s
-
     def output_published(self, now_s: float, processing_s: float, stamp_age_s: float) -> None:
         """One output: `processing_s` from the IMU callback's start to the end of publishing."""
         period = self._period

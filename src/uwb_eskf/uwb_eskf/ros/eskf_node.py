@@ -83,11 +83,9 @@ class EskfNode(Node):
         else:
             self.create_subscription(AnchorArray, "anchors", self._on_anchors, LATCHED)
         # Serialised inputs: the node reads only the fields it uses (wire_format), not rclpy's objects.
-        self._inputs = (
-            self.create_subscription(Imu, "imu", self._on_imu, INPUT_QOS, qos_overriding_options=overridable,
-                                     raw=True),
-            self.create_subscription(Tdoa, "tdoa", self._on_tdoa, INPUT_QOS, qos_overriding_options=overridable,
-                                     raw=True))
+        self.create_subscription(Imu, "imu", self._on_imu, INPUT_QOS, qos_overriding_options=overridable, raw=True)
+        self.create_subscription(Tdoa, "tdoa", self._on_tdoa, INPUT_QOS, qos_overriding_options=overridable,
+                                 raw=True)
         self.create_service(Trigger, "reset", self._on_reset)
         self.create_service(SetPose, "set_pose", self._on_set_pose)
         self.create_timer(settings.diagnostics_period_s, self._publish_diagnostics)
@@ -209,10 +207,6 @@ class EskfNode(Node):
     # ----------------------------------------------------------------- diagnostics
     def _publish_diagnostics(self) -> None:
         now_s = time.monotonic()
-        if self._runner is not None and self._inputs_ended(now_s):
-            # Nothing will come to reorder what the window holds against: it is processed, as
-            # `replay` does at a recording's end.
-            self._publish(self._runner.flush(), now_s)
         estimator = None if self._runner is None else self._runner.estimator
         waiting_for = "" if estimator is not None else "no anchors yet: waiting for the latched `anchors` topic"
         reports = self._health.reports(now_s, estimator, waiting_for)
@@ -222,13 +216,6 @@ class EskfNode(Node):
             for event in estimator.recoveries[self._logged_recoveries:]:
                 self.get_logger().warning(f"at {event.time_s:.3f} s {event.cause}: {event.action}")
             self._logged_recoveries = len(estimator.recoveries)
-
-    def _inputs_ended(self, now_s: float) -> bool:
-        """Both inputs have lost their publishers (a player that finished, a driver gone) and no
-        message came for a diagnostics period. Silence alone is no end: a node starved of CPU
-        sees none while its inputs wait in DDS."""
-        return (all(subscription.get_publisher_count() == 0 for subscription in self._inputs)
-                and self._health.inputs_silent_for_s(now_s) >= self._settings.diagnostics_period_s)
 
 
 def _steady_garbage_collection(node: EskfNode) -> None:
