@@ -59,8 +59,8 @@ def test_a_flight_through_the_live_graph_is_judged_as_its_offline_replay(tmp_pat
     offline = judge_run(FLIGHT, GROUP, estimate, Track.from_rows(played.truth), live.span_s, bound, played.tdoa,
                         estimator.counters.tdoa_rejected, [dataclasses.asdict(event) for event in estimator.recoveries])
 
-    # Nothing lost on the way: the node counted every sample played (less those held), the recorder every output.
-    assert recording.node_counters["imu"] == np.count_nonzero(played.imu[:, 0] <= last_tdoa_s)
+    # Nothing lost on the way: the node received every sample played, the recorder every output.
+    assert recording.node_counters["imu"] == len(played.imu)
     assert recording.node_counters["tdoa"] == len(played.tdoa) == len(recording.tdoa)
     assert len(recording.estimate.time_s) == recording.node_counters["odometry"] == len(estimate.time_s)
     # One estimator fed the same messages in the same order: the same numbers, to rounding

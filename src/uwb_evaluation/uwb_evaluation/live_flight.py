@@ -139,7 +139,7 @@ def read_recording(recording: pathlib.Path, namespace: str) -> LiveRecording:
 
 
 # The node's diagnostics entries (uwb_eskf.core.health) the evaluation reads, by report.
-_COUNTER_KEYS = {"imu": ("imu", "samples"), "tdoa": ("tdoa", "measurements"), "rejected": ("tdoa", "rejected"),
+_COUNTER_KEYS = {"imu": ("imu", "received"), "tdoa": ("tdoa", "received"), "rejected": ("tdoa", "rejected"),
                  "odometry": ("output", "published"), "recoveries": ("estimator", "recoveries")}
 
 

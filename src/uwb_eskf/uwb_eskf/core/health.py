@@ -56,6 +56,8 @@ class HealthMonitor:
         self._period = _Period()
         self._started_s = self._period_start_s = now_s
         self._last_imu_s = self._last_tdoa_s = None
+        # Messages taken from the topics; the estimator counts them once used (the reorder window holds some).
+        self._received_imu = self._received_tdoa = 0
         self._last_output_s: float | None = None
         self._published = 0
         self._seen = Counters()  # the estimator's counts at the last report
@@ -63,10 +65,12 @@ class HealthMonitor:
 
     def imu_received(self, now_s: float) -> None:
         self._period.imu += 1
+        self._received_imu += 1
         self._last_imu_s = now_s
 
     def tdoa_received(self, now_s: float) -> None:
         self._period.tdoa += 1
+        self._received_tdoa += 1
         self._last_tdoa_s = now_s
 
     def output_published(self, now_s: float, processing_s: float, stamp_age_s: float) -> None:
@@ -104,7 +108,8 @@ class HealthMonitor:
     def _imu_report(self, now_s: float, rate_hz: float, counters: Counters, seen: Counters) -> StatusReport:
         expected = self.limits.expected_imu_rate_hz
         values = {"rate (Hz)": f"{rate_hz:.1f}", "expected rate (Hz)": f"{expected:g}",
-                  "samples": str(counters.imu), "non-finite samples": str(counters.imu_non_finite),
+                  "received": str(self._received_imu), "samples": str(counters.imu),
+                  "non-finite samples": str(counters.imu_non_finite),
                   "duplicate stamps": str(counters.imu_duplicate_stamp),
                   "backwards stamps": str(counters.imu_backwards_stamp), "gaps": str(counters.imu_gaps),
                   "time jumps": str(counters.imu_time_jumps)}
@@ -125,7 +130,8 @@ class HealthMonitor:
     def _tdoa_report(self, now_s: float, rate_hz: float, counters: Counters, seen: Counters) -> StatusReport:
         expected = self.limits.expected_tdoa_rate_hz
         values = {"rate (Hz)": f"{rate_hz:.1f}", "expected rate (Hz)": f"{expected:g}",
-                  "measurements": str(counters.tdoa), "accepted": str(counters.tdoa_accepted),
+                  "received": str(self._received_tdoa), "measurements": str(counters.tdoa),
+                  "accepted": str(counters.tdoa_accepted),
                   "rejected": str(counters.tdoa_rejected), "stale": str(counters.tdoa_stale),
                   "ahead of the IMU": str(counters.tdoa_ahead_of_imu), "duplicates": str(counters.tdoa_duplicate),
                   "non-finite": str(counters.tdoa_non_finite),
