@@ -7,7 +7,9 @@
     pair_kind: disjoint          # optimizer pair set when a request leaves pairs empty
     heatmap_resolution_m: 0.1    # when a request leaves heatmap_resolution at 0
     max_heatmap_cells: 250000    # larger heatmap requests are refused with the reason
-    restarts: 3                  # random restarts per anchor count
+    restarts: 8                  # random starts searched per anchor count (besides two informed ones)
+    budget_s: 120.0              # wall-clock time of a goal that leaves budget_s at 0 (s)
+    workers: 0                   # processes a goal searches on; 0: one per core
     max_memory_mb: 0             # goals estimated to need more are aborted; 0: 80% of the memory available
     max_duration_s: 600.0        # goals whose least estimated run time here is longer are aborted
     marker_scale_m: 0.25         # anchor sphere diameter in RViz

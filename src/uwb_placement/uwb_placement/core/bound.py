@@ -93,6 +93,36 @@ def information(rows: PairRows) -> tuple[np.ndarray, np.ndarray]:
     return fisher, projection
 
 
+def _inverse_parts(fisher: np.ndarray):
+    """Cofactors (c00, c01, c02, c11, c12, c22), observability and 1/det of packed J (6, ...)."""
+    a, b, c, d, e, f = fisher
+    cofactors = (d * f - e * e, c * e - b * f, b * e - c * d, a * f - c * c, b * c - a * e, a * d - b * b)
+    determinant = a * cofactors[0] + b * cofactors[1] + c * cofactors[2]
+    mean_diagonal = (a + d + f) / 3.0
+    # x·x·x, not x**3: numpy's float power is several times slower, and this runs per scored layout.
+    observable = determinant > SINGULAR_RELATIVE_DETERMINANT * np.maximum(
+        mean_diagonal * mean_diagonal * mean_diagonal, 1e-300)
+    return cofactors, observable, 1.0 / np.where(observable, determinant, 1.0)
+
+
+def _bias(cofactors, inverse_determinant: np.ndarray, projection: np.ndarray) -> tuple[np.ndarray, ...]:
+    """b = J⁻¹ g, component by component."""
+    c00, c01, c02, c11, c12, c22 = cofactors
+    g0, g1, g2 = projection
+    return ((c00 * g0 + c01 * g1 + c02 * g2) * inverse_determinant,
+            (c01 * g0 + c11 * g1 + c12 * g2) * inverse_determinant,
+            (c02 * g0 + c12 * g1 + c22 * g2) * inverse_determinant)
+
+
+def rmse_from_information(fisher: np.ndarray, projection: np.ndarray) -> np.ndarray:
+    """√(Tr J⁻¹ + ‖J⁻¹ g‖²) for packed J and g (inf where unobservable): `bound_from_information`'s
+    RMSE alone, without the arrays a scoring call does not need."""
+    cofactors, observable, inverse_determinant = _inverse_parts(fisher)
+    b0, b1, b2 = _bias(cofactors, inverse_determinant, projection)
+    mse = (cofactors[0] + cofactors[3] + cofactors[5]) * inverse_determinant + b0 * b0 + b1 * b1 + b2 * b2
+    return np.where(observable, np.sqrt(np.maximum(mse, 0.0)), np.inf)
+
+
 def bound_from_information(fisher: np.ndarray, projection: np.ndarray,
                            bias_gradient: np.ndarray | None = None) -> BoundResult:
     """√(Tr J⁻¹ + ‖J⁻¹ g‖²) for packed J (6, ...) and g (3, ...) (see `information`).
@@ -100,18 +130,10 @@ def bound_from_information(fisher: np.ndarray, projection: np.ndarray,
     With `bias_gradient` D (..., 3, 3), D[..., a, k] = ∂b_a/∂p_k, the trace term becomes
     Tr((I + D) J⁻¹ (I + D)ᵀ) (the uniform CRB).
     """
-    a, b, c, d, e, f = fisher
-    c00, c01, c02 = d * f - e * e, c * e - b * f, b * e - c * d
-    c11, c12, c22 = a * f - c * c, b * c - a * e, a * d - b * b
-    determinant = a * c00 + b * c01 + c * c02
-    scale = ((a + d + f) / 3.0) ** 3
-    observable = determinant > SINGULAR_RELATIVE_DETERMINANT * np.maximum(scale, 1e-300)
-    inverse_determinant = 1.0 / np.where(observable, determinant, 1.0)
+    cofactors, observable, inverse_determinant = _inverse_parts(fisher)
+    c00, c01, c02, c11, c12, c22 = cofactors
     trace_inverse = (c00 + c11 + c22) * inverse_determinant
-    g0, g1, g2 = projection
-    bias = np.stack(((c00 * g0 + c01 * g1 + c02 * g2) * inverse_determinant,
-                     (c01 * g0 + c11 * g1 + c12 * g2) * inverse_determinant,
-                     (c02 * g0 + c12 * g1 + c22 * g2) * inverse_determinant), axis=-1)
+    bias = np.stack(_bias(cofactors, inverse_determinant, projection), axis=-1)
     if bias_gradient is not None:
         inverse = np.stack((np.stack((c00, c01, c02), -1), np.stack((c01, c11, c12), -1),
                             np.stack((c02, c12, c22), -1)), -2) * inverse_determinant[..., None, None]

@@ -16,8 +16,10 @@ obstacles:                  # boxes: min/max, or center/size with an optional ya
 mounting:                   # where anchors may go
   - {name: boundary, kind: room_walls, room: cafeteria, z: [0.3, 2.8], spacing_m: 0.5,
      clearance_m: 0.1}      # kinds: room_walls, ceiling (grid), wall (from/to line)
-samples:                    # kinds: points, trajectory, grid
+samples:                    # kinds: points, trajectory, grid, union
   trajectory: {kind: trajectory, waypoints: [[6, 5, 1.2], [27, 5, 1.2]], spacing_m: 1.0}
+  loop: {kind: trajectory, waypoints: [[2, 1.5, 1.2], [10, 1.5, 1.2]], spacing_m: 1.0}
+  both: {kind: union, members: [trajectory, loop], weights: [2, 1]}   # weights optional (1 each)
 default_samples: trajectory
 ```
 
@@ -39,10 +41,17 @@ from uwb_common.core.errors import ConfigurationError
 from uwb_common.core.yaml_files import read_yaml_file
 from uwb_placement.core.geometry import Box, BoxArrays, axis_aligned_contains
 from uwb_placement.core.materials import DEFAULT_MATERIALS, LinkError, Material
-from uwb_placement.core.samples import GridSamples, PointSamples, SampleSpec, TrajectorySamples
+from uwb_placement.core.samples import (
+    GridSamples,
+    PointSamples,
+    SampleSelection,
+    SampleSpec,
+    TrajectorySamples,
+    UnionSamples,
+)
 
 MOUNTING_KINDS = ("room_walls", "ceiling", "wall")
-SAMPLE_KINDS = ("points", "trajectory", "grid")
+SAMPLE_KINDS = ("points", "trajectory", "grid", "union")
 DEFAULT_WALL_MATERIAL = "concrete_wall"
 _MATERIAL_KEYS = ("tag_excess_delay_m", "tag_std_m", "anchor_excess_delay_m", "anchor_std_m")
 
@@ -113,15 +122,53 @@ class Environment:
         return low.min(axis=0), high.max(axis=0)
 
     def samples(self, name: str | None = None) -> np.ndarray:
-        """The points of sample set `name` (default: `default_samples`); a grid keeps free cells only."""
-        name = self.default_samples if name is None else name
+        """The points of sample set `name` (default: `default_samples`); a grid keeps free cells
+        only, a union gives its members' points one after the other."""
+        return self.selection(name).points_m
+
+    def selection(self, spec: str | None = None) -> SampleSelection:
+        """The sample sets a spec names, weighted: None or "" is `default_samples`; "name" one set
+        (a union: its members); "a,b:2" several, each with a weight (default 1)."""
+        entries = [_selection_entry(text, self.source) for text in (spec or self.default_samples).split(",")]
+        if len(entries) == 1 and isinstance(self._sample_set(entries[0][0]), UnionSamples):
+            union = self._sample_set(entries[0][0])
+            entries = list(zip(union.members, union.weights, strict=True))
+        names = [name for name, _ in entries]
+        repeated = sorted({name for name in names if names.count(name) > 1})
+        if repeated:
+            raise EnvironmentFileError(f"{self.source}: sample set '{repeated[0]}' named twice in '{spec}'")
+        if len(entries) > 1 and any(isinstance(self._sample_set(name), UnionSamples) for name in names):
+            raise EnvironmentFileError(f"{self.source}: '{spec}': a union cannot be combined with other sets")
+        total = sum(weight for _, weight in entries)
+        return SampleSelection(tuple(names), tuple(weight / total for _, weight in entries),
+                               tuple(self._points(self._sample_set(name)) for name in names))
+
+    def _sample_set(self, name: str) -> SampleSpec:
         if name not in self.sample_sets:
             known = ", ".join(sorted(self.sample_sets))
             raise EnvironmentFileError(f"{self.source}: no sample set '{name}' (known: {known})")
-        points = self.sample_sets[name].points()
-        if isinstance(self.sample_sets[name], GridSamples):
-            points = points[self.free_space_mask(points)]
-        return points
+        return self.sample_sets[name]
+
+    def _points(self, spec: SampleSpec) -> np.ndarray:
+        points = spec.points()
+        return points[self.free_space_mask(points)] if isinstance(spec, GridSamples) else points
+
+
+def _selection_entry(text: str, source: str) -> tuple[str, float]:
+    """`name` or `name:weight` of a selection spec."""
+    name, _, weight_text = text.strip().partition(":")
+    if not name.strip():
+        raise EnvironmentFileError(f"{source}: empty sample set name in a selection (expected name[:weight],...)")
+    if not weight_text:
+        return name.strip(), 1.0
+    try:
+        weight = float(weight_text)
+    except ValueError:
+        weight = math.nan
+    if not (math.isfinite(weight) and weight > 0):
+        raise EnvironmentFileError(f"{source}: weight of sample set '{name.strip()}' must be a finite number > 0, "
+                                   f"got '{weight_text}'")
+    return name.strip(), weight
 
 
 def load_environment(path: str | pathlib.Path) -> Environment:
@@ -291,11 +338,23 @@ def _parse_samples(entry: object, where: str) -> SampleSpec:
             return GridSamples(region, height, resolution)
         except ValueError as error:  # too many cells
             raise EnvironmentFileError(f"{where}: {error}") from None
+    if kind == "union":
+        fields = _mapping(entry, where, required=("kind", "members"), optional=("weights",))
+        members = tuple(_string(name, f"{where}: members[{k}]")
+                        for k, name in enumerate(_list(fields["members"], f"{where}: members")))
+        weights = fields.get("weights", [1.0] * len(members))
+        if not isinstance(weights, list) or len(weights) != len(members):
+            raise EnvironmentFileError(f"{where}: weights: expected a list of {len(members)} numbers, one per member")
+        return UnionSamples(members, tuple(_number(weight, f"{where}: weights[{k}]", minimum=0.0, exclusive=True)
+                                           for k, weight in enumerate(weights)))
     raise EnvironmentFileError(f"{where}: kind must be one of {', '.join(SAMPLE_KINDS)}, got {kind!r}")
 
 
 def _check_sample_points_are_free(environment: Environment) -> None:
     for name, spec in environment.sample_sets.items():
+        if isinstance(spec, UnionSamples):
+            _check_union(environment, name, spec)
+            continue
         if isinstance(spec, GridSamples):
             if not environment.free_space_mask(spec.points()).any():
                 raise EnvironmentFileError(f"{environment.source}: samples.{name}: no grid cell lies in free space")
@@ -308,6 +367,17 @@ def _check_sample_points_are_free(environment: Environment) -> None:
             raise EnvironmentFileError(
                 f"{environment.source}: samples.{name}: point {k} {np.round(points[k], 3).tolist()} {problem}"
             )
+
+
+def _check_union(environment: Environment, name: str, union: UnionSamples) -> None:
+    where = f"{environment.source}: samples.{name}"
+    for k, member in enumerate(union.members):
+        if member not in environment.sample_sets:
+            raise EnvironmentFileError(f"{where}: members[{k}]: no sample set '{member}'")
+        if isinstance(environment.sample_sets[member], UnionSamples):
+            raise EnvironmentFileError(f"{where}: members[{k}]: '{member}' is a union itself")
+        if member in union.members[:k]:
+            raise EnvironmentFileError(f"{where}: members[{k}]: '{member}' is named twice")
 
 
 def _where(source: str, section: str, index: int, entry: object) -> str:

@@ -1,26 +1,26 @@
-"""Anchor placement by block coordinate-wise minimisation (BCM) and the anchor-count search.
+"""Anchor placement: the fewest anchors whose best layout meets the target, and that layout.
 
-Objective over the sample points Φ: 𝓜 = (1/N) Σ min(√M(p), cap); an unobservable point
-counts as `cap_m` (default 5 m) so one bad point cannot dominate the mean.
-
-*(choice)* BCM, consistent with the paper's abstract:
-- a block is one anchor's position, chosen among the mounting candidates (mounting.py);
-  one step scores every free candidate for that anchor in one vectorised call, with the
-  rows of the pairs that do not contain it summed once, and keeps the best (the current
-  position is a candidate, so 𝓜 never increases);
-- sweeps over all anchors until a sweep gains less than `tolerance_m` or `max_sweeps`;
-- starts: the corners-and-midpoints layout, the previous count's best layout grown by the
-  greedy best new anchors, and `restarts` random layouts; the best result is kept.
-- LOS/NLOS of every (candidate, sample point) and (candidate, candidate) link is computed
-  once when the model is built.
+The objective 𝓜 (placement_model.py) is the weighted mean bound over the sample points of
+one or several sample sets (routes, regions). At each anchor count several independent
+searches (search.py: BCM, then perturbation moves) start from different layouts: the
+corners-and-midpoints layout, the previous count's best grown by the greedy best new
+anchors, and `restarts` random layouts. They run side by side on the cores (search_pool.py);
+the count's best layout is the best of them, and their spread (how many ended within 0.5%
+of it) says how sure that answer is.
 
 Anchor count: start at 4 pairs (8 anchors for disjoint pairs, 4 for ring or all pairs);
-while 𝓜 > target add one pair (two anchors for disjoint pairs, one otherwise, placed at the
-best of up to `new_anchor_samples` candidate choices), re-run BCM; stop at the target or at
-`max_anchors` (then the target is reported infeasible with the best 𝓜 reached).
-Deterministic for a given seed.
+a count is accepted when its best layout brings every sample set's mean bound to the target,
+and rejected only after all its searches failed; then one more pair (two anchors for
+disjoint pairs, one otherwise), up to `max_anchors` (then the target is reported infeasible
+with the best 𝓜 reached). The result carries a floor no layout of that count can beat
+(lower_bound.py).
 
-Long runs report `OptimizerProgress` after every block step and call `checkpoint()` between
+Deterministic for a given seed: every search has its own start and generator, whatever
+the number of workers and whichever ends first. `budget_s` bounds the whole run: searches
+still running then end with their best so far, a count begun after it gets one search, and
+the result says the budget ended the search (a larger budget may then find a better layout).
+
+Long runs report `OptimizerProgress` as each search ends and call `checkpoint()` between
 pieces of work of well under a second, so a caller can stop one (the checkpoint raises);
 `workload.py` says what a run will cost before it starts.
 """
@@ -28,34 +28,26 @@ pieces of work of well under a second, so a caller can stop one (the checkpoint 
 from __future__ import annotations
 
 import math
+import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
 
 import numpy as np
 
-from uwb_placement.core.bound import (
-    BoundResult,
-    PairRows,
-    bound_from_information,
-    check_sigma,
-    information,
-    pair_rows,
-    unit_vectors,
-)
+from uwb_placement.core.bound import BoundResult, check_sigma
 from uwb_placement.core.environment import Environment
-from uwb_placement.core.links import LinkStats, anchor_link_stats, tag_link_stats
+from uwb_placement.core.lower_bound import layout_floor
 from uwb_placement.core.mounting import corner_midpoint_capacity, corner_midpoint_layout, mounting_candidates
 from uwb_placement.core.pairs import PAIR_SET_KINDS, pair_indices, pairs_for
+from uwb_placement.core.placement_model import Checkpoint, PlacementModel
+from uwb_placement.core.samples import SampleSelection
+from uwb_placement.core.search import SearchOutcome, SearchSettings, reposition
+from uwb_placement.core.search_pool import SearchJob, SearchPool, available_cores
 
 MINIMUM_PAIRS = 4
 MAX_ANCHORS = 256  # anchor ids are uint8
-# Work arrays of one vectorised scoring call stay below this many float64 values.
-_CHUNK_VALUES = 3_000_000
-# The link tables are built this many (point, candidate) links at a time: the obstruction
-# tests' temporaries (≈ 90 + 14 per obstruction bytes a link) stay near 50 MB.
-_BUILD_BLOCK_LINKS = 400_000
-
-Checkpoint = Callable[[], None]
+# A search that ends within this fraction of the count's best found the best layout too.
+NEAR_BEST_FRACTION = 0.005
 
 
 @dataclass(frozen=True)
@@ -65,12 +57,15 @@ class OptimizerSettings:
     target_rmse_m: float = 0.20
     max_anchors: int = 16
     min_anchors: int | None = None  # default: 4 pairs' worth
-    restarts: int = 3
+    restarts: int = 8  # random starts per count, besides corners-and-midpoints and the grown layout
+    patience: int = 6  # perturbation moves in a row without gain before a search ends
     max_sweeps: int = 8
     tolerance_m: float = 1e-4
     cap_m: float = 5.0
     new_anchor_samples: int = 2000
     seed: int = 0
+    budget_s: float = 120.0  # the whole run's wall-clock time
+    workers: int = 0  # processes for the searches; 0: one per core
 
     def __post_init__(self) -> None:
         if self.pair_kind not in PAIR_SET_KINDS:
@@ -78,13 +73,15 @@ class OptimizerSettings:
                 f"pair kind must be one of {', '.join(PAIR_SET_KINDS)} to optimize, got {self.pair_kind!r}"
             )
         check_sigma(self.sigma_m)
-        for name in ("target_rmse_m", "cap_m"):
+        for name in ("target_rmse_m", "cap_m", "budget_s"):
             if not (getattr(self, name) > 0 and math.isfinite(getattr(self, name))):
                 raise ValueError(f"{name} must be a finite number > 0, got {getattr(self, name)}")
         if self.seed < 0:  # numpy's generators take none, and would say so without naming it
             raise ValueError(f"seed must be ≥ 0, got {self.seed}")
-        if self.restarts < 0 or self.max_sweeps < 1 or self.new_anchor_samples < 1:
-            raise ValueError("restarts must be ≥ 0, max_sweeps and new_anchor_samples ≥ 1")
+        if self.restarts < 0 or self.patience < 0 or self.workers < 0:
+            raise ValueError("restarts, patience and workers must be ≥ 0")
+        if self.max_sweeps < 1 or self.new_anchor_samples < 1:
+            raise ValueError("max_sweeps and new_anchor_samples must be ≥ 1")
         if self.max_anchors > MAX_ANCHORS:
             raise ValueError(f"max_anchors {self.max_anchors} exceeds the {MAX_ANCHORS} anchor ids (uint8)")
         if self.min_anchors is not None and self.pair_kind == "disjoint" and self.min_anchors % 2:
@@ -104,80 +101,42 @@ class OptimizerSettings:
         minimum = 2 * MINIMUM_PAIRS if self.pair_kind == "disjoint" else MINIMUM_PAIRS
         return max(minimum, self.min_anchors or 0)
 
+    def searches_per_count(self, first: bool) -> int:
+        """Corners and midpoints, the grown layout (after the first count), the random starts."""
+        return 1 + (not first) + self.restarts
 
-class PlacementModel:
-    """Link tables between mounting candidates and sample points, and the objective on them.
+    def worker_count(self) -> int:
+        """Processes a run uses: `workers` (0: the cores), never more than a count's searches."""
+        return max(1, min(self.workers or available_cores(), self.searches_per_count(first=False)))
 
-    `checkpoint()` is called between pieces of work (table blocks, scoring chunks); it may
-    raise to stop. `evaluations` counts the (point, candidate, moving pair) terms scored.
-    """
+    def search_settings(self) -> SearchSettings:
+        return SearchSettings(self.max_sweeps, self.tolerance_m, self.patience, self.new_anchor_samples,
+                              disjoint_pairs=self.pair_kind == "disjoint")
 
-    def __init__(self, environment: Environment, samples_m: np.ndarray, candidates_m: np.ndarray,
-                 sigma_m: float, cap_m: float, checkpoint: Checkpoint | None = None) -> None:
-        self.environment = environment
-        self.samples_m = np.asarray(samples_m, float).reshape(-1, 3)
-        self.candidates_m = np.asarray(candidates_m, float).reshape(-1, 3)
-        if not len(self.samples_m):
-            raise ValueError("the sample set is empty")
-        self.sigma_m, self.cap_m = sigma_m, cap_m
-        self.checkpoint = checkpoint or (lambda: None)
-        self.evaluations = 0
-        self.units, self.tag_links = self._tag_tables()
-        self.anchor_links = anchor_link_stats(environment, self.candidates_m)
 
-    def _tag_tables(self) -> tuple[np.ndarray, LinkStats]:
-        """Unit vectors (N, K, 3) and anchor–tag link statistics (N, K), built a block of points
-        at a time into their final arrays (no second copy, bounded temporaries)."""
-        shape = (len(self.samples_m), len(self.candidates_m))
-        units = np.empty((*shape, 3))
-        tag = LinkStats(np.empty(shape), np.empty(shape), np.empty(shape, bool))
-        block = max(1, _BUILD_BLOCK_LINKS // max(shape[1], 1))
-        for start in range(0, shape[0], block):
-            self.checkpoint()
-            points = self.samples_m[start:start + block]
-            units[start:start + block] = unit_vectors(points, self.candidates_m)
-            stats = tag_link_stats(self.environment, points, self.candidates_m)
-            for table, values in zip(tag.arrays(), stats.arrays(), strict=True):
-                table[start:start + block] = values
-        return units, tag
+@dataclass(frozen=True)
+class SearchSpread:
+    """What a count's searches found: how sure its best layout is."""
 
-    def rows(self, candidate_pairs: np.ndarray) -> PairRows:
-        """Rows for pairs of candidate rows, any leading shape (..., 2) → (N, ..., )."""
-        shape = (len(self.samples_m), *candidate_pairs.shape[:-1])
-        rows = pair_rows(self.units, self.tag_links, self.anchor_links, candidate_pairs.reshape(-1, 2), self.sigma_m)
-        return PairRows(rows.gradients.reshape(*shape, 3), rows.weights_per_m2.reshape(shape),
-                        rows.bias_m.reshape(shape))
+    searches: int
+    best_m: float
+    median_m: float
+    worst_m: float
+    near_best: int  # searches that ended within NEAR_BEST_FRACTION of the best
+    cut_short: int  # searches the budget ended early
 
-    def bound(self, layout: np.ndarray, pairs: np.ndarray) -> BoundResult:
-        return bound_from_information(*information(self.rows(layout[pairs])))
+    @classmethod
+    def of(cls, outcomes: list[SearchOutcome]) -> SearchSpread:
+        found = np.array([outcome.objective_m for outcome in outcomes])
+        best = float(found.min())
+        return cls(len(found), best, float(np.median(found)), float(found.max()),
+                   int((found <= best * (1 + NEAR_BEST_FRACTION)).sum()),
+                   sum(outcome.cut_short for outcome in outcomes))
 
-    def objective(self, layout: np.ndarray, pairs: np.ndarray) -> float:
-        return float(np.minimum(self.bound(layout, pairs).rmse_m, self.cap_m).mean())
-
-    def score_variants(self, layout: np.ndarray, pairs: np.ndarray, moving: list[int], options: np.ndarray):
-        """𝓜 for each row of `options` (S, len(moving)) put in place of the `moving` anchors.
-
-        Options that put two anchors on one candidate score inf.
-        """
-        involves = np.isin(pairs, moving).any(axis=1)
-        fixed_pairs, moving_pairs = pairs[~involves], pairs[involves]
-        fixed_fisher, fixed_projection = information(self.rows(layout[fixed_pairs]))
-        variants = np.repeat(layout[None], len(options), axis=0)
-        variants[:, moving] = options
-        scores = np.empty(len(options))
-        terms_per_option = len(self.samples_m) * max(len(moving_pairs), 1)
-        chunk = max(1, _CHUNK_VALUES // (terms_per_option * 9))
-        for start in range(0, len(options), chunk):
-            self.checkpoint()
-            block = variants[start:start + chunk]
-            self.evaluations += len(block) * terms_per_option
-            fisher, projection = information(self.rows(block[:, moving_pairs]))
-            result = bound_from_information(fisher + fixed_fisher[:, :, None],
-                                            projection + fixed_projection[:, :, None])
-            scores[start:start + chunk] = np.minimum(result.rmse_m, self.cap_m).mean(axis=0)
-        sorted_variants = np.sort(variants, axis=1)
-        scores[(np.diff(sorted_variants, axis=1) == 0).any(axis=1)] = np.inf
-        return scores
+    def describe(self) -> str:
+        cut = f", {self.cut_short} cut short by the budget" if self.cut_short else ""
+        return (f"{self.near_best} of {self.searches} searches within {100 * NEAR_BEST_FRACTION:g}% of the best "
+                f"(median {self.median_m:.4f} m, worst {self.worst_m:.4f} m{cut})")
 
 
 @dataclass(frozen=True)
@@ -186,6 +145,9 @@ class CountStep:
     pairs: int
     objective_m: float
     baseline_objective_m: float
+    set_means_m: tuple[float, ...]  # each sample set's mean bound (capped), in the selection's order
+    target_met: bool
+    spread: SearchSpread
 
 
 @dataclass(frozen=True)
@@ -197,69 +159,143 @@ class PlacementResult:
     target_rmse_m: float
     target_met: bool
     bound: BoundResult  # at the sample points
+    selection: SampleSelection
+    set_means_m: tuple[float, ...]
+    floor_m: float  # no layout of this count does better (lower_bound.py)
+    budget_exhausted: bool
+    workers: int
     history: list[CountStep] = field(default_factory=list)
     candidates: int = 0
 
 
 @dataclass(frozen=True)
 class OptimizerProgress:
-    """Where a run stands, after each block step (event "step") and at each start ("start")
-    and anchor count ("count")."""
+    """Where a run stands: a count begins ("count_start"), one of its searches ends ("search"),
+    the count is done ("count")."""
 
     event: str
     anchors: int
     pairs: int
-    start: int  # 1-based, of `starts` at this count
-    starts: int
-    best_objective_m: float  # best 𝓜 at this count so far (inf before the first start ends)
-    terms_done: int  # scoring terms so far (PlacementModel.evaluations)
+    searches_done: int
+    searches: int
+    best_objective_m: float  # best 𝓜 at this count so far (inf before the first search ends)
+    terms_done: int  # scoring terms so far, every worker's
+    workers: int
+    elapsed_s: float
 
     def describe(self) -> str:
         where = f"{self.anchors} anchors / {self.pairs} pairs"
         if self.event == "count":
             return f"{where}: mean bound {self.best_objective_m:.4f} m"
-        return f"{where}, start {self.start} of {self.starts}"
+        best = "" if math.isinf(self.best_objective_m) else f", best {self.best_objective_m:.4f} m"
+        return f"{where}: {self.searches_done} of {self.searches} searches done on {self.workers} worker(s){best}"
 
 
-StepReport = Callable[[float], None]
+def as_selection(samples: SampleSelection | np.ndarray) -> SampleSelection:
+    """A bare (N, 3) point array is one unnamed sample set."""
+    if isinstance(samples, SampleSelection):
+        return samples
+    return SampleSelection(("points",), (1.0,), (np.asarray(samples, float).reshape(-1, 3),))
 
 
-class _ProgressReporter:
-    """Tells `progress` (when there is one) where the run stands."""
+class _Run:
+    """One optimization: the model, the pool, the clock and the progress reports."""
 
-    def __init__(self, progress: Callable[[OptimizerProgress], None] | None, model: PlacementModel) -> None:
-        self._progress, self._model = progress, model
-        self._where = (0, 0, 0, 0, math.inf)
+    def __init__(self, environment: Environment, selection: SampleSelection, settings: OptimizerSettings,
+                 progress: Callable[[OptimizerProgress], None] | None, checkpoint: Checkpoint | None) -> None:
+        self.started_s = time.monotonic()
+        self.deadline_s = self.started_s + settings.budget_s
+        self.environment, self.selection, self.settings = environment, selection, settings
+        self.candidates_m = mounting_candidates(environment)
+        self.model = PlacementModel(environment, selection.points_m, self.candidates_m, settings.sigma_m,
+                                    settings.cap_m, checkpoint, selection.point_weights())
+        self.checkpoint = checkpoint
+        self._progress = progress
+        self.terms_done = 0
+        self.workers = settings.worker_count()
 
-    def now_at(self, anchors: int, pairs: int, start: int, starts: int, best_objective_m: float) -> None:
-        self._where = (anchors, pairs, start, starts, best_objective_m)
-
-    def __call__(self, event: str, objective_m: float = math.inf) -> None:
+    def report(self, event: str, anchors: int, pairs: int, done: int, searches: int, best_m: float) -> None:
         if self._progress is not None:
-            anchors, pairs, start, starts, best_m = self._where
-            self._progress(OptimizerProgress(event, anchors, pairs, start, starts, min(best_m, objective_m),
-                                             self._model.evaluations))
+            self._progress(OptimizerProgress(event, anchors, pairs, done, searches, best_m,
+                                             self.terms_done + self.model.evaluations, self.workers,
+                                             time.monotonic() - self.started_s))
+
+    def set_means(self, layout: np.ndarray, pairs: np.ndarray) -> tuple[float, ...]:
+        capped = self.model.capped_rmse(layout, pairs)
+        return tuple(float(part.mean()) for part in self.selection.per_set(capped))
+
+    def jobs(self, count: int, pairs: np.ndarray, previous_best: np.ndarray | None) -> list[SearchJob]:
+        """The count's searches: corners and midpoints, the grown previous best, random starts;
+        one search only once the budget is spent."""
+        settings, seed = self.settings, self.settings.seed
+        starts = [corner_midpoint_layout(self.environment, self.candidates_m, count)]
+        if previous_best is not None:
+            starts.insert(0, _grow(self.model, previous_best, count, settings, np.random.default_rng([seed, count])))
+        starts += [np.random.default_rng([seed, count, k]).choice(len(self.candidates_m), count, replace=False)
+                   for k in range(settings.restarts)]
+        spent = time.monotonic() > self.deadline_s
+        return [SearchJob(start, pairs, (seed, count, k, 1), math.inf if spent else self.deadline_s)
+                for k, start in enumerate(starts[:1] if spent else starts)]
 
 
-def coordinate_descent(model: PlacementModel, layout: np.ndarray, pairs: np.ndarray,
-                       settings: OptimizerSettings, after_step: StepReport | None = None) -> tuple[np.ndarray, float]:
-    """BCM from `layout` (candidate rows); returns the improved layout and its 𝓜.
-    `after_step(𝓜)` is called after each anchor's step."""
-    layout = layout.copy()
-    current = model.objective(layout, pairs)
-    all_candidates = np.arange(len(model.candidates_m))[:, None]
-    for _sweep in range(settings.max_sweeps):
-        at_sweep_start = current
-        for anchor in range(len(layout)):
-            scores = model.score_variants(layout, pairs, [anchor], all_candidates)
-            best = int(np.argmin(scores))
-            if scores[best] < current:
-                layout[anchor], current = best, float(scores[best])
-            if after_step is not None:
-                after_step(current)
-        if at_sweep_start - current < settings.tolerance_m:
-            break
-    return layout, current
+def optimize_placement(environment: Environment, samples: SampleSelection | np.ndarray, settings: OptimizerSettings,
+                       progress: Callable[[OptimizerProgress], None] | None = None,
+                       checkpoint: Checkpoint | None = None) -> PlacementResult:
+    """The fewest anchors meeting `settings.target_rmse_m` over `samples`, and their best layout
+    (or the best reachable within max_anchors).
+
+    `progress` hears of every search; `checkpoint()` is called between pieces of work and may
+    raise to stop the run (the exception propagates)."""
+    selection = as_selection(samples)
+    run = _Run(environment, selection, settings, progress, checkpoint)
+    # No more anchors fit than there are candidates (or corners and midpoints for the baseline):
+    # there the target is reported infeasible, as at max_anchors.
+    most_anchors = min(settings.max_anchors, len(run.candidates_m), corner_midpoint_capacity(environment))
+    history: list[CountStep] = []
+    best_layout: np.ndarray | None = None
+    count, budget_exhausted = settings.first_count(), False
+    with SearchPool(run.model, settings.search_settings(), run.workers, checkpoint) as pool:
+        while True:
+            pairs = pair_indices(pairs_for(settings.pair_kind, range(count)), range(count))
+            jobs = run.jobs(count, pairs, best_layout)
+            budget_exhausted |= len(jobs) < settings.searches_per_count(first=best_layout is None)
+            best_layout, step = _search_count(run, pool, count, pairs, jobs)
+            budget_exhausted |= step.spread.cut_short > 0
+            history.append(step)
+            if step.target_met or count + settings.growth > most_anchors:
+                break
+            count += settings.growth
+    floor_m = layout_floor(run.model, len(pairs))
+    return PlacementResult(
+        positions_m=run.candidates_m[best_layout], pairs=[tuple(map(int, pair)) for pair in pairs],
+        objective_m=step.objective_m, baseline_objective_m=step.baseline_objective_m,
+        target_rmse_m=settings.target_rmse_m, target_met=step.target_met, bound=run.model.bound(best_layout, pairs),
+        selection=selection, set_means_m=step.set_means_m, floor_m=floor_m, budget_exhausted=budget_exhausted,
+        workers=run.workers, history=history, candidates=len(run.candidates_m),
+    )
+
+
+def _search_count(run: _Run, pool: SearchPool, count: int, pairs: np.ndarray,
+                  jobs: list[SearchJob]) -> tuple[np.ndarray, CountStep]:
+    """The best layout of `count` anchors over the jobs' searches, and the count's record."""
+    found: dict[int, SearchOutcome] = {}
+
+    def on_done(index: int, outcome: SearchOutcome) -> None:
+        found[index] = outcome
+        run.terms_done += outcome.terms if pool.workers > 1 else 0
+        best_m = min(done.objective_m for done in found.values())
+        run.report("search", count, len(pairs), len(found), len(jobs), best_m)
+
+    run.report("count_start", count, len(pairs), 0, len(jobs), math.inf)
+    outcomes = pool.run(jobs, on_done)
+    best = min(range(len(outcomes)), key=lambda k: (outcomes[k].objective_m, k))
+    layout = outcomes[best].layout
+    baseline = corner_midpoint_layout(run.environment, run.candidates_m, count)
+    set_means = run.set_means(layout, pairs)
+    step = CountStep(count, len(pairs), outcomes[best].objective_m, run.model.objective(baseline, pairs), set_means,
+                     target_met=max(set_means) <= run.settings.target_rmse_m, spread=SearchSpread.of(outcomes))
+    run.report("count", count, len(pairs), len(jobs), len(jobs), step.objective_m)
+    return layout, step
 
 
 def _grow(model: PlacementModel, layout: np.ndarray, count: int, settings: OptimizerSettings,
@@ -268,57 +304,4 @@ def _grow(model: PlacementModel, layout: np.ndarray, count: int, settings: Optim
     moving = list(range(len(layout), count))
     grown = np.concatenate((layout, np.full(len(moving), -1)))
     pairs = pair_indices(pairs_for(settings.pair_kind, range(count)), range(count))
-    candidates = len(model.candidates_m)
-    if len(moving) == 1:
-        options = np.arange(candidates)[:, None]
-    else:
-        options = np.stack([rng.choice(candidates, len(moving), replace=False)
-                            for _ in range(settings.new_anchor_samples)])
-    scores = model.score_variants(grown, pairs, moving, options)
-    grown[moving] = options[int(np.argmin(scores))]
-    return grown
-
-
-def optimize_placement(environment: Environment, samples_m: np.ndarray, settings: OptimizerSettings,
-                       progress: Callable[[OptimizerProgress], None] | None = None,
-                       checkpoint: Checkpoint | None = None) -> PlacementResult:
-    """Find the anchor count and positions meeting `settings.target_rmse_m` (or the best reachable).
-
-    `progress` hears of every step; `checkpoint()` is called between pieces of work and may
-    raise to stop the run (the exception propagates)."""
-    rng = np.random.default_rng(settings.seed)
-    candidates_m = mounting_candidates(environment)
-    model = PlacementModel(environment, samples_m, candidates_m, settings.sigma_m, settings.cap_m, checkpoint)
-    reporter = _ProgressReporter(progress, model)
-    history: list[CountStep] = []
-    best_layout: np.ndarray | None = None
-    count = settings.first_count()
-    # No more anchors fit than there are candidates (or corners and midpoints for the baseline):
-    # there the target is reported infeasible, as at max_anchors.
-    most_anchors = min(settings.max_anchors, len(candidates_m), corner_midpoint_capacity(environment))
-    while True:
-        pairs = pair_indices(pairs_for(settings.pair_kind, range(count)), range(count))
-        baseline = corner_midpoint_layout(environment, candidates_m, count)
-        starts = [baseline] + [rng.choice(len(candidates_m), count, replace=False) for _ in range(settings.restarts)]
-        if best_layout is not None:
-            starts.insert(1, _grow(model, best_layout, count, settings, rng))
-        best_objective = np.inf
-        for number, start in enumerate(starts):
-            reporter.now_at(count, len(pairs), number + 1, len(starts), best_objective)
-            reporter("start")
-            layout, objective = coordinate_descent(model, start, pairs, settings,
-                                                   lambda objective_m: reporter("step", objective_m))
-            if objective < best_objective:
-                best_layout, best_objective = layout, objective
-        baseline_objective = model.objective(baseline, pairs)
-        history.append(CountStep(count, len(pairs), best_objective, baseline_objective))
-        reporter("count", best_objective)
-        if best_objective <= settings.target_rmse_m or count + settings.growth > most_anchors:
-            break
-        count += settings.growth
-    return PlacementResult(
-        positions_m=candidates_m[best_layout], pairs=[tuple(map(int, pair)) for pair in pairs],
-        objective_m=best_objective, baseline_objective_m=baseline_objective,
-        target_rmse_m=settings.target_rmse_m, target_met=best_objective <= settings.target_rmse_m,
-        bound=model.bound(best_layout, pairs), history=history, candidates=len(candidates_m),
-    )
+    return reposition(model, grown, pairs, moving, settings.new_anchor_samples, rng)

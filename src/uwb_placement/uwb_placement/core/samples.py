@@ -1,9 +1,15 @@
 """Sample sets: the points where the bound is evaluated and the objective averaged.
 
-Three kinds: explicit points, a trajectory (a polyline sampled every `spacing_m` from its
-first waypoint, its last waypoint always included), and a region grid at one height
+Three kinds of points: explicit points, a trajectory (a polyline sampled every `spacing_m`
+from its first waypoint, its last waypoint always included), and a region grid at one height
 (cell centres every `resolution_m`; cells outside the rooms or inside obstacles are left
-out by the environment, see `Environment.free_space_mask`).
+out by the environment, see `Environment.free_space_mask`). A fourth kind, `union`, names
+other sets with a weight each: a design for several routes or regions.
+
+A `SampleSelection` is what an objective averages over: one set, or several weighted ones
+(a union, or a spec like `trajectory,cafeteria_loop:2`). *(choice)* A set's weight is its
+share of the objective, spread evenly over its points: a short route counts as much as a
+long one of the same weight, and a region grid's many cells do not drown a route.
 """
 
 from __future__ import annotations
@@ -83,4 +89,38 @@ class GridSamples:
         return np.stack((grid_x.ravel(), grid_y.ravel(), np.full(grid_x.size, self.height_m)), axis=1)
 
 
-SampleSpec = PointSamples | TrajectorySamples | GridSamples
+@dataclass(frozen=True)
+class UnionSamples:
+    members: tuple[str, ...]  # names of other (non-union) sample sets
+    weights: tuple[float, ...]  # > 0, one per member
+
+
+SampleSpec = PointSamples | TrajectorySamples | GridSamples | UnionSamples
+
+
+@dataclass(frozen=True)
+class SampleSelection:
+    """The points of one or several sample sets, each set with its share of the objective."""
+
+    names: tuple[str, ...]
+    weights: tuple[float, ...]  # shares, summing to 1
+    points_per_set: tuple[np.ndarray, ...]  # (N_k, 3) each
+
+    @property
+    def points_m(self) -> np.ndarray:
+        """(N, 3): every set's points, one set after the other."""
+        return np.concatenate(self.points_per_set).reshape(-1, 3)
+
+    def point_weights(self) -> np.ndarray:
+        """(N,) summing to 1: each set's share spread evenly over its points."""
+        return np.concatenate([np.full(len(points), weight / len(points))
+                               for weight, points in zip(self.weights, self.points_per_set, strict=True)])
+
+    def per_set(self, values: np.ndarray) -> list[np.ndarray]:
+        """`values` (N, ...) over `points_m`, split into the sets' parts."""
+        return np.split(np.asarray(values), np.cumsum([len(p) for p in self.points_per_set])[:-1])
+
+    def describe(self) -> str:
+        if len(self.names) == 1:
+            return self.names[0]
+        return ", ".join(f"{name} ×{weight:.3g}" for name, weight in zip(self.names, self.weights, strict=True))

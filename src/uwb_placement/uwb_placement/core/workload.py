@@ -1,15 +1,16 @@
-"""What an optimization will cost, known before it starts: its memory and its work.
+"""What an optimization will cost, known before it starts: its memory and its least work.
 
 Memory: the link tables keep 41 bytes per (sample point, mounting candidate) link (a unit
 vector 24, NLOS delay and variance 16, the blocked flag 1); the bound of a whole layout
 needs ≈ 120 bytes per (point, pair) while it is computed; building and scoring add bounded
-work arrays (`_WORK_ARRAYS_BYTES`).
+work arrays (`_WORK_ARRAYS_BYTES`). Every worker process holds its own copy of the tables,
+besides the caller's: when the copies do not fit, fewer workers are used.
 
 Work is counted in terms, one (point, candidate, moving pair) of a scoring call, the unit of
-`PlacementModel.evaluations`. The least a run does is one sweep of every start at the first
-anchor count; the most, `max_sweeps` sweeps of every start at every count up to
-`max_anchors`. Seconds per term are measured on this machine (a Pi 4 is ≈ 3× slower than a
-desktop core), on the request's own environment and points.
+`PlacementModel.evaluations`. The least a run does is one sweep of every search at the first
+anchor count, shared by the workers; the most is its budget (`budget_s`). Seconds per term
+are measured on this machine (a Pi 4 is ≈ 3× slower than a desktop core), on the request's
+own environment and points.
 """
 
 from __future__ import annotations
@@ -22,12 +23,13 @@ import numpy as np
 
 from uwb_placement.core.environment import Environment
 from uwb_placement.core.mounting import mounting_candidates
-from uwb_placement.core.optimizer import OptimizerSettings, PlacementModel
+from uwb_placement.core.optimizer import OptimizerSettings
 from uwb_placement.core.pairs import pair_indices, pairs_for
+from uwb_placement.core.placement_model import PlacementModel
 
 _BYTES_PER_LINK = 41
 _BYTES_PER_POINT_PAIR = 120
-_WORK_ARRAYS_BYTES = 150e6  # scoring chunks and table blocks (optimizer._CHUNK_VALUES, _BUILD_BLOCK_LINKS)
+_WORK_ARRAYS_BYTES = 150e6  # scoring chunks and table blocks (placement_model._CHUNK_VALUES, _BUILD_BLOCK_LINKS)
 _CALIBRATION_POINTS = 256
 
 
@@ -35,35 +37,37 @@ _CALIBRATION_POINTS = 256
 class Workload:
     points: int
     candidates: int
-    memory_bytes: float
+    workers: int
+    memory_bytes: float  # the caller's copy and every worker's
     least_terms: float
-    most_terms: float
+
+    def least_s(self, seconds_per_term: float) -> float:
+        return self.least_terms * seconds_per_term / self.workers
 
 
 def _pair_count(kind: str, anchors: int) -> int:
     return len(pairs_for(kind, range(anchors)))
 
 
-def estimate_workload(points: int, candidates: int, settings: OptimizerSettings) -> Workload:
-    """The memory (bytes) and the least and most work (terms) of `optimize_placement`."""
-    counts = range(settings.first_count(), settings.max_anchors + 1, settings.growth)
-    links = float(points) * candidates
+def copy_bytes(points: int, candidates: int, settings: OptimizerSettings) -> float:
+    """Memory of one copy of the tables and the work arrays (bytes)."""
+    largest = settings.first_count() + (settings.max_anchors - settings.first_count()) // settings.growth \
+        * settings.growth
+    return (_BYTES_PER_LINK * float(points) * candidates + _BYTES_PER_POINT_PAIR * float(points)
+            * _pair_count(settings.pair_kind, largest) + _WORK_ARRAYS_BYTES)
 
-    def sweep_terms(anchors: int) -> float:
-        # K steps, each scoring every candidate over the pairs of its anchor (2P/K on average): 2P.
-        return 2.0 * links * _pair_count(settings.pair_kind, anchors)
 
-    least = (1 + settings.restarts) * sweep_terms(counts[0])
-    most = 0.0
-    for anchors in counts:
-        starts = 1 + settings.restarts + (anchors > counts[0])
-        most += starts * settings.max_sweeps * sweep_terms(anchors)
-        if anchors > counts[0]:  # the greedy growth of the previous best layout
-            options = candidates if settings.growth == 1 else settings.new_anchor_samples
-            most += options * float(points) * 2.0 * _pair_count(settings.pair_kind, anchors) / anchors
-    memory = (_BYTES_PER_LINK * links + _BYTES_PER_POINT_PAIR * float(points)
-              * _pair_count(settings.pair_kind, counts[-1]) + _WORK_ARRAYS_BYTES)
-    return Workload(points, candidates, memory, least, most)
+def estimate_workload(points: int, candidates: int, settings: OptimizerSettings,
+                      workers: int | None = None) -> Workload:
+    """The memory (bytes) and the least work (terms) of `optimize_placement` on `workers`
+    processes (default: the settings')."""
+    workers = settings.worker_count() if workers is None else workers
+    first = settings.first_count()
+    # K steps, each scoring every candidate over the pairs of its anchor (2P/K on average): 2P.
+    sweep_terms = 2.0 * float(points) * candidates * _pair_count(settings.pair_kind, first)
+    copies = workers + 1 if workers > 1 else 1
+    return Workload(points, candidates, workers, copies * copy_bytes(points, candidates, settings),
+                    settings.searches_per_count(first=True) * sweep_terms)
 
 
 def measure_seconds_per_term(environment: Environment, samples_m: np.ndarray, candidates_m: np.ndarray,
@@ -84,18 +88,22 @@ def measure_seconds_per_term(environment: Environment, samples_m: np.ndarray, ca
     return fastest_s
 
 
-def workload_problem(workload: Workload, seconds_per_term: float, max_memory_bytes: float,
-                     max_duration_s: float) -> str | None:
+def workload_problem(workload: Workload, seconds_per_term: float, max_memory_bytes: float, max_duration_s: float,
+                     budget_s: float) -> str | None:
     """Why a run of `workload` must not start (memory or time over the limits), or None."""
     size = f"{workload.points:,} sample points × {workload.candidates:,} mounting candidates"
     if workload.memory_bytes > max_memory_bytes:
-        return (f"the optimization needs ≈ {workload.memory_bytes / 1e9:.1f} GB for {size}, more than the "
+        copies = f" (one copy per worker, {workload.workers} workers)" if workload.workers > 1 else ""
+        return (f"the optimization needs ≈ {workload.memory_bytes / 1e9:.1f} GB for {size}{copies}, more than the "
                 f"{max_memory_bytes / 1e6:,.0f} MB allowed: use fewer sample points (a coarser grid)")
-    least_s, most_s = workload.least_terms * seconds_per_term, workload.most_terms * seconds_per_term
+    if budget_s > max_duration_s:
+        return (f"a budget of {describe_duration(budget_s)} is more than the {describe_duration(max_duration_s)} "
+                "allowed: ask for a smaller budget")
+    least_s = workload.least_s(seconds_per_term)
     if least_s > max_duration_s:
-        return (f"the optimization would take at least {describe_duration(least_s)} here (at most "
-                f"{describe_duration(most_s)}) for {size}, more than the {describe_duration(max_duration_s)} "
-                "allowed: use fewer sample points, fewer restarts or a smaller max_anchors")
+        return (f"the optimization would take at least {describe_duration(least_s)} here on {workload.workers} "
+                f"worker(s) for {size}, more than the {describe_duration(max_duration_s)} allowed: use fewer sample "
+                "points, fewer restarts or a smaller max_anchors")
     return None
 
 
@@ -110,17 +118,23 @@ _AVAILABLE_FRACTION = 0.8
 def admit(environment: Environment, samples_m: np.ndarray, settings: OptimizerSettings,
           max_memory_bytes: float | None, max_duration_s: float) -> tuple[Workload, float]:
     """The run's workload and the seconds a term takes here, once both limits hold (memory
-    None: 80% of the memory available now); WorkloadError with the estimate otherwise."""
-    candidates_m = mounting_candidates(environment)
-    workload = estimate_workload(len(samples_m), len(candidates_m), settings)
+    None: 80% of the memory available now), on as many of the settings' workers as the memory
+    holds; WorkloadError with the estimate otherwise."""
+    candidates = len(mounting_candidates(environment))
     if max_memory_bytes is None:
         max_memory_bytes = _AVAILABLE_FRACTION * available_memory_bytes()
+    workers = settings.worker_count()
+    while workers > 1 and estimate_workload(len(samples_m), candidates, settings, workers).memory_bytes \
+            > max_memory_bytes:
+        workers -= 1
+    workload = estimate_workload(len(samples_m), candidates, settings, workers)
     # Memory first: the speed measurement itself is cheap, but pointless for a refused run.
-    problem = workload_problem(workload, 0.0, max_memory_bytes, max_duration_s)
+    problem = workload_problem(workload, 0.0, max_memory_bytes, max_duration_s, settings.budget_s)
     seconds_per_term = 0.0
     if problem is None:
-        seconds_per_term = measure_seconds_per_term(environment, samples_m, candidates_m, settings)
-        problem = workload_problem(workload, seconds_per_term, max_memory_bytes, max_duration_s)
+        seconds_per_term = measure_seconds_per_term(environment, samples_m, mounting_candidates(environment),
+                                                    settings)
+        problem = workload_problem(workload, seconds_per_term, max_memory_bytes, max_duration_s, settings.budget_s)
     if problem is not None:
         raise WorkloadError(problem)
     return workload, seconds_per_term

@@ -18,6 +18,7 @@ from __future__ import annotations
 import math
 import time
 import traceback
+from dataclasses import replace
 
 import numpy as np
 from geometry_msgs.msg import Point
@@ -40,10 +41,10 @@ from uwb_common.ros.qos import LATCHED
 from uwb_placement.core.bound import evaluate_bound, summarise
 from uwb_placement.core.environment import Environment, load_environment
 from uwb_placement.core.heatmap import Heatmap, compute_heatmap, heatmap_grid
-from uwb_placement.core.optimizer import OptimizerProgress, OptimizerSettings, optimize_placement
+from uwb_placement.core.optimizer import OptimizerProgress, OptimizerSettings, as_selection, optimize_placement
 from uwb_placement.core.pairs import PAIR_SET_KINDS, pair_indices, pairs_for
-from uwb_placement.core.samples import MAX_GRID_CELLS
-from uwb_placement.core.workload import Workload, admit
+from uwb_placement.core.samples import MAX_GRID_CELLS, SampleSelection
+from uwb_placement.core.workload import admit
 from uwb_tdoa_msgs.action import OptimizePlacement
 from uwb_tdoa_msgs.msg import AnchorArray, PlacementHeatmap
 from uwb_tdoa_msgs.srv import EvaluatePlacement
@@ -60,7 +61,7 @@ class GoalStoppedError(Exception):
     """The running goal was cancelled, or the node is shutting down."""
 
 
-# Feedback after a block step at most this often (s); starts and anchor counts always.
+# Feedback after a search at most this often (s); anchor counts always.
 _FEEDBACK_PERIOD_S = 0.25
 
 
@@ -84,7 +85,11 @@ PARAMETERS = (
                   float_range=(0.01, 5.0)),
     ParameterSpec("max_heatmap_cells", 250_000, "Largest heatmap a request may ask for (cells).",
                   integer_range=(1, MAX_GRID_CELLS)),
-    ParameterSpec("restarts", 3, "Random restarts per anchor count in the optimizer.", integer_range=(0, 100)),
+    ParameterSpec("restarts", OptimizerSettings.restarts, "Random starts searched per anchor count in the optimizer.",
+                  integer_range=(0, 100)),
+    ParameterSpec("budget_s", OptimizerSettings.budget_s, "Wall-clock time an optimization may take, for goals that "
+                  "leave budget_s at 0 (s).", float_range=(0.1, 86400.0)),
+    ParameterSpec("workers", 0, "Processes an optimization searches on; 0: one per core.", integer_range=(0, 256)),
     ParameterSpec("max_memory_mb", 0, "Largest estimated memory an optimization may take (MB); 0: 80% of the "
                   "memory available when it starts.", integer_range=(0, 1 << 20)),
     ParameterSpec("max_duration_s", 600.0, "Goals whose least estimated run time here exceeds this are aborted "
@@ -127,7 +132,7 @@ class PlacementNode(Node):
             if not_finite:
                 raise RequestError(f"anchor {not_finite[0]} has a non-finite position")
             pairs = pair_indices(pairs_for(request.pairs.strip(), constellation.ids), constellation.ids)
-            points = self._samples(environment, request.sample_set, request.points)
+            points = self._samples(environment, request.sample_set, request.points).points_m
             # Only a sigma ≤ 0 means "the node's": NaN is refused by the bound's check, not replaced.
             sigma_m = self._parameter("sigma_m") if request.sigma <= 0 else request.sigma
             result = evaluate_bound(environment, points, constellation.positions_m, pairs, sigma_m)
@@ -152,14 +157,16 @@ class PlacementNode(Node):
         request, result = goal_handle.request, OptimizePlacement.Result()
         try:
             environment = self._environment(request.environment)
-            points = self._samples(environment, request.sample_set, request.points)
+            selection = self._samples(environment, request.sample_set, request.points)
+            budget_s = request.budget_s if request.budget_s > 0 else self._parameter("budget_s")
             settings = OptimizerSettings(
                 sigma_m=self._parameter("sigma_m"), pair_kind=request.pairs.strip() or self._parameter("pair_kind"),
                 target_rmse_m=request.target_rmse, max_anchors=request.max_anchors,
                 min_anchors=request.min_anchors or None, restarts=self._parameter("restarts"), seed=request.seed,
+                budget_s=budget_s, workers=self._parameter("workers"),
             )
-            feedback = self._admit(goal_handle, environment, points, settings)
-            outcome = optimize_placement(environment, points, settings, progress=feedback,
+            settings, feedback = self._admit(goal_handle, environment, selection, settings)
+            outcome = optimize_placement(environment, selection, settings, progress=feedback,
                                          checkpoint=lambda: self._check_running(goal_handle))
             pairs = np.array(outcome.pairs)
             heatmap = self._heatmap(request, environment, outcome.positions_m, pairs, settings.sigma_m)
@@ -178,24 +185,34 @@ class PlacementNode(Node):
         result.pair_first = [int(i) for i, _ in outcome.pairs]
         result.pair_second = [int(j) for _, j in outcome.pairs]
         result.mean_rmse, result.baseline_rmse = outcome.objective_m, outcome.baseline_objective_m
+        result.floor_rmse, result.budget_exhausted = outcome.floor_m, outcome.budget_exhausted
+        result.sample_sets = list(outcome.selection.names)
+        result.sample_set_weights = list(outcome.selection.weights)
+        result.sample_set_mean_rmse = list(outcome.set_means_m)
         result.pairs_tried = [step.pairs for step in outcome.history]
         result.mean_rmse_tried = [step.objective_m for step in outcome.history]
+        result.searches_tried = [step.spread.searches for step in outcome.history]
+        result.near_best_tried = [step.spread.near_best for step in outcome.history]
+        result.worst_mean_rmse_tried = [step.spread.worst_m for step in outcome.history]
         result.rmse = [float(v) for v in outcome.bound.rmse_m]
         verdict = "meets" if outcome.target_met else "cannot meet (infeasible within max_anchors)"
+        budget = "; the budget ended the search" if outcome.budget_exhausted else ""
         result.message = (f"{environment.name}: {len(constellation)} anchors / {len(outcome.pairs)} pairs, mean bound "
-                          f"{outcome.objective_m:.3f} m {verdict} the {request.target_rmse} m target")
+                          f"{outcome.objective_m:.3f} m {verdict} the {request.target_rmse} m target over "
+                          f"{outcome.selection.describe()}; {outcome.history[-1].spread.describe()}{budget}")
         self._publish(environment, constellation, pairs, heatmap, result)
         goal_handle.succeed()
         return result
 
-    def _admit(self, goal_handle, environment: Environment, points: np.ndarray,
-               settings: OptimizerSettings) -> _GoalFeedback:
-        """The goal's feedback publisher once its estimated memory and time are within the
-        limits; WorkloadError (a ValueError) with the estimate otherwise."""
+    def _admit(self, goal_handle, environment: Environment, selection: SampleSelection,
+               settings: OptimizerSettings) -> tuple[OptimizerSettings, _GoalFeedback]:
+        """The settings on the workers the memory holds and the goal's feedback publisher, once
+        its estimated memory and time are within the limits; WorkloadError (a ValueError) with
+        the estimate otherwise."""
         max_memory_mb = self._parameter("max_memory_mb")
-        workload, seconds_per_term = admit(environment, points, settings, max_memory_mb * 1e6 or None,
-                                           self._parameter("max_duration_s"))
-        return _GoalFeedback(goal_handle, workload, seconds_per_term)
+        workload, _ = admit(environment, selection.points_m, settings, max_memory_mb * 1e6 or None,
+                            self._parameter("max_duration_s"))
+        return replace(settings, workers=workload.workers), _GoalFeedback(goal_handle, settings.budget_s)
 
     def _check_running(self, goal_handle) -> None:
         if goal_handle.is_cancel_requested or not self.context.ok():
@@ -237,9 +254,9 @@ class PlacementNode(Node):
         return load_environment(path)
 
     @staticmethod
-    def _samples(environment: Environment, sample_set: str, points: list[Point]) -> np.ndarray:
+    def _samples(environment: Environment, sample_set: str, points: list[Point]) -> SampleSelection:
         if sample_set.strip() != EXPLICIT_SAMPLES:
-            return environment.samples(sample_set.strip() or None)
+            return environment.selection(sample_set.strip() or None)
         if not points:
             raise RequestError(f"empty sample set: sample_set is '{EXPLICIT_SAMPLES}' but no points were given")
         points_m = np.array([(p.x, p.y, p.z) for p in points], float)
@@ -247,7 +264,7 @@ class PlacementNode(Node):
         if not_finite.size:
             first = int(not_finite[0])
             raise RequestError(f"points[{first}] has a non-finite coordinate {points_m[first].tolist()}")
-        return points_m
+        return as_selection(points_m)
 
     def _heatmap(self, request, environment: Environment, anchors_m, pairs, sigma_m: float) -> Heatmap | None:
         if not request.heatmap:
@@ -279,23 +296,22 @@ class PlacementNode(Node):
 
 
 class _GoalFeedback:
-    """Publishes an optimization's progress as the goal's feedback (steps rate-limited)."""
+    """Publishes an optimization's progress as the goal's feedback (searches rate-limited)."""
 
-    def __init__(self, goal_handle, workload: Workload, seconds_per_term: float) -> None:
-        self._goal_handle, self._workload, self._seconds_per_term = goal_handle, workload, seconds_per_term
+    def __init__(self, goal_handle, budget_s: float) -> None:
+        self._goal_handle, self._budget_s = goal_handle, budget_s
         self._last_s = -math.inf
 
     def __call__(self, progress: OptimizerProgress) -> None:
         now_s = time.monotonic()
-        if progress.event == "step" and now_s - self._last_s < _FEEDBACK_PERIOD_S:
+        if progress.event == "search" and now_s - self._last_s < _FEEDBACK_PERIOD_S:
             return
         self._last_s = now_s
-        remaining_terms = max(self._workload.most_terms - progress.terms_done, 0.0)
         self._goal_handle.publish_feedback(OptimizePlacement.Feedback(
-            stage=progress.describe(), anchors=progress.anchors, pairs=progress.pairs, start=progress.start,
-            starts=progress.starts, best_mean_rmse=progress.best_objective_m,
-            work_done=min(progress.terms_done / max(self._workload.most_terms, 1.0), 1.0),
-            estimated_remaining_s=remaining_terms * self._seconds_per_term))
+            stage=progress.describe(), anchors=progress.anchors, pairs=progress.pairs, start=progress.searches_done,
+            starts=progress.searches, workers=progress.workers, best_mean_rmse=progress.best_objective_m,
+            work_done=min(progress.elapsed_s / self._budget_s, 1.0),
+            estimated_remaining_s=max(self._budget_s - progress.elapsed_s, 0.0)))
 
 
 def _heatmap_message(header: Header, heatmap: Heatmap) -> PlacementHeatmap:

@@ -1,0 +1,143 @@
+"""Searches run side by side on the machine's cores, or one after another in this process.
+
+Each search is independent (its own start, seed and deadline), so its outcome is the same
+wherever and whenever it runs: a count's best layout does not depend on the number of
+workers or on which one finished first. The pool is `concurrent.futures` processes started
+with `spawn` (safe from a process with threads, as a ROS node is); each worker gets the
+PlacementModel once, when it starts.
+
+Stopping: the caller's `checkpoint()` is called while waiting (it may raise); then a shared
+event makes every running search raise at its next scoring chunk (well under a second), and
+the pool is shut down. Workers ignore SIGINT and SIGTERM: a terminal's Ctrl-C or systemd's
+stop reaches the whole process group, and it is this process that decides what stops. A
+worker whose caller is gone (killed outright) exits within `_ORPHAN_CHECK_S`.
+"""
+
+from __future__ import annotations
+
+import concurrent.futures
+import multiprocessing
+import os
+import signal
+import threading
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+
+from uwb_placement.core.placement_model import Checkpoint, PlacementModel
+from uwb_placement.core.search import SearchOutcome, SearchSettings, search
+
+# How often the caller's checkpoint runs while searches are under way (s).
+_WAIT_S = 0.05
+# How often a worker looks whether its caller is still there (s).
+_ORPHAN_CHECK_S = 0.5
+
+
+@dataclass(frozen=True)
+class SearchJob:
+    start: np.ndarray  # candidate rows
+    pairs: np.ndarray
+    seed: tuple[int, ...]  # the search's own generator: np.random.default_rng(seed)
+    deadline_s: float  # time.monotonic()
+
+
+class SearchStoppedError(Exception):
+    """A worker's search was told to stop."""
+
+
+def available_cores() -> int:
+    try:
+        return len(os.sched_getaffinity(0))
+    except AttributeError:  # not on Linux
+        return os.cpu_count() or 1
+
+
+class SearchPool:
+    """Runs SearchJobs on `workers` processes (inline for one); use as a context manager."""
+
+    def __init__(self, model: PlacementModel, settings: SearchSettings, workers: int,
+                 checkpoint: Checkpoint | None = None) -> None:
+        self._model, self._settings, self._checkpoint = model, settings, checkpoint or (lambda: None)
+        self.workers = workers
+        self._executor: concurrent.futures.ProcessPoolExecutor | None = None
+        if workers > 1:
+            context = multiprocessing.get_context("spawn")
+            self._stop = context.Event()
+            self._executor = concurrent.futures.ProcessPoolExecutor(
+                workers, mp_context=context, initializer=_start_worker, initargs=(model, settings, self._stop))
+
+    def __enter__(self) -> SearchPool:
+        return self
+
+    def __exit__(self, *_exc) -> None:
+        self.close()
+
+    def close(self) -> None:
+        if self._executor is not None:
+            self._stop.set()
+            self._executor.shutdown(wait=True, cancel_futures=True)
+            self._executor = None
+
+    def run(self, jobs: list[SearchJob], on_done: Callable[[int, SearchOutcome], None]) -> list[SearchOutcome]:
+        """Every job's outcome, in the jobs' order; `on_done(index, outcome)` as each ends."""
+        if self._executor is None:
+            return [self._run_here(index, job, on_done) for index, job in enumerate(jobs)]
+        futures = {self._executor.submit(_search_in_worker, job): index for index, job in enumerate(jobs)}
+        outcomes: list[SearchOutcome | None] = [None] * len(jobs)
+        pending = set(futures)
+        try:
+            while pending:
+                self._checkpoint()
+                done, pending = concurrent.futures.wait(pending, _WAIT_S, concurrent.futures.FIRST_COMPLETED)
+                for future in sorted(done, key=futures.get):
+                    outcomes[futures[future]] = outcome = future.result()
+                    on_done(futures[future], outcome)
+        except BaseException:
+            self.close()  # stop what runs, then let the caller's exception through
+            raise
+        return outcomes
+
+    def _run_here(self, index: int, job: SearchJob, on_done) -> SearchOutcome:
+        self._checkpoint()  # the model calls it too, between scoring chunks
+        outcome = search(self._model, job.start, job.pairs, self._settings, np.random.default_rng(job.seed),
+                         job.deadline_s)
+        on_done(index, outcome)
+        return outcome
+
+
+_worker: dict = {}
+# glibc serves allocations above its mmap threshold (128 kB at start) with fresh pages, and
+# raises the threshold to the size of an mmapped block once one is freed. A new process that
+# only unpickled its tables never freed one, so every scoring temporary (N × options × 8 bytes)
+# would fault in new pages: searches ran 2–3× slower than in the caller. Freeing one block of
+# this size at the start lets them reuse the heap.
+_HEAP_WARM_UP_BYTES = 16 << 20  # below glibc's 32 MB ceiling for the threshold
+
+
+def _start_worker(model: PlacementModel, settings: SearchSettings, stop) -> None:
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    signal.signal(signal.SIGTERM, signal.SIG_IGN)
+    np.empty(_HEAP_WARM_UP_BYTES, np.uint8)  # allocated and freed at once (see _HEAP_WARM_UP_BYTES)
+    threading.Thread(target=_exit_when_orphaned, args=(os.getppid(),), daemon=True).start()
+
+    def checkpoint() -> None:
+        if stop.is_set():
+            raise SearchStoppedError
+
+    model.checkpoint = checkpoint
+    _worker.update(model=model, settings=settings)
+
+
+def _exit_when_orphaned(caller_pid: int) -> None:
+    """The pool's queues never close while sibling workers hold them: without its caller, a
+    worker would wait for work forever."""
+    while os.getppid() == caller_pid:
+        time.sleep(_ORPHAN_CHECK_S)
+    os._exit(0)
+
+
+def _search_in_worker(job: SearchJob) -> SearchOutcome:
+    return search(_worker["model"], job.start, job.pairs, _worker["settings"], np.random.default_rng(job.seed),
+                  job.deadline_s)
