@@ -4,8 +4,8 @@
 loopback; `uwb_evaluation.live_flight`), CONCURRENCY flights at a time, judged against truth
 and the LOS bound of the pairs it measured, and set against the offline replay of the same
 flight (the largest position difference at the same stamps); [2/4] design → deploy →
-evaluate: `placement optimize` lays out the cafeteria/hallway for the target, then a handheld
-walks the environment's route through the emulated deployment (`handheld_emulator` →
+evaluate: `placement optimize` lays out the cafeteria/hallway for the target on all five of
+its routes (every route's mean bound within the target), then a handheld walks the environment's route through the emulated deployment (`handheld_emulator` →
 `lps_driver_node` → `eskf_node`; `uwb_evaluation.emulated_deployment`), judged point by point
 against the design's bound; [3/4] five emulated agents at once on the environment's five
 routes, one driver and one ESKF per namespace; [4/4] the report of every judged run
@@ -65,6 +65,8 @@ PARTS = ("util", "deployment", "agents")
 CONCURRENCY, RATE = 2, 1.0
 SAME_STAMP_S = 1e-6
 DESIGN_TARGET_M, DESIGN_MAX_ANCHORS, DESIGN_SEED = 0.20, 16, 0
+# Where people walk, all of it: the environment's sample set that joins its five routes.
+DESIGN_SAMPLES = "all_routes"
 # One handheld at the ESKF's publish rate; five at a lower IMU rate, so that five drivers, five
 # filters, five recorders and the emulator fit two cores (measured: 1.3 cores at 200 Hz, 2.4 at 420).
 HANDHELD_IMU_RATE_HZ, AGENTS_IMU_RATE_HZ = 420.0, 200.0
@@ -128,8 +130,9 @@ class Job:
         self.sigma_m = self.config.tdoa_std_m if arguments.sigma_m is None else arguments.sigma_m
 
     @cached_property
-    def design(self) -> tuple[Design, Layout]:
-        """`placement optimize` of the deployment environment for the target (about 2 s)."""
+    def design(self) -> tuple[Design, Layout, dict[str, float]]:
+        """`placement optimize` of the deployment environment's routes for the target (about 1.5 min):
+        the design, its layout for the report, and each route's mean bound (m)."""
         directory = self.arguments.output_dir / "design"
         directory.mkdir(parents=True, exist_ok=True)
         anchors_file, report_file = directory / "anchors.yaml", directory / "design.json"
@@ -138,15 +141,16 @@ class Job:
         result = subprocess.run(
             [str(executable_path("uwb_placement", "placement")), "optimize", "--environment",
              str(self.arguments.deployment_environment), "--target", str(DESIGN_TARGET_M), "--max-anchors",
-             str(DESIGN_MAX_ANCHORS), "--seed", str(DESIGN_SEED), "--output", str(anchors_file),
-             "--report", str(report_file)], capture_output=True, text=True)
+             str(DESIGN_MAX_ANCHORS), "--seed", str(DESIGN_SEED), "--samples", DESIGN_SAMPLES,
+             "--output", str(anchors_file), "--report", str(report_file)], capture_output=True, text=True)
         if result.returncode != 0:
             raise DeploymentError(f"placement optimize failed: {result.stderr.strip().splitlines()[-1]}")
         design = Design.load(anchors_file, report_file)
-        mean_bound_m = json.loads(report_file.read_text())["mean_rmse_m"]
+        report = json.loads(report_file.read_text())
         layout = Layout(f"{self.deployment_environment.name}: the design", self.deployment_environment,
-                        design.anchors, design.pairs, design.sigma_m, DESIGN_TARGET_M, mean_bound_m, height_m=1.2)
-        return design, layout
+                        design.anchors, design.pairs, design.sigma_m, DESIGN_TARGET_M, report["mean_rmse_m"],
+                        height_m=1.2)
+        return design, layout, {entry["name"]: entry["mean_rmse_m"] for entry in report["samples"]["sets"]}
 
 
 def progress(part: int, title: str, text: str) -> None:
@@ -219,9 +223,11 @@ def util_flights_live(job: Job, part: int, title: str) -> PartResult:
 
 def emulated_handheld(job: Job, part: int, title: str) -> PartResult:
     """Part 2: the design, then one handheld walking the environment's own route through it."""
-    design, layout = job.design
+    progress(part, title, f"placement optimize for every route (target {DESIGN_TARGET_M:.2f} m)")
+    design, layout, route_bounds_m = job.design
+    routes = ", ".join(f"{name} {bound_m:.3f} m" for name, bound_m in route_bounds_m.items())
     progress(part, title, f"{len(design.anchors.ids)} anchors in {len(design.pairs)} pairs, mean bound "
-                          f"{layout.mean_bound_m:.3f} m along the route (target {DESIGN_TARGET_M:.2f} m)")
+                          f"{layout.mean_bound_m:.3f} m over the routes ({routes})")
     route = job.deployment_environment.default_samples
     progress(part, title, f"a handheld walks '{route}' (TDoA3, NLOS of the environment, IMU at "
                           f"{HANDHELD_IMU_RATE_HZ:g} Hz), in real time")
@@ -245,7 +251,7 @@ def five_agents(job: Job, part: int, title: str) -> PartResult:
 
 
 def _deploy(job: Job, routes: list[str], imu_rate_hz: float, name: str) -> DeploymentResult:
-    design, _ = job.design
+    design, _, _ = job.design
     work_dir = job.arguments.output_dir / name
     work_dir.mkdir(parents=True, exist_ok=True)
     launcher = ProcessLauncher(work_dir)

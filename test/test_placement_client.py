@@ -31,7 +31,7 @@ def test_optimize_writes_the_layout_as_an_anchors_file(placement_node, tmp_path)
     output = tmp_path / "designed.yaml"
     result = run_client("optimize", "--environment", "cafeteria_hallway", "--target", "0.2", "--output", output)
     assert result.returncode == 0, result.stderr
-    assert "start 1 of" in result.stdout  # the goal's feedback is shown
+    assert "1 of 9 searches done" in result.stdout  # the goal's feedback is shown
     assert "meets the 0.20 m target" in result.stdout
     assert len(load_anchors(output).ids) >= 8
 

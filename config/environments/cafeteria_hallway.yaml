@@ -8,7 +8,7 @@
 # reference study needed 16 anchors in 8 pairs for a 20 cm average bound along it). Four more
 # routes through the same space (a loop in the cafeteria, the hallway out and back, past the
 # counter into the hallway, round the cafeteria's west side) give the emulated five-agent
-# deployment one route each; placement keeps optimising for `trajectory`.
+# deployment one route each; `all_routes` designs for where people walk, all five alike.
 name: cafeteria_hallway
 frame_id: map
 rooms:
@@ -48,6 +48,9 @@ samples:
     kind: trajectory
     waypoints: [[1.0, 9.0, 1.2], [1.0, 1.0, 1.2], [11.0, 1.0, 1.2], [11.0, 4.5, 1.2], [15.0, 4.9, 1.2]]
     spacing_m: 1.0
+  all_routes:
+    kind: union
+    members: [trajectory, cafeteria_loop, hallway_out_and_back, counter_to_hallway, cafeteria_west]
   floor:
     kind: grid
     region: [0.0, 27.5, 0.0, 10.0]

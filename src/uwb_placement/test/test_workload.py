@@ -41,9 +41,12 @@ def test_a_run_too_large_for_the_memory_is_refused_naming_its_size():
     assert problem.startswith("the optimization needs ≈ 37.") and "990,000 sample points × 888" in problem
 
 
-def test_every_worker_holds_a_copy_of_the_tables():
-    one, two = (estimate_workload(10_000, 888, OptimizerSettings(), workers) for workers in (1, 2))
-    assert two.memory_bytes == pytest.approx(3 * one.memory_bytes)
+def test_the_workers_share_one_copy_of_the_tables_and_each_has_its_work_arrays():
+    one, two, four = (estimate_workload(100_000, 888, OptimizerSettings(), workers) for workers in (1, 2, 4))
+    tables = 41 * 100_000 * 888
+    work = one.memory_bytes - tables
+    assert two.memory_bytes == pytest.approx(2 * tables + 3 * work)
+    assert four.memory_bytes == pytest.approx(2 * tables + 5 * work)
 
 
 def test_fewer_workers_are_used_when_their_copies_do_not_fit(cafeteria):

@@ -127,9 +127,10 @@ def build_parser() -> argparse.ArgumentParser:
             command.add_argument("--restarts", type=_integer(0, MAX_RESTARTS), default=OptimizerSettings.restarts,
                                  help=f"random starts searched per anchor count (0..{MAX_RESTARTS}), default "
                                       f"{OptimizerSettings.restarts}")
-            command.add_argument("--budget-s", type=_positive, default=OptimizerSettings.budget_s,
+            command.add_argument("--budget-s", type=_positive,
                                  help="wall-clock time the search may take (s); searches still running then end "
-                                      f"with their best so far (default {OptimizerSettings.budget_s:g})")
+                                      f"with their best so far (default {OptimizerSettings.budget_s:g}, at most "
+                                      "--max-duration-s)")
             command.add_argument("--workers", type=_integer(0, MAX_WORKERS), default=0,
                                  help="processes for the searches (default 0: one per core)")
             command.add_argument("--seed", type=_integer(0), default=0, help="random seed (results are deterministic)")
@@ -183,7 +184,9 @@ def _optimize(arguments: argparse.Namespace) -> dict:
     environment = load_environment(arguments.environment)
     settings = OptimizerSettings(sigma_m=arguments.sigma, pair_kind=arguments.pairs, target_rmse_m=arguments.target,
                                  max_anchors=arguments.max_anchors, restarts=arguments.restarts, seed=arguments.seed,
-                                 budget_s=arguments.budget_s, workers=arguments.workers)
+                                 budget_s=arguments.budget_s or min(OptimizerSettings.budget_s,
+                                                                    arguments.max_duration_s),
+                                 workers=arguments.workers)
     selection = environment.selection(arguments.samples)
     workload, seconds_per_term = admit(environment, selection.points_m, settings,
                                        arguments.max_memory_mb and arguments.max_memory_mb * 1e6,

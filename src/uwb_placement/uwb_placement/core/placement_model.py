@@ -9,11 +9,14 @@ here. Scoring a block move (some anchors moved to each of S options) sums the in
 of the pairs that do not move once, then adds each moving pair's rows for all options in
 one vectorised pass, component by component (no (N, S, M, 3) temporaries).
 
-The model pickles without its checkpoint, so worker processes can receive it.
+The model pickles without its checkpoint, so worker processes can receive it; after
+`share_tables` it pickles as the paths of its tables, which the workers map read-only: one
+copy in memory whatever the number of workers, and nothing large to send them.
 """
 
 from __future__ import annotations
 
+import pathlib
 from collections.abc import Callable
 
 import numpy as np
@@ -40,6 +43,8 @@ _BUILD_BLOCK_LINKS = 400_000
 _VALUES_PER_TERM = 24
 
 Checkpoint = Callable[[], None]
+_LINK_FIELDS = ("excess_delay_m", "variance_m2", "blocked")  # LinkStats.arrays() order
+_TABLE_NAMES = ("unit_components", *(f"{prefix}_{field}" for prefix in ("tag", "anchor") for field in _LINK_FIELDS))
 
 
 def _no_checkpoint() -> None:
@@ -70,7 +75,29 @@ class PlacementModel:
         self.anchor_links = anchor_link_stats(environment, self.candidates_m)
 
     def __getstate__(self) -> dict:
-        return {**self.__dict__, "checkpoint": _no_checkpoint}
+        state = {**self.__dict__, "checkpoint": _no_checkpoint}
+        if getattr(self, "table_directory", None) is not None:
+            state.update(unit_components=None, tag_links=None, anchor_links=None)
+        return state
+
+    def __setstate__(self, state: dict) -> None:
+        self.__dict__.update(state)
+        if state.get("table_directory") is not None:
+            tables = {name: np.load(pathlib.Path(self.table_directory) / f"{name}.npy", mmap_mode="r")
+                      for name in _TABLE_NAMES}
+            self.unit_components = tables["unit_components"]
+            self.tag_links = LinkStats(*(tables[f"tag_{field}"] for field in _LINK_FIELDS))
+            self.anchor_links = LinkStats(*(tables[f"anchor_{field}"] for field in _LINK_FIELDS))
+
+    def share_tables(self, directory: pathlib.Path) -> None:
+        """Writes the tables to `directory`; from now on the model pickles as their paths."""
+        tables = {"unit_components": self.unit_components}
+        for prefix, links in (("tag", self.tag_links), ("anchor", self.anchor_links)):
+            tables.update({f"{prefix}_{field}": array for field, array in zip(_LINK_FIELDS, links.arrays(),
+                                                                              strict=True)})
+        for name in _TABLE_NAMES:
+            np.save(pathlib.Path(directory) / f"{name}.npy", tables[name])
+        self.table_directory = str(directory)
 
     @property
     def units(self) -> np.ndarray:

@@ -3,8 +3,9 @@
 Each search is independent (its own start, seed and deadline), so its outcome is the same
 wherever and whenever it runs: a count's best layout does not depend on the number of
 workers or on which one finished first. The pool is `concurrent.futures` processes started
-with `spawn` (safe from a process with threads, as a ROS node is); each worker gets the
-PlacementModel once, when it starts.
+with `spawn` (safe from a process with threads, as a ROS node is); the PlacementModel's
+tables are written once to a temporary directory (in /dev/shm where it has room) and every
+worker maps them read-only, so starting one costs no copy of them.
 
 Stopping: the caller's `checkpoint()` is called while waiting (it may raise); then a shared
 event makes every running search raise at its next scoring chunk (well under a second), and
@@ -18,7 +19,9 @@ from __future__ import annotations
 import concurrent.futures
 import multiprocessing
 import os
+import shutil
 import signal
+import tempfile
 import threading
 import time
 from collections.abc import Callable
@@ -47,6 +50,16 @@ class SearchStoppedError(Exception):
     """A worker's search was told to stop."""
 
 
+def _table_directory(model: PlacementModel) -> str | None:
+    """/dev/shm when it holds the tables twice over (memory, no disk writes), else the default."""
+    needed = 2 * sum(array.nbytes for array in (model.unit_components, *model.tag_links.arrays(),
+                                               *model.anchor_links.arrays()))
+    try:
+        return "/dev/shm" if shutil.disk_usage("/dev/shm").free > needed else None
+    except OSError:  # no /dev/shm (not Linux)
+        return None
+
+
 def available_cores() -> int:
     try:
         return len(os.sched_getaffinity(0))
@@ -63,6 +76,8 @@ class SearchPool:
         self.workers = workers
         self._executor: concurrent.futures.ProcessPoolExecutor | None = None
         if workers > 1:
+            self._tables = tempfile.mkdtemp(prefix="uwb-placement-", dir=_table_directory(model))
+            model.share_tables(self._tables)
             context = multiprocessing.get_context("spawn")
             self._stop = context.Event()
             self._executor = concurrent.futures.ProcessPoolExecutor(
@@ -79,12 +94,18 @@ class SearchPool:
             self._stop.set()
             self._executor.shutdown(wait=True, cancel_futures=True)
             self._executor = None
+            shutil.rmtree(self._tables, ignore_errors=True)
 
     def run(self, jobs: list[SearchJob], on_done: Callable[[int, SearchOutcome], None]) -> list[SearchOutcome]:
         """Every job's outcome, in the jobs' order; `on_done(index, outcome)` as each ends."""
         if self._executor is None:
             return [self._run_here(index, job, on_done) for index, job in enumerate(jobs)]
-        futures = {self._executor.submit(_search_in_worker, job): index for index, job in enumerate(jobs)}
+        self._checkpoint()  # a caller shutting down is told so before anything is submitted
+        try:
+            futures = {self._executor.submit(_search_in_worker, job): index for index, job in enumerate(jobs)}
+        except RuntimeError:  # the interpreter began to exit (concurrent.futures refuses new work)
+            self._checkpoint()  # the caller's own reason, when it has one
+            raise
         outcomes: list[SearchOutcome | None] = [None] * len(jobs)
         pending = set(futures)
         try:

@@ -3,8 +3,9 @@
 Memory: the link tables keep 41 bytes per (sample point, mounting candidate) link (a unit
 vector 24, NLOS delay and variance 16, the blocked flag 1); the bound of a whole layout
 needs ≈ 120 bytes per (point, pair) while it is computed; building and scoring add bounded
-work arrays (`_WORK_ARRAYS_BYTES`). Every worker process holds its own copy of the tables,
-besides the caller's: when the copies do not fit, fewer workers are used.
+work arrays (`_WORK_ARRAYS_BYTES`) in every process. Worker processes share one more copy
+of the tables (search_pool.py maps a file of them); when the work arrays do not fit, fewer
+workers are used.
 
 Work is counted in terms, one (point, candidate, moving pair) of a scoring call, the unit of
 `PlacementModel.evaluations`. The least a run does is one sweep of every search at the first
@@ -49,25 +50,19 @@ def _pair_count(kind: str, anchors: int) -> int:
     return len(pairs_for(kind, range(anchors)))
 
 
-def copy_bytes(points: int, candidates: int, settings: OptimizerSettings) -> float:
-    """Memory of one copy of the tables and the work arrays (bytes)."""
-    largest = settings.first_count() + (settings.max_anchors - settings.first_count()) // settings.growth \
-        * settings.growth
-    return (_BYTES_PER_LINK * float(points) * candidates + _BYTES_PER_POINT_PAIR * float(points)
-            * _pair_count(settings.pair_kind, largest) + _WORK_ARRAYS_BYTES)
-
-
 def estimate_workload(points: int, candidates: int, settings: OptimizerSettings,
                       workers: int | None = None) -> Workload:
     """The memory (bytes) and the least work (terms) of `optimize_placement` on `workers`
     processes (default: the settings')."""
     workers = settings.worker_count() if workers is None else workers
     first = settings.first_count()
+    largest = first + (settings.max_anchors - first) // settings.growth * settings.growth
+    tables = _BYTES_PER_LINK * float(points) * candidates
+    work = _BYTES_PER_POINT_PAIR * float(points) * _pair_count(settings.pair_kind, largest) + _WORK_ARRAYS_BYTES
+    memory = tables + work if workers == 1 else 2 * tables + (workers + 1) * work
     # K steps, each scoring every candidate over the pairs of its anchor (2P/K on average): 2P.
     sweep_terms = 2.0 * float(points) * candidates * _pair_count(settings.pair_kind, first)
-    copies = workers + 1 if workers > 1 else 1
-    return Workload(points, candidates, workers, copies * copy_bytes(points, candidates, settings),
-                    settings.searches_per_count(first=True) * sweep_terms)
+    return Workload(points, candidates, workers, memory, settings.searches_per_count(first=True) * sweep_terms)
 
 
 def measure_seconds_per_term(environment: Environment, samples_m: np.ndarray, candidates_m: np.ndarray,
@@ -93,8 +88,7 @@ def workload_problem(workload: Workload, seconds_per_term: float, max_memory_byt
     """Why a run of `workload` must not start (memory or time over the limits), or None."""
     size = f"{workload.points:,} sample points × {workload.candidates:,} mounting candidates"
     if workload.memory_bytes > max_memory_bytes:
-        copies = f" (one copy per worker, {workload.workers} workers)" if workload.workers > 1 else ""
-        return (f"the optimization needs ≈ {workload.memory_bytes / 1e9:.1f} GB for {size}{copies}, more than the "
+        return (f"the optimization needs ≈ {workload.memory_bytes / 1e9:.1f} GB for {size}, more than the "
                 f"{max_memory_bytes / 1e6:,.0f} MB allowed: use fewer sample points (a coarser grid)")
     if budget_s > max_duration_s:
         return (f"a budget of {describe_duration(budget_s)} is more than the {describe_duration(max_duration_s)} "

@@ -158,7 +158,9 @@ class PlacementNode(Node):
         try:
             environment = self._environment(request.environment)
             selection = self._samples(environment, request.sample_set, request.points)
-            budget_s = request.budget_s if request.budget_s > 0 else self._parameter("budget_s")
+            # A goal's own budget beyond max_duration_s is refused (workload.py); the node's is capped.
+            budget_s = request.budget_s if request.budget_s > 0 else min(self._parameter("budget_s"),
+                                                                         self._parameter("max_duration_s"))
             settings = OptimizerSettings(
                 sigma_m=self._parameter("sigma_m"), pair_kind=request.pairs.strip() or self._parameter("pair_kind"),
                 target_rmse_m=request.target_rmse, max_anchors=request.max_anchors,
