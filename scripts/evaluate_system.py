@@ -5,9 +5,10 @@ loopback; `uwb_evaluation.live_flight`), CONCURRENCY flights at a time, judged a
 and the LOS bound of the pairs it measured, and set against the offline replay of the same
 flight (the largest position difference at the same stamps); [2/4] design → deploy →
 evaluate: `placement optimize` lays out the cafeteria/hallway for the target on all five of
-its routes (every route's mean bound within the target), then a handheld walks the environment's route through the emulated deployment (`handheld_emulator` →
-`lps_driver_node` → `eskf_node`; `uwb_evaluation.emulated_deployment`), judged point by point
-against the design's bound; [3/4] five emulated agents at once on the environment's five
+its routes (every route's mean bound within the target), then a handheld walks the
+environment's route through the emulated deployment (`handheld_emulator` → `lps_driver_node`
+→ `eskf_node`; `uwb_evaluation.emulated_deployment`), judged point by point against the
+design's bound; [3/4] five emulated agents at once on the environment's five
 routes, one driver and one ESKF per namespace; [4/4] the report of every judged run
 (`uwb_evaluation.core.report`) in OUTPUT_DIR/report/ (index.html, figures, report.json).
 

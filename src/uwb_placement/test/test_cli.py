@@ -1,9 +1,12 @@
 """The installed `placement` executable: evaluate and optimize write usable files."""
 
 import json
+import os
 import signal
 import subprocess
+import time
 
+import psutil
 import pytest
 
 from uwb_common.core.anchors import load_anchors
@@ -41,6 +44,23 @@ def test_optimize_writes_anchors_the_shared_loader_reads(tmp_path, environments_
     assert data["target_met"] and data["mean_rmse_m"] <= 0.20
     assert data["improvement_vs_baseline_percent"] > 0
     assert data["bound_vs_pairs"][-1]["pairs"] == data["pairs_needed"]
+
+
+def test_optimize_for_several_routes_reports_each_and_the_searches_spread(tmp_path, environments_dir):
+    output, report = tmp_path / "anchors.yaml", tmp_path / "report.json"
+    result = run_placement("optimize", "--environment", environments_dir / "cafeteria_hallway.yaml",
+                           "--samples", "trajectory,cafeteria_loop:2", "--restarts", "1", "--resolution", "0.5",
+                           "--output", output, "--report", report)
+    assert result.returncode == 0, result.stderr
+    data = json.loads(report.read_text())
+    sets = data["samples"]["sets"]
+    assert [(entry["name"], entry["weight"]) for entry in sets] == [("trajectory", pytest.approx(1 / 3)),
+                                                                     ("cafeteria_loop", pytest.approx(2 / 3))]
+    assert data["target_met"] and all(entry["mean_rmse_m"] <= 0.20 for entry in sets)
+    searches = data["bound_vs_pairs"][-1]["searches"]
+    assert searches["searches"] == 3 and searches["best_m"] == data["mean_rmse_m"]
+    assert data["floor_rmse_m"] < data["mean_rmse_m"] and not data["budget_exhausted"]
+    assert "searches within 0.5% of the best" in result.stderr and "mean bound per sample set" in result.stderr
 
 
 @pytest.mark.parametrize(
@@ -115,3 +135,24 @@ def test_an_interrupted_optimization_exits_130_and_writes_nothing(tmp_path, envi
     assert process.wait(timeout=2) == 130
     assert "interrupted; nothing written" in process.stderr.read()
     assert sorted(path.name for path in tmp_path.iterdir()) == ["fine_arena.yaml"]
+
+
+def test_ctrl_c_twice_to_the_whole_group_stops_the_search_and_its_workers(tmp_path, environments_dir):
+    process = subprocess.Popen([str(executable_path("uwb_placement", "placement")), "optimize", "--environment",
+                                str(environments_dir / "cafeteria_hallway.yaml"), "--samples", "all_routes",
+                                "--workers", "2", "--output", str(tmp_path / "anchors.yaml"), "--report",
+                                str(tmp_path / "report.json")], stderr=subprocess.PIPE, text=True,
+                               start_new_session=True)
+    assert "Ctrl-C stops it" in process.stderr.readline()
+    deadline_s = time.monotonic() + 20
+    while len(psutil.Process(process.pid).children()) < 3 and time.monotonic() < deadline_s:
+        time.sleep(0.1)  # the two workers (and the resource tracker) are searching
+    descendants = psutil.Process(process.pid).children(recursive=True)
+    os.killpg(process.pid, signal.SIGINT)
+    time.sleep(0.2)
+    os.killpg(process.pid, signal.SIGINT)
+    assert process.wait(timeout=2) == 130
+    assert "interrupted; nothing written" in process.stderr.read()
+    _, alive = psutil.wait_procs(descendants, timeout=1.0)
+    running = [child for child in alive if child.status() != psutil.STATUS_ZOMBIE]  # exited, reaped by init later
+    assert not running and not list(tmp_path.iterdir())

@@ -28,7 +28,6 @@ import argparse
 import json
 import math
 import pathlib
-import signal
 import sys
 import time
 from dataclasses import asdict, replace
@@ -38,6 +37,7 @@ import numpy as np
 from uwb_common.core.anchors import AnchorConstellation, anchors_yaml, load_anchors
 from uwb_common.core.arguments import path_argument
 from uwb_common.core.output_files import check_writable, write_text_atomically, written_atomically
+from uwb_common.core.signals import stop_on_first_signal
 from uwb_placement.core.bound import check_sigma, evaluate_bound, summarise
 from uwb_placement.core.environment import load_environment
 from uwb_placement.core.heatmap import Heatmap, compute_heatmap, render_heatmap_png
@@ -259,7 +259,7 @@ def _print_outcome(result: PlacementResult) -> None:
 
 def main(argv: list[str] | None = None) -> int:
     arguments = build_parser().parse_args(argv)
-    signal.signal(signal.SIGTERM, signal.default_int_handler)
+    stop_on_first_signal()
     try:
         # Every output is checked before the work and written whole (or not at all).
         for what, path in _outputs(arguments):
@@ -272,7 +272,7 @@ def main(argv: list[str] | None = None) -> int:
     except OSError as error:  # the disk filled up or went away during the work
         print(f"placement {arguments.command}: cannot write {error.filename}: {error.strerror}", file=sys.stderr)
         return EXIT_BAD_INPUT
-    except KeyboardInterrupt:  # Ctrl-C, or SIGTERM (routed here above): outputs are written whole or not at all
+    except KeyboardInterrupt:  # Ctrl-C or SIGTERM (the first; later ones are ignored): outputs are whole or absent
         print(f"placement {arguments.command}: interrupted; nothing written", file=sys.stderr)
         return EXIT_INTERRUPTED
     mean = report["mean_rmse_m"]

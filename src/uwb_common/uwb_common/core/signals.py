@@ -1,0 +1,25 @@
+"""Stopping a command-line program on SIGINT or SIGTERM, once.
+
+A terminal's Ctrl-C reaches the whole process group and is often pressed twice; systemd and
+`ros2 launch` send SIGTERM and then SIGINT. The first signal raises KeyboardInterrupt where
+the program is; later ones are ignored, so the clean-up it started (stopping worker
+processes, removing partial outputs) is not itself interrupted.
+"""
+
+from __future__ import annotations
+
+import signal
+
+_STOP_SIGNALS = (signal.SIGINT, signal.SIGTERM)
+
+
+def _interrupt_once(_signal_number, _frame) -> None:
+    for signal_number in _STOP_SIGNALS:
+        signal.signal(signal_number, signal.SIG_IGN)
+    raise KeyboardInterrupt
+
+
+def stop_on_first_signal() -> None:
+    """SIGINT and SIGTERM raise KeyboardInterrupt once; any signal after it is ignored."""
+    for signal_number in _STOP_SIGNALS:
+        signal.signal(signal_number, _interrupt_once)
