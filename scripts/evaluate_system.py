@@ -267,6 +267,11 @@ def _deployment_result(part: int, title: str, deployment: DeploymentResult) -> P
     result = PartResult({})
     for agent in deployment.agents:
         entry = agent.judgement.summary()
+        if entry["rmse_m"] is None:  # a failed line with its reason; the other agents and parts go on
+            entry["error"] = f"no estimate in the scored span ({entry['n_estimates_scored']} estimates scored)"
+            result.entries[agent.judgement.name] = entry
+            progress(part, title, f"{agent.judgement.name} failed: {entry['error']}")
+            continue
         result.entries[agent.judgement.name] = entry
         result.judgements.append(agent.judgement)
         progress(part, title, f"{agent.judgement.name}: {run_line(entry)}")
