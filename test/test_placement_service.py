@@ -97,6 +97,9 @@ def test_optimize_answers_with_feedback_and_publishes_markers(placement_node, ro
     assert response.target_met and response.mean_rmse <= 0.2 < response.baseline_rmse
     assert len(response.anchors.anchors) == 2 * len(response.pair_first)
     assert response.pairs_tried[-1] == len(response.pair_first)
+    assert response.searches_tried[-1] == 10 and 1 <= response.near_best_tried[-1] <= 10
+    assert response.floor_rmse < response.mean_rmse <= response.worst_mean_rmse_tried[-1]
+    assert client.feedback[-1].workers >= 1 and "searches done" in client.feedback[1].stage
     markers = ros_probe.collect(MarkerArray, "placement_markers", LATCHED, count=1, timeout_s=10)[0]
     assert {"anchors", "anchor_pairs"} <= {marker.ns for marker in markers.markers}
 
@@ -129,6 +132,24 @@ def test_bad_requests_get_a_reason_and_the_node_keeps_serving(placement_node, ro
                 EvaluatePlacement.Request(environment="util_arena", anchors=anchors, pairs="all"))
     assert good.success and math.isfinite(good.mean_rmse)
     assert placement_node.returncode is None
+
+
+def test_a_goal_for_several_routes_is_met_on_each_and_says_what_each_reached(placement_node, ros_probe):
+    goal = OptimizePlacement.Goal(environment="cafeteria_hallway", sample_set="trajectory,cafeteria_loop:2",
+                                  target_rmse=0.2, max_anchors=16)
+    response = OptimizeClient(ros_probe).run(goal, timeout_s=120).result
+    assert response.success and response.target_met, response.message
+    assert list(response.sample_sets) == ["trajectory", "cafeteria_loop"]
+    assert list(response.sample_set_weights) == pytest.approx([1 / 3, 2 / 3])
+    assert max(response.sample_set_mean_rmse) <= 0.2 and "trajectory ×0.333, cafeteria_loop ×0.667" in response.message
+
+
+def test_a_goal_s_own_budget_ends_its_search_and_the_result_says_so(placement_node, ros_probe):
+    goal = OptimizePlacement.Goal(environment="cafeteria_hallway", target_rmse=0.2, max_anchors=16, budget_s=0.5)
+    started_s = time.monotonic()
+    response = OptimizeClient(ros_probe).run(goal, timeout_s=60).result
+    assert response.success and response.budget_exhausted and "the budget ended the search" in response.message
+    assert time.monotonic() - started_s < 20.0
 
 
 def test_bad_parameter_stops_the_node_with_the_reason(launch_node, config_dir):
