@@ -23,14 +23,27 @@ IMU_RATE_HZ = 420.0
 AGENTS_IMU_RATE_HZ = 200.0
 
 
+def make_design(directory, config_dir, *arguments) -> Design:
+    anchors_file, report_file = directory / "design.yaml", directory / "design.json"
+    subprocess.run([str(executable_path("uwb_placement", "placement")), "optimize", "--environment",
+                    str(config_dir / "environments" / f"{ENVIRONMENT}.yaml"), "--target", "0.20", "--seed", "0",
+                    *arguments, "--output", str(anchors_file), "--report", str(report_file)],
+                   check=True, capture_output=True, timeout=120)
+    return Design.load(anchors_file, report_file)
+
+
 @pytest.fixture
 def design(tmp_path, config_dir) -> Design:
-    anchors_file, report_file = tmp_path / "design.yaml", tmp_path / "design.json"
-    subprocess.run([str(executable_path("uwb_placement", "placement")), "optimize", "--environment",
-                    str(config_dir / "environments" / f"{ENVIRONMENT}.yaml"), "--target", "0.20", "--max-anchors",
-                    "16", "--seed", "0", "--output", str(anchors_file), "--report", str(report_file)],
-                   check=True, capture_output=True, timeout=60)
-    return Design.load(anchors_file, report_file)
+    """The layout for the route the handheld walks."""
+    return make_design(tmp_path, config_dir, "--max-anchors", "16")
+
+
+@pytest.fixture
+def fleet_design(tmp_path, config_dir) -> Design:
+    """The best 10-anchor layout for all five routes: every route covered, and the sniffers'
+    TDoA3 traffic of 10 anchors, which five agents' drivers and filters keep up with on 2 cores
+    (the 16 anchors that bring every route to 20 cm do not, yet: see the README)."""
+    return make_design(tmp_path, config_dir, "--samples", "all_routes", "--max-anchors", "10", "--restarts", "3")
 
 
 def test_live_rmse_along_the_walked_route_is_within_twice_the_designs_bound(tmp_path, config_dir, launch_node,
@@ -56,13 +69,14 @@ def test_live_rmse_along_the_walked_route_is_within_twice_the_designs_bound(tmp_
     assert summary["rmse_m"] <= 2.0 * summary["bound_rms_m"]
 
 
-def test_five_agents_at_once_are_each_tracked_in_their_own_namespace(tmp_path, config_dir, launch_node, design):
+def test_five_agents_at_once_are_each_tracked_in_their_own_namespace(tmp_path, config_dir, launch_node,
+                                                                    fleet_design):
     """The paper's multi-agent experiment: five handhelds on the environment's five routes, one
     driver and one ESKF per namespace, at 200 Hz IMU (five at 420 Hz would need 2.4 cores here)."""
     environment_file = config_dir / "environments" / f"{ENVIRONMENT}.yaml"
     routes = route_names(load_environment(environment_file))
     assert len(routes) == 5
-    result = run_emulated_deployment(environment_file, design, routes, config_dir, tmp_path, launch_node,
+    result = run_emulated_deployment(environment_file, fleet_design, routes, config_dir, tmp_path, launch_node,
                                      imu_rate_hz=AGENTS_IMU_RATE_HZ)
     assert [agent.namespace for agent in result.agents] == [f"agent_{index}" for index in range(5)]
     assert [agent.route for agent in result.agents] == routes
@@ -71,10 +85,10 @@ def test_five_agents_at_once_are_each_tracked_in_their_own_namespace(tmp_path, c
         walk_s = summary["span_s"][1] - summary["span_s"][0]
         print(f"{agent.namespace} {agent.route}: RMSE {summary['rmse_m']:.3f} m, bound RMS "
               f"{summary['bound_rms_m']:.3f} m, {summary['n_estimates_scored']} estimates over {walk_s:.1f} s")
-        # Every agent is tracked and follows its bound, also off the designed route (where the
-        # start is poorly covered the filter starts late: 19-52% of the walk seen here).
+        # Every agent is tracked and follows its bound (where the start is poorly covered the
+        # filter starts late: 19-52% of the walk seen here on a layout for one route).
         assert summary["n_estimates_scored"] > 0.1 * AGENTS_IMU_RATE_HZ * walk_s, agent.route
         assert summary["rmse_m"] < 4.0 * max(summary["bound_rms_m"], 0.2), agent.route
-    # The route the design was made for stays within twice its bound with four other agents running.
+    # The handheld's own route stays within twice its bound with four other agents running.
     designed = result.agents[0].judgement.summary()
     assert designed["rmse_m"] <= 2.0 * designed["bound_rms_m"]
