@@ -1,0 +1,25 @@
+"""A command line program stops on the first SIGINT/SIGTERM and ignores the ones after it."""
+
+import subprocess
+import sys
+
+PROGRAM = """
+import os, signal, time
+from uwb_common.core.signals import stop_on_first_signal
+stop_on_first_signal()
+try:
+    os.kill(os.getpid(), signal.SIGTERM)
+    time.sleep(5)
+    print("not interrupted")
+except KeyboardInterrupt:
+    os.kill(os.getpid(), signal.SIGINT)  # a second Ctrl-C while cleaning up
+    os.kill(os.getpid(), signal.SIGTERM)
+    time.sleep(0.2)
+    print("cleaned up")
+"""
+
+
+def test_the_first_signal_interrupts_and_later_ones_leave_the_clean_up_alone():
+    result = subprocess.run([sys.executable, "-c", PROGRAM], capture_output=True, text=True, timeout=30)
+    assert result.returncode == 0, result.stderr
+    assert result.stdout.strip() == "cleaned up" and "Traceback" not in result.stderr
