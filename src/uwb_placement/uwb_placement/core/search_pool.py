@@ -8,8 +8,9 @@ tables are written once to a temporary directory (in /dev/shm where it has room)
 worker maps them read-only, so starting one costs no copy of them.
 
 Stopping: the caller's `checkpoint()` is called while waiting (it may raise); then a shared
-event makes every running search raise at its next scoring chunk (well under a second), and
-the pool is shut down. Workers ignore SIGINT and SIGTERM: a terminal's Ctrl-C or systemd's
+event makes every running search raise at its next scoring chunk (well under a second), a
+worker that has not ended within `_STOP_GRACE_S` (one still starting) is killed, and the pool
+is shut down. Workers ignore SIGINT and SIGTERM: a terminal's Ctrl-C or systemd's
 stop reaches the whole process group, and it is this process that decides what stops. A
 worker whose caller is gone (killed outright) exits within `_ORPHAN_CHECK_S`.
 """
@@ -17,6 +18,7 @@ worker whose caller is gone (killed outright) exits within `_ORPHAN_CHECK_S`.
 from __future__ import annotations
 
 import concurrent.futures
+import contextlib
 import multiprocessing
 import os
 import shutil
@@ -36,6 +38,9 @@ from uwb_placement.core.search import SearchOutcome, SearchSettings, search
 _WAIT_S = 0.05
 # How often a worker looks whether its caller is still there (s).
 _ORPHAN_CHECK_S = 0.5
+# How long a stopped worker may take to end its search before it is killed (s).
+_STOP_GRACE_S = 0.3
+_STOP_SIGNALS = (signal.SIGINT, signal.SIGTERM)
 
 
 @dataclass(frozen=True)
@@ -90,11 +95,21 @@ class SearchPool:
         self.close()
 
     def close(self) -> None:
-        if self._executor is not None:
-            self._stop.set()
-            self._executor.shutdown(wait=True, cancel_futures=True)
-            self._executor = None
-            shutil.rmtree(self._tables, ignore_errors=True)
+        if self._executor is None:
+            return
+        self._stop.set()
+        # The executor's own handles on its processes (no public one): a worker still starting
+        # up (a second or more on a loaded machine) would only see the stop at its first search.
+        workers = list(self._executor._processes.values())
+        self._executor.shutdown(wait=False, cancel_futures=True)
+        deadline_s = time.monotonic() + _STOP_GRACE_S
+        for worker in workers:
+            worker.join(max(deadline_s - time.monotonic(), 0.0))
+            if worker.is_alive():
+                worker.kill()  # it holds nothing but a read-only map of the tables
+                worker.join()
+        self._executor = None
+        shutil.rmtree(self._tables, ignore_errors=True)
 
     def run(self, jobs: list[SearchJob], on_done: Callable[[int, SearchOutcome], None]) -> list[SearchOutcome]:
         """Every job's outcome, in the jobs' order; `on_done(index, outcome)` as each ends."""
@@ -102,7 +117,8 @@ class SearchPool:
             return [self._run_here(index, job, on_done) for index, job in enumerate(jobs)]
         self._checkpoint()  # a caller shutting down is told so before anything is submitted
         try:
-            futures = {self._executor.submit(_search_in_worker, job): index for index, job in enumerate(jobs)}
+            with _stop_signals_held():  # submitting starts the workers
+                futures = {self._executor.submit(_search_in_worker, job): index for index, job in enumerate(jobs)}
         except RuntimeError:  # the interpreter began to exit (concurrent.futures refuses new work)
             self._checkpoint()  # the caller's own reason, when it has one
             raise
@@ -137,9 +153,27 @@ _worker: dict = {}
 _HEAP_WARM_UP_BYTES = 16 << 20  # below glibc's 32 MB ceiling for the threshold
 
 
+@contextlib.contextmanager
+def _stop_signals_held():
+    """SIGINT and SIGTERM held (blocked) in this thread while it starts workers: a new process
+    inherits the mask, so a Ctrl-C to the process group that comes while a worker starts up
+    waits in it until `_start_worker` ignores it, instead of killing it before it has read its
+    start-up data (the caller's write of that data would then never end)."""
+    if not hasattr(signal, "pthread_sigmask"):  # not POSIX
+        yield
+        return
+    previous = signal.pthread_sigmask(signal.SIG_BLOCK, _STOP_SIGNALS)
+    try:
+        yield
+    finally:
+        signal.pthread_sigmask(signal.SIG_SETMASK, previous)
+
+
 def _start_worker(model: PlacementModel, settings: SearchSettings, stop) -> None:
-    signal.signal(signal.SIGINT, signal.SIG_IGN)
-    signal.signal(signal.SIGTERM, signal.SIG_IGN)
+    for signal_number in _STOP_SIGNALS:
+        signal.signal(signal_number, signal.SIG_IGN)
+    if hasattr(signal, "pthread_sigmask"):
+        signal.pthread_sigmask(signal.SIG_UNBLOCK, _STOP_SIGNALS)  # what came while starting is dropped
     np.empty(_HEAP_WARM_UP_BYTES, np.uint8)  # allocated and freed at once (see _HEAP_WARM_UP_BYTES)
     threading.Thread(target=_exit_when_orphaned, args=(os.getppid(),), daemon=True).start()
 
