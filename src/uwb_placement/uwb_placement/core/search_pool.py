@@ -110,6 +110,7 @@ class SearchPool:
                 worker.join()
         self._executor = None
         shutil.rmtree(self._tables, ignore_errors=True)
+        self._model.table_directory = None  # it pickles whole again
 
     def run(self, jobs: list[SearchJob], on_done: Callable[[int, SearchOutcome], None]) -> list[SearchOutcome]:
         """Every job's outcome, in the jobs' order; `on_done(index, outcome)` as each ends."""
