@@ -19,6 +19,9 @@
     expected_tdoa_rate_hz: 100.0      # TDoA3 gives ~200/s, TDoA2 ~400/s; diagnostics warn below 80%
     sensor_timeout: 2.0               # s without an input: reported stale (ERROR) in /diagnostics
     diagnostics_period_s: 1.0
+    wait_for_stamp_order: false       # true: odometry waits for the TDOA stream (replay's outputs exactly, for evaluation)
+    max_output_lag_s: 0.25            # odometry stamped further behind the wall clock: behind real time, thinned
+    behind_output_rate_hz: 10.0       # the newest odometry at this rate while behind; /diagnostics warns
     reset_on_time_jump: true          # an IMU time jump (looped bag, reset clock) restarts the whole estimator
 
     # ---- the estimator -----------------------------------------------------------------------
@@ -44,12 +47,12 @@
     tdoa_rejection_threshold: 4.0
     # Nominal pairs (nominal_pairs / outside_nominal_variance_m2) are left unset.
     tdoa_max_lag_s: 0.05              # a TDOA this far from the newest IMU stamp is not fused
-    # 0: IMU and TDOA are used as they arrive, the odometry without added latency (a robot).
-    # > 0: stamp order for topics delivered up to this far apart (s), so the estimate is
-    # `replay`'s whatever the machine's load; each IMU sample waits for the TDOA stream to pass
-    # its stamp (a few ms), longer only while that stream stalls. The live evaluation plays
-    # recordings with 60 (uwb_evaluation.live_flight).
-    reorder_window_s: 0.0
+    # IMU and TDOA delivered up to this far apart are fused in stamp order: a TDOA that reaches
+    # the node after the IMU moved on (a loaded machine serves the driver's topic late) is fused
+    # at its stamp and the IMU after it propagated again, so the estimate is `replay`'s whatever
+    # the load; meanwhile the odometry is forecast over that IMU, never delayed. Later TDOA are
+    # counted stale. The live evaluation plays recordings with 60 (uwb_evaluation.live_flight).
+    history_length_s: 1.0
     covariance_period_s: 0.01         # 100 Hz covariance propagation (as good as 200 Hz on every flight); the nominal state follows every IMU sample
     imu_gap_s: 0.01                   # longer IMU intervals are counted as gaps
     imu_max_gap_s: 0.5                # longer: a time jump

@@ -51,7 +51,7 @@ from uwb_evaluation.emulated_deployment import (
     ProcessLauncher,
     run_emulated_deployment,
 )
-from uwb_evaluation.live_flight import PLAYBACK_REORDER_WINDOW_S, FlightOutcome, run_live_flights
+from uwb_evaluation.live_flight import PLAYBACK_HISTORY_S, FlightOutcome, run_live_flights
 from uwb_placement.cli import sigma_argument
 from uwb_placement.core.environment import load_environment
 from uwb_placement.core.pairs import pairs_for
@@ -160,8 +160,8 @@ def progress(part: int, title: str, text: str) -> None:
 
 def difference_to_replay_m(estimate: Track, bag: pathlib.Path, anchors, config, publish_rate_hz: float) -> float | None:
     """The largest distance between the live estimate and the offline replay's (at the node's
-    output rate and reorder window) at the same stamps; None when some live stamp has no replayed twin."""
-    config = replace(config, reorder_window_s=PLAYBACK_REORDER_WINDOW_S)
+    output rate and playback history) at the same stamps; None when some live stamp has no replayed twin."""
+    config = replace(config, history_length_s=PLAYBACK_HISTORY_S)
     _, trajectory, _ = replay([bag], anchors, config, UTIL_LAYOUT, None, publish_rate_hz, "base_link")
     index = np.clip(np.searchsorted(trajectory.time_s, estimate.time_s), 0, len(trajectory.time_s) - 1)
     if not np.all(np.abs(trajectory.time_s[index] - estimate.time_s) < SAME_STAMP_S):

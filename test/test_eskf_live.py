@@ -34,9 +34,9 @@ def node_parameters(util_data_dir, namespace: str = "") -> dict:
 
 
 def replayed_positions(bag, util_data_dir, config_dir) -> tuple[np.ndarray, np.ndarray]:
-    """The offline replay with the node's configuration (config/eskf.yaml and the reorder window)."""
+    """The offline replay with the node's configuration (config/eskf.yaml and the playback history)."""
     config = dataclasses.replace(load_config(config_dir / "eskf.yaml"),
-                                 reorder_window_s=live_flight.PLAYBACK_REORDER_WINDOW_S)
+                                 history_length_s=live_flight.PLAYBACK_HISTORY_S)
     _, trajectory, _ = replay([bag], load_anchors(util_data_dir / "anchors_0426.yaml"), config, UTIL_LAYOUT, None,
                               PUBLISH_RATE_HZ, "base_link")
     return trajectory.time_s, trajectory.state[:, :3]

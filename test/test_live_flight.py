@@ -16,7 +16,7 @@ from uwb_evaluation.core.judgement import BoundSetup, Track, judge_run, measured
 from uwb_evaluation.live_flight import (
     BOUND_LABEL,
     GROUP,
-    PLAYBACK_REORDER_WINDOW_S,
+    PLAYBACK_HISTORY_S,
     judge_live_flight,
     run_live_flight,
 )
@@ -41,7 +41,7 @@ def played_part(flight: Flight, duration_s: float) -> Flight:
 def test_a_flight_through_the_live_graph_is_judged_as_its_offline_replay(tmp_path, util_data_dir, config_dir):
     anchors_file = util_data_dir / "anchors_0426.yaml"
     anchors = load_anchors(anchors_file)
-    config = dataclasses.replace(load_config(config_dir / "eskf.yaml"), reorder_window_s=PLAYBACK_REORDER_WINDOW_S)
+    config = dataclasses.replace(load_config(config_dir / "eskf.yaml"), history_length_s=PLAYBACK_HISTORY_S)
     environment = load_environment(config_dir / "environments" / "util_arena.yaml")
     recording = run_live_flight(util_data_dir / f"{FLIGHT}.bag", anchors_file, config_dir / "eskf.yaml",
                                 tmp_path, "live_test", duration_s=PLAYED_S)
@@ -50,7 +50,7 @@ def test_a_flight_through_the_live_graph_is_judged_as_its_offline_replay(tmp_pat
     played = played_part(read_flight([util_data_dir / f"{FLIGHT}.bag"], UTIL_LAYOUT), PLAYED_S)
     estimator = UwbImuEstimator(config, anchors)
     trajectory, _, _ = run_estimator(played, estimator, PUBLISH_RATE_HZ)
-    # The node's reorder window still holds the IMU samples after the last TDOA (none came to
+    # The node's stamp-order history still holds the IMU samples after the last TDOA (none came to
     # release them); the replay processed them at the recording's end.
     last_tdoa_s = played.tdoa[-1, 0]
     released = trajectory.time_s <= last_tdoa_s

@@ -106,15 +106,46 @@ def test_odometry_follows_the_played_flight_with_the_data_stamps(launch_node, pr
     assert (last.header.frame_id, last.child_frame_id) == ("map", "base_link")
 
 
-def test_with_a_reorder_window_tdoa_delivered_late_gives_the_stamp_order_estimate(
+LOSSLESS = {"subscription": {"reliability": "reliable", "history": "keep_all"}}
+
+
+def test_tdoa_delivered_late_is_fused_at_its_stamp_and_the_odometry_does_not_wait(
+        launch_node, probe, simulate_with, write_project_bag, tmp_path, config_dir):
+    flight = simulate_with(EskfConfig(), 53, plan=PLAN)
+    bag = write_project_bag(tmp_path / "late_tdoa", flight, tdoa_delay_s=0.3)
+    innovations = []
+    probe.ros.node.create_subscription(TdoaInnovation, "/innovations", innovations.append, RELIABLE)
+    start_node(launch_node, config_dir, qos_overrides={"/odometry": {"publisher": {"depth": 1000}},
+                                                       "/innovations": {"publisher": {"depth": 10000}},
+                                                       "/imu": LOSSLESS, "/tdoa": LOSSLESS})
+    probe.ros.spin_until(lambda: probe.ros.node.count_publishers("/innovations") > 0, 10.0, "the node's publishers")
+    probe.play(bag)
+    estimator = UwbImuEstimator(load_config(config_dir / "eskf.yaml"),
+                                load_anchors(config_dir / "anchors" / "util_0426.yaml"))
+    played = read_flight([bag], project_layout())
+    tracked = [output.time_s for output in MeasurementRunner(estimator, 420.0).run(
+        in_arrival_order(played.imu, played.tdoa))]  # in stamp order: the replay
+    expected = estimator.drain_innovations()
+    probe.ros.spin_until(lambda: len(innovations) >= len(expected), 5.0, "every update")
+    assert len(expected) > 100 and len(innovations) == len(expected)
+    np.testing.assert_allclose([m.innovation for m in innovations], [i.innovation_m for i in expected],
+                               rtol=0, atol=1e-9)
+    # An output for every tracked sample, the last one's included: none waited for the TDOA 0.3 s
+    # behind it; the first as soon as the fix that starts tracking arrived, 0.3 s after its stamp.
+    stamps = [m.header.stamp.sec + m.header.stamp.nanosec * 1e-9 for m in probe.odometry]
+    assert stamps[0] == pytest.approx(tracked[0] + 0.3, abs=0.011)
+    np.testing.assert_allclose(stamps, [t for t in tracked if t >= stamps[0] - 1e-9], rtol=0, atol=1e-9)
+    assert _value(probe.status("tdoa"), "stale") == "0"
+
+
+def test_waiting_for_stamp_order_tdoa_delivered_late_gives_the_replays_outputs(
         launch_node, probe, simulate_with, write_project_bag, tmp_path, config_dir):
     flight = simulate_with(EskfConfig(), 52, plan=PLAN)
     bag = write_project_bag(tmp_path / "late_tdoa", flight, tdoa_delay_s=0.3)
-    lossless = {"subscription": {"reliability": "reliable", "history": "keep_all"}}
-    start_node(launch_node, config_dir, reorder_window_s=1.0,
-               qos_overrides={"/odometry": {"publisher": {"depth": 1000}}, "/imu": lossless, "/tdoa": lossless})
+    start_node(launch_node, config_dir, wait_for_stamp_order=True,
+               qos_overrides={"/odometry": {"publisher": {"depth": 1000}}, "/imu": LOSSLESS, "/tdoa": LOSSLESS})
     probe.play(bag)
-    config = dataclasses.replace(load_config(config_dir / "eskf.yaml"), reorder_window_s=1.0)
+    config = load_config(config_dir / "eskf.yaml")
     runner = MeasurementRunner(UwbImuEstimator(config, load_anchors(config_dir / "anchors" / "util_0426.yaml")), 420.0)
     played = read_flight([bag], project_layout())  # the stamps as the node reads them, sec + nanosec
     # In stamp order; the samples after the last TDOA stay held, as in the node: none comes to release them.
@@ -122,6 +153,7 @@ def test_with_a_reorder_window_tdoa_delivered_late_gives_the_stamp_order_estimat
                 for output in runner.add(measurement)]
     probe.ros.spin_until(lambda: len(probe.odometry) >= len(expected), 5.0, "every output")
     probe.ros.spin_for(0.5)  # and no more
+    assert len(expected) > 500
     stamps = [m.header.stamp.sec + m.header.stamp.nanosec * 1e-9 for m in probe.odometry]
     np.testing.assert_allclose(stamps, [o.time_s for o in expected], rtol=0, atol=1e-9)
     positions = [(m.pose.pose.position.x, m.pose.pose.position.y, m.pose.pose.position.z) for m in probe.odometry]

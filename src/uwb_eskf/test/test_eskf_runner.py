@@ -1,4 +1,5 @@
-"""One measurement path: outputs due on a grid at the output rate, never changing the estimate."""
+"""One measurement path: outputs due on a grid at the output rate, never changing the estimate;
+stamp order within the history, with the odometry forecast or waiting."""
 
 import dataclasses
 
@@ -39,7 +40,7 @@ def test_the_estimate_does_not_depend_on_the_output_rate(config, anchors, simula
 
 def test_an_imu_at_the_output_rate_gives_an_output_after_every_sample_despite_jitter(config, anchors, simulate):
     flight = with_jitter(simulate(42, plan=PLAN), 420.0, 0.0004)
-    runner = MeasurementRunner(UwbImuEstimator(config, anchors), 420.0)
+    runner = MeasurementRunner(UwbImuEstimator(config, anchors), 420.0, forecast=True)
     outputs = tracked = 0
     for measurement in in_arrival_order(flight.imu, flight.tdoa):
         released = runner.add(measurement)
@@ -72,10 +73,10 @@ def delivered_late(measurements, kind, delay_s):
     return sorted(measurements, key=lambda m: m.time_s + (delay_s if isinstance(m, kind) else 0.0))
 
 
-def test_without_a_reorder_window_a_tdoa_arriving_after_the_imu_moved_on_is_fused_with_its_lag(config, anchors,
-                                                                                                simulate):
-    """The live case at no added latency: each TDOA delivered after the IMU samples of the next 3 ms."""
+def test_without_a_history_a_tdoa_arriving_after_the_imu_moved_on_is_fused_with_its_lag(config, anchors, simulate):
+    """Arrival order: each TDOA delivered after the IMU samples of the next 3 ms."""
     flight = simulate(45, plan=PLAN)
+    config = dataclasses.replace(config, history_length_s=0.0)
     in_order = outputs_of(config, anchors, flight, 100.0)
     runner = MeasurementRunner(UwbImuEstimator(config, anchors), 100.0)
     live = {o.time_s: o.position_m for o in runner.run(delivered_late(in_arrival_order(flight.imu, flight.tdoa),
@@ -88,10 +89,10 @@ def test_without_a_reorder_window_a_tdoa_arriving_after_the_imu_moved_on_is_fuse
 
 
 @pytest.mark.parametrize("late", [TdoaMeasurement, ImuSample])
-def test_within_the_reorder_window_the_estimate_is_the_in_order_one_whichever_stream_is_late(config, anchors,
+def test_within_the_history_the_estimate_is_the_in_order_one_whichever_stream_is_late(config, anchors,
                                                                                              simulate, late):
     flight = simulate(46, plan=PLAN)
-    windowed = dataclasses.replace(config, reorder_window_s=0.03)
+    windowed = dataclasses.replace(config, history_length_s=0.03)
     in_order = outputs_of(windowed, anchors, flight, 100.0)
     runner = MeasurementRunner(UwbImuEstimator(windowed, anchors), 100.0)
     delivered = list(runner.run(delivered_late(in_arrival_order(flight.imu, flight.tdoa), late, 0.02)))
@@ -100,11 +101,11 @@ def test_within_the_reorder_window_the_estimate_is_the_in_order_one_whichever_st
     assert all(a.state == b.state for a, b in zip(delivered, in_order, strict=True))
 
 
-def test_flushing_the_reorder_window_outputs_the_samples_it_held(config, anchors, simulate):
+def test_flushing_the_history_outputs_the_samples_it_held(config, anchors, simulate):
     """The last second without TDOA: the IMU stream alone, held for the window, then flushed."""
     flight = simulate(47, plan=PLAN)
     window_s = 0.4975  # between two 200 Hz stamps
-    runner = MeasurementRunner(UwbImuEstimator(dataclasses.replace(config, reorder_window_s=window_s), anchors), 1e9)
+    runner = MeasurementRunner(UwbImuEstimator(dataclasses.replace(config, history_length_s=window_s), anchors), 1e9)
     last_tdoa_s = flight.imu[-1, 0] - 1.0
     measurements = [m for m in in_arrival_order(flight.imu, flight.tdoa)
                     if isinstance(m, ImuSample) or m.time_s < last_tdoa_s]
@@ -113,6 +114,73 @@ def test_flushing_the_reorder_window_outputs_the_samples_it_held(config, anchors
     within_window = flight.imu[flight.imu[:, 0] > flight.imu[-1, 0] - window_s, 0]
     assert [o.time_s for o in held] == within_window.tolist()
     assert outputs[-1].time_s < held[0].time_s
+
+
+def forecast_run(config, anchors, measurements, rate_hz=420.0):
+    """A live node's runner over `measurements`: (outputs with the measurement count at each, runner)."""
+    runner = MeasurementRunner(UwbImuEstimator(config, anchors), rate_hz, forecast=True)
+    outputs = []
+    for index, measurement in enumerate(measurements):
+        outputs.extend((index, output) for output in runner.add(measurement))
+    return outputs, runner
+
+
+def stamp_order_innovations(config, anchors, flight):
+    estimator = UwbImuEstimator(config, anchors)
+    list(MeasurementRunner(estimator, 420.0).run(in_arrival_order(flight.imu, flight.tdoa)))
+    return estimator.drain_innovations()
+
+
+def test_with_a_forecast_a_lagging_tdoa_stream_delays_no_output(config, anchors, simulate):
+    """TDOA delivered 0.3 s late: each IMU sample still gets its output as it arrives."""
+    flight = simulate(48, plan=PLAN)
+    on_time, _ = forecast_run(config, anchors, in_arrival_order(flight.imu, flight.tdoa))
+    late = delivered_late(in_arrival_order(flight.imu, flight.tdoa), TdoaMeasurement, 0.3)
+    delivered, _ = forecast_run(config, anchors, late)
+    arrived_imu = {}  # IMU stamp -> how many measurements had arrived with it
+    for index, measurement in enumerate(late):
+        if isinstance(measurement, ImuSample):
+            arrived_imu[measurement.time_s] = index
+    tracked = [output.time_s for _, output in on_time if output.time_s > on_time[0][1].time_s + 0.5]
+    assert set(tracked) <= {output.time_s for _, output in delivered}
+    assert all(index == arrived_imu[output.time_s] for index, output in delivered)
+
+
+def test_with_a_forecast_the_estimate_is_the_stamp_order_one_at_every_tdoa(config, anchors, simulate):
+    """Every update of the late stream is made on the replay's state: equal innovations."""
+    flight = simulate(49, plan=PLAN)
+    late = delivered_late(in_arrival_order(flight.imu, flight.tdoa), TdoaMeasurement, 0.3)
+    _, runner = forecast_run(config, anchors, late)
+    runner.flush()
+    assert runner.estimator.counters.tdoa_stale == 0
+    assert runner.estimator.drain_innovations() == stamp_order_innovations(config, anchors, flight)
+
+
+def test_with_a_forecast_the_outputs_after_a_stall_are_the_stamp_order_ones_again(config, anchors, simulate):
+    """The TDOA stream stalls for 0.5 s, then delivers its backlog: the outputs during the stall
+    are the IMU's forecast, and from the next TDOA on the estimate is the replay's to the bit."""
+    flight = simulate(50, plan=PLAN)
+    stall_s = (3.0, 3.5)
+    in_order = in_arrival_order(flight.imu, flight.tdoa)
+    late = sorted(in_order, key=lambda m: max(m.time_s, stall_s[1]) if isinstance(m, TdoaMeasurement)
+                  and stall_s[0] <= m.time_s < stall_s[1] else m.time_s)
+    delivered = {output.time_s: output for _, output in forecast_run(config, anchors, late)[0]}
+    replayed = {output.time_s: output for _, output in forecast_run(config, anchors, in_order)[0]}
+    during = [t for t in replayed if stall_s[0] + 0.05 < t < stall_s[1]]
+    after = [t for t in replayed if t > stall_s[1] + 0.01]
+    assert during and after
+    assert all(delivered[t].state == replayed[t].state for t in after)
+    assert any(delivered[t].position_m != replayed[t].position_m for t in during)
+    errors_m = [np.linalg.norm(np.subtract(delivered[t].position_m, replayed[t].position_m)) for t in during]
+    assert max(errors_m) < 0.1
+
+
+def test_a_tdoa_later_than_the_history_is_counted_stale(config, anchors, simulate):
+    flight = simulate(51, plan=PLAN)
+    config = dataclasses.replace(config, history_length_s=0.1)
+    _, runner = forecast_run(config, anchors,
+                             delivered_late(in_arrival_order(flight.imu, flight.tdoa), TdoaMeasurement, 0.3))
+    assert runner.estimator.counters.tdoa_stale > 0.9 * len(flight.tdoa)
 
 
 def test_the_output_rate_must_be_positive(config, anchors):

@@ -96,5 +96,5 @@ def test_a_non_finite_stamp_in_the_held_stream_releases_them_first():
 
 @pytest.mark.parametrize("window_s", [-0.1, math.inf, math.nan])
 def test_the_window_must_be_finite_and_not_negative(window_s):
-    with pytest.raises(ValueError, match="reorder window must be a finite number ≥ 0 s"):
+    with pytest.raises(ValueError, match="history length must be a finite number ≥ 0 s"):
         StampOrder(window_s, Counters())

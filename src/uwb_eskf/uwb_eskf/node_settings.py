@@ -44,6 +44,15 @@ SHELL_PARAMETERS = (
                   float_range=(1.0, 10000.0), read_only=True),
     ParameterSpec("sensor_timeout", 2.0, "An input unheard this long is reported stale (s), as robot_localization's "
                   "sensor_timeout.", float_range=(0.01, 3600.0), read_only=True),
+    ParameterSpec("wait_for_stamp_order", False, "false: odometry at every IMU sample as it arrives, carried over "
+                  "the IMU held for a lagging TDOA stream (history_length_s); true: odometry once the TDOA stream has "
+                  "passed its stamp, the replay's outputs exactly but late by the TDOA's lag (for evaluation).",
+                  read_only=True),
+    ParameterSpec("max_output_lag_s", 0.25, "Odometry stamped more than this behind the wall clock (s) means the node "
+                  "is behind real time: it is thinned to behind_output_rate_hz, newest first, and /diagnostics warns.",
+                  float_range=(0.001, 10.0), read_only=True),
+    ParameterSpec("behind_output_rate_hz", 10.0, "Rate of the odometry published while behind real time (Hz).",
+                  float_range=(0.1, 1000.0), read_only=True),
     ParameterSpec("diagnostics_period_s", 1.0, "Period of /diagnostics (s).", float_range=(0.05, 60.0),
                   read_only=True),
 )
@@ -88,6 +97,9 @@ class NodeSettings:
     expected_tdoa_rate_hz: float
     sensor_timeout_s: float
     diagnostics_period_s: float
+    wait_for_stamp_order: bool
+    max_output_lag_s: float
+    behind_output_rate_hz: float
 
 
 def settings_from(values: dict[str, object]) -> tuple[NodeSettings, EskfConfig]:
@@ -103,5 +115,7 @@ def settings_from(values: dict[str, object]) -> tuple[NodeSettings, EskfConfig]:
         gyro_scale=GYRO_UNITS_TO_RAD_S[values["imu_gyro_unit"]],
         expected_imu_rate_hz=values["expected_imu_rate_hz"], expected_tdoa_rate_hz=values["expected_tdoa_rate_hz"],
         sensor_timeout_s=values["sensor_timeout"], diagnostics_period_s=values["diagnostics_period_s"],
+        wait_for_stamp_order=values["wait_for_stamp_order"], max_output_lag_s=values["max_output_lag_s"],
+        behind_output_rate_hz=values["behind_output_rate_hz"],
     )
     return settings, config

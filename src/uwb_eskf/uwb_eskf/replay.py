@@ -89,7 +89,7 @@ def run_estimator(flight: Flight, estimator: UwbImuEstimator,
     """Feed IMU and TDOA in the order they were recorded: the estimate sampled at
     `output_rate_hz`, every TDOA update, and the arrival time (ns) of the measurement each
     output and update came with (the log time it gets in the estimate bag: when a live node
-    would have published it; the end of the recording for what the reorder window held)."""
+    would have published it; the end of the recording for what the history held)."""
     runner = MeasurementRunner(estimator, output_rate_hz)
     outputs, arrivals_ns = [], []
     innovations, innovation_arrivals_ns = [], []

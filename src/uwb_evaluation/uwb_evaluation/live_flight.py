@@ -37,12 +37,13 @@ UTIL_IMU_RATE_HZ = 1000.0
 # Inputs queue without limit rather than drop (the node catches up after a stall); the
 # odometry publisher keeps enough for the recorder to catch up likewise.
 _LOSSLESS = {"reliability": "reliable", "history": "keep_all"}
-# The node takes IMU and TDOA in stamp order (config.reorder_window_s) as the replay does,
-# waiting for the other stream up to the longest window the node accepts: a node that falls
-# behind takes each subscription's backlog in bursts, and on a loaded machine the TDOA reached
-# it over 5 s (of stamps) after the IMU (measured: 5 agents, 2 cores, 3 busy processes). The
-# window costs latency only while a stream stalls; the estimate is then the replay's.
-PLAYBACK_REORDER_WINDOW_S = 60.0
+# The node takes IMU and TDOA in stamp order (config.history_length_s) as the replay does, and
+# its odometry waits for that order (wait_for_stamp_order), so that every output is the
+# replay's. It waits for the other stream up to the longest history the node accepts: a node
+# that falls behind takes each subscription's backlog in bursts, and on a loaded machine the
+# TDOA reached it over 5 s (of stamps) after the IMU (measured: 5 agents, 2 cores, 3 busy
+# processes). The wait costs latency only while a stream stalls.
+PLAYBACK_HISTORY_S = 60.0
 # How long the node's counters take to reach /diagnostics after the last input: one
 # diagnostics period (config/eskf.yaml: 1 s) plus the time to deliver it.
 FINAL_DIAGNOSTICS_WAIT_S = 1.5
@@ -72,7 +73,7 @@ def node_parameters(anchors_file: pathlib.Path, namespace: str = "") -> dict:
     """eskf_node's parameters on top of config/eskf.yaml for a UTIL flight in `namespace` ("": none)."""
     prefix = f"/{namespace}" if namespace else ""
     return {"anchors_file": str(anchors_file), "expected_imu_rate_hz": UTIL_IMU_RATE_HZ,
-            "reorder_window_s": PLAYBACK_REORDER_WINDOW_S,
+            "history_length_s": PLAYBACK_HISTORY_S, "wait_for_stamp_order": True,
             "qos_overrides": {f"{prefix}/imu": {"subscription": _LOSSLESS},
                               f"{prefix}/tdoa": {"subscription": _LOSSLESS},
                               f"{prefix}/odometry": {"publisher": _LOSSLESS}}}

@@ -71,10 +71,11 @@ class EskfConfig:
     tdoa_max_lag_s: float = _parameter(
         0.05, "A TDOA stamped more than this before (or after) the newest IMU sample is not fused (s).", high=1.0,
         **_POSITIVE)
-    reorder_window_s: float = _parameter(
-        0.0, "Process IMU and TDOA in stamp order when their topics are delivered up to this far apart (s): an "
-        "IMU sample waits for the TDOA stream to pass its stamp, up to this long, so the estimate does not depend "
-        "on which subscription the machine serves first; 0: arrival order, no added latency.", 0.0, 60.0)
+    history_length_s: float = _parameter(
+        1.0, "IMU and TDOA delivered up to this far apart (s) are processed in stamp order: a TDOA that arrives "
+        "after the IMU moved on is fused at its stamp and the IMU after it propagated again, so the estimate is "
+        "the replay's whatever the machine's load (the odometry is forecast meanwhile, or waits: "
+        "wait_for_stamp_order); 0: arrival order.", 0.0, 60.0)
     imu_gap_s: float = _parameter(0.01, "Longer IMU intervals are counted as gaps, still propagated (s).",
                                   high=10.0, **_POSITIVE)
     imu_max_gap_s: float = _parameter(

@@ -89,6 +89,35 @@ def quaternion_multiply(a: tuple[float, ...], b: tuple[float, ...]) -> tuple[flo
     return (w / norm, x / norm, y / norm, z / norm)
 
 
+def propagate_nominal(position_m: list[float], velocity_m_s: list[float], quaternion: tuple[float, ...],
+                      accel_bias_m_s2, gyro_bias_rad_s, accel_m_s2, gyro_rad_s, dt_s: float) -> tuple:
+    """The nominal state over one IMU sample: position and velocity (lists) updated in place;
+    returns the new quaternion, the old one's rotation matrix (9), the bias-corrected specific
+    force (3, body, m/s²) and rotation vector (3, rad) that the covariance step needs. The
+    filter and the runner's forecast (`core/forecast.py`) share it, so they agree to the bit."""
+    ax = accel_m_s2[0] - accel_bias_m_s2[0]
+    ay = accel_m_s2[1] - accel_bias_m_s2[1]
+    az = accel_m_s2[2] - accel_bias_m_s2[2]
+    rotation = quaternion_to_matrix(*quaternion)
+    r00, r01, r02, r10, r11, r12, r20, r21, r22 = rotation
+    world_ax = r00 * ax + r01 * ay + r02 * az
+    world_ay = r10 * ax + r11 * ay + r12 * az
+    world_az = r20 * ax + r21 * ay + r22 * az - GRAVITY_M_S2
+    p, v = position_m, velocity_m_s
+    half_dt2 = 0.5 * dt_s * dt_s
+    p[0] += v[0] * dt_s + world_ax * half_dt2
+    p[1] += v[1] * dt_s + world_ay * half_dt2
+    p[2] += v[2] * dt_s + world_az * half_dt2
+    v[0] += world_ax * dt_s
+    v[1] += world_ay * dt_s
+    v[2] += world_az * dt_s
+    rx = (gyro_rad_s[0] - gyro_bias_rad_s[0]) * dt_s
+    ry = (gyro_rad_s[1] - gyro_bias_rad_s[1]) * dt_s
+    rz = (gyro_rad_s[2] - gyro_bias_rad_s[2]) * dt_s
+    return (quaternion_multiply(quaternion, rotation_vector_to_quaternion(rx, ry, rz)), rotation,
+            ax, ay, az, rx, ry, rz)
+
+
 class ErrorStateKalmanFilter:
     """IMU propagation and scalar TDOA updates with an IMU→antenna lever arm (body frame, m).
 
@@ -163,27 +192,9 @@ class ErrorStateKalmanFilter:
     def predict(self, accel_m_s2: tuple[float, float, float], gyro_rad_s: tuple[float, float, float],
                 dt_s: float) -> None:
         """Propagate over `dt_s` with one IMU sample (specific force m/s², rate rad/s, body)."""
-        ax = accel_m_s2[0] - self.accel_bias_m_s2[0]
-        ay = accel_m_s2[1] - self.accel_bias_m_s2[1]
-        az = accel_m_s2[2] - self.accel_bias_m_s2[2]
-        rotation = quaternion_to_matrix(*self.quaternion)
-        r00, r01, r02, r10, r11, r12, r20, r21, r22 = rotation
-        world_ax = r00 * ax + r01 * ay + r02 * az
-        world_ay = r10 * ax + r11 * ay + r12 * az
-        world_az = r20 * ax + r21 * ay + r22 * az - GRAVITY_M_S2
-        p, v = self.position_m, self.velocity_m_s
-        half_dt2 = 0.5 * dt_s * dt_s
-        p[0] += v[0] * dt_s + world_ax * half_dt2
-        p[1] += v[1] * dt_s + world_ay * half_dt2
-        p[2] += v[2] * dt_s + world_az * half_dt2
-        v[0] += world_ax * dt_s
-        v[1] += world_ay * dt_s
-        v[2] += world_az * dt_s
-        rx = (gyro_rad_s[0] - self.gyro_bias_rad_s[0]) * dt_s
-        ry = (gyro_rad_s[1] - self.gyro_bias_rad_s[1]) * dt_s
-        rz = (gyro_rad_s[2] - self.gyro_bias_rad_s[2]) * dt_s
-        self.quaternion = quaternion_multiply(self.quaternion, rotation_vector_to_quaternion(rx, ry, rz))
-
+        self.quaternion, rotation, ax, ay, az, rx, ry, rz = propagate_nominal(
+            self.position_m, self.velocity_m_s, self.quaternion, self.accel_bias_m_s2, self.gyro_bias_rad_s,
+            accel_m_s2, gyro_rad_s, dt_s)
         if self._pending_s == 0.0:
             self._pending_rotation_matrix = rotation
         self._pending_s += dt_s

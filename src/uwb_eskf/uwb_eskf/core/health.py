@@ -4,6 +4,12 @@ The node tells `HealthMonitor` what arrives and what it publishes (a counter and
 call: cheap enough for every IMU sample); every diagnostics period `reports` compares the
 period's rates with what is expected, says which input went stale, what the estimator is
 doing and why, and how long the outputs took, each as OK/WARN/ERROR with a sentence.
+
+It also decides which outputs a node that has fallen behind real time publishes
+(`publish_now`): every sample is still estimated, but of outputs stamped more than
+`max_output_lag_s` before the wall clock only one per `1/behind_output_rate_hz` is published,
+the newest (a controller is better served by no pose than by a backlog of stale ones), the
+rest counted as thinned, and the output report says how far behind the node is.
 Times are monotonic seconds of the host, except stamp ages, which compare a message's stamp
 with the host's wall clock and mean something only when the stamps are wall-clock time.
 """
@@ -34,6 +40,8 @@ class HealthLimits:
     expected_tdoa_rate_hz: float
     output_rate_hz: float  # publish_rate_hz: the output can be no faster than the IMU
     sensor_timeout_s: float
+    max_output_lag_s: float = 0.25  # outputs stamped further behind the wall clock are thinned
+    behind_output_rate_hz: float = 10.0  # the outputs published while behind
 
 
 class _Period:
@@ -46,6 +54,8 @@ class _Period:
         self.largest_output_gap_s = 0.0
         self.processing_s: list[float] = []
         self.stamp_age_s: list[float] = []
+        self.thinned = 0
+        self.largest_lag_s = 0.0  # of the outputs thinned
 
 
 class HealthMonitor:
@@ -56,10 +66,12 @@ class HealthMonitor:
         self._period = _Period()
         self._started_s = self._period_start_s = now_s
         self._last_imu_s = self._last_tdoa_s = None
-        # Messages taken from the topics; the estimator counts them once used (the reorder window holds some).
+        # Messages taken from the topics; the estimator counts them once used (the stamp-order history holds some).
         self._received_imu = self._received_tdoa = 0
         self._last_output_s: float | None = None
         self._published = 0
+        self._thinned = 0
+        self._last_published_behind_s = -math.inf
         self._seen = Counters()  # the estimator's counts at the last report
         self._reported_recoveries = 0
 
@@ -72,6 +84,21 @@ class HealthMonitor:
         self._period.tdoa += 1
         self._received_tdoa += 1
         self._last_tdoa_s = now_s
+
+    def publish_now(self, now_s: float, stamp_age_s: float) -> bool:
+        """Whether to publish an output whose IMU stamp is `stamp_age_s` behind the wall clock
+        (False: thinned, counted). Ages beyond a plausible lag are another clock, never thinned."""
+        limits = self.limits
+        if not limits.max_output_lag_s < stamp_age_s < _PLAUSIBLE_STAMP_AGE_S:
+            return True
+        if now_s - self._last_published_behind_s >= 1.0 / limits.behind_output_rate_hz:
+            self._last_published_behind_s = now_s
+            return True
+        period = self._period
+        period.thinned += 1
+        period.largest_lag_s = max(period.largest_lag_s, stamp_age_s)
+        self._thinned += 1
+        return False
 
     def output_published(self, now_s: float, processing_s: float, stamp_age_s: float) -> None:
         """One output: `processing_s` from the IMU callback's start to the end of publishing."""
@@ -193,7 +220,8 @@ class HealthMonitor:
         rate_hz = period.outputs / duration_s
         expected = min(self.limits.output_rate_hz, imu_rate_hz)
         values = {"rate (Hz)": f"{rate_hz:.1f}", "expected rate (Hz)": f"{expected:.1f}",
-                  "published": str(self._published), "largest gap (ms)": f"{1e3 * period.largest_output_gap_s:.2f}"}
+                  "published": str(self._published), "thinned": str(self._thinned),
+                  "largest gap (ms)": f"{1e3 * period.largest_output_gap_s:.2f}"}
         values.update(_latency_values("callback to published", period.processing_s))
         ages = [age for age in period.stamp_age_s if abs(age) < _PLAUSIBLE_STAMP_AGE_S]
         if ages:
@@ -205,6 +233,9 @@ class HealthMonitor:
         name = f"{self._name}: output"
         if estimator is None or estimator.phase is not Phase.TRACKING:
             return StatusReport(name, OK, "no output until the estimator tracks", values)
+        if period.thinned:
+            return StatusReport(name, WARN, f"{period.largest_lag_s:.2f} s behind real time: outputs thinned "
+                                f"({period.thinned} not published)", values)
         if rate_hz < RATE_TOLERANCE * expected:
             return StatusReport(name, WARN, f"odometry at {rate_hz:.0f} Hz, expected {expected:.0f}", values)
         return StatusReport(name, OK, f"odometry at {rate_hz:.0f} Hz", values)

@@ -5,8 +5,8 @@ but which of the two a loaded machine delivers first is chance, and the estimate
 it. `StampOrder` holds a measurement until the other stream has passed its stamp, or until
 its own stream has run `window_s` of stamps further (the other one has stalled), and then
 releases it; so any delivery within the window gives one processing order, the one a
-recording's stamps give (IMU first at equal stamps). The price is latency: an IMU sample
-waits for the next TDOA, up to `window_s`. Window 0 releases everything on arrival.
+recording's stamps give (IMU first at equal stamps). What is held waits: a runner that must
+not wait forecasts over the held IMU (`Forecast`). Window 0 releases everything on arrival.
 
 A stream whose stamps go back (a looped bag, a reset clock) or are not finite releases what
 it held first: there is no order to restore across a time jump, and the estimator's input
@@ -30,15 +30,20 @@ def _precedes(earlier: Measurement, later: Measurement) -> bool:
 class StampOrder:
     def __init__(self, window_s: float, counters: Counters) -> None:
         if not (0.0 <= window_s < math.inf):
-            raise ValueError(f"reorder window must be a finite number ≥ 0 s, got {window_s!r}")
+            raise ValueError(f"history length must be a finite number ≥ 0 s, got {window_s!r}")
         self.window_s = window_s
         self._held: deque[Measurement] = deque()  # of one stream only: both would release each other
         self._last_imu_s = self._last_tdoa_s = -math.inf  # stamps of the last released of each stream
         self._counters = counters  # counts `out_of_stamp_order`
 
+    @property
+    def held(self) -> deque[Measurement]:
+        """What is held, oldest first: measurements of one stream only. Read, never change."""
+        return self._held
+
     def push(self, measurement: Measurement) -> list[Measurement]:
         """Take one measurement as it arrives; those it releases, in processing order."""
-        if not self.window_s:  # arrival order: nothing is ever held (the hot path of a robot)
+        if not self.window_s:  # arrival order: nothing is ever held
             self._mark_one(measurement)
             return [measurement]
         held, released = self._held, []

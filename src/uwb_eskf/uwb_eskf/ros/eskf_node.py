@@ -4,8 +4,8 @@ A thin shell around the core: parameters become an EskfConfig and NodeSettings
 (`uwb_eskf.node_settings`), messages become ImuSample/TdoaMeasurement for the same
 MeasurementRunner that `replay` uses, and its outputs become messages. The odometry is
 published from the IMU callback (every sample of a 420 Hz IMU, every 2–3 ms of a 1 kHz one;
-with a `reorder_window_s`, from whichever callback released the sample) with the IMU
-sample's own stamp; the executor is rclpy's EventsExecutor, the cheapest per
+with `wait_for_stamp_order`, from whichever callback released the sample) with the IMU
+sample's own stamp, thinned while the node is behind real time (`HealthMonitor.publish_now`); the executor is rclpy's EventsExecutor, the cheapest per
 message (../shared/docs/eskf_notes.md). Services: `reset` (std_srvs/Trigger) and `set_pose`
 (uwb_tdoa_msgs/SetPose). Anchors come from `anchors_file` or, when it is empty, from the
 latched `anchors` topic; a new constellation restarts the estimator.
@@ -61,7 +61,8 @@ class EskfNode(Node):
         self._anchors: AnchorConstellation | None = None
         self._logged_recoveries = 0
         self._health = HealthMonitor(HealthLimits(settings.expected_imu_rate_hz, settings.expected_tdoa_rate_hz,
-                                                  settings.publish_rate_hz, settings.sensor_timeout_s),
+                                                  settings.publish_rate_hz, settings.sensor_timeout_s,
+                                                  settings.max_output_lag_s, settings.behind_output_rate_hz),
                                      time.monotonic(), self.get_fully_qualified_name())
         self._messages = OutputMessages(settings.map_frame, settings.base_link_frame)
         overridable = QoSOverridingOptions.with_default_policies()
@@ -113,7 +114,8 @@ class EskfNode(Node):
             self.get_logger().warning(f"the anchors are in frame '{anchors.frame_id}' but map_frame is "
                                       f"'{self._settings.map_frame}': the outputs are stamped with map_frame")
         self._anchors = anchors
-        self._runner = MeasurementRunner(UwbImuEstimator(self._config, anchors), self._settings.publish_rate_hz)
+        self._runner = MeasurementRunner(UwbImuEstimator(self._config, anchors), self._settings.publish_rate_hz,
+                                         forecast=not self._settings.wait_for_stamp_order)
         self._logged_recoveries = 0
         self._health.estimator_replaced()
         self.get_logger().info(f"{len(anchors)} anchors from {anchors.source}: estimator started")
@@ -153,7 +155,10 @@ class EskfNode(Node):
     def _publish(self, outputs: list[EstimateOutput], received_s: float) -> None:
         """The outputs a message released, each stamped with its IMU sample's own stamp, and the
         innovations of the TDOA it released."""
+        health = self._health
         for output in outputs:
+            if not health.publish_now(time.monotonic(), time.time() - output.time_s):
+                continue
             seconds, nanoseconds = output.stamp
             odometry, pose = self._messages.serialise(output, seconds, nanoseconds)
             self._odometry_publisher.publish(odometry)
@@ -163,7 +168,7 @@ class EskfNode(Node):
                 self._messages.fill_transform(output, Time(sec=seconds, nanosec=nanoseconds))
                 self._transform_broadcaster.sendTransform(self._messages.transform)
             published_s = time.monotonic()
-            self._health.output_published(published_s, published_s - received_s, time.time() - output.time_s)
+            health.output_published(published_s, published_s - received_s, time.time() - output.time_s)
         estimator = self._runner.estimator
         if not estimator.innovations:
             return
