@@ -19,6 +19,7 @@ is reported and the others still run (exit 1); a user's mistake exits 2 with one
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import pathlib
 import signal
@@ -264,17 +265,26 @@ def _deploy(job: Job, routes: list[str], imu_rate_hz: float, name: str) -> Deplo
 
 
 def _deployment_result(part: int, title: str, deployment: DeploymentResult) -> PartResult:
+    """Each agent's line: its figures and whether the machine kept up with it; one that fell
+    behind real time says so first (its RMSE is then the loaded machine's, not the estimator's),
+    one without an estimate is a failed line with its reason. The other agents and parts go on."""
     result = PartResult({})
     for agent in deployment.agents:
-        entry = agent.judgement.summary()
-        if entry["rmse_m"] is None:  # a failed line with its reason; the other agents and parts go on
-            entry["error"] = f"no estimate in the scored span ({entry['n_estimates_scored']} estimates scored)"
-            result.entries[agent.judgement.name] = entry
-            progress(part, title, f"{agent.judgement.name} failed: {entry['error']}")
+        name = agent.judgement.name
+        entry = {**agent.judgement.summary(), "cpu_cores": agent.cpu_cores,
+                 "behind_real_time": agent.behind_real_time,
+                 "output_lag_s": None if agent.output_lag is None else dataclasses.asdict(agent.output_lag)}
+        result.entries[name] = entry
+        if entry["rmse_m"] is None:
+            entry["error"] = (f"no estimate in the scored span ({entry['n_estimates_scored']} estimates scored); "
+                              f"{agent.machine_line()}")
+            progress(part, title, f"{name} failed: {entry['error']}")
             continue
-        result.entries[agent.judgement.name] = entry
         result.judgements.append(agent.judgement)
-        progress(part, title, f"{agent.judgement.name}: {run_line(entry)}")
+        if agent.behind_real_time:
+            progress(part, title, f"{name}: the machine {agent.machine_line()}; measured on it: {run_line(entry)}")
+        else:
+            progress(part, title, f"{name}: {run_line(entry)}; the machine {agent.machine_line()}")
     cpu = ", ".join(f"{name} {share:.2f}" for name, share in deployment.cpu_share.items())
     progress(part, title, f"CPU (cores, all agents): {cpu}; {deployment.wall_time_s:.0f} s")
     result.entries["cpu_cores"] = deployment.cpu_share

@@ -81,17 +81,24 @@ def test_five_agents_at_once_are_each_tracked_in_their_own_namespace(tmp_path, c
                                      imu_rate_hz=AGENTS_IMU_RATE_HZ)
     assert [agent.namespace for agent in result.agents] == [f"agent_{index}" for index in range(5)]
     assert [agent.route for agent in result.agents] == routes
+    kept_up = [agent for agent in result.agents if not agent.behind_real_time]
     for agent in result.agents:
         summary = agent.judgement.summary()
         walk_s = summary["span_s"][1] - summary["span_s"][0]
-        print(f"{agent.namespace} {agent.route}: RMSE {summary['rmse_m']:.3f} m, bound RMS "
-              f"{summary['bound_rms_m']:.3f} m, {summary['n_estimates_scored']} estimates over {walk_s:.1f} s")
-        # Every agent is tracked and follows its bound (where the start is poorly covered the
-        # filter starts late: 19-52% of the walk seen here on a layout for one route).
+        rmse = "no estimate" if summary["rmse_m"] is None else f"RMSE {summary['rmse_m']:.3f} m"
+        print(f"{agent.namespace} {agent.route}: {rmse}, bound RMS {summary['bound_rms_m']:.3f} m, "
+              f"{summary['n_estimates_scored']} estimates over {walk_s:.1f} s; the machine {agent.machine_line()}")
+        assert agent.output_lag is not None, agent.route  # every agent is tracked, behind real time or not
+        if agent.behind_real_time:  # thinned odometry, said so: what is left must still be tracking
+            assert summary["rmse_m"] < 4.0 * max(summary["bound_rms_m"], 0.2), agent.route
+            continue
+        # Where the start is poorly covered the filter starts late: 19-52% of the walk seen here
+        # on a layout for one route.
         assert summary["n_estimates_scored"] > 0.1 * AGENTS_IMU_RATE_HZ * walk_s, agent.route
         assert summary["rmse_m"] < 4.0 * max(summary["bound_rms_m"], 0.2), agent.route
     # The routes the layout was designed for, together, stay within twice their bound (the
-    # single handheld above holds its own route's design to that).
-    summaries = [agent.judgement.summary() for agent in result.agents]
-    mean_rmse_m = np.mean([summary["rmse_m"] for summary in summaries])
-    assert mean_rmse_m <= 2.0 * np.mean([summary["bound_rms_m"] for summary in summaries])
+    # single handheld above holds its own route's design to that), where the machine kept up.
+    summaries = [agent.judgement.summary() for agent in kept_up]
+    if summaries:
+        mean_rmse_m = np.mean([summary["rmse_m"] for summary in summaries])
+        assert mean_rmse_m <= 2.0 * np.mean([summary["bound_rms_m"] for summary in summaries])

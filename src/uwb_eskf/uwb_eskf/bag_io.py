@@ -138,6 +138,13 @@ def read_topic_rows(path: pathlib.Path, topics: Sequence[str]) -> dict[str, np.n
     """Per topic, the rows of its messages in recorded order, by their type: IMU as
     `Flight.imu` (in the bag's units), TDOA as `Flight.tdoa`, a pose or odometry as
     (stamp s, x, y, z); BagError when a topic is absent or of another type."""
+    return read_topic_rows_and_log_times(path, topics)[0]
+
+
+def read_topic_rows_and_log_times(path: pathlib.Path,
+                                  topics: Sequence[str]) -> tuple[dict[str, np.ndarray], dict[str, np.ndarray]]:
+    """`read_topic_rows` and, per topic, each message's log time (ns, int64): when the
+    recorder received it."""
     source = str(path)
     with _reader([pathlib.Path(path)], source) as reader:
         available = {connection.topic: connection.msgtype for connection in reader.connections}
@@ -148,8 +155,9 @@ def read_topic_rows(path: pathlib.Path, topics: Sequence[str]) -> dict[str, np.n
         if unreadable:
             raise BagError(f"{source}: no rows are read from {', '.join(unreadable)}")
         wanted = {topic: {available[topic]: _ROW_TYPES[available[topic]]} for topic in topics}
-        rows, _ = _read_rows(reader, wanted, source, None, None)
-    return {topic: np.array(rows[topic], dtype=float).reshape(-1, _ROW_WIDTHS[available[topic]]) for topic in topics}
+        rows, log_times = _read_rows(reader, wanted, source, None, None)
+    return ({topic: np.array(rows[topic], dtype=float).reshape(-1, _ROW_WIDTHS[available[topic]]) for topic in topics},
+            {topic: np.array(log_times[topic], dtype=np.int64) for topic in topics})
 
 
 def check_one_recording(readers) -> None:

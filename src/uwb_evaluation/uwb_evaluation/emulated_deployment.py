@@ -6,7 +6,10 @@ port, the designed anchors and imu_source none), `eskf_node` (config/eskf.yaml, 
 designed anchors, the route's initial heading as initial_yaw_rad: the walker starts facing
 along the route, as an operator would set it) and `record` of its odometry and TDOA. When
 the emulator has walked every route the recorders are stopped, the recordings and the truth
-files read back and each agent judged over its walk against the design's bound.
+files read back and each agent judged over its walk against the design's bound. Whether the
+machine kept up is measured beside it: each agent's odometry lag (the recorder's receive time
+less the IMU stamp, both the host's wall clock) and the CPU of its driver and filter; an agent
+whose median lag exceeds eskf_node's `max_output_lag_s` ran behind real time.
 
 `launch` starts a process the way the pytest fixture `launch_node` does, so a test's
 processes are the fixture's (logs printed on failure); `ProcessLauncher` is the same for a
@@ -20,14 +23,15 @@ import os
 import pathlib
 import time
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass
+import math
+from dataclasses import dataclass, field
 
 import numpy as np
 import yaml
 
 from uwb_common.core.anchors import AnchorConstellation, load_anchors
 from uwb_common.processes import NodeProcess, write_params_file
-from uwb_eskf.bag_io import read_topic_rows
+from uwb_eskf.bag_io import read_topic_rows_and_log_times
 from uwb_evaluation.core.judgement import BoundSetup, RunJudgement, Track, judge_run
 from uwb_evaluation.core.routes import route_from_environment
 from uwb_evaluation.ros.handheld_emulator import namespace
@@ -66,10 +70,43 @@ class Design:
 
 
 @dataclass(frozen=True)
+class OutputLag:
+    """How late an agent's odometry reached its recorder (s): median, 99th percentile, largest."""
+
+    median_s: float
+    p99_s: float
+    max_s: float
+
+    @classmethod
+    def of(cls, stamps_s: np.ndarray, received_ns: np.ndarray) -> OutputLag | None:
+        if not stamps_s.size:
+            return None
+        lag_s = received_ns * 1e-9 - stamps_s
+        return cls(float(np.median(lag_s)), float(np.percentile(lag_s, 99)), float(lag_s.max()))
+
+
+@dataclass(frozen=True)
 class AgentResult:
     namespace: str
     route: str
     judgement: RunJudgement
+    output_lag: OutputLag | None = None  # None: no odometry
+    cpu_cores: dict[str, float] = field(default_factory=dict)  # its driver's and filter's CPU s per wall s
+    max_output_lag_s: float = math.inf  # eskf_node's: a median lag beyond it is behind real time
+
+    @property
+    def behind_real_time(self) -> bool:
+        return self.output_lag is not None and self.output_lag.median_s > self.max_output_lag_s
+
+    def machine_line(self) -> str:
+        """Whether the machine kept up with this agent, in words."""
+        cpu = ", ".join(f"{name} {share:.2f}" for name, share in self.cpu_cores.items())
+        if self.output_lag is None:
+            return f"no odometry (CPU: {cpu})"
+        lag = self.output_lag
+        state = "fell behind real time" if self.behind_real_time else "kept up"
+        return (f"{state}: odometry {lag.median_s:.3f} s late (median), {lag.p99_s:.3f} s p99, "
+                f"{lag.max_s:.3f} s max; CPU {cpu}")
 
 
 @dataclass(frozen=True)
@@ -133,7 +170,7 @@ def run_emulated_deployment(environment_file: pathlib.Path, design: Design, rout
             str(work_dir / f"recording_{index}"), "odometry", "tdoa", "--wait-timeout", str(START_TIMEOUT_S)]))
     processes["record"] = recorders
     walk_s = max(route_from_environment(environment, route, hold_s).duration_s for route in routes)
-    cpu_share = _wait_measuring_cpu(emulator, processes, started_s, START_TIMEOUT_S + walk_s)
+    cpu_shares = _wait_measuring_cpu(emulator, processes, started_s, START_TIMEOUT_S + walk_s)
     if emulator.returncode != 0:
         raise DeploymentError(f"handheld_emulator exited {emulator.returncode}: {emulator.last_output_line()}")
     wall_time_s = time.monotonic() - started_s
@@ -141,19 +178,26 @@ def run_emulated_deployment(environment_file: pathlib.Path, design: Design, rout
     for recorder in recorders:
         if recorder.stop() != 0:
             raise DeploymentError(f"record failed: {recorder.last_output_line()}")
-    agents = [judge_agent(index, route, work_dir, environment, design) for index, route in enumerate(routes)]
-    return DeploymentResult(agents, cpu_share, wall_time_s)
+    max_output_lag_s = float(_eskf_parameters(eskf_file).get("max_output_lag_s", math.inf))
+    agents = [judge_agent(index, route, work_dir, environment, design,
+                          {name: cpu_shares[name][index] for name in ("lps_driver_node", "eskf_node")},
+                          max_output_lag_s) for index, route in enumerate(routes)]
+    return DeploymentResult(agents, {name: sum(shares) for name, shares in cpu_shares.items()}, wall_time_s)
 
 
-def judge_agent(index: int, route: str, work_dir: pathlib.Path, environment, design: Design) -> AgentResult:
+def judge_agent(index: int, route: str, work_dir: pathlib.Path, environment, design: Design,
+                cpu_cores: dict[str, float], max_output_lag_s: float) -> AgentResult:
     """Agent `index`'s recording and truth, judged over its walk against the design's bound."""
     prefix = f"/{namespace(index)}"
-    rows = read_topic_rows(work_dir / f"recording_{index}", [f"{prefix}/odometry", f"{prefix}/tdoa"])
+    rows, received_ns = read_topic_rows_and_log_times(work_dir / f"recording_{index}",
+                                                      [f"{prefix}/odometry", f"{prefix}/tdoa"])
     truth, walk_span_s = read_truth(work_dir / f"truth_{index}.jsonl")
     bound = BoundSetup(environment, design.anchors, design.pairs, design.sigma_m, BOUND_LABEL)
     judgement = judge_run(f"{route} ({namespace(index)})", GROUP, Track.from_rows(rows[f"{prefix}/odometry"]),
                           truth, walk_span_s, bound, rows[f"{prefix}/tdoa"])
-    return AgentResult(namespace(index), route, judgement)
+    odometry = f"{prefix}/odometry"
+    return AgentResult(namespace(index), route, judgement, OutputLag.of(rows[odometry][:, 0], received_ns[odometry]),
+                       cpu_cores, max_output_lag_s)
 
 
 def read_truth(path: pathlib.Path) -> tuple[Track, tuple[float, float]]:
@@ -172,18 +216,17 @@ def _eskf_parameters(path: pathlib.Path) -> dict:
 
 
 def _wait_measuring_cpu(emulator: NodeProcess, processes: dict[str, list[NodeProcess]], started_s: float,
-                        timeout_s: float) -> dict[str, float]:
-    """Wait for the emulator to exit; the CPU share of each executable (CPU s per wall s since
-    `started_s`, its processes summed) at the last look before it did (an exited process has
-    none left to read)."""
+                        timeout_s: float) -> dict[str, list[float]]:
+    """Wait for the emulator to exit; the CPU share of each process of each executable (CPU s
+    per wall s since `started_s`) at the last look before it did (an exited process has none
+    left to read)."""
     deadline = time.monotonic() + timeout_s
-    share: dict[str, float] = {}
+    share: dict[str, list[float]] = {name: [0.0] * len(group) for name, group in processes.items()}
     while emulator.returncode is None:
         if time.monotonic() > deadline:
             raise DeploymentError(f"handheld_emulator still running after {timeout_s:.0f} s")
         elapsed_s = time.monotonic() - started_s
-        share = {name: sum(_cpu_seconds(process) for process in group) / elapsed_s
-                 for name, group in processes.items()}
+        share = {name: [_cpu_seconds(process) / elapsed_s for process in group] for name, group in processes.items()}
         time.sleep(CPU_SAMPLE_PERIOD_S)
     return share
 

@@ -125,12 +125,14 @@ class MeasurementRunner:
         if estimator.phase is not Phase.TRACKING:
             return self._output_if_due(sample, None)
         key = self._updates_key()
-        horizon_s = sample.time_s - estimator.time_s
+        # Before its first sample (set_pose on a node just started) the state is at the first held one.
+        state_s = self._order.held[0].time_s if estimator.time_s is None else estimator.time_s
+        horizon_s = sample.time_s - state_s
         restart = key != self._forecast_from and (
             horizon_s <= FORECAST_EXACT_HORIZON_S
             or sample.time_s - self._forecast_started_s >= FORECAST_RESTART_SHARE * horizon_s)
         if restart or not forecast.advance(sample):
-            forecast.restart(estimator.filter, estimator.time_s, self._order.held)
+            forecast.restart(estimator.filter, state_s, self._order.held)
             self._forecast_from, self._forecast_started_s = key, sample.time_s
         return self._output_if_due(sample, forecast if forecast.time_s == sample.time_s else None)
 
