@@ -70,10 +70,14 @@ def test_live_rmse_along_the_walked_route_is_within_twice_the_designs_bound(tmp_
     assert summary["rmse_m"] <= 2.0 * summary["bound_rms_m"]
 
 
+@pytest.mark.parametrize("busy", [0, 3], ids=["quiet", "three_busy_processes"])
 def test_five_agents_at_once_are_each_tracked_in_their_own_namespace(tmp_path, config_dir, launch_node,
-                                                                    fleet_design):
+                                                                    fleet_design, busy_processes, busy):
     """The paper's multi-agent experiment: five handhelds on the environment's five routes, one
-    driver and one ESKF per namespace, at 200 Hz IMU (five at 420 Hz would need 2.4 cores here)."""
+    driver and one ESKF per namespace, at 200 Hz IMU (five at 420 Hz would need 2.4 cores here).
+    Also with three processes keeping the cores busy: an agent the machine cannot keep up with
+    is thinned and says so, and is still tracked."""
+    busy_processes(busy)
     environment_file = config_dir / "environments" / f"{ENVIRONMENT}.yaml"
     routes = route_names(load_environment(environment_file))
     assert len(routes) == 5

@@ -65,8 +65,13 @@ class OdometryRecorder:
 
 
 @pytest.mark.slow
-def test_a_flight_played_into_the_node_matches_its_replay(launch_node, ros_probe, util_data_dir, config_dir):
+@pytest.mark.parametrize("busy", [0, 3], ids=["quiet", "three_busy_processes"])
+def test_a_flight_played_into_the_node_matches_its_replay(launch_node, ros_probe, util_data_dir, config_dir,
+                                                          busy_processes, busy):
+    """Also with three processes keeping the cores busy beside it: the node and the player
+    then get what is left, and the estimate is still the replay's at every stamp."""
     bag = util_data_dir / "0426-traj1.bag"
+    busy_processes(busy)
     launch_node("uwb_eskf", "eskf_node", node_parameters(util_data_dir), params_files=[config_dir / "eskf.yaml"])
     recorder = OdometryRecorder(ros_probe, "/odometry")
     player = subprocess.Popen([str(executable_path("uwb_eskf", "play")), str(bag), "--profile", "util",
@@ -80,7 +85,7 @@ def test_a_flight_played_into_the_node_matches_its_replay(launch_node, ros_probe
     matched, rms_m = difference_to_replay(live, replayed_positions(bag, util_data_dir, config_dir))
     print(f"live outputs {len(live[0])}, {matched:.1%} at replayed stamps, RMS difference {1e3 * rms_m:.3f} mm")
     assert matched > 0.98
-    assert rms_m < 0.005
+    assert rms_m < 0.001
 
 
 FIVE_FLIGHTS = ("0426-traj1.bag", "0426-traj2.bag", "0426-traj5.bag", "0426-traj6.bag", "0426-traj3.bag")

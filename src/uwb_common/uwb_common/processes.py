@@ -7,6 +7,7 @@ import os
 import pathlib
 import signal
 import subprocess
+import sys
 import time
 from collections.abc import Mapping, Sequence
 from typing import Any
@@ -112,3 +113,25 @@ class NodeProcess:
                 self._process.wait()
         self._log.close()
         return self._process.returncode
+
+
+class BusyProcesses:
+    """`count` processes that each keep a core busy (a pure-Python loop) until closed: the other
+    work a handheld's computer does, for load tests and benchmarks. A context manager."""
+
+    def __init__(self, count: int) -> None:
+        self._processes = [subprocess.Popen([sys.executable, "-c", "while True: pass"],
+                                            stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL)
+                           for _ in range(count)]
+
+    def close(self) -> None:
+        for process in self._processes:
+            process.kill()
+        for process in self._processes:
+            process.wait()
+
+    def __enter__(self) -> BusyProcesses:
+        return self
+
+    def __exit__(self, *exc_info) -> None:
+        self.close()

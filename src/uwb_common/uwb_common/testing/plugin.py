@@ -5,6 +5,8 @@ Fixtures:
 - `launch_node(package, executable, parameters=None, params_files=(), ...)`: starts an
   installed executable with the given parameters written to a params file; every process
   is stopped after the test and its output is printed when the test failed.
+- `busy_processes(count)`: starts `count` processes that each keep a core busy until the test
+  ends (a load test: the live graph when the machine is short of CPU).
 """
 
 from __future__ import annotations
@@ -14,7 +16,7 @@ import pathlib
 import pytest
 
 from uwb_common.core.ros_environment import enforce_loopback_environment, require_loopback
-from uwb_common.processes import NodeProcess, write_params_file
+from uwb_common.processes import BusyProcesses, NodeProcess, write_params_file
 from uwb_common.testing.probe import RosProbe
 
 _DOMAIN_KEY = pytest.StashKey[int]()
@@ -67,3 +69,16 @@ def launch_node(tmp_path: pathlib.Path, request: pytest.FixtureRequest):
         process.stop()
         if failed:
             print(f"--- output of {' '.join(process.command)} ---\n{process.output()}")
+
+
+@pytest.fixture
+def busy_processes():
+    started: list[BusyProcesses] = []
+
+    def start(count: int) -> BusyProcesses:
+        started.append(BusyProcesses(count))
+        return started[-1]
+
+    yield start
+    for processes in started:
+        processes.close()
