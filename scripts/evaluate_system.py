@@ -305,6 +305,18 @@ SECTIONS: tuple[tuple[str, str, Callable[[Job, int, str], PartResult]], ...] = (
 )
 
 
+def _failure_reasons(summary: dict) -> list[str]:
+    """Every failed part or line of the summary with its reason."""
+    reasons = []
+    for title, entries in summary.items():
+        if "error" in entries:
+            reasons.append(f"{title}: {entries['error']}")
+            continue
+        reasons += [f"{title}: {name}: {entry['error']}" for name, entry in entries.items()
+                    if isinstance(entry, dict) and "error" in entry]
+    return reasons
+
+
 def main(argv: list[str] | None = None) -> int:
     arguments = parse_arguments(argv)
     summary_path = arguments.output_dir / "summary.json"
@@ -336,10 +348,11 @@ def main(argv: list[str] | None = None) -> int:
             layouts += result.layouts
             failed += [f"{title}: {name}" for name, entry in result.entries.items() if "error" in entry]
         report_part = len(SECTIONS) + 1
-        try:
+        try:  # with what it lacks, and why
             index = write_report(arguments.output_dir / "report", judgements, layouts,
                                  title="UWB TDOA localisation: system evaluation",
-                                 notes={"σ of the UTIL flights' bound": f"{job.sigma_m:g} m (the filter's tdoa_std_m)"})
+                                 notes={"σ of the UTIL flights' bound": f"{job.sigma_m:g} m (the filter's tdoa_std_m)"},
+                                 failures=_failure_reasons(summary))
             progress(report_part, "report", str(index))
         except (ValueError, ConfigurationError) as error:
             progress(report_part, "report", f"failed: {error}")

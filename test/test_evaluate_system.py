@@ -39,3 +39,6 @@ def test_a_damaged_flight_is_reported_failed_with_status_1(tmp_path, util_data_d
     assert "Traceback" not in result.stderr and "0426-traj5" in result.stderr.splitlines()[-1]
     summary = json.loads((tmp_path / "out" / "summary.json").read_text())
     assert "error" in summary["UTIL flights through the live graph"]["0426-traj5"]
+    report = json.loads((tmp_path / "out" / "report" / "report.json").read_text())
+    assert [failure.split(":")[:2] for failure in report["failures"]] == [
+        ["UTIL flights through the live graph", " 0426-traj5"]]

@@ -175,6 +175,17 @@ def test_with_a_forecast_the_outputs_after_a_stall_are_the_stamp_order_ones_agai
     assert max(errors_m) < 0.1
 
 
+def test_with_a_forecast_outputs_go_on_after_the_stamps_jump_back(config, anchors, simulate):
+    """A looped recording: the second lap is tracked and output like the first."""
+    flight = simulate(52, plan=PLAN)
+    lap = in_arrival_order(flight.imu, flight.tdoa)
+    outputs, runner = forecast_run(config, anchors, lap + lap)
+    first_lap = [output for index, output in outputs if index < len(lap)]
+    second_lap = [output for index, output in outputs if index >= len(lap)]
+    assert runner.estimator.counters.imu_time_jumps == 1
+    assert len(second_lap) > 0.8 * len(first_lap) > 0
+
+
 def test_a_tdoa_later_than_the_history_is_counted_stale(config, anchors, simulate):
     flight = simulate(51, plan=PLAN)
     config = dataclasses.replace(config, history_length_s=0.1)

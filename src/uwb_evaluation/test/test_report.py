@@ -169,3 +169,10 @@ def test_a_directory_holding_other_files_is_refused_untouched(tmp_path, util_jud
 def test_nothing_to_report_is_an_error():
     with pytest.raises(ValueError, match="nothing to report"):
         write_report("unused", [])
+
+
+def test_what_failed_is_reported_with_its_reason_even_with_nothing_judged(tmp_path):
+    failure = "five emulated agents at once: hallway_out_and_back (agent_2): no estimate in the scored span"
+    index = write_report(tmp_path / "report", [], failures=[failure])
+    assert json.loads((tmp_path / "report" / "report.json").read_text())["failures"] == [failure]
+    assert f"<li>{failure}</li>" in index.read_text()

@@ -19,11 +19,11 @@ script.
 from __future__ import annotations
 
 import json
+import math
 import os
 import pathlib
 import time
 from collections.abc import Callable, Sequence
-import math
 from dataclasses import dataclass, field
 
 import numpy as np

@@ -32,6 +32,7 @@ changes nothing: the estimate does not depend on the output rate.
 from __future__ import annotations
 
 import math
+from collections import deque
 from collections.abc import Iterable, Iterator
 from typing import NamedTuple
 
@@ -76,7 +77,7 @@ class MeasurementRunner:
         self._forecast = Forecast(config.imu_max_gap_s) if forecast and config.history_length_s > 0 else None
         self._forecast_from: tuple | None = None  # the estimator's `_updates_key` the forecast started from
         self._forecast_started_s = -math.inf  # the sample stamp it last started from the estimator at
-        self._forecast_until_s = -math.inf  # the newest sample whose output was forecast
+        self._forecast_samples: deque[ImuSample] = deque()  # held samples whose output was forecast, oldest first
         self._period_s = 1.0 / output_rate_hz
         self._next_output_s = -math.inf
         self._last_imu_s: float | None = None
@@ -109,8 +110,11 @@ class MeasurementRunner:
         for measurement in measurements:
             if type(measurement) is ImuSample:
                 estimator.process_imu(measurement.time_s, measurement.accel_m_s2, measurement.gyro_rad_s)
-                # A forecast sample had its output when it arrived.
-                if measurement.time_s > self._forecast_until_s:
+                # A forecast sample had its output when it arrived (held samples leave in order).
+                forecast_samples = self._forecast_samples
+                if forecast_samples and forecast_samples[0] is measurement:
+                    forecast_samples.popleft()
+                else:
                     output = self._output_if_due(measurement, estimator.filter)
                     if output is not None:
                         outputs.append(output)
@@ -120,7 +124,7 @@ class MeasurementRunner:
 
     def _forecast_output(self, sample: ImuSample) -> EstimateOutput | None:
         """The output due after a held sample, from the state carried over the held ones."""
-        self._forecast_until_s = sample.time_s
+        self._forecast_samples.append(sample)
         estimator, forecast = self.estimator, self._forecast
         if estimator.phase is not Phase.TRACKING:
             return self._output_if_due(sample, None)

@@ -2,10 +2,11 @@
 
 A thin shell around the core: parameters become an EskfConfig and NodeSettings
 (`uwb_eskf.node_settings`), messages become ImuSample/TdoaMeasurement for the same
-MeasurementRunner that `replay` uses, and its outputs become messages. The odometry is
-published from the IMU callback (every sample of a 420 Hz IMU, every 2–3 ms of a 1 kHz one;
-with `wait_for_stamp_order`, from whichever callback released the sample) with the IMU
-sample's own stamp, thinned while the node is behind real time (`HealthMonitor.publish_now`); the executor is rclpy's EventsExecutor, the cheapest per
+MeasurementRunner that `replay` uses (forecasting over the IMU held for a late TDOA), and its
+outputs become messages. The odometry is published from the IMU callback (every sample of a
+420 Hz IMU, every 2–3 ms of a 1 kHz one; with `wait_for_stamp_order`, from whichever callback
+released the sample) with the IMU sample's own stamp, thinned while the node is behind real
+time (`HealthMonitor.publish_now`); the executor is rclpy's EventsExecutor, the cheapest per
 message (../shared/docs/eskf_notes.md). Services: `reset` (std_srvs/Trigger) and `set_pose`
 (uwb_tdoa_msgs/SetPose). Anchors come from `anchors_file` or, when it is empty, from the
 latched `anchors` topic; a new constellation restarts the estimator.

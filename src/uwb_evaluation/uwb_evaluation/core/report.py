@@ -55,11 +55,12 @@ class Layout:
 
 def write_report(output_dir: pathlib.Path, judgements: list[RunJudgement], layouts: Sequence[Layout] = (),
                  title: str = "UWB TDOA localisation: system evaluation",
-                 notes: Mapping[str, str] | None = None) -> pathlib.Path:
+                 notes: Mapping[str, str] | None = None, failures: Sequence[str] = ()) -> pathlib.Path:
     """Write the report into `output_dir` (replacing an earlier report there); returns index.html's path.
+    `failures`: what could not be judged, each with its reason, listed first.
     ConfigurationError when `output_dir` holds something else; ValueError when there is nothing to report."""
     output_dir = pathlib.Path(output_dir)
-    if not judgements and not layouts:
+    if not judgements and not layouts and not failures:
         raise ValueError("nothing to report: no judged run and no layout")
     check_report_directory(output_dir)
     notes = dict(notes or {})
@@ -68,9 +69,10 @@ def write_report(output_dir: pathlib.Path, judgements: list[RunJudgement], layou
         runs = [_run_entry(judgement, k, staging) for k, judgement in enumerate(judgements)]
         groups = _group_entries(runs, judgements, staging)
         layout_entries = [_layout_entry(layout, k, staging) for k, layout in enumerate(layouts)]
-        report = {"title": title, "notes": notes, "groups": groups, "runs": runs, "layouts": layout_entries}
+        report = {"title": title, "notes": notes, "failures": list(failures), "groups": groups, "runs": runs,
+                  "layouts": layout_entries}
         (staging / REPORT_JSON).write_text(json.dumps(_finite_or_none(report), indent=2) + "\n")
-        (staging / INDEX).write_text(render_html(title, notes, groups, runs, layout_entries))
+        (staging / INDEX).write_text(render_html(title, notes, groups, runs, layout_entries, failures))
         # Last, so that the rename cannot fail on an existing folder; the old one goes once the new is in place.
         retired = _set_aside(output_dir)
     if retired is not None:
@@ -189,9 +191,13 @@ def format_cell(value, pattern: str) -> str:
     return "–" if value is None else pattern.format(value)
 
 
-def render_html(title: str, notes: Mapping[str, str], groups: dict, runs: list[dict], layouts: list[dict]) -> str:
+def render_html(title: str, notes: Mapping[str, str], groups: dict, runs: list[dict], layouts: list[dict],
+                failures: Sequence[str] = ()) -> str:
     parts = [f"<!DOCTYPE html>\n<html lang=\"en\">\n<head>\n<meta charset=\"utf-8\">\n<title>{_e(title)}</title>\n"
              f"<style>{STYLE}</style>\n</head>\n<body>\n<h1>{_e(title)}</h1>\n"]
+    if failures:
+        parts.append("<section id=\"failures\"><h2>Failed</h2>\n<ul>\n"
+                     + "".join(f"<li>{_e(failure)}</li>\n" for failure in failures) + "</ul></section>\n")
     if notes:
         parts.append("<dl class=\"notes\">\n" + "".join(f"<dt>{_e(key)}</dt><dd>{_e(text)}</dd>\n"
                                                         for key, text in notes.items()) + "</dl>\n")
