@@ -36,6 +36,7 @@ import pathlib
 import platform
 import signal
 import sys
+import threading
 import time
 
 import numpy as np
@@ -314,10 +315,9 @@ def run(name: str, imu: np.ndarray, tdoa: np.ndarray, duration_s: float, work_di
         if "start" not in samples and offset_s >= WARM_UP_S:
             samples["start"] = (time.monotonic(), cpu_seconds(pid), cpu_seconds(pid, pid), rss_mib(pid))
         if stall_s and "stalled" not in samples and offset_s >= duration_s / 2:
-            samples["stalled"] = offset_s  # a CPU hiccup: the node gets none for stall_s
-            os.kill(pid, signal.SIGSTOP)
-            time.sleep(stall_s)
-            os.kill(pid, signal.SIGCONT)
+            samples["stalled"] = offset_s  # a CPU hiccup: the node gets none for stall_s, its inputs queue
+            os.killpg(pid, signal.SIGSTOP)
+            threading.Timer(stall_s, os.killpg, (pid, signal.SIGCONT)).start()
 
     with BusyProcesses(busy):
         published = publish(imu, tdoa, duration_s, on_second, reliable=reliable, tdoa_max_delay_s=tdoa_max_delay_s)

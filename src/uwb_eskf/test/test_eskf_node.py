@@ -125,11 +125,15 @@ def test_tdoa_delivered_late_is_fused_at_its_stamp_and_the_odometry_does_not_wai
     played = read_flight([bag], project_layout())
     tracked = [output.time_s for output in MeasurementRunner(estimator, 420.0).run(
         in_arrival_order(played.imu, played.tdoa))]  # in stamp order: the replay
-    expected = estimator.drain_innovations()
-    probe.ros.spin_until(lambda: len(innovations) >= len(expected), 5.0, "every update")
-    assert len(expected) > 100 and len(innovations) == len(expected)
-    np.testing.assert_allclose([m.innovation for m in innovations], [i.innovation_m for i in expected],
-                               rtol=0, atol=1e-9)
+    # The TDOA delivered after the last IMU sample wait for the next one (the estimator takes its
+    # backlog with the IMU samples that arrive): the node makes the replay's updates up to them.
+    replayed = estimator.drain_innovations()
+    taken = sum(innovation.time_s < played.imu[-1, 0] - 0.31 for innovation in replayed)
+    probe.ros.spin_until(lambda: len(innovations) >= taken, 5.0, "the updates")
+    probe.ros.spin_for(0.5)  # and no more
+    assert taken > 100 and len(innovations) <= len(replayed)
+    np.testing.assert_allclose([m.innovation for m in innovations],
+                               [i.innovation_m for i in replayed[:len(innovations)]], rtol=0, atol=1e-9)
     # An output for every tracked sample, the last one's included: none waited for the TDOA 0.3 s
     # behind it; the first as soon as the fix that starts tracking arrived, 0.3 s after its stamp.
     stamps = [m.header.stamp.sec + m.header.stamp.nanosec * 1e-9 for m in probe.odometry]

@@ -8,7 +8,7 @@ import pytest
 
 from uwb_eskf.core.estimator import Phase, UwbImuEstimator
 from uwb_eskf.core.measurements import ImuSample, TdoaMeasurement, in_arrival_order
-from uwb_eskf.core.runner import MeasurementRunner
+from uwb_eskf.core.runner import BACKLOG_PER_SAMPLE, MeasurementRunner
 from uwb_eskf.core.simulator import FlightPlan
 
 PLAN = FlightPlan(duration_s=6.0, hold_s=1.0)
@@ -158,7 +158,8 @@ def test_with_a_forecast_the_estimate_is_the_stamp_order_one_at_every_tdoa(confi
 
 def test_with_a_forecast_the_outputs_after_a_stall_are_the_stamp_order_ones_again(config, anchors, simulate):
     """The TDOA stream stalls for 0.5 s, then delivers its backlog: the outputs during the stall
-    are the IMU's forecast, and from the next TDOA on the estimate is the replay's to the bit."""
+    are the IMU's forecast, and once the backlog is worked off (0.15 s of 200 Hz IMU samples at
+    BACKLOG_PER_SAMPLE) the estimate is the replay's to the bit."""
     flight = simulate(50, plan=PLAN)
     stall_s = (3.0, 3.5)
     in_order = in_arrival_order(flight.imu, flight.tdoa)
@@ -167,7 +168,7 @@ def test_with_a_forecast_the_outputs_after_a_stall_are_the_stamp_order_ones_agai
     delivered = {output.time_s: output for _, output in forecast_run(config, anchors, late)[0]}
     replayed = {output.time_s: output for _, output in forecast_run(config, anchors, in_order)[0]}
     during = [t for t in replayed if stall_s[0] + 0.05 < t < stall_s[1]]
-    after = [t for t in replayed if t > stall_s[1] + 0.01]
+    after = [t for t in replayed if t > stall_s[1] + 0.2]
     assert during and after
     assert all(delivered[t].state == replayed[t].state for t in after)
     assert any(delivered[t].position_m != replayed[t].position_m for t in during)
@@ -184,6 +185,24 @@ def test_with_a_forecast_outputs_go_on_after_the_stamps_jump_back(config, anchor
     second_lap = [output for index, output in outputs if index >= len(lap)]
     assert runner.estimator.counters.imu_time_jumps == 1
     assert len(second_lap) > 0.8 * len(first_lap) > 0
+
+
+def test_with_a_forecast_a_late_burst_is_worked_off_a_few_measurements_per_imu_sample(config, anchors, simulate):
+    """0.5 s of TDOA delivered at once: the estimator never takes more than BACKLOG_PER_SAMPLE
+    measurements per arrival, and ends with the stamp-order updates all the same."""
+    flight = simulate(53, plan=PLAN)
+    in_order = in_arrival_order(flight.imu, flight.tdoa)
+    late = sorted(in_order, key=lambda m: 3.5 if isinstance(m, TdoaMeasurement) and 3.0 <= m.time_s < 3.5
+                  else m.time_s)
+    runner = MeasurementRunner(UwbImuEstimator(config, anchors), 420.0, forecast=True)
+    counters, taken = runner.estimator.counters, []
+    for measurement in late:
+        before = counters.imu + counters.tdoa
+        runner.add(measurement)
+        taken.append(counters.imu + counters.tdoa - before)
+    runner.flush()
+    assert max(taken) == BACKLOG_PER_SAMPLE
+    assert runner.estimator.drain_innovations() == stamp_order_innovations(config, anchors, flight)
 
 
 def test_a_tdoa_later_than_the_history_is_counted_stale(config, anchors, simulate):

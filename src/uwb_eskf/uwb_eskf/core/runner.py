@@ -14,13 +14,24 @@ have passed: the odometry is as fresh as the IMU and the state the replay's. Wit
 replay, or a node asked to wait), the outputs come as the held samples are processed: the
 replay's outputs exactly, later by the TDOA's lag.
 
+A late TDOA stream's backlog arrives in bursts (hundreds of TDOA releasing a second of held
+IMU): processed as it arrives it would hold the executor for tens of ms and every IMU sample
+behind it (measured: 21% of the odometry later than 1 ms with TDOA 0–1 s late). With a
+forecast, what is released waits in a backlog, and the estimator takes at most
+`BACKLOG_PER_SAMPLE` of it, in stamp order, with each IMU sample that arrives; the samples
+behind the backlog are forecast like the held ones. So a burst is worked off a few
+measurements at a time between the IMU's outputs; what arrives after the last IMU sample waits
+for the next one (`flush` at a recording's end).
+
 The forecast starts again from the estimator after every update while it reaches no more
 than `FORECAST_EXACT_HORIZON_S` ahead (a TDOA stream on time: the held samples are the few
 before the next TDOA). Further ahead, each restart propagates every held sample (measured: a
 1 s TDOA lag at 420 Hz IMU cost 0.16 CPU s per s restarting after each update, against 0.02
 on time), so it restarts only once its last start is `FORECAST_RESTART_SHARE` of the horizon
-old: at most ten samples propagated per sample whatever the lag, and a forecast 1 s ahead
-misses at most 0.1 s of corrections. The estimator's state never depends on it.
+old: ten samples propagated per sample on average whatever the lag. A restart is built
+`FORECAST_STEPS_PER_SAMPLE` samples per arriving sample while the old forecast serves
+(measured: a whole second of 1 kHz samples at once held one callback 8 ms), so a forecast 1 s
+ahead misses at most ~0.13 s of corrections. The estimator's state never depends on it.
 
 Outputs are due on a fixed grid of 1/rate from the first tracked sample, taking the sample
 nearest each due time (up to half an IMU interval early): a 420 Hz IMU gives an output after
@@ -31,6 +42,7 @@ changes nothing: the estimate does not depend on the output rate.
 
 from __future__ import annotations
 
+import itertools
 import math
 from collections import deque
 from collections.abc import Iterable, Iterator
@@ -40,13 +52,15 @@ import numpy as np
 
 from uwb_eskf.core.eskf import STATE_SIZE
 from uwb_eskf.core.estimator import Phase, UwbImuEstimator
-from uwb_eskf.core.forecast import Forecast
+from uwb_eskf.core.forecast import Forecast, ForecastRebuild
 from uwb_eskf.core.measurements import ImuSample, Measurement
 from uwb_eskf.core.stamp_order import StampOrder
 
 Vector = tuple[float, float, float]
 FORECAST_EXACT_HORIZON_S = 0.02
+BACKLOG_PER_SAMPLE = 8  # a 1 kHz IMU with 400 TDOA/s: a backlog of 1,400 worked off in 0.25 s
 FORECAST_RESTART_SHARE = 0.1
+FORECAST_STEPS_PER_SAMPLE = 24  # ~0.1 ms of nominal steps; covers FORECAST_EXACT_HORIZON_S of a 1 kHz IMU
 
 
 class EstimateOutput(NamedTuple):
@@ -75,9 +89,11 @@ class MeasurementRunner:
         config = estimator.config
         self._order = StampOrder(config.history_length_s, estimator.counters)
         self._forecast = Forecast(config.imu_max_gap_s) if forecast and config.history_length_s > 0 else None
+        self._rebuild: ForecastRebuild | None = None  # the next forecast, being built
         self._forecast_from: tuple | None = None  # the estimator's `_updates_key` the forecast started from
         self._forecast_started_s = -math.inf  # the sample stamp it last started from the estimator at
         self._forecast_samples: deque[ImuSample] = deque()  # held samples whose output was forecast, oldest first
+        self._backlog: deque[Measurement] = deque()  # released, not yet processed (forecast only)
         self._period_s = 1.0 / output_rate_hz
         self._next_output_s = -math.inf
         self._last_imu_s: float | None = None
@@ -86,17 +102,23 @@ class MeasurementRunner:
         """Take one measurement as it arrives; the outputs due after the samples it released
         (usually none or one; more after the other stream stalled, unless forecast)."""
         released = self._order.push(measurement)
-        outputs = self._process(released)
-        if self._forecast is not None and type(measurement) is ImuSample and (not released
-                                                                             or released[-1] is not measurement):
-            output = self._forecast_output(measurement)  # held for the TDOA stream
+        if self._forecast is None:
+            return self._process(released)
+        backlog = self._backlog
+        backlog.extend(released)
+        if type(measurement) is not ImuSample:
+            return []
+        outputs = self._process([backlog.popleft() for _ in range(min(len(backlog), BACKLOG_PER_SAMPLE))])
+        if backlog or not released or released[-1] is not measurement:
+            output = self._forecast_output(measurement)  # held for the TDOA stream, or behind the backlog
             if output is not None:
                 outputs.append(output)
         return outputs
 
     def flush(self) -> list[EstimateOutput]:
-        """Process what the history still holds (the end of a recording)."""
-        return self._process(self._order.drain())
+        """Process what the history and the backlog still hold (the end of a recording)."""
+        backlog, self._backlog = list(self._backlog), deque()
+        return self._process(backlog + self._order.drain())
 
     def run(self, measurements: Iterable[Measurement]) -> Iterator[EstimateOutput]:
         """The outputs of a whole recording (or stream), in order."""
@@ -123,30 +145,64 @@ class MeasurementRunner:
         return outputs
 
     def _forecast_output(self, sample: ImuSample) -> EstimateOutput | None:
-        """The output due after a held sample, from the state carried over the held ones."""
+        """The output due after a sample the estimator has not taken, from the state carried over
+        those it has not."""
         self._forecast_samples.append(sample)
-        estimator, forecast = self.estimator, self._forecast
+        estimator = self.estimator
         if estimator.phase is not Phase.TRACKING:
+            self._rebuild = None
             return self._output_if_due(sample, None)
-        key = self._updates_key()
-        # Before its first sample (set_pose on a node just started) the state is at the first held one.
-        state_s = self._order.held[0].time_s if estimator.time_s is None else estimator.time_s
-        horizon_s = sample.time_s - state_s
-        restart = key != self._forecast_from and (
-            horizon_s <= FORECAST_EXACT_HORIZON_S
-            or sample.time_s - self._forecast_started_s >= FORECAST_RESTART_SHARE * horizon_s)
-        if restart or not forecast.advance(sample):
-            forecast.restart(estimator.filter, state_s, self._order.held)
-            self._forecast_from, self._forecast_started_s = key, sample.time_s
+        if self._updates_key()[:2] != (self._forecast_from or ())[:2]:
+            self._forecast.clear()  # a reset, a set pose or a recovery: not a correction to follow slowly
+            self._rebuild = None
+        self._forecast.advance(sample)
+        rebuild = self._rebuild
+        if rebuild is not None:
+            rebuild.add(sample)
+        elif self._restart_due(sample):
+            rebuild = self._rebuild = self._start_rebuild(sample)
+        # Built a few samples at a time while the current forecast serves; at once when none does.
+        serving = self._forecast.time_s == sample.time_s
+        if rebuild is not None and rebuild.step(FORECAST_STEPS_PER_SAMPLE if serving else math.inf):
+            self._forecast, self._rebuild = rebuild.forecast, None
+        forecast = self._forecast
         return self._output_if_due(sample, forecast if forecast.time_s == sample.time_s else None)
+
+    def _restart_due(self, sample: ImuSample) -> bool:
+        if self._forecast.time_s != sample.time_s:  # none yet, or it could not follow (a time jump)
+            return True
+        if self._updates_key() == self._forecast_from:
+            return False
+        horizon_s = sample.time_s - self._state_time_s()
+        return (horizon_s <= FORECAST_EXACT_HORIZON_S
+                or sample.time_s - self._forecast_started_s >= FORECAST_RESTART_SHARE * horizon_s)
+
+    def _start_rebuild(self, sample: ImuSample) -> ForecastRebuild:
+        """A forecast from the estimator's state now, over every sample it has not taken (this one's included)."""
+        self._forecast_from, self._forecast_started_s = self._updates_key(), sample.time_s
+        forecast = Forecast(self.estimator.config.imu_max_gap_s)
+        forecast.start(self.estimator.filter, self._state_time_s())
+        return ForecastRebuild(forecast, [m for m in self._not_taken() if type(m) is ImuSample])
+
+    def _state_time_s(self) -> float:
+        """The stamp of the estimator's state: its last sample; before any (set_pose on a node
+        just started), the first it has not taken."""
+        time_s = self.estimator.time_s
+        if time_s is None:
+            time_s = next(m.time_s for m in self._not_taken() if type(m) is ImuSample)
+        return time_s
+
+    def _not_taken(self) -> Iterator[Measurement]:
+        """What the estimator has not taken yet, in stamp order: the backlog, then what is held."""
+        return itertools.chain(self._backlog, self._order.held)
 
     def _updates_key(self) -> tuple:
         """Changes whenever something other than IMU propagation changed the estimator's state:
-        an update, a rest update, a recovery, a reset."""
+        first a reset or a recovery (set pose included), then an update or a rest update."""
         estimator = self.estimator
         counters = estimator.counters
-        return (id(estimator.filter), counters.tdoa_accepted, counters.zero_velocity_updates,
-                len(estimator.recoveries))
+        return (id(estimator.filter), len(estimator.recoveries), counters.tdoa_accepted,
+                counters.zero_velocity_updates)
 
     def _output_if_due(self, sample: ImuSample, state) -> EstimateOutput | None:
         """The output of `state` (the filter or a forecast, at the sample; None: no state)
