@@ -10,7 +10,7 @@ from uwb_eskf.core.health import HealthLimits, HealthMonitor
 from uwb_eskf.core.simulator import FlightPlan
 
 LIMITS = HealthLimits(expected_imu_rate_hz=420.0, expected_tdoa_rate_hz=100.0, output_rate_hz=420.0,
-                      sensor_timeout_s=2.0)
+                      sensor_timeout_s=2.0, max_output_lag_s=0.25, behind_output_rate_hz=10.0)
 
 
 def feed_inputs(monitor, start_s, duration_s, imu_rate_hz=420.0, tdoa_rate_hz=100.0):
@@ -149,3 +149,41 @@ def test_an_imu_time_jump_is_a_warning(tracking_estimator):
     tracking_estimator.process_imu(tracking_estimator.time_s - 30.0, (0.0, 0.0, 9.8), (0.0, 0.0, 0.0))
     imu = report(monitor.reports(1.0, tracking_estimator), "imu")
     assert imu.level == WARN and imu.message.startswith("1 IMU time jump(s)")
+
+
+def publish_outputs(monitor, start_s, duration_s, stamp_age_s, rate_hz=420.0):
+    """Outputs due at `rate_hz` over [start_s, start_s + duration_s), each `stamp_age_s` old;
+    the number published."""
+    published = 0
+    for k in range(int(duration_s * rate_hz)):
+        now_s = start_s + k / rate_hz
+        if monitor.publish_now(now_s, stamp_age_s):
+            monitor.output_published(now_s, 0.0002, stamp_age_s)
+            published += 1
+    return published
+
+
+def test_outputs_behind_real_time_are_thinned_to_the_behind_rate_and_said(tracking_estimator):
+    monitor = HealthMonitor(LIMITS, 0.0)
+    feed_inputs(monitor, 0.0, 1.0)
+    assert publish_outputs(monitor, 0.0, 1.0, stamp_age_s=0.6) == 10
+    output = report(monitor.reports(1.0, tracking_estimator), "output")
+    assert output.level == WARN
+    assert output.message == "0.60 s behind real time: outputs thinned (410 not published)"
+    assert output.values["thinned"] == "410"
+
+
+def test_the_behind_warning_ends_with_the_first_period_caught_up(tracking_estimator):
+    monitor = HealthMonitor(LIMITS, 0.0)
+    feed_inputs(monitor, 0.0, 1.0)
+    publish_outputs(monitor, 0.0, 1.0, stamp_age_s=0.6)
+    monitor.reports(1.0, tracking_estimator)
+    feed_inputs(monitor, 1.0, 1.0)
+    assert publish_outputs(monitor, 1.0, 1.0, stamp_age_s=0.0005) == 420
+    assert report(monitor.reports(2.0, tracking_estimator), "output").level == OK
+
+
+def test_stamps_of_another_clock_are_never_thinned(tracking_estimator):
+    """A bag's or sim time: years from the wall clock, not a lag."""
+    monitor = HealthMonitor(LIMITS, 0.0)
+    assert publish_outputs(monitor, 0.0, 1.0, stamp_age_s=3e7) == 420

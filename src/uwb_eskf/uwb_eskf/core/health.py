@@ -40,8 +40,8 @@ class HealthLimits:
     expected_tdoa_rate_hz: float
     output_rate_hz: float  # publish_rate_hz: the output can be no faster than the IMU
     sensor_timeout_s: float
-    max_output_lag_s: float = 0.25  # outputs stamped further behind the wall clock are thinned
-    behind_output_rate_hz: float = 10.0  # the outputs published while behind
+    max_output_lag_s: float  # outputs stamped further behind the wall clock are thinned
+    behind_output_rate_hz: float  # the outputs published while behind
 
 
 class _Period:
