@@ -76,7 +76,8 @@ def test_five_agents_at_once_are_each_tracked_in_their_own_namespace(tmp_path, c
     """The paper's multi-agent experiment: five handhelds on the environment's five routes, one
     driver and one ESKF per namespace, at 200 Hz IMU (five at 420 Hz would need 2.4 cores here).
     Also with three processes keeping the cores busy: an agent the machine cannot keep up with
-    is thinned and says so, and is still tracked."""
+    is thinned and says so, and is still tracked; when the emulator itself cannot keep its
+    schedule, every agent's line says so and none is judged."""
     busy_processes(busy)
     environment_file = config_dir / "environments" / f"{ENVIRONMENT}.yaml"
     routes = route_names(load_environment(environment_file))
@@ -85,13 +86,24 @@ def test_five_agents_at_once_are_each_tracked_in_their_own_namespace(tmp_path, c
                                      imu_rate_hz=AGENTS_IMU_RATE_HZ)
     assert [agent.namespace for agent in result.agents] == [f"agent_{index}" for index in range(5)]
     assert [agent.route for agent in result.agents] == routes
-    kept_up = [agent for agent in result.agents if not agent.behind_real_time]
     for agent in result.agents:
         summary = agent.judgement.summary()
         walk_s = summary["span_s"][1] - summary["span_s"][0]
         rmse = "no estimate" if summary["rmse_m"] is None else f"RMSE {summary['rmse_m']:.3f} m"
         print(f"{agent.namespace} {agent.route}: {rmse}, bound RMS {summary['bound_rms_m']:.3f} m, "
               f"{summary['n_estimates_scored']} estimates over {walk_s:.1f} s; the machine {agent.machine_line()}")
+    late_s = result.agents[0].emulator_late_s
+    if late_s > result.agents[0].max_output_lag_s:
+        # The emulator itself could not keep its schedule (it stamps the IMU with it): every graph
+        # was fed late, and nothing here measures the system. What is asserted is that it says so.
+        assert all(agent.behind_real_time and f"at most {late_s:.3f} s behind its schedule" in agent.machine_line()
+                   for agent in result.agents)
+        print(f"the emulator ran up to {late_s:.1f} s behind its schedule: the agents are not judged")
+        return
+    kept_up = [agent for agent in result.agents if not agent.behind_real_time]
+    for agent in result.agents:
+        summary = agent.judgement.summary()
+        walk_s = summary["span_s"][1] - summary["span_s"][0]
         assert agent.output_lag is not None, agent.route  # every agent is tracked, behind real time or not
         if agent.behind_real_time:  # thinned odometry, said so: what is left must still be tracking
             assert summary["rmse_m"] < 4.0 * max(summary["bound_rms_m"], 0.2), agent.route

@@ -8,8 +8,10 @@ along the route, as an operator would set it) and `record` of its odometry and T
 the emulator has walked every route the recorders are stopped, the recordings and the truth
 files read back and each agent judged over its walk against the design's bound. Whether the
 machine kept up is measured beside it: each agent's odometry lag (the recorder's receive time
-less the IMU stamp, both the host's wall clock) and the CPU of its driver and filter; an agent
-whose median lag exceeds eskf_node's `max_output_lag_s` ran behind real time.
+less the IMU stamp, both the host's wall clock), the CPU of its driver and filter, and how far
+behind its schedule the emulator itself ran (it stamps the IMU with the schedule: a late
+emulator feeds every graph late). An agent whose median lag, or the emulator's, exceeds
+eskf_node's `max_output_lag_s` ran behind real time.
 
 `launch` starts a process the way the pytest fixture `launch_node` does, so a test's
 processes are the fixture's (logs printed on failure); `ProcessLauncher` is the same for a
@@ -22,6 +24,7 @@ import json
 import math
 import os
 import pathlib
+import re
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
@@ -93,20 +96,23 @@ class AgentResult:
     output_lag: OutputLag | None = None  # None: no odometry
     cpu_cores: dict[str, float] = field(default_factory=dict)  # its driver's and filter's CPU s per wall s
     max_output_lag_s: float = math.inf  # eskf_node's: a median lag beyond it is behind real time
+    emulator_late_s: float = 0.0  # how far behind its schedule the emulator ran, at most
 
     @property
     def behind_real_time(self) -> bool:
-        return self.output_lag is not None and self.output_lag.median_s > self.max_output_lag_s
+        return (self.emulator_late_s > self.max_output_lag_s
+                or (self.output_lag is not None and self.output_lag.median_s > self.max_output_lag_s))
 
     def machine_line(self) -> str:
         """Whether the machine kept up with this agent, in words."""
         cpu = ", ".join(f"{name} {share:.2f}" for name, share in self.cpu_cores.items())
-        if self.output_lag is None:
-            return f"no odometry (CPU: {cpu})"
-        lag = self.output_lag
+        emulator = f"the emulator at most {self.emulator_late_s:.3f} s behind its schedule"
         state = "fell behind real time" if self.behind_real_time else "kept up"
+        if self.output_lag is None:
+            return f"{state}: no odometry; {emulator}; CPU {cpu}"
+        lag = self.output_lag
         return (f"{state}: odometry {lag.median_s:.3f} s late (median), {lag.p99_s:.3f} s p99, "
-                f"{lag.max_s:.3f} s max; CPU {cpu}")
+                f"{lag.max_s:.3f} s max; {emulator}; CPU {cpu}")
 
 
 @dataclass(frozen=True)
@@ -179,14 +185,15 @@ def run_emulated_deployment(environment_file: pathlib.Path, design: Design, rout
         if recorder.stop() != 0:
             raise DeploymentError(f"record failed: {recorder.last_output_line()}")
     max_output_lag_s = float(_eskf_parameters(eskf_file).get("max_output_lag_s", math.inf))
+    emulator_late_s = _emulator_lateness_s(emulator)
     agents = [judge_agent(index, route, work_dir, environment, design,
                           {name: cpu_shares[name][index] for name in ("lps_driver_node", "eskf_node")},
-                          max_output_lag_s) for index, route in enumerate(routes)]
+                          max_output_lag_s, emulator_late_s) for index, route in enumerate(routes)]
     return DeploymentResult(agents, {name: sum(shares) for name, shares in cpu_shares.items()}, wall_time_s)
 
 
 def judge_agent(index: int, route: str, work_dir: pathlib.Path, environment, design: Design,
-                cpu_cores: dict[str, float], max_output_lag_s: float) -> AgentResult:
+                cpu_cores: dict[str, float], max_output_lag_s: float, emulator_late_s: float) -> AgentResult:
     """Agent `index`'s recording and truth, judged over its walk against the design's bound."""
     prefix = f"/{namespace(index)}"
     rows, received_ns = read_topic_rows_and_log_times(work_dir / f"recording_{index}",
@@ -197,7 +204,16 @@ def judge_agent(index: int, route: str, work_dir: pathlib.Path, environment, des
                           truth, walk_span_s, bound, rows[f"{prefix}/tdoa"])
     odometry = f"{prefix}/odometry"
     return AgentResult(namespace(index), route, judgement, OutputLag.of(rows[odometry][:, 0], received_ns[odometry]),
-                       cpu_cores, max_output_lag_s)
+                       cpu_cores, max_output_lag_s, emulator_late_s)
+
+
+def _emulator_lateness_s(emulator: NodeProcess) -> float:
+    """How far behind its schedule the emulator said it ran ("routes walked, at most X s behind
+    schedule")."""
+    match = re.search(r"at most ([0-9.]+) s behind schedule", emulator.output())
+    if match is None:
+        raise DeploymentError(f"handheld_emulator did not say how late it ran: {emulator.last_output_line()}")
+    return float(match.group(1))
 
 
 def read_truth(path: pathlib.Path) -> tuple[Track, tuple[float, float]]:

@@ -125,15 +125,26 @@ def scenario_record(world: RadioWorld) -> dict:
     }
 
 
-def paced(timeline: Iterable[T], time_of: Callable[[T], float], start_s: float, stop: threading.Event) -> Iterator[T]:
+class Lateness:
+    """How late `paced` yielded its items: the largest lag behind their times (s)."""
+
+    def __init__(self) -> None:
+        self.largest_s = 0.0
+
+
+def paced(timeline: Iterable[T], time_of: Callable[[T], float], start_s: float, stop: threading.Event,
+          lateness: Lateness | None = None) -> Iterator[T]:
     """Yield each item at start_s + time_of(item) on the host clock (`time.time()`, what the
-    driver stamps with) until `stop` is set."""
+    driver stamps with) until `stop` is set; `lateness` learns how far behind that it ran (a
+    machine short of CPU)."""
     for item in timeline:
         delay_s = start_s + time_of(item) - time.time()
         if delay_s > 0 and stop.wait(delay_s):
             return
         if stop.is_set():
             return
+        if lateness is not None and -delay_s > lateness.largest_s:
+            lateness.largest_s = -delay_s
         yield item
 
 

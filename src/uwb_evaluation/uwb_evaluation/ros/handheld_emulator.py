@@ -35,7 +35,7 @@ from rclpy.qos import qos_profile_sensor_data
 from rclpy.signals import SignalHandlerOptions
 from sensor_msgs.msg import Imu
 
-from lps_driver.emulator.main import bounded, paced, scenario_record, stop_on_signals
+from lps_driver.emulator.main import Lateness, bounded, paced, scenario_record, stop_on_signals
 from lps_driver.emulator.pty_device import PtyDevice
 from lps_driver.emulator.radio import RadioScenario, RadioWorld, positions_by_id
 from lps_driver.emulator.sniffer_node import SnifferNodeEmulator
@@ -187,8 +187,9 @@ def wait_until_connected(agents: list[Agent], stop: threading.Event, timeout_s: 
     return False
 
 
-def walk(agents: list[Agent], message: Imu, stop: threading.Event) -> bool:
-    """Play every agent's IMU and receptions in real time; True when the routes were walked."""
+def walk(agents: list[Agent], message: Imu, stop: threading.Event, lateness: Lateness) -> bool:
+    """Play every agent's IMU and receptions in real time; True when the routes were walked.
+    `lateness` learns how far behind real time the machine let it run."""
     start_s = time.time()
     for agent in agents:
         if agent.truth_file is not None:
@@ -196,7 +197,7 @@ def walk(agents: list[Agent], message: Imu, stop: threading.Event) -> bool:
                       "walk_span_host_time_s": [start_s + agent.route.hold_s, start_s + agent.route.duration_s]}
             agent.truth_file.write(json.dumps(header) + "\n")
     acceleration, rate = message.linear_acceleration, message.angular_velocity
-    for route_time_s, kind, index, item in paced(timeline(agents), lambda event: event[0], start_s, stop):
+    for route_time_s, kind, index, item in paced(timeline(agents), lambda event: event[0], start_s, stop, lateness):
         agent = agents[index]
         if kind == 1:
             agent.sniffer.emit(item)
@@ -235,8 +236,10 @@ def main(argv: list[str] | None = None) -> int:
         if wait_until_connected(agents, stop, args.wait_timeout_s):
             print(f"walking {len(agents)} route(s), the longest {max(a.route.duration_s for a in agents):.1f} s",
                   flush=True)
-            if walk(agents, imu_message(args.imu_frame_id, args.imu_rate_hz), stop):
-                print("routes walked", flush=True)
+            lateness = Lateness()
+            if walk(agents, imu_message(args.imu_frame_id, args.imu_rate_hz), stop, lateness):
+                # The IMU is stamped with the schedule: a late emulator feeds the graph late.
+                print(f"routes walked, at most {lateness.largest_s:.3f} s behind schedule", flush=True)
                 return 0
         if stop.is_set():
             print("handheld_emulator: interrupted before the routes were walked", file=sys.stderr)
