@@ -6,6 +6,7 @@ from uwb_common.core.errors import ConfigurationError
 from uwb_common.core.output_files import (
     check_writable,
     directory_written_atomically,
+    remove_previous_recording,
     write_text_atomically,
     written_atomically,
 )
@@ -61,3 +62,16 @@ def test_a_failed_directory_output_leaves_nothing(tmp_path):
         temporary.mkdir()
         raise OSError(28, "No space left on device")
     assert list(tmp_path.iterdir()) == []
+
+
+def test_a_previous_recording_is_removed_and_anything_else_left_alone(tmp_path):
+    recording, other = tmp_path / "recording_0", tmp_path / "notes"
+    recording.mkdir()
+    (recording / "metadata.yaml").write_text("rosbag2_bagfile_information: {}\n")
+    (recording / "recording_0.mcap").write_bytes(b"\x89MCAP0\r\n")
+    other.mkdir()
+    (other / "thesis.tex").write_text("mine")
+    remove_previous_recording(recording)
+    remove_previous_recording(other)
+    assert sorted(path.name for path in tmp_path.iterdir()) == ["notes"]
+    assert (other / "thesis.tex").read_text() == "mine"

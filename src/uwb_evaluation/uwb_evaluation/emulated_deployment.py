@@ -33,6 +33,7 @@ import numpy as np
 import yaml
 
 from uwb_common.core.anchors import AnchorConstellation, load_anchors
+from uwb_common.core.output_files import remove_previous_recording
 from uwb_common.processes import NodeProcess, write_params_file
 from uwb_eskf.bag_io import read_topic_rows_and_log_times
 from uwb_evaluation.core.judgement import BoundSetup, RunJudgement, Track, judge_run
@@ -172,6 +173,7 @@ def run_emulated_deployment(environment_file: pathlib.Path, design: Design, rout
             "uwb_eskf", "eskf_node", params_files=[eskf_file], ros_arguments=in_namespace,
             parameters={"anchors_file": str(design.anchors_file), "initial_yaw_rad": heading_rad,
                         "expected_imu_rate_hz": imu_rate_hz}))
+        remove_previous_recording(work_dir / f"recording_{index}")  # a rerun of the job into the same folder
         recorders.append(launch("uwb_eskf", "record", ros_arguments=in_namespace, arguments=[
             str(work_dir / f"recording_{index}"), "odometry", "tdoa", "--wait-timeout", str(START_TIMEOUT_S)]))
     processes["record"] = recorders

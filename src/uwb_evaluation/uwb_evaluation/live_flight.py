@@ -24,6 +24,7 @@ import numpy as np
 from rosbags.highlevel import AnyReader
 
 from uwb_common.core.anchors import AnchorConstellation, load_anchors
+from uwb_common.core.output_files import remove_previous_recording
 from uwb_common.processes import NodeProcess, write_params_file
 from uwb_eskf.bag_io import BagError, check_readable, read_topic_rows
 from uwb_eskf.core.metrics import motion_span_s
@@ -89,6 +90,7 @@ def run_live_flight(bag: pathlib.Path, anchors_file: pathlib.Path, params_file: 
     check_readable(bag)  # a damaged bag fails before any process starts
     work_dir.mkdir(parents=True, exist_ok=True)
     recording = work_dir / "recording"
+    remove_previous_recording(recording)  # a rerun of the job into the same folder
     started_s = time.monotonic()
     in_namespace = ["-r", f"__ns:=/{namespace}"]
     node_params = write_params_file(work_dir / "eskf_node.params.yaml", node_parameters(anchors_file, namespace))

@@ -65,3 +65,11 @@ def directory_written_atomically(path: pathlib.Path) -> Iterator[pathlib.Path]:
         temporary.rename(path)
     finally:
         shutil.rmtree(temporary, ignore_errors=True)
+
+
+def remove_previous_recording(path: pathlib.Path) -> None:
+    """Remove what an earlier run of the same job recorded at `path` (`record` refuses to
+    write into an existing directory), so that a job runs again and again into its own
+    output folder; anything else there is left alone."""
+    if path.is_dir() and (path / "metadata.yaml").is_file():
+        shutil.rmtree(path)
