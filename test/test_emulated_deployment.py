@@ -92,13 +92,13 @@ def test_five_agents_at_once_are_each_tracked_in_their_own_namespace(tmp_path, c
         rmse = "no estimate" if summary["rmse_m"] is None else f"RMSE {summary['rmse_m']:.3f} m"
         print(f"{agent.namespace} {agent.route}: {rmse}, bound RMS {summary['bound_rms_m']:.3f} m, "
               f"{summary['n_estimates_scored']} estimates over {walk_s:.1f} s; the machine {agent.machine_line()}")
-    late_s = result.agents[0].emulator_late_s
-    if late_s > result.agents[0].max_output_lag_s:
+    mean_late_s, largest_late_s = result.agents[0].emulator_late_s
+    if mean_late_s > result.agents[0].max_output_lag_s:
         # The emulator itself could not keep its schedule (it stamps the IMU with it): every graph
         # was fed late, and nothing here measures the system. What is asserted is that it says so.
-        assert all(agent.behind_real_time and f"at most {late_s:.3f} s behind its schedule" in agent.machine_line()
-                   for agent in result.agents)
-        print(f"the emulator ran up to {late_s:.1f} s behind its schedule: the agents are not judged")
+        said = f"the emulator {mean_late_s:.3f} s behind its schedule on average, at most {largest_late_s:.3f} s"
+        assert all(agent.behind_real_time and said in agent.machine_line() for agent in result.agents)
+        print(f"{said}: the agents are not judged")
         return
     kept_up = [agent for agent in result.agents if not agent.behind_real_time]
     for agent in result.agents:

@@ -10,8 +10,8 @@ files read back and each agent judged over its walk against the design's bound. 
 machine kept up is measured beside it: each agent's odometry lag (the recorder's receive time
 less the IMU stamp, both the host's wall clock), the CPU of its driver and filter, and how far
 behind its schedule the emulator itself ran (it stamps the IMU with the schedule: a late
-emulator feeds every graph late). An agent whose median lag, or the emulator's, exceeds
-eskf_node's `max_output_lag_s` ran behind real time.
+emulator feeds every graph late). An agent whose median lag, or the emulator's mean lag,
+exceeds eskf_node's `max_output_lag_s` ran behind real time.
 
 `launch` starts a process the way the pytest fixture `launch_node` does, so a test's
 processes are the fixture's (logs printed on failure); `ProcessLauncher` is the same for a
@@ -97,17 +97,18 @@ class AgentResult:
     output_lag: OutputLag | None = None  # None: no odometry
     cpu_cores: dict[str, float] = field(default_factory=dict)  # its driver's and filter's CPU s per wall s
     max_output_lag_s: float = math.inf  # eskf_node's: a median lag beyond it is behind real time
-    emulator_late_s: float = 0.0  # how far behind its schedule the emulator ran, at most
+    emulator_late_s: tuple[float, float] = (0.0, 0.0)  # how far behind its schedule the emulator ran: mean, max
 
     @property
     def behind_real_time(self) -> bool:
-        return (self.emulator_late_s > self.max_output_lag_s
+        return (self.emulator_late_s[0] > self.max_output_lag_s
                 or (self.output_lag is not None and self.output_lag.median_s > self.max_output_lag_s))
 
     def machine_line(self) -> str:
         """Whether the machine kept up with this agent, in words."""
         cpu = ", ".join(f"{name} {share:.2f}" for name, share in self.cpu_cores.items())
-        emulator = f"the emulator at most {self.emulator_late_s:.3f} s behind its schedule"
+        mean_s, largest_s = self.emulator_late_s
+        emulator = f"the emulator {mean_s:.3f} s behind its schedule on average, at most {largest_s:.3f} s"
         state = "fell behind real time" if self.behind_real_time else "kept up"
         if self.output_lag is None:
             return f"{state}: no odometry; {emulator}; CPU {cpu}"
@@ -195,7 +196,8 @@ def run_emulated_deployment(environment_file: pathlib.Path, design: Design, rout
 
 
 def judge_agent(index: int, route: str, work_dir: pathlib.Path, environment, design: Design,
-                cpu_cores: dict[str, float], max_output_lag_s: float, emulator_late_s: float) -> AgentResult:
+                cpu_cores: dict[str, float], max_output_lag_s: float,
+                emulator_late_s: tuple[float, float]) -> AgentResult:
     """Agent `index`'s recording and truth, judged over its walk against the design's bound."""
     prefix = f"/{namespace(index)}"
     rows, received_ns = read_topic_rows_and_log_times(work_dir / f"recording_{index}",
@@ -209,13 +211,13 @@ def judge_agent(index: int, route: str, work_dir: pathlib.Path, environment, des
                        cpu_cores, max_output_lag_s, emulator_late_s)
 
 
-def _emulator_lateness_s(emulator: NodeProcess) -> float:
-    """How far behind its schedule the emulator said it ran ("routes walked, at most X s behind
-    schedule")."""
-    match = re.search(r"at most ([0-9.]+) s behind schedule", emulator.output())
+def _emulator_lateness_s(emulator: NodeProcess) -> tuple[float, float]:
+    """How far behind its schedule the emulator said it ran, (mean, max) s ("routes walked, X s
+    behind schedule on average, at most Y s")."""
+    match = re.search(r"([0-9.]+) s behind schedule on average, at most ([0-9.]+) s", emulator.output())
     if match is None:
         raise DeploymentError(f"handheld_emulator did not say how late it ran: {emulator.last_output_line()}")
-    return float(match.group(1))
+    return float(match.group(1)), float(match.group(2))
 
 
 def read_truth(path: pathlib.Path) -> tuple[Track, tuple[float, float]]:

@@ -126,10 +126,21 @@ def scenario_record(world: RadioWorld) -> dict:
 
 
 class Lateness:
-    """How late `paced` yielded its items: the largest lag behind their times (s)."""
+    """How late `paced` yielded its items behind their times (s): the largest lag and the mean."""
 
     def __init__(self) -> None:
         self.largest_s = 0.0
+        self._total_s = 0.0
+        self._count = 0
+
+    def add(self, late_s: float) -> None:
+        self.largest_s = max(self.largest_s, late_s)
+        self._total_s += late_s
+        self._count += 1
+
+    @property
+    def mean_s(self) -> float:
+        return self._total_s / self._count if self._count else 0.0
 
 
 def paced(timeline: Iterable[T], time_of: Callable[[T], float], start_s: float, stop: threading.Event,
@@ -143,8 +154,8 @@ def paced(timeline: Iterable[T], time_of: Callable[[T], float], start_s: float, 
             return
         if stop.is_set():
             return
-        if lateness is not None and -delay_s > lateness.largest_s:
-            lateness.largest_s = -delay_s
+        if lateness is not None:
+            lateness.add(max(-delay_s, 0.0))
         yield item
 
 

@@ -239,7 +239,8 @@ def main(argv: list[str] | None = None) -> int:
             lateness = Lateness()
             if walk(agents, imu_message(args.imu_frame_id, args.imu_rate_hz), stop, lateness):
                 # The IMU is stamped with the schedule: a late emulator feeds the graph late.
-                print(f"routes walked, at most {lateness.largest_s:.3f} s behind schedule", flush=True)
+                print(f"routes walked, {lateness.mean_s:.3f} s behind schedule on average, at most "
+                      f"{lateness.largest_s:.3f} s", flush=True)
                 return 0
         if stop.is_set():
             print("handheld_emulator: interrupted before the routes were walked", file=sys.stderr)
