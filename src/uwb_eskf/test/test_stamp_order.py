@@ -81,6 +81,20 @@ def test_a_stream_going_back_in_time_first_releases_what_it_held():
     assert order.drain() == [imu(1.0)]
 
 
+def test_a_looped_recordings_tdoa_jumping_back_first_wait_for_the_imus_jump():
+    order = StampOrder(0.1, Counters())
+    out = released(order, [imu(5.0), tdoa(5.0005), imu(5.001), tdoa(0.5), imu(5.002), imu(0.4), imu(0.6)])
+    # The last lap's IMU still arriving goes first; the new lap's TDOA waits for its IMU.
+    assert out == [imu(5.0), tdoa(5.0005), imu(5.001), imu(5.002), imu(0.4), tdoa(0.5)]
+    assert order.drain() == [imu(0.6)]
+
+
+def test_a_step_back_within_the_window_is_reordering_not_a_new_lap():
+    order = StampOrder(0.1, Counters())
+    assert released(order, [tdoa(1.0), tdoa(0.99), imu(1.001)]) == [tdoa(1.0), tdoa(0.99)]
+    assert order.drain() == [imu(1.001)]
+
+
 def test_a_non_finite_stamp_of_the_other_stream_passes_the_held_ones():
     order = StampOrder(0.1, Counters())
     out = released(order, [imu(1.0), tdoa(math.nan)])

@@ -37,7 +37,7 @@ from sensor_msgs.msg import Imu
 
 from lps_driver.emulator.main import Lateness, bounded, paced, scenario_record, stop_on_signals
 from lps_driver.emulator.pty_device import PtyDevice
-from lps_driver.emulator.radio import RadioScenario, RadioWorld, positions_by_id
+from lps_driver.emulator.radio import RadioScenario, RadioWorld, Reception, positions_by_id
 from lps_driver.emulator.sniffer_node import SnifferNodeEmulator
 from uwb_common.core.anchors import AnchorConstellation, load_anchors
 from uwb_common.core.arguments import path_argument
@@ -113,6 +113,7 @@ class Agent:
     world: RadioWorld
     imu: np.ndarray  # (n, 7) stamp (route time) s, specific force, rate
     truth_m: np.ndarray  # (n, 3) IMU positions at the same stamps
+    receptions: list[Reception]  # what the sniffer hears over the route, in time order
     sniffer: SnifferNodeEmulator | None = None
     publisher: object = None
     truth_file: object = None
@@ -133,7 +134,9 @@ def build_agents(args: argparse.Namespace) -> list[Agent]:
         motion, imu = route.imu(args.imu_rate_hz, HANDHELD_IMU_NOISE, np.random.default_rng([args.seed, index]))
         world = radio_world(anchors, AntennaTrajectory(route, args.lever_arm_m), channel, args.range_noise_m,
                             seed=args.seed * MAX_AGENTS + index)
-        agents.append(Agent(index, name, route, world, imu.imu, motion.position_m))
+        # Computed before the walk: the radio model costs more CPU than the walk itself.
+        receptions = list(world.receptions(route.duration_s))
+        agents.append(Agent(index, name, route, world, imu.imu, motion.position_m, receptions))
     return agents
 
 
@@ -151,7 +154,7 @@ def timeline(agents: list[Agent]):
             yield row[0], 0, agent.index, k
 
     def radio_events(agent: Agent):
-        for reception in agent.world.receptions(agent.route.duration_s):
+        for reception in agent.receptions:
             yield reception.time_s, 1, agent.index, reception
 
     return heapq.merge(*(imu_events(agent) for agent in agents), *(radio_events(agent) for agent in agents),
