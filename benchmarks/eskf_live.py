@@ -417,6 +417,9 @@ def _conditions_line(figures: dict) -> str:
     return "".join(f"; {part}" for part in parts)
 
 
+RUNS = ("imu_1khz", "imu_420hz", "imu_1khz_tdoa_late", "imu_1khz_busy")
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--data-dir", type=pathlib.Path, default=REPO_ROOT.parent / "shared" / "data" / "util")
@@ -425,6 +428,7 @@ def main(argv: list[str] | None = None) -> int:
                         help="length of the 420 Hz, late-TDOA and busy runs (s)")
     parser.add_argument("--busy", type=int, default=2, help="busy processes beside the node in the busy run")
     parser.add_argument("--stall-s", type=float, default=1.5, help="the node stopped this long in the busy run (s)")
+    parser.add_argument("--runs", nargs="+", choices=RUNS, default=RUNS, help="which runs (default: all)")
     parser.add_argument("--json", type=pathlib.Path, default=REPO_ROOT / "out" / "benchmarks" / "eskf_live.json")
     arguments = parser.parse_args(argv)
     enforce_loopback_environment()
@@ -439,7 +443,7 @@ def main(argv: list[str] | None = None) -> int:
             ("imu_420hz", decimated(flight.imu, 420.0), arguments.duration_s, {}),
             ("imu_1khz_tdoa_late", flight.imu, arguments.duration_s, {"tdoa_max_delay_s": 1.0}),
             ("imu_1khz_busy", flight.imu, arguments.duration_s, {"busy": arguments.busy, "stall_s": arguments.stall_s}))
-    for name, imu, duration_s, conditions in runs:
+    for name, imu, duration_s, conditions in (run_ for run_ in runs if run_[0] in arguments.runs):
         figures = run(name, imu, flight.tdoa, duration_s, work_dir, node_cores, other_cores, **conditions)
         figures["meets_target"] = verdict(figures)
         results[name] = figures

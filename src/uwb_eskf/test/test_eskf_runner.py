@@ -47,6 +47,7 @@ def test_an_imu_at_the_output_rate_gives_an_output_after_every_sample_despite_ji
         if isinstance(measurement, ImuSample) and runner.estimator.phase is Phase.TRACKING:
             tracked += 1
             outputs += len(released)
+        assert not runner.work_off_backlog()  # its samples had their outputs
     assert tracked > 1000 and outputs == tracked
 
 
@@ -121,7 +122,7 @@ def forecast_run(config, anchors, measurements, rate_hz=420.0):
     runner = MeasurementRunner(UwbImuEstimator(config, anchors), rate_hz, forecast=True)
     outputs = []
     for index, measurement in enumerate(measurements):
-        outputs.extend((index, output) for output in runner.add(measurement))
+        outputs.extend((index, output) for output in runner.add(measurement) + runner.work_off_backlog())
     return outputs, runner
 
 
@@ -199,6 +200,7 @@ def test_with_a_forecast_a_late_burst_is_worked_off_a_few_measurements_per_imu_s
     for measurement in late:
         before = counters.imu + counters.tdoa
         runner.add(measurement)
+        runner.work_off_backlog()
         taken.append(counters.imu + counters.tdoa - before)
     runner.flush()
     assert max(taken) == BACKLOG_PER_SAMPLE

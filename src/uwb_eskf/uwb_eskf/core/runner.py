@@ -18,10 +18,11 @@ A late TDOA stream's backlog arrives in bursts (hundreds of TDOA releasing a sec
 IMU): processed as it arrives it would hold the executor for tens of ms and every IMU sample
 behind it (measured: 21% of the odometry later than 1 ms with TDOA 0–1 s late). With a
 forecast, what is released waits in a backlog, and the estimator takes at most
-`BACKLOG_PER_SAMPLE` of it, in stamp order, with each IMU sample that arrives; the samples
-behind the backlog are forecast like the held ones. So a burst is worked off a few
-measurements at a time between the IMU's outputs; what arrives after the last IMU sample waits
-for the next one (`flush` at a recording's end).
+`BACKLOG_PER_SAMPLE` of it, in stamp order, after each IMU sample that arrives
+(`work_off_backlog`, called once the sample's output is out: the updates it makes cost more
+than the output); the samples behind the backlog are forecast like the held ones. So a burst is
+worked off a few measurements at a time between the IMU's outputs; what arrives after the last
+IMU sample waits for the next one (`flush` at a recording's end).
 
 The forecast starts again from the estimator after every update while it reaches no more
 than `FORECAST_EXACT_HORIZON_S` ahead (a TDOA stream on time: the held samples are the few
@@ -94,6 +95,7 @@ class MeasurementRunner:
         self._forecast_started_s = -math.inf  # the sample stamp it last started from the estimator at
         self._forecast_samples: deque[ImuSample] = deque()  # held samples whose output was forecast, oldest first
         self._backlog: deque[Measurement] = deque()  # released, not yet processed (forecast only)
+        self._backlog_share_due = False  # the last `add` forecast an IMU sample: work_off_backlog takes a share
         self._period_s = 1.0 / output_rate_hz
         self._next_output_s = -math.inf
         self._last_imu_s: float | None = None
@@ -108,12 +110,24 @@ class MeasurementRunner:
         backlog.extend(released)
         if type(measurement) is not ImuSample:
             return []
-        outputs = self._process([backlog.popleft() for _ in range(min(len(backlog), BACKLOG_PER_SAMPLE))])
-        if backlog or not released or released[-1] is not measurement:
-            output = self._forecast_output(measurement)  # held for the TDOA stream, or behind the backlog
-            if output is not None:
-                outputs.append(output)
-        return outputs
+        if len(backlog) <= BACKLOG_PER_SAMPLE and released and released[-1] is measurement:
+            return self._process(self._take_from_backlog())  # on time: the estimator's own output
+        output = self._forecast_output(measurement)  # held for the TDOA stream, or behind the backlog
+        self._backlog_share_due = True
+        return [] if output is None else [output]
+
+    def work_off_backlog(self) -> list[EstimateOutput]:
+        """After each `add`, once the outputs it returned are out: the estimator's share of the
+        backlog when that was an IMU sample it forecast (none of its own outputs: its samples
+        had theirs)."""
+        if not self._backlog_share_due:
+            return []
+        self._backlog_share_due = False
+        return self._process(self._take_from_backlog())
+
+    def _take_from_backlog(self) -> list[Measurement]:
+        backlog = self._backlog
+        return [backlog.popleft() for _ in range(min(len(backlog), BACKLOG_PER_SAMPLE))]
 
     def flush(self) -> list[EstimateOutput]:
         """Process what the history and the backlog still hold (the end of a recording)."""
@@ -124,6 +138,7 @@ class MeasurementRunner:
         """The outputs of a whole recording (or stream), in order."""
         for measurement in measurements:
             yield from self.add(measurement)
+            yield from self.work_off_backlog()
         yield from self.flush()
 
     def _process(self, measurements: list[Measurement]) -> list[EstimateOutput]:

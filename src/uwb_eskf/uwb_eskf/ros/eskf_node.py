@@ -85,7 +85,8 @@ class EskfNode(Node):
         else:
             self.create_subscription(AnchorArray, "anchors", self._on_anchors, LATCHED)
         # Serialised inputs: the node reads only the fields it uses (wire_format), not rclpy's objects.
-        self.create_subscription(Imu, "imu", self._on_imu, INPUT_QOS, qos_overriding_options=overridable, raw=True)
+        self._imu_subscription = self.create_subscription(Imu, "imu", self._on_imu, INPUT_QOS,
+                                                          qos_overriding_options=overridable, raw=True)
         self.create_subscription(Tdoa, "tdoa", self._on_tdoa, INPUT_QOS, qos_overriding_options=overridable,
                                  raw=True)
         self.create_service(Trigger, "reset", self._on_reset)
@@ -144,14 +145,26 @@ class EskfNode(Node):
         self._publish(runner.add(ImuSample(seconds + nanoseconds * 1e-9, (accel[0] * a, accel[1] * a, accel[2] * a),
                                            (gyro[0] * g, gyro[1] * g, gyro[2] * g), (seconds, nanoseconds))),
                       received_s)
+        self._publish(runner.work_off_backlog(), received_s)
 
     def _on_tdoa(self, data: bytes) -> None:
+        self._take_waiting_imu()
         received_s = time.monotonic()
         self._health.tdoa_received(received_s)
         runner = self._runner
         if runner is None:
             return
         self._publish(runner.add(TdoaMeasurement(*tdoa_fields(data))), received_s)
+
+    def _take_waiting_imu(self) -> None:
+        """The IMU samples that reached the node before this TDOA, first: the executor serves
+        messages in arrival order, and a late TDOA stream's backlog (hundreds at once) would
+        hold every IMU sample, hence the odometry, behind it. Their own callbacks then find
+        nothing to take."""
+        subscription = self._imu_subscription
+        with subscription.handle:
+            while (taken := subscription.handle.take_message(Imu, True)) is not None:
+                self._on_imu(taken[0])
 
     def _publish(self, outputs: list[EstimateOutput], received_s: float) -> None:
         """The outputs a message released, each stamped with its IMU sample's own stamp, and the
