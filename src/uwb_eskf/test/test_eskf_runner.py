@@ -207,6 +207,23 @@ def test_with_a_forecast_a_late_burst_is_worked_off_a_few_measurements_per_imu_s
     assert runner.estimator.drain_innovations() == stamp_order_innovations(config, anchors, flight)
 
 
+def test_with_a_forecast_the_backlogs_updates_wait_until_the_samples_output_is_returned(
+        config, anchors, simulate):
+    flight = simulate(53, plan=PLAN)
+    late = delivered_late(in_arrival_order(flight.imu, flight.tdoa), TdoaMeasurement, 0.3)
+    runner = MeasurementRunner(UwbImuEstimator(config, anchors), 420.0, forecast=True)
+    counters, deferred = runner.estimator.counters, 0
+    for measurement in late:
+        before = counters.imu + counters.tdoa
+        outputs = runner.add(measurement)
+        if outputs and counters.imu + counters.tdoa == before:  # a forecast output, nothing taken yet
+            assert not runner.work_off_backlog()
+            deferred += counters.imu + counters.tdoa > before
+        else:
+            runner.work_off_backlog()
+    assert deferred > 500
+
+
 def test_a_tdoa_later_than_the_history_is_counted_stale(config, anchors, simulate):
     flight = simulate(51, plan=PLAN)
     config = dataclasses.replace(config, history_length_s=0.1)
