@@ -9,6 +9,11 @@ if "$_uwb_root/scripts/setup.sh"; then
   export AMENT_PREFIX_PATH="$_uwb_root/.venv${AMENT_PREFIX_PATH:+:$AMENT_PREFIX_PATH}"
   # colcon's setup scripts reference unset variables; relax nounset while sourcing them.
   _uwb_nounset="$(set +o | grep nounset)"; set +u
+  # The ros2 command and launch, where scripts/setup.sh built them (no /opt/ros/jazzy).
+  if [[ -f "$_uwb_root/.ros2_tools/install/local_setup.bash" ]]; then
+    # shellcheck disable=SC1091
+    source "$_uwb_root/.ros2_tools/install/local_setup.bash"
+  fi
   # shellcheck disable=SC1091
   source "$_uwb_root/install/setup.bash"
   eval "$_uwb_nounset"; unset _uwb_nounset

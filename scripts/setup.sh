@@ -8,6 +8,8 @@ set -euo pipefail
 
 root="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 venv="$root/.venv"
+ros2_sources="$(cd "$root/.." && pwd)/shared/ros2/src"
+ros2_tools="$root/.ros2_tools"
 python="${PYTHON:-python3}"
 
 log() { printf '[setup] %s\n' "$*" >&2; }
@@ -73,6 +75,43 @@ ensure_build() {
   printf '%s\n' "$wanted" > "$stamp"
 }
 
+ros2_tools_digest() {
+  cat "$venv/.uwb-requirements"
+  find "$ros2_sources" -type f -printf '%P %s %T@\n' | sort
+}
+
+ensure_ros2_tools() {
+  # The `ros2` command, launch, launch_testing and tf2_msgs are not on PyPI: on the Pi they
+  # come with apt (/opt/ros/jazzy); here they are built once from ../shared/ros2 (unmodified
+  # upstream Jazzy sources) into .ros2_tools, an underlay env.sh sources.
+  if [[ -d /opt/ros/jazzy ]]; then
+    return
+  fi
+  if [[ ! -d "$ros2_sources" ]]; then
+    log "no $ros2_sources: the ros2 command and launch are not built (their tests will fail naming them)"
+    return
+  fi
+  local stamp="$ros2_tools/install/.uwb-ros2-tools" wanted
+  wanted="$(ros2_tools_digest | sha256sum | cut -d' ' -f1)"
+  if [[ -f "$stamp" && "$(cat "$stamp")" == "$wanted" ]]; then
+    return
+  fi
+  log "building the ros2 command, launch and tf2_msgs from $ros2_sources (about a minute, once)"
+  rm -rf "$ros2_tools"
+  mkdir -p "$ros2_tools"
+  if ! (
+    export AMENT_PREFIX_PATH="$venv" CMAKE_PREFIX_PATH="$venv"
+    export PATH="$venv/bin:$PATH" VIRTUAL_ENV="$venv"
+    colcon --log-base "$ros2_tools/log" build --base-paths "$ros2_sources" --build-base "$ros2_tools/build" \
+      --install-base "$ros2_tools/install" --cmake-args -DBUILD_TESTING=OFF > "$ros2_tools/build.log" 2>&1
+  ); then
+    cat "$ros2_tools/build.log" >&2
+    log "building ../shared/ros2 failed (its output above; logs in $ros2_tools/log)"
+    return 1
+  fi
+  printf '%s\n' "$wanted" > "$stamp"
+}
+
 ensure_test_browser() {
   if [[ -x /usr/bin/chromium && -x /usr/bin/chromedriver ]]; then
     return
@@ -91,6 +130,7 @@ ensure_test_browser() {
 exec 9>"$root/.setup.lock"
 flock 9
 ensure_venv
+ensure_ros2_tools
 ensure_build
 if [[ "${1:-}" == --test-browser ]]; then
   ensure_test_browser

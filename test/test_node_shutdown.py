@@ -6,6 +6,7 @@ random moments after they joined the graph: idle, serving, or streaming data.
 
 from __future__ import annotations
 
+import contextlib
 import random
 import signal
 import subprocess
@@ -50,10 +51,17 @@ def node_commands(config_dir, util_data_dir, serial_link):
     }
 
 
+# The signals a stop delivers, the later ones a random 0–0.2 s after the first: a terminal's
+# Ctrl-C (pressed twice, or reaching a node under launch, which signals it again) and
+# systemd's stop of a launch (SIGTERM to every process, then launch's SIGINT).
+STOPS = {"SIGINT": (signal.SIGINT,), "SIGTERM": (signal.SIGTERM,), "SIGINT_twice": (signal.SIGINT, signal.SIGINT),
+         "SIGTERM_then_SIGINT": (signal.SIGTERM, signal.SIGINT)}
+
+
 @pytest.mark.parametrize("node", ["anchor_publisher", "placement_node", "eskf_node", "lps_driver_node", "play"])
-@pytest.mark.parametrize("signal_number", [signal.SIGINT, signal.SIGTERM], ids=["SIGINT", "SIGTERM"])
+@pytest.mark.parametrize("stop", list(STOPS))
 def test_node_exits_0_within_2_s_of_the_signal_every_time(
-        node, signal_number, launch_node, ros_probe, config_dir, util_data_dir, request):
+        node, stop, launch_node, ros_probe, config_dir, util_data_dir, request):
     serial_link = request.getfixturevalue("serial_link") if node == "lps_driver_node" else None
     package, executable, arguments, ros_arguments = node_commands(config_dir, util_data_dir, serial_link)[node]
     # A namespace each: the shipped params files apply to /**/<node>.
@@ -67,11 +75,18 @@ def test_node_exits_0_within_2_s_of_the_signal_every_time(
         assert process.returncode is None, f"{executable} exited before the signal:\n{process.output()}"
     signalled_at_s = {}
     start_s = time.monotonic()
-    delays_s = sorted(random.Random(signal_number).uniform(0.0, 0.5) for _ in processes)
-    for process, delay_s in zip(processes, delays_s, strict=True):
+    rng = random.Random(stop)
+    signals = sorted((rng.uniform(0.0, 0.5), index) for index in range(len(processes)))
+    for first_s, index in list(signals):  # the later signals of each stop, 0–0.2 s after its first
+        signals.extend((first_s + rng.uniform(0.0, 0.2) * k, index) for k in range(1, len(STOPS[stop])))
+    sent = [0] * len(processes)
+    for delay_s, index in sorted(signals):
         ros_probe.spin_for(start_s + delay_s - time.monotonic())
-        process.send_signal(signal_number)
-        signalled_at_s[process] = time.monotonic()
+        process = processes[index]
+        with contextlib.suppress(ProcessLookupError):  # a later signal after the node had gone
+            process.send_signal(STOPS[stop][sent[index]])
+        signalled_at_s.setdefault(process, time.monotonic())
+        sent[index] += 1
     for process in processes:
         remaining_s = signalled_at_s[process] + STOP_LIMIT_S - time.monotonic()
         try:

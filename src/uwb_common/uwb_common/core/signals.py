@@ -13,9 +13,14 @@ import signal
 _STOP_SIGNALS = (signal.SIGINT, signal.SIGTERM)
 
 
-def _interrupt_once(_signal_number, _frame) -> None:
+def ignore_stop_signals() -> None:
+    """SIGINT and SIGTERM ignored from now on: a clean-up under way runs to its end."""
     for signal_number in _STOP_SIGNALS:
         signal.signal(signal_number, signal.SIG_IGN)
+
+
+def _interrupt_once(_signal_number, _frame) -> None:
+    ignore_stop_signals()
     raise KeyboardInterrupt
 
 

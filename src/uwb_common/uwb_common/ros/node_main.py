@@ -11,6 +11,7 @@ from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 from rclpy.node import Node
 
 from uwb_common.core.errors import ConfigurationError
+from uwb_common.core.signals import ignore_stop_signals
 
 EXIT_CONFIGURATION_ERROR = 2
 # spin_once in a loop instead of spin(): rclpy 7.1's EventsExecutor.spin() busy-waits at 100%
@@ -56,11 +57,15 @@ def spin_node(make_node: Callable[[], Node], args: list[str] | None = None,
             raise
         # SIGINT/SIGTERM shut the context down under a callback a worker thread was running.
     finally:
+        # The stop signal often comes twice (a terminal's Ctrl-C and launch's SIGINT, systemd's
+        # SIGTERM and launch's): the second must not interrupt the shutdown with a traceback.
+        ignore_stop_signals()
         if executor is not None:
             executor.shutdown()
         if node is not None:
             node.destroy_node()
         rclpy.try_shutdown()
+        ignore_stop_signals()  # try_shutdown restored the handlers rclpy found at init
     return 0
 
 

@@ -31,6 +31,7 @@ from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rosgraph_msgs.msg import Clock
 
 from uwb_common.core.arguments import path_argument
+from uwb_common.core.signals import ignore_stop_signals
 from uwb_eskf.bag_io import BagError
 from uwb_eskf.bag_playback import BagPlayback, PlayedTopic
 from uwb_eskf.ros.messages import to_stamp
@@ -209,10 +210,12 @@ def main(argv: list[str] | None = None) -> int:
     except KeyboardInterrupt:
         return 0
     finally:
+        ignore_stop_signals()  # a stop's second signal (launch's, after a terminal's) must not interrupt this
         if node is not None:
             node.destroy_node()
         playback.close()
         rclpy.try_shutdown()
+        ignore_stop_signals()  # try_shutdown restored the handlers rclpy found at init
 
 
 def _publisher(node: Node, message_type, name: str, qos, what: str):
@@ -267,6 +270,8 @@ def _play_until_done_or_interrupted(player: Player, playback: BagPlayback, argum
         if rclpy.ok():
             raise
         # SIGTERM shut the context down between the loop's check and a publish or the drain.
+    finally:
+        ignore_stop_signals()  # what is left, the summary and the clean-up, runs to its end
 
 
 if __name__ == "__main__":

@@ -1,0 +1,122 @@
+"""System test: `ros2 launch uwb_eskf handheld.launch.py` and `ros2 run` stop cleanly however
+a user stops them.
+
+The real `ros2` command (built from ../shared/ros2 by scripts/setup.sh) runs the handheld:
+lps_driver_node on a pty fed by the LPS emulator, eskf_node and anchor_publisher. It is
+stopped as a terminal does: Ctrl-C (SIGINT to the whole process group: each node gets it, and
+launch sends it once more), twice 0.2 s apart, and SIGINT to launch alone (launch passes it
+on). Every node must exit 0 with no traceback and launch must say so, within 2 s. SIGTERM is
+not among them: upstream launch takes it for an abort ("using SIGTERM can result in orphaned
+processes") and exits by it, so a service manager stops `ros2 launch` with SIGINT (the
+systemd unit's KillSignal); the nodes themselves are stopped by SIGTERM, alone or followed by
+SIGINT, in test_node_shutdown.py.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import os
+import shutil
+import signal
+import subprocess
+import time
+
+import pytest
+import yaml
+
+from uwb_common.testing import executable_path
+
+STOP_LIMIT_S = 2.0
+NODES = ("lps_driver_node", "eskf_node", "anchor_publisher")
+# (delay after the previous signal s, to the whole group?, signal)
+STOPS = {
+    "ctrl_c": [(0.0, True, signal.SIGINT)],
+    "ctrl_c_twice": [(0.0, True, signal.SIGINT), (0.2, True, signal.SIGINT)],
+    "sigint_to_launch_alone": [(0.0, False, signal.SIGINT)],
+}
+
+
+@pytest.fixture
+def serial_link(tmp_path, config_dir):
+    """A pty fed by the LPS emulator: the handheld's serial port."""
+    link = tmp_path / "ttyLPS"
+    emulator = subprocess.Popen(
+        [str(executable_path("lps_driver", "lps_emulator")), "--link", str(link), "--protocol", "tdoa3",
+         "--anchors", str(config_dir / "anchors" / "util_0426.yaml")],
+        stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    assert emulator.stdout.readline().startswith("ready"), "lps_emulator did not start"
+    yield link
+    emulator.terminate()
+    emulator.wait(timeout=10)
+
+
+@pytest.fixture
+def driver_params_file(tmp_path, config_dir):
+    """The shipped driver parameters without the LSM9DS1 (no I2C bus on this machine)."""
+    parameters = yaml.safe_load((config_dir / "lps_driver.yaml").read_text())
+    for node_parameters in parameters.values():
+        node_parameters["ros__parameters"]["imu_source"] = "none"
+    path = tmp_path / "lps_driver.yaml"
+    path.write_text(yaml.safe_dump(parameters))
+    return path
+
+
+def ros2() -> str:
+    path = shutil.which("ros2")
+    if path is None:
+        pytest.fail("no `ros2` command: scripts/setup.sh builds it from ../shared/ros2 (source env.sh)")
+    return path
+
+
+@pytest.mark.parametrize("stop", list(STOPS))
+def test_the_handheld_launch_stops_cleanly(stop, serial_link, driver_params_file, ros_probe, tmp_path):
+    status, took_s, output = run_and_stop(
+        [ros2(), "launch", "uwb_eskf", "handheld.launch.py", f"port:={serial_link}",
+         f"driver_params_file:={driver_params_file}"], NODES, STOPS[stop], ros_probe, tmp_path)
+    assert status == 0, f"ros2 launch exited {status}:\n{output}"
+    assert "Traceback" not in output, output
+    assert "has died" not in output, output
+    assert output.count("process has finished cleanly") == len(NODES), output
+    assert took_s <= STOP_LIMIT_S, f"stopped in {took_s:.2f} s:\n{output}"
+
+
+@pytest.mark.parametrize("stop", ["ctrl_c", "ctrl_c_twice"])
+def test_ros2_run_of_the_estimator_stops_cleanly(stop, config_dir, ros_probe, tmp_path):
+    status, took_s, output = run_and_stop(
+        [ros2(), "run", "uwb_eskf", "eskf_node", "--ros-args", "--params-file", str(config_dir / "eskf.yaml"),
+         "-p", f"anchors_file:={config_dir / 'anchors' / 'util_0426.yaml'}"], ("eskf_node",), STOPS[stop],
+        ros_probe, tmp_path)
+    assert (status, "Traceback" in output) == (0, False), f"ros2 run exited {status}:\n{output}"
+    assert took_s <= STOP_LIMIT_S, f"stopped in {took_s:.2f} s:\n{output}"
+
+
+def run_and_stop(command: list[str], nodes, stop, ros_probe, tmp_path) -> tuple[int, float, str]:
+    """Start `command` in a process group of its own, wait for `nodes` in the graph, deliver
+    `stop`; (exit status, seconds from the first signal to the exit, output)."""
+    log = (tmp_path / "output.log").open("w+")
+    process = subprocess.Popen(command, stdout=log, stderr=subprocess.STDOUT, start_new_session=True)
+    try:
+        ros_probe.spin_until(lambda: {name for name, _ in ros_probe.node.get_node_names_and_namespaces()}
+                             >= set(nodes) or process.poll() is not None, 30, f"{', '.join(nodes)} in the graph")
+        assert process.poll() is None, _output(log)
+        ros_probe.spin_for(1.0)  # running for a while
+        stopped_at_s = time.monotonic()
+        for delay_s, to_group, signal_number in stop:
+            time.sleep(delay_s)
+            with contextlib.suppress(ProcessLookupError):  # a later signal after the group had gone
+                (os.killpg if to_group else os.kill)(process.pid, signal_number)
+        try:
+            status = process.wait(timeout=STOP_LIMIT_S + 1.0)
+        except subprocess.TimeoutExpired:
+            pytest.fail(f"{command[1]} still running {STOP_LIMIT_S + 1.0} s after the stop:\n{_output(log)}")
+        return status, time.monotonic() - stopped_at_s, _output(log)
+    finally:
+        if process.poll() is None:
+            os.killpg(process.pid, signal.SIGKILL)
+            process.wait()
+
+
+def _output(log) -> str:
+    log.flush()
+    log.seek(0)
+    return log.read()
