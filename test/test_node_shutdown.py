@@ -7,6 +7,7 @@ random moments after they joined the graph: idle, serving, or streaming data.
 from __future__ import annotations
 
 import contextlib
+import pathlib
 import random
 import signal
 import subprocess
@@ -95,3 +96,43 @@ def test_node_exits_0_within_2_s_of_the_signal_every_time(
             pytest.fail(f"{executable} still running {STOP_LIMIT_S} s after the signal:\n{process.output()}")
         assert status == 0, f"{executable} exited {status}:\n{process.output()}"
         assert "Traceback" not in process.output(), process.output()
+
+
+# Loaded by a program's own imports, never by the interpreter's start-up: once one is mapped,
+# the program is importing (what a console script does before main()).
+IMPORTED_LIBRARIES = ("_multiarray_umath", "_rclpy_pybind11")
+
+
+@pytest.mark.parametrize("node", ["anchor_publisher", "placement_node", "eskf_node", "lps_driver_node", "play"])
+def test_node_signalled_while_still_importing_exits_0_without_a_traceback(
+        node, launch_node, config_dir, util_data_dir, request):
+    """As when a launch fails at start-up and stops its other nodes: SIGINT while a node is
+    still importing (a random 0–0.3 s after its first imported library loaded)."""
+    serial_link = request.getfixturevalue("serial_link") if node == "lps_driver_node" else None
+    package, executable, arguments, ros_arguments = node_commands(config_dir, util_data_dir, serial_link)[node]
+    rng = random.Random(node)
+    processes = []
+    for index in range(INSTANCES):
+        process = launch_node(package, executable, arguments=arguments,
+                              ros_arguments=[*ros_arguments, "-r", f"__ns:=/starting_{index}"])
+        _wait_until_importing(process)
+        time.sleep(rng.uniform(0.0, 0.3))
+        process.send_signal(signal.SIGINT)
+        processes.append(process)
+    for process in processes:
+        try:
+            status = process.wait(timeout_s=STOP_LIMIT_S)
+        except subprocess.TimeoutExpired:
+            pytest.fail(f"{executable} still running {STOP_LIMIT_S} s after the signal:\n{process.output()}")
+        assert (status, "Traceback" in process.output()) == (0, False), process.output()
+
+
+def _wait_until_importing(process, timeout_s: float = 10.0) -> None:
+    deadline_s = time.monotonic() + timeout_s
+    while time.monotonic() < deadline_s:
+        with contextlib.suppress(FileNotFoundError, ProcessLookupError):
+            maps = pathlib.Path(f"/proc/{process.pid}/maps").read_text()
+            if any(library in maps for library in IMPORTED_LIBRARIES):
+                return
+        time.sleep(0.005)
+    pytest.fail(f"{process.command[0]} loaded none of {IMPORTED_LIBRARIES} in {timeout_s} s:\n{process.output()}")

@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import contextlib
 import os
+import pathlib
 import shutil
 import signal
 import subprocess
@@ -50,15 +51,20 @@ def serial_link(tmp_path, config_dir):
     emulator.wait(timeout=10)
 
 
-@pytest.fixture
-def driver_params_file(tmp_path, config_dir):
-    """The shipped driver parameters without the LSM9DS1 (no I2C bus on this machine)."""
+def write_driver_params(tmp_path, config_dir, **changes) -> pathlib.Path:
+    """The shipped driver parameters with `changes`."""
     parameters = yaml.safe_load((config_dir / "lps_driver.yaml").read_text())
     for node_parameters in parameters.values():
-        node_parameters["ros__parameters"]["imu_source"] = "none"
+        node_parameters["ros__parameters"].update(changes)
     path = tmp_path / "lps_driver.yaml"
     path.write_text(yaml.safe_dump(parameters))
     return path
+
+
+@pytest.fixture
+def driver_params_file(tmp_path, config_dir):
+    """Without the LSM9DS1 (no I2C bus on this machine)."""
+    return write_driver_params(tmp_path, config_dir, imu_source="none")
 
 
 def ros2() -> str:
@@ -86,8 +92,33 @@ def test_ros2_run_of_the_estimator_stops_cleanly(stop, config_dir, ros_probe, tm
         [ros2(), "run", "uwb_eskf", "eskf_node", "--ros-args", "--params-file", str(config_dir / "eskf.yaml"),
          "-p", f"anchors_file:={config_dir / 'anchors' / 'util_0426.yaml'}"], ("eskf_node",), STOPS[stop],
         ros_probe, tmp_path)
-    assert (status, "Traceback" in output) == (0, False), f"ros2 run exited {status}:\n{output}"
+    # ros2 run reports a child that failed ("[ros2run]: Interrupt", "... exited with failure N").
+    # Its own status may be -SIGINT: upstream ros2run catches Ctrl-C only while its child runs,
+    # so a second one after the node has exited ends `ros2` itself.
+    assert "[ros2run]" not in output and "Traceback" not in output, output
+    assert status in ((0, -signal.SIGINT) if stop == "ctrl_c_twice" else (0,)), f"ros2 run exited {status}:\n{output}"
     assert took_s <= STOP_LIMIT_S, f"stopped in {took_s:.2f} s:\n{output}"
+
+
+def test_the_handheld_launch_fails_with_the_drivers_reason_when_the_driver_cannot_run(
+        serial_link, config_dir, ros_probe, tmp_path):
+    no_imu_bus = write_driver_params(tmp_path, config_dir, imu_source="lsm9ds1", i2c_bus=255)
+    log = (tmp_path / "output.log").open("w+")
+    launch = subprocess.Popen([ros2(), "launch", "uwb_eskf", "handheld.launch.py", f"port:={serial_link}",
+                               f"driver_params_file:={no_imu_bus}"],
+                              stdout=log, stderr=subprocess.STDOUT, start_new_session=True)
+    try:
+        status = launch.wait(timeout=30)
+    finally:
+        if launch.poll() is None:
+            os.killpg(launch.pid, signal.SIGKILL)
+            launch.wait()
+    output = _output(log)
+    assert status == 1, output
+    assert "configuration error: IMU (imu_source lsm9ds1, I2C bus 255)" in output, output
+    assert "lps_driver_node exited with 2 (its reason above): nothing feeds the ESKF" in output, output
+    assert "Traceback" not in output, output  # the other nodes, stopped while starting, included
+    assert output.count("process has finished cleanly") == len(NODES) - 1, output
 
 
 def run_and_stop(command: list[str], nodes, stop, ros_probe, tmp_path) -> tuple[int, float, str]:

@@ -20,8 +20,8 @@ setup(
     license="BSD-3-Clause",
     entry_points={
         "console_scripts": [
-            "lps_driver_node = lps_driver.ros.lps_driver_node:main",
-            "lps_emulator = lps_driver.emulator.main:main",
+            "lps_driver_node = lps_driver.executables:lps_driver_node",
+            "lps_emulator = lps_driver.executables:lps_emulator",
         ],
     },
 )

@@ -24,7 +24,7 @@ setup(
     license="BSD-3-Clause",
     entry_points={
         "console_scripts": [
-            "anchor_publisher = uwb_common.ros.anchor_publisher_node:main",
+            "anchor_publisher = uwb_common.executables:anchor_publisher",
         ],
     },
 )

@@ -24,10 +24,10 @@ setup(
     license="BSD-3-Clause",
     entry_points={
         "console_scripts": [
-            "replay = uwb_eskf.replay:main",
-            "eskf_node = uwb_eskf.ros.eskf_node:main",
-            "play = uwb_eskf.ros.play:main",
-            "record = uwb_eskf.ros.record:main",
+            "replay = uwb_eskf.executables:replay",
+            "eskf_node = uwb_eskf.executables:eskf_node",
+            "play = uwb_eskf.executables:play",
+            "record = uwb_eskf.executables:record",
         ],
     },
 )

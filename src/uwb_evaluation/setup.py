@@ -18,8 +18,8 @@ setup(
     license="BSD-3-Clause",
     entry_points={
         "console_scripts": [
-            "uwb-evaluate = uwb_evaluation.evaluate_cli:main",
-            "handheld_emulator = uwb_evaluation.ros.handheld_emulator:main",
+            "uwb-evaluate = uwb_evaluation.executables:uwb_evaluate",
+            "handheld_emulator = uwb_evaluation.executables:handheld_emulator",
         ],
     },
 )

@@ -23,9 +23,9 @@ setup(
     license="BSD-3-Clause",
     entry_points={
         "console_scripts": [
-            "placement = uwb_placement.cli:main",
-            "placement_node = uwb_placement.ros.placement_node:main",
-            "placement_client = uwb_placement.ros.planner_client:main",
+            "placement = uwb_placement.executables:placement",
+            "placement_node = uwb_placement.executables:placement_node",
+            "placement_client = uwb_placement.executables:placement_client",
         ],
     },
 )

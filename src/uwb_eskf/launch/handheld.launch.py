@@ -11,8 +11,9 @@ every package, executable, params file and parameter named here exists.
 """
 
 from launch import LaunchDescription
-from launch.actions import DeclareLaunchArgument
+from launch.actions import DeclareLaunchArgument, RegisterEventHandler
 from launch.conditions import IfCondition
+from launch.event_handlers import OnProcessExit
 from launch.substitutions import AndSubstitution, EqualsSubstitution, LaunchConfiguration, PathJoinSubstitution
 from launch_ros.actions import Node
 from launch_ros.parameter_descriptions import ParameterValue
@@ -27,6 +28,13 @@ def generate_launch_description():
     anchors_file_parameter = ParameterValue(anchors_file, value_type=str)
     start_anchor_publisher = IfCondition(AndSubstitution(LaunchConfiguration("use_anchor_publisher"),
                                                          EqualsSubstitution(anchors_file, "")))
+    # A lifecycle node, but it configures and activates itself (autostart in its params
+    # file), so a plain Node suffices: no lifecycle manager needed.
+    driver = Node(package="lps_driver", executable="lps_driver_node", name="lps_driver_node", namespace=namespace,
+                  parameters=[LaunchConfiguration("driver_params_file"),
+                              {"port": ParameterValue(LaunchConfiguration("port"), value_type=str),
+                               "anchors_file": anchors_file_parameter}],
+                  output="screen")
     return LaunchDescription([
         DeclareLaunchArgument("namespace", default_value="",
                               description="Namespace of every node and topic (e.g. agent_0); empty: the root."),
@@ -53,13 +61,10 @@ def generate_launch_description():
                               default_value=PathJoinSubstitution([FindPackageShare("uwb_common"), "config",
                                                                   "anchor_publisher.yaml"]),
                               description="Params file of anchor_publisher (which constellation it publishes)."),
-        # A lifecycle node, but it configures and activates itself (autostart in its params
-        # file), so a plain Node suffices: no lifecycle manager needed.
-        Node(package="lps_driver", executable="lps_driver_node", name="lps_driver_node", namespace=namespace,
-             parameters=[LaunchConfiguration("driver_params_file"),
-                         {"port": ParameterValue(LaunchConfiguration("port"), value_type=str),
-                          "anchors_file": anchors_file_parameter}],
-             output="screen"),
+        driver,
+        # The driver exits only when it cannot run (a bad parameter, no IMU bus; an unplugged
+        # sniffer it waits for): without it nothing feeds the ESKF, so the launch fails.
+        RegisterEventHandler(OnProcessExit(target_action=driver, on_exit=_fail_when_the_driver_failed)),
         Node(package="uwb_eskf", executable="eskf_node", name="eskf_node", namespace=namespace,
              parameters=[LaunchConfiguration("eskf_params_file"), {"anchors_file": anchors_file_parameter}],
              remappings=[("anchors", LaunchConfiguration("anchors_topic"))],
@@ -70,3 +75,10 @@ def generate_launch_description():
              remappings=[("anchors", LaunchConfiguration("anchors_topic"))],
              condition=start_anchor_publisher, output="screen"),
     ])
+
+
+def _fail_when_the_driver_failed(event, _context):
+    """An exception is how a launch fails: launch logs it, shuts everything down, exits 1."""
+    if event.returncode != 0:
+        raise RuntimeError(f"lps_driver_node exited with {event.returncode} (its reason above): "
+                           "nothing feeds the ESKF, the handheld stops")

@@ -219,9 +219,10 @@ def declared_parameter_specs(package: str, executable: str):
                if entry.group == "console_scripts" and entry.name == executable]
     if not scripts:
         raise LookupError(f"{package} has no console script '{executable}'")
-    module = importlib.import_module(scripts[0].module)
+    program = scripts[0].load()  # a uwb_common.executable.Program
+    module = importlib.import_module(program.module)
     if not hasattr(module, "PARAMETERS"):
-        raise LookupError(f"{scripts[0].module} (behind {package} {executable}) has no PARAMETERS")
+        raise LookupError(f"{program.module} (behind {package} {executable}) has no PARAMETERS")
     return module.PARAMETERS
 
 
