@@ -6,7 +6,9 @@ Three processes, DDS on loopback in a private domain: this one publishes a UTIL 
 (1 kHz, then decimated to 420 Hz) and TDOA (~390 Hz, TDoA2) in real time, each stamped with
 the wall clock just before it is published, as lps_driver_node stamps them; the installed
 eskf_node; and a receiver process that records each odometry's receipt. With two or more
-cores the node gets a core of its own (sched_setaffinity) and the other two share the rest.
+cores the node gets a core of its own (sched_setaffinity) and the other two share the rest;
+`--share-cores` lets every process run on every core (the node's DDS threads then need not
+wait for its executor). `--runs` picks some of the runs below.
 
 Per run it prints and writes: output rate and largest gap, IMU/TDOA dropped (published minus
 what the node counted), odometry lost (the node's count minus the receipts), latency from
@@ -429,12 +431,15 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--busy", type=int, default=2, help="busy processes beside the node in the busy run")
     parser.add_argument("--stall-s", type=float, default=1.5, help="the node stopped this long in the busy run (s)")
     parser.add_argument("--runs", nargs="+", choices=RUNS, default=RUNS, help="which runs (default: all)")
+    parser.add_argument("--share-cores", action="store_true",
+                        help="every process on every core (default: the node on a core of its own)")
     parser.add_argument("--json", type=pathlib.Path, default=REPO_ROOT / "out" / "benchmarks" / "eskf_live.json")
     arguments = parser.parse_args(argv)
     enforce_loopback_environment()
     flight = read_flight([arguments.data_dir / FLIGHT], UTIL_LAYOUT)
     cores = sorted(os.sched_getaffinity(0))
-    node_cores, other_cores = ({cores[-1]}, set(cores[:-1])) if len(cores) >= 2 else (None, None)
+    pinned = len(cores) >= 2 and not arguments.share_cores
+    node_cores, other_cores = ({cores[-1]}, set(cores[:-1])) if pinned else (None, None)
     work_dir = REPO_ROOT / "out" / "benchmarks" / "eskf_live"
     work_dir.mkdir(parents=True, exist_ok=True)
     load_before = os.getloadavg()
