@@ -16,7 +16,7 @@
   <exec_depend>nav_msgs</exec_depend>
   <exec_depend>diagnostic_msgs</exec_depend>
   <exec_depend>rosgraph_msgs</exec_depend>
-  <exec_depend>tf2_ros</exec_depend>
+  <exec_depend>tf2_msgs</exec_depend>
   <exec_depend>uwb_common</exec_depend>
   <exec_depend>uwb_tdoa_msgs</exec_depend>
   <exec_depend>ament_index_python</exec_depend>

@@ -14,6 +14,7 @@ from geometry_msgs.msg import PoseWithCovarianceStamped
 from nav_msgs.msg import Odometry
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 from std_srvs.srv import Trigger
+from tf2_msgs.msg import TFMessage
 
 from uwb_common.core.anchors import load_anchors
 from uwb_common.testing import executable_path
@@ -287,11 +288,22 @@ def test_imu_in_g_and_degrees_per_second_is_read_through_the_unit_parameters(
     assert np.linalg.norm(np.array([last.x, last.y, last.z]) - flight.truth_position_m[-1]) < 0.3
 
 
-def test_publish_tf_without_tf2_ros_says_so_once_and_runs_on(launch_node, probe, config_dir):
-    node = start_node(launch_node, config_dir, publish_tf=True)
-    node.wait_for_output("publish_tf is true but tf2_ros is not installed")
-    probe.status("estimator")
-    assert node.returncode is None
+def test_publish_tf_puts_each_odometrys_pose_on_tf(launch_node, probe, flight_bag, config_dir):
+    bag, _ = flight_bag
+    transforms = []
+    probe.ros.node.create_subscription(TFMessage, "/tf", lambda m: transforms.extend(m.transforms), RELIABLE)
+    start_node(launch_node, config_dir, publish_tf=True)
+    probe.ros.spin_until(lambda: probe.ros.node.count_publishers("/tf") > 0, 10.0, "the node's /tf")
+    probe.play(bag)
+    odometry_at = {(m.header.stamp.sec, m.header.stamp.nanosec): m for m in probe.odometry}
+    assert len(transforms) > 0.9 * len(probe.odometry) > 100  # /tf keeps the last 100, as tf2_ros does
+    for transform in transforms:
+        odometry = odometry_at[transform.header.stamp.sec, transform.header.stamp.nanosec]
+        assert (transform.header.frame_id, transform.child_frame_id) == ("map", "base_link")
+        position, orientation = odometry.pose.pose.position, odometry.pose.pose.orientation
+        assert (transform.transform.translation.x, transform.transform.translation.y,
+                transform.transform.translation.z) == (position.x, position.y, position.z)
+        assert transform.transform.rotation == orientation
 
 
 @pytest.mark.parametrize(("parameter", "value", "message"), [

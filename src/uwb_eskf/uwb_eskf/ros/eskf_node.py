@@ -28,6 +28,7 @@ from rclpy.qos import QoSProfile, qos_profile_sensor_data
 from rclpy.qos_overriding_options import QoSOverridingOptions
 from sensor_msgs.msg import Imu
 from std_srvs.srv import Trigger
+from tf2_msgs.msg import TFMessage
 
 from uwb_common.core.anchors import AnchorConstellation, load_anchors
 from uwb_common.core.errors import ConfigurationError
@@ -48,6 +49,7 @@ from uwb_tdoa_msgs.msg import AnchorArray, Tdoa, TdoaInnovation
 from uwb_tdoa_msgs.srv import SetPose
 
 # Sensor-data QoS (best effort), with room for a few ms of a 1 kHz IMU should a callback lag.
+TF_QOS = QoSProfile(depth=100)  # tf2_ros's DynamicBroadcasterQoS: reliable, volatile, keep last 100
 INPUT_QOS = QoSProfile(depth=100, reliability=qos_profile_sensor_data.reliability,
                        durability=qos_profile_sensor_data.durability, history=qos_profile_sensor_data.history)
 OUTPUT_DEPTH = 10
@@ -79,7 +81,8 @@ class EskfNode(Node):
                                                             event_callbacks=self._watch("innovations"))
                                       if settings.publish_innovations else None)
         self._diagnostics_publisher = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
-        self._transform_broadcaster = self._make_transform_broadcaster() if settings.publish_tf else None
+        # What tf2_ros's TransformBroadcaster publishes, without needing tf2_ros (not in the PyPI wheels).
+        self._tf_publisher = self.create_publisher(TFMessage, "/tf", TF_QOS) if settings.publish_tf else None
         if settings.anchors_file:
             self._use_anchors(load_anchors(resolve_path(settings.anchors_file)))
         else:
@@ -101,14 +104,6 @@ class EskfNode(Node):
             self._subscribed[topic] = status.current_count > 0
 
         return PublisherEventCallbacks(matched=on_matched)
-
-    def _make_transform_broadcaster(self):
-        try:
-            from tf2_ros import TransformBroadcaster  # on the Pi (apt), not in the PyPI wheels
-        except ImportError:
-            self.get_logger().warning("publish_tf is true but tf2_ros is not installed: no TF is broadcast")
-            return None
-        return TransformBroadcaster(self)
 
     # ------------------------------------------------------------------- anchors
     def _use_anchors(self, anchors: AnchorConstellation) -> None:
@@ -178,9 +173,9 @@ class EskfNode(Node):
             self._odometry_publisher.publish(odometry)
             if self._subscribed["pose"]:
                 self._pose_publisher.publish(pose)
-            if self._transform_broadcaster is not None:
+            if self._tf_publisher is not None:
                 self._messages.fill_transform(output, Time(sec=seconds, nanosec=nanoseconds))
-                self._transform_broadcaster.sendTransform(self._messages.transform)
+                self._tf_publisher.publish(self._messages.transforms)
             published_s = time.monotonic()
             health.output_published(published_s, published_s - received_s, time.time() - output.time_s)
         estimator = self._runner.estimator

@@ -6,6 +6,7 @@ import numpy as np
 from builtin_interfaces.msg import Time
 from geometry_msgs.msg import PoseWithCovarianceStamped, TransformStamped
 from std_msgs.msg import Header
+from tf2_msgs.msg import TFMessage
 
 from uwb_common.core.time_stamps import split_seconds
 from uwb_eskf.core.odometry import odometry_covariances
@@ -21,13 +22,14 @@ def to_stamp(time_s: float) -> Time:
 
 
 class OutputMessages:
-    """One output as `odometry` and `pose` bytes (OdometryWriter) and, for TF, a transform;
-    innovations in one TdoaInnovation rewritten in place (publishing serialises a message at
-    once, so one object per topic serves every output)."""
+    """One output as `odometry` and `pose` bytes (OdometryWriter) and, for `/tf`, a TFMessage of
+    one transform; innovations in one TdoaInnovation rewritten in place (publishing serialises a
+    message at once, so one object per topic serves every output)."""
 
     def __init__(self, map_frame: str, base_link_frame: str) -> None:
         self._writer = OdometryWriter(map_frame, base_link_frame)
-        self.transform = TransformStamped(header=Header(frame_id=map_frame), child_frame_id=base_link_frame)
+        self.transforms = TFMessage(transforms=[TransformStamped(header=Header(frame_id=map_frame),
+                                                                 child_frame_id=base_link_frame)])
         self.innovation = TdoaInnovation(header=Header(frame_id=map_frame))
 
     def serialise(self, output: EstimateOutput, seconds: int, nanoseconds: int) -> tuple[bytes, bytes]:
@@ -38,7 +40,7 @@ class OutputMessages:
                                   covariances.body_velocity_m_s, output.rate_rad_s, covariances.twist)
 
     def fill_transform(self, output: EstimateOutput, stamp: Time) -> None:
-        transform = self.transform
+        transform = self.transforms.transforms[0]
         transform.header.stamp = stamp
         translation, rotation = transform.transform.translation, transform.transform.rotation
         translation.x, translation.y, translation.z = output.position_m
