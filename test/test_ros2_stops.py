@@ -24,8 +24,11 @@ import time
 
 import pytest
 import yaml
+from nav_msgs.msg import Odometry
 
 from uwb_common.testing import executable_path
+from uwb_evaluation.core.routes import route_names
+from uwb_placement.core.environment import load_environment
 
 STOP_LIMIT_S = 2.0
 NODES = ("lps_driver_node", "eskf_node", "anchor_publisher")
@@ -121,16 +124,26 @@ def test_the_handheld_launch_fails_with_the_drivers_reason_when_the_driver_canno
     assert output.count("process has finished cleanly") == len(NODES) - 1, output
 
 
-def run_and_stop(command: list[str], nodes, stop, ros_probe, tmp_path) -> tuple[int, float, str]:
-    """Start `command` in a process group of its own, wait for `nodes` in the graph, deliver
-    `stop`; (exit status, seconds from the first signal to the exit, output)."""
+def run_and_stop(command: list[str], nodes, stop, ros_probe, tmp_path, until=None,
+                 until_s: float = 0.0) -> tuple[int, float, str]:
+    """Start `command` in a process group of its own, wait for `nodes` (names, or full names
+    when they start with /) in the graph and then for `until()` (or a second), deliver `stop`;
+    (exit status, seconds from the first signal to the exit, output)."""
     log = (tmp_path / "output.log").open("w+")
     process = subprocess.Popen(command, stdout=log, stderr=subprocess.STDOUT, start_new_session=True)
+
+    def in_graph() -> set[str]:
+        names = ros_probe.node.get_node_names_and_namespaces()
+        return {name for name, _ in names} | {f"{namespace.rstrip('/')}/{name}" for name, namespace in names}
+
     try:
-        ros_probe.spin_until(lambda: {name for name, _ in ros_probe.node.get_node_names_and_namespaces()}
-                             >= set(nodes) or process.poll() is not None, 30, f"{', '.join(nodes)} in the graph")
+        ros_probe.spin_until(lambda: in_graph() >= set(nodes) or process.poll() is not None, 30,
+                             f"{', '.join(nodes)} in the graph")
         assert process.poll() is None, _output(log)
-        ros_probe.spin_for(1.0)  # running for a while
+        if until is None:
+            ros_probe.spin_for(1.0)  # running for a while
+        else:
+            ros_probe.spin_until(lambda: until() or process.poll() is not None, until_s, "what the test waits for")
         stopped_at_s = time.monotonic()
         for delay_s, to_group, signal_number in stop:
             time.sleep(delay_s)
@@ -151,3 +164,42 @@ def _output(log) -> str:
     log.flush()
     log.seek(0)
     return log.read()
+
+
+AGENTS = 5
+
+
+def test_the_multi_agent_launch_gives_every_agent_its_estimate_in_its_namespace(
+        config_dir, driver_params_file, ros_probe, tmp_path):
+    """Five handhelds walking the cafeteria's routes (handheld_emulator: a sniffer on a pty and
+    an IMU each) into `ros2 launch uwb_eskf multi_agent.launch.py agents:=5`."""
+    environment = config_dir / "environments" / "cafeteria_hallway.yaml"
+    design = tmp_path / "design.yaml"
+    subprocess.run([str(executable_path("uwb_placement", "placement")), "optimize", "--environment",
+                    str(environment), "--samples", "all_routes", "--max-anchors", "10", "--seed", "0",
+                    "--output", str(design), "--report", str(tmp_path / "design.json")],
+                   check=True, capture_output=True, timeout=120)
+    routes = route_names(load_environment(environment))[:AGENTS]
+    emulator = subprocess.Popen(
+        [str(executable_path("uwb_evaluation", "handheld_emulator")), "--environment", str(environment),
+         "--anchors", str(design), *(a for route in routes for a in ("--route", route)),
+         "--link", str(tmp_path / "lps_{index}"), "--imu-rate-hz", "200", "--hold-s", "3"],
+        stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, start_new_session=True)
+    odometry = {index: [] for index in range(AGENTS)}
+    for index in range(AGENTS):
+        ros_probe.node.create_subscription(Odometry, f"/agent_{index}/odometry", odometry[index].append, 100)
+    try:
+        for _ in range(AGENTS):  # every pty exists before the drivers open them
+            assert emulator.stdout.readline().startswith("ready"), "handheld_emulator did not start"
+        status, _, output = run_and_stop(
+            [ros2(), "launch", "uwb_eskf", "multi_agent.launch.py", f"agents:={AGENTS}",
+             f"port_pattern:={tmp_path / 'lps_{index}'}", f"anchors_file:={design}",
+             f"driver_params_file:={driver_params_file}"],
+            [f"/agent_{index}/eskf_node" for index in range(AGENTS)], STOPS["ctrl_c"], ros_probe, tmp_path,
+            until=lambda: all(len(messages) >= 100 for messages in odometry.values()), until_s=60.0)
+    finally:
+        os.killpg(emulator.pid, signal.SIGINT)
+        emulator.wait(timeout=10)
+    assert {index: len(messages) >= 100 for index, messages in odometry.items()} == dict.fromkeys(range(AGENTS), True)
+    assert {m.header.frame_id for messages in odometry.values() for m in messages} == {"map"}
+    assert status == 0 and "Traceback" not in output, output
