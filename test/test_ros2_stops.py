@@ -24,6 +24,7 @@ import time
 
 import pytest
 import yaml
+from ament_index_python.packages import get_package_share_path
 from nav_msgs.msg import Odometry
 
 from uwb_common.testing import executable_path
@@ -87,6 +88,24 @@ def test_the_handheld_launch_stops_cleanly(stop, serial_link, driver_params_file
     assert "has died" not in output, output
     assert output.count("process has finished cleanly") == len(NODES), output
     assert took_s <= STOP_LIMIT_S, f"stopped in {took_s:.2f} s:\n{output}"
+
+
+def test_the_systemd_units_stop_stops_the_handheld_launch_cleanly(serial_link, driver_params_file, ros_probe,
+                                                                   tmp_path):
+    """`systemctl stop` as the installed unit applies it: its KillSignal to every process of
+    the unit (KillMode=control-group, the default), then launch's own SIGINT to its nodes."""
+    unit = (get_package_share_path("uwb_eskf") / "systemd" / "uwb-handheld.service").read_text()
+    service = dict(line.split("=", 1) for line in unit.split("[Service]")[1].split("[")[0].splitlines()
+                   if "=" in line and not line.startswith("#"))
+    assert service.get("KillMode", "control-group") == "control-group"
+    assert "ros2 launch uwb_eskf handheld.launch.py" in service["ExecStart"]
+    kill_signal = signal.Signals[service["KillSignal"]]
+    status, took_s, output = run_and_stop(
+        [ros2(), "launch", "uwb_eskf", "handheld.launch.py", f"port:={serial_link}",
+         f"driver_params_file:={driver_params_file}"], NODES, [(0.0, True, kill_signal)], ros_probe, tmp_path)
+    assert status == 0 and "Traceback" not in output, output
+    assert output.count("process has finished cleanly") == len(NODES), output
+    assert took_s <= min(STOP_LIMIT_S, float(service["TimeoutStopSec"])), output
 
 
 @pytest.mark.parametrize("stop", ["ctrl_c", "ctrl_c_twice"])

@@ -15,6 +15,8 @@ setup(
         (f"share/{package_name}/config", ["../../config/eskf.yaml"]),
         # Where `ros2 launch uwb_eskf <file>` looks.
         (f"share/{package_name}/launch", glob("launch/*.launch.py")),
+        # The handheld as a systemd service (README: "The Pi as an appliance").
+        (f"share/{package_name}/systemd", ["systemd/uwb-handheld.service"]),
     ],
     install_requires=["setuptools"],
     zip_safe=True,
