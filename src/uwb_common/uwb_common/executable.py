@@ -12,7 +12,7 @@ from __future__ import annotations
 import importlib
 import signal
 
-_STOP_SIGNALS = (signal.SIGINT, signal.SIGTERM)
+from uwb_common.core.signals import STOP_SIGNALS
 
 
 def _stopped_while_starting(_signal_number, _frame) -> None:
@@ -28,7 +28,7 @@ class Program:
 
     def __call__(self):
         # A signal the program was started ignoring (a shell's background job) stays ignored.
-        previous = {number: signal.getsignal(number) for number in _STOP_SIGNALS}
+        previous = {number: signal.getsignal(number) for number in STOP_SIGNALS}
         for number, handler in previous.items():
             if handler is not signal.SIG_IGN:
                 signal.signal(number, _stopped_while_starting)

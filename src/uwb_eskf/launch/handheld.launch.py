@@ -6,8 +6,9 @@ anchor_publisher that gives the ESKF its constellation.
         [driver_params_file:=...] [eskf_params_file:=...] [anchor_publisher_params_file:=...]
 
 Every topic is relative (`tdoa`, `imu`, `odometry`, `pose`, `innovations`, `anchors`), so a
-namespace moves the whole chain. test_launch_files.py checks, without `launch` installed, that
-every package, executable, params file and parameter named here exists.
+namespace moves the whole chain. When the driver exits with an error (it cannot run) the
+launch fails with its reason. test_launch_files.py checks that every package, executable,
+params file and parameter named here exists; test/test_ros2_stops.py launches it.
 """
 
 from launch import LaunchDescription

@@ -10,12 +10,12 @@ from __future__ import annotations
 
 import signal
 
-_STOP_SIGNALS = (signal.SIGINT, signal.SIGTERM)
+STOP_SIGNALS = (signal.SIGINT, signal.SIGTERM)
 
 
 def ignore_stop_signals() -> None:
     """SIGINT and SIGTERM ignored from now on: a clean-up under way runs to its end."""
-    for signal_number in _STOP_SIGNALS:
+    for signal_number in STOP_SIGNALS:
         signal.signal(signal_number, signal.SIG_IGN)
 
 
@@ -26,5 +26,5 @@ def _interrupt_once(_signal_number, _frame) -> None:
 
 def stop_on_first_signal() -> None:
     """SIGINT and SIGTERM raise KeyboardInterrupt once; any signal after it is ignored."""
-    for signal_number in _STOP_SIGNALS:
+    for signal_number in STOP_SIGNALS:
         signal.signal(signal_number, _interrupt_once)

@@ -31,6 +31,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from uwb_common.core.signals import STOP_SIGNALS
 from uwb_placement.core.placement_model import Checkpoint, PlacementModel
 from uwb_placement.core.search import SearchOutcome, SearchSettings, search
 
@@ -40,7 +41,6 @@ _WAIT_S = 0.05
 _ORPHAN_CHECK_S = 0.5
 # How long a stopped worker may take to end its search before it is killed (s).
 _STOP_GRACE_S = 0.3
-_STOP_SIGNALS = (signal.SIGINT, signal.SIGTERM)
 
 
 @dataclass(frozen=True)
@@ -163,7 +163,7 @@ def _stop_signals_held():
     if not hasattr(signal, "pthread_sigmask"):  # not POSIX
         yield
         return
-    previous = signal.pthread_sigmask(signal.SIG_BLOCK, _STOP_SIGNALS)
+    previous = signal.pthread_sigmask(signal.SIG_BLOCK, STOP_SIGNALS)
     try:
         yield
     finally:
@@ -171,10 +171,10 @@ def _stop_signals_held():
 
 
 def _start_worker(model: PlacementModel, settings: SearchSettings, stop) -> None:
-    for signal_number in _STOP_SIGNALS:
+    for signal_number in STOP_SIGNALS:
         signal.signal(signal_number, signal.SIG_IGN)
     if hasattr(signal, "pthread_sigmask"):
-        signal.pthread_sigmask(signal.SIG_UNBLOCK, _STOP_SIGNALS)  # what came while starting is dropped
+        signal.pthread_sigmask(signal.SIG_UNBLOCK, STOP_SIGNALS)  # what came while starting is dropped
     np.empty(_HEAP_WARM_UP_BYTES, np.uint8)  # allocated and freed at once (see _HEAP_WARM_UP_BYTES)
     threading.Thread(target=_exit_when_orphaned, args=(os.getppid(),), daemon=True).start()
 
