@@ -81,7 +81,10 @@ def test_the_handheld_launch_stops_cleanly(stop, serial_link, driver_params_file
     status, took_s, output = run_and_stop(
         [ros2(), "launch", "uwb_eskf", "handheld.launch.py", f"port:={serial_link}",
          f"driver_params_file:={driver_params_file}"], NODES, STOPS[stop], ros_probe, tmp_path)
-    assert status == 0, f"ros2 launch exited {status}:\n{output}"
+    # Upstream launch ignores a second Ctrl-C only while it runs: one that comes after its nodes
+    # have finished ends `ros2 launch` itself with -SIGINT (as for ros2 run, below).
+    assert status in ((0, -signal.SIGINT) if stop == "ctrl_c_twice" else (0,)), (
+        f"ros2 launch exited {status}:\n{output}")
     assert "Traceback" not in output, output
     assert "has died" not in output, output
     assert output.count("process has finished cleanly") == len(NODES), output
