@@ -12,11 +12,7 @@ from __future__ import annotations
 import importlib
 import signal
 
-from uwb_common.core.signals import STOP_SIGNALS
-
-
-def _stopped_while_starting(_signal_number, _frame) -> None:
-    raise SystemExit(0)
+from uwb_common.core.signals import STOP_SIGNALS, ignore_stop_signals
 
 
 class Program:
@@ -27,12 +23,27 @@ class Program:
         self.module, _, self.function = target.partition(":")
 
     def __call__(self):
+        stopped = False
+
+        def stop_while_starting(_signal_number, _frame) -> None:
+            nonlocal stopped
+            stopped = True
+            ignore_stop_signals()
+            raise SystemExit(0)
+
         # A signal the program was started ignoring (a shell's background job) stays ignored.
         previous = {number: signal.getsignal(number) for number in STOP_SIGNALS}
         for number, handler in previous.items():
             if handler is not signal.SIG_IGN:
-                signal.signal(number, _stopped_while_starting)
-        main = getattr(importlib.import_module(self.module), self.function)
+                signal.signal(number, stop_while_starting)
+        try:
+            main = getattr(importlib.import_module(self.module), self.function)
+        except BaseException:
+            # Raised inside a C extension's initialisation, the SystemExit comes out as an
+            # ImportError ("initialization failed"): after a stop, any failure is the stop.
+            if stopped:
+                raise SystemExit(0) from None
+            raise
         for number, handler in previous.items():
             signal.signal(number, handler)
         return main()
