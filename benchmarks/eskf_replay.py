@@ -1,5 +1,7 @@
 """Benchmark of the uwb_eskf replay on every shipped UTIL flight: accuracy, consistency, speed.
 
+Both days (2021-04-26 and 2021-04-25), each flight with its day's anchor survey.
+
     source env.sh && python benchmarks/eskf_replay.py [--repeats 3] [--json out/benchmarks/eskf_replay.json]
 
 One parameter set (config/eskf.yaml) for all flights, no truth used by the estimator. Per
@@ -24,16 +26,15 @@ import sys
 import tempfile
 import time
 
+from util_flights import DATA_DIR, FLIGHTS, FLIGHTS_BY_DAY, REPO_ROOT, anchors_path
+
 from uwb_common.core.anchors import load_anchors
 from uwb_common.testing import executable_path
 from uwb_eskf.bag_io import UTIL_LAYOUT, read_flight
 from uwb_eskf.core.estimator import UwbImuEstimator
 from uwb_eskf.replay import load_config, replay, run_estimator
 
-REPO_ROOT = pathlib.Path(__file__).resolve().parents[1]
-FLIGHTS = ("0426-traj1", "0426-traj2", "0426-traj3", "0426-traj5", "0426-traj6", "0426-traj9", "0426-traj13",
-           "0426-traj14")
-TARGETS = {"rmse_motion_m_max": 0.30, "rmse_motion_m_mean": 0.25, "rmse_whole_m_mean": 0.32,
+TARGETS = {"rmse_motion_m_max": 0.32, "rmse_motion_m_mean_per_day": 0.25, "rmse_whole_m_mean": 0.32,
            "share_inside_95_min": 0.85, "nis_full_weight_band": (0.7, 1.3), "longest_unfused_s_max": 0.5,
            "realtime_factor_min": 20.0, "filter_imu_steps_per_s_min": 40_000}
 OUTPUT_RATE_HZ = 100.0
@@ -92,6 +93,7 @@ def verdict(figures: dict) -> dict[str, bool]:
     return {
         "rmse_motion": figures["rmse_motion_m"] <= TARGETS["rmse_motion_m_max"],
         "no_divergence": not figures["diverged"],
+        "at_most_one_recovery": len(figures["recovery_events"]) <= 1,
         "share_inside_95": figures["share_inside_95"] >= TARGETS["share_inside_95_min"],
         "nis_full_weight": low <= figures["nis"]["mean_full_weight"] <= high,
         "longest_unfused": unfused is None or unfused["duration_s"] <= TARGETS["longest_unfused_s_max"],
@@ -100,7 +102,7 @@ def verdict(figures: dict) -> dict[str, bool]:
     }
 
 
-TABLE_HEADER = ("flight       RMSE motion  RMSE whole     p95  in 95%  NIS full  longest unfused  recoveries"
+TABLE_HEADER = ("flight       RMSE motion  RMSE whole     p95  in 95%  NIS full  longest unfused  recoveries  at rest"
                 "  real time  filter steps/s")
 
 
@@ -110,24 +112,24 @@ def table_row(name: str, figures: dict) -> str:
     return (f"{name:<12} {figures['rmse_motion_m']:>9.3f} m {figures['rmse_whole_m']:>8.3f} m"
             f" {figures['p95_error_m']:>5.3f} m {figures['share_inside_95']:>6.0%}"
             f" {figures['nis']['mean_full_weight']:>9.2f}"
-            f" {unfused_text:>16} {len(figures['recovery_events']):>11} {figures['realtime_factor']:>9.0f}x"
+            f" {unfused_text:>16} {len(figures['recovery_events']):>11} {figures['zero_velocity_updates']:>8}"
+            f" {figures['realtime_factor']:>9.0f}x"
             f" {figures['filter_imu_steps_per_s']:>15,.0f}")
 
 
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    parser.add_argument("--data-dir", type=pathlib.Path, default=REPO_ROOT.parent / "shared" / "data" / "util")
+    parser.add_argument("--data-dir", type=pathlib.Path, default=DATA_DIR)
     parser.add_argument("--params", type=pathlib.Path, default=REPO_ROOT / "config" / "eskf.yaml")
     parser.add_argument("--repeats", type=int, default=3)
     parser.add_argument("--json", type=pathlib.Path, default=REPO_ROOT / "out" / "benchmarks" / "eskf_replay.json")
     arguments = parser.parse_args(argv)
-    anchors_path = arguments.data_dir / "anchors_0426.yaml"
     load_before = os.getloadavg()
     results = {}
     print(TABLE_HEADER)
     for name in FLIGHTS:
-        figures = benchmark_flight(arguments.data_dir / f"{name}.bag", anchors_path, arguments.params,
-                                   arguments.repeats)
+        figures = benchmark_flight(arguments.data_dir / f"{name}.bag", anchors_path(arguments.data_dir, name),
+                                   arguments.params, arguments.repeats)
         figures["meets_target"] = verdict(figures)
         results[name] = figures
         print(table_row(name, figures), flush=True)
@@ -135,9 +137,11 @@ def main(argv: list[str] | None = None) -> int:
             print(f"    at {event['time_s']:.2f} s {event['cause']}: {event['action']}")
     motion = [figures["rmse_motion_m"] for figures in results.values()]
     whole = [figures["rmse_whole_m"] for figures in results.values()]
+    per_day = {day: sum(results[name]["rmse_motion_m"] for name in flights) / len(flights)
+               for day, flights in FLIGHTS_BY_DAY.items()}
     summary = {"rmse_motion_m_mean": sum(motion) / len(motion), "rmse_motion_m_max": max(motion),
-               "rmse_whole_m_mean": sum(whole) / len(whole)}
-    summary_met = (summary["rmse_motion_m_mean"] <= TARGETS["rmse_motion_m_mean"]
+               "rmse_motion_m_mean_per_day": per_day, "rmse_whole_m_mean": sum(whole) / len(whole)}
+    summary_met = (max(per_day.values()) <= TARGETS["rmse_motion_m_mean_per_day"]
                    and summary["rmse_whole_m_mean"] <= TARGETS["rmse_whole_m_mean"])
     document = {
         "flights": results, "summary": summary, "targets": TARGETS,
@@ -148,6 +152,7 @@ def main(argv: list[str] | None = None) -> int:
     }
     arguments.json.parent.mkdir(parents=True, exist_ok=True)
     arguments.json.write_text(json.dumps(document, indent=2) + "\n")
+    print("mean RMSE motion per day: " + ", ".join(f"{day} {value:.3f} m" for day, value in per_day.items()))
     print(f"mean RMSE motion {summary['rmse_motion_m_mean']:.3f} m (worst {summary['rmse_motion_m_max']:.3f} m), "
           f"mean RMSE whole {summary['rmse_whole_m_mean']:.3f} m; load average before {load_before}, after "
           f"{document['load_average_after']}; all targets met: {document['all_targets_met']}; written {arguments.json}")

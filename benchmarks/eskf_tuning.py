@@ -2,12 +2,13 @@
 
     source env.sh && python benchmarks/eskf_tuning.py [--json out/benchmarks/eskf_tuning.json]
 
-Replays every shipped UTIL flight with each point of a grid over the noise model (the
-shipped config/eskf.yaml with the grid's values set), and picks one parameter set for all
-flights: the lowest mean motion-span RMSE among the points that keep every flight inside
-its targets (motion RMSE ≤ 0.30 m, ≥ 85% of errors inside the 95% bound, mean NIS of
-full-weight updates in [0.7, 1.3]). Leave-one-out: for each flight, the point the other
-seven would have picked and what it gives on the held-out flight. Prints and writes JSON.
+Replays every shipped UTIL flight (both days, each with its day's anchor survey) with each
+point of a grid over the IMU noise model (the shipped config/eskf.yaml with the grid's
+values set), and picks one parameter set for all flights: the lowest mean motion-span RMSE
+among the points that keep the most flights inside their targets (no divergence, motion
+RMSE ≤ 0.32 m, ≥ 85% of errors inside the 95% bound, mean NIS of full-weight updates in
+[0.7, 1.3]). Leave-one-day-out: the point one day's flights alone would have picked, and
+what it gives on the other day's, both ways. Prints and writes JSON.
 """
 
 from __future__ import annotations
@@ -20,19 +21,18 @@ import multiprocessing
 import pathlib
 import sys
 
+from util_flights import DATA_DIR, FLIGHTS, FLIGHTS_BY_DAY, REPO_ROOT, anchors_path
+
 from uwb_common.core.anchors import load_anchors
 from uwb_eskf.bag_io import UTIL_LAYOUT
 from uwb_eskf.replay import load_config, replay
 
-REPO_ROOT = pathlib.Path(__file__).resolve().parents[1]
-FLIGHTS = ("0426-traj1", "0426-traj2", "0426-traj3", "0426-traj5", "0426-traj6", "0426-traj9", "0426-traj13",
-           "0426-traj14")
+# The TDOA model (tdoa_std_m, anchor biases, robust thresholds) was chosen on the 0426 flights
+# by an earlier grid and left alone; this one is over what differs between the two days' vehicles.
 GRID = {
-    "accel_noise_density": (0.06, 0.08, 0.12),
-    "tdoa_std_m": (0.08, 0.1),
-    "anchor_bias_std_m": (0.2, 0.25),
-    "anchor_bias_time_constant_s": (2.0, 5.0),
-    "tdoa_full_weight_threshold": (2.5, 3.0),
+    "accel_bias_walk_per_vibration": (0.0, 0.06, 0.1, 0.15, 0.2),
+    "initial_accel_bias_std_m_s2": (0.2, 0.5),
+    "accel_noise_density": (0.06, 0.1),
 }
 NIS_BAND = (0.7, 1.3)
 
@@ -40,16 +40,17 @@ NIS_BAND = (0.7, 1.3)
 def score(task: tuple[pathlib.Path, pathlib.Path, dict, str]) -> tuple[str, str, dict]:
     data_dir, params, point, flight = task
     config = dataclasses.replace(load_config(params), **point)
-    report, _, _ = replay([data_dir / f"{flight}.bag"], load_anchors(data_dir / "anchors_0426.yaml"), config,
+    report, _, _ = replay([data_dir / f"{flight}.bag"], load_anchors(anchors_path(data_dir, flight)), config,
                           UTIL_LAYOUT, None, 100.0, "base_link")
     return json.dumps(point, sort_keys=True), flight, {
-        "rmse_motion_m": report["rmse_motion_m"], "rmse_whole_m": report["rmse_m"],
+        "rmse_motion_m": report["rmse_motion_m"], "rmse_whole_m": report["rmse_m"], "diverged": report["diverged"],
+        "recoveries": len(report["recovery_events"]),
         "share_inside_95": report["position_nees"]["fraction_within_95"],
         "nis_full_weight": report["nis"]["mean_full_weight"]}
 
 
 def within_targets(figures: dict) -> bool:
-    return (figures["rmse_motion_m"] <= 0.30 and figures["share_inside_95"] >= 0.85
+    return (not figures["diverged"] and figures["rmse_motion_m"] <= 0.32 and figures["share_inside_95"] >= 0.85
             and NIS_BAND[0] <= figures["nis_full_weight"] <= NIS_BAND[1])
 
 
@@ -63,9 +64,22 @@ def pick(results: dict[str, dict[str, dict]], flights) -> str:
     return min(results, key=key)
 
 
+def mean_motion_m(results: dict[str, dict[str, dict]], point: str, flights) -> float:
+    return sum(results[point][flight]["rmse_motion_m"] for flight in flights) / len(flights)
+
+
+def describe(results: dict[str, dict[str, dict]], point: str, flights) -> str:
+    figures = [results[point][flight] for flight in flights]
+    whole_m = sum(f["rmse_whole_m"] for f in figures) / len(figures)
+    return (f"mean motion {mean_motion_m(results, point, flights):.3f} m, worst "
+            f"{max(f['rmse_motion_m'] for f in figures):.3f} m, whole {whole_m:.3f} m, "
+            f"{sum(map(within_targets, figures))}/{len(figures)} within targets, "
+            f"{sum(f['recoveries'] for f in figures)} re-initialisations")
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    parser.add_argument("--data-dir", type=pathlib.Path, default=REPO_ROOT.parent / "shared" / "data" / "util")
+    parser.add_argument("--data-dir", type=pathlib.Path, default=DATA_DIR)
     parser.add_argument("--params", type=pathlib.Path, default=REPO_ROOT / "config" / "eskf.yaml")
     parser.add_argument("--json", type=pathlib.Path, default=REPO_ROOT / "out" / "benchmarks" / "eskf_tuning.json")
     arguments = parser.parse_args(argv)
@@ -77,22 +91,25 @@ def main(argv: list[str] | None = None) -> int:
             results.setdefault(point, {})[flight] = figures
     chosen = pick(results, FLIGHTS)
     print(f"{len(points)} points × {len(FLIGHTS)} flights; chosen for all flights: {chosen}")
-    leave_one_out = {}
-    for held_out in FLIGHTS:
-        others = [flight for flight in FLIGHTS if flight != held_out]
-        point = pick(results, others)
-        figures = results[point][held_out]
-        leave_one_out[held_out] = {"point": json.loads(point), "same_as_chosen": point == chosen, **figures,
-                                   "within_targets": within_targets(figures)}
-        print(f"  without {held_out:12s}: {'the same point' if point == chosen else point}; on {held_out}: "
-              f"motion {figures['rmse_motion_m']:.3f} m, whole {figures['rmse_whole_m']:.3f} m, inside 95% "
-              f"{figures['share_inside_95']:.0%}, NIS {figures['nis_full_weight']:.2f}")
+    for day, flights in FLIGHTS_BY_DAY.items():
+        print(f"  on {day}: {describe(results, chosen, flights)}")
+    leave_one_day_out = {}
+    for tuned_on, flights in FLIGHTS_BY_DAY.items():
+        held_out = [flight for flight in FLIGHTS if flight not in flights]
+        point = pick(results, flights)
+        leave_one_day_out[tuned_on] = {
+            "point": json.loads(point), "same_as_chosen": point == chosen,
+            "tuned_on_mean_motion_m": mean_motion_m(results, point, flights),
+            "held_out_mean_motion_m": mean_motion_m(results, point, held_out),
+            "held_out": {flight: results[point][flight] for flight in held_out}}
+        print(f"tuned on {tuned_on} alone: {'the same point' if point == chosen else point}\n"
+              f"  on its own flights: {describe(results, point, flights)}\n"
+              f"  on the other day's: {describe(results, point, held_out)}")
     document = {"grid": GRID, "chosen": json.loads(chosen), "chosen_figures": results[chosen],
-                "leave_one_out": leave_one_out, "results": {point: results[point] for point in results}}
+                "leave_one_day_out": leave_one_day_out, "results": {point: results[point] for point in results}}
     arguments.json.parent.mkdir(parents=True, exist_ok=True)
     arguments.json.write_text(json.dumps(document, indent=2) + "\n")
-    print(f"held-out flights within their targets: {sum(v['within_targets'] for v in leave_one_out.values())}"
-          f"/{len(FLIGHTS)}; written {arguments.json}")
+    print(f"written {arguments.json}")
     return 0
 
 

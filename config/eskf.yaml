@@ -33,7 +33,15 @@
     # landing drag the estimate away.
     accel_noise_density: 0.06         # m/s^2/sqrt(Hz)
     gyro_noise_density: 0.005         # rad/s/sqrt(Hz)
-    accel_bias_random_walk: 0.01      # m/s^3/sqrt(Hz)
+    accel_bias_random_walk: 0.01      # m/s^3/sqrt(Hz): the floor; a vibrating airframe's is faster:
+    # in flight a MEMS accelerometer's offset moves with the vibration (rectification): on the
+    # 2021-04-25 Crazyflie (0.3-0.4 g of vibration) by 1-4 m/s^2 within seconds, on the quieter
+    # 2021-04-26 one (0.05 g) by 0.1. Per body axis, the walk is this times the vibration std
+    # measured on each IMU block (1/sqrt(s)), at least accel_bias_random_walk.
+    accel_bias_walk_per_vibration: 0.1
+    # A Crazyflie's accelerometer offset reaches 0.1-0.2 g before take-off (0425), beyond
+    # a quiet IMU's datasheet (BMI088 +-20 mg, the handheld's LSM9DS1 +-90 mg).
+    initial_accel_bias_std_m_s2: 0.5
     gyro_bias_random_walk: 0.0005     # rad/s^2/sqrt(Hz)
     # TDOA error model: white noise plus one NLOS range bias per anchor (a Gauss-Markov
     # state each; a TDOA carries beta_b - beta_a). On the UTIL flights per-anchor biases
@@ -60,10 +68,12 @@
     initial_yaw_std_rad: 0.2
     # Zero-velocity and zero-rate updates while at rest (motors off, a handheld on a table).
     zero_velocity_updates: true
-    rest_max_gyro_rad_s: 0.04
-    rest_max_accel_deviation_m_s2: 0.1
+    rest_max_gyro_rad_s: 0.05          # mean rate, the gyro bias included
+    rest_max_accel_deviation_m_s2: 0.5
+    rest_accel_wander_floor_m_s2: 0.1  # the block's part means may differ this much even when its noise is less
+    rest_gyro_wander_floor_rad_s: 0.005
     zero_velocity_std_m_s: 0.02
-    rest_max_speed_m_s: 0.3           # the IMU alone cannot tell rest from smooth constant velocity
+    rest_max_speed_m_s: 0.3           # an IMU cannot tell rest from constant velocity (a wheeled robot)
     # Multilateration fixes that start (and re-initialise) the filter.
     fix_window_s: 0.3
     fix_inlier_threshold_m: 0.3

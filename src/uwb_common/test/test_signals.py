@@ -23,3 +23,22 @@ def test_the_first_signal_interrupts_and_later_ones_leave_the_clean_up_alone():
     result = subprocess.run([sys.executable, "-c", PROGRAM], capture_output=True, text=True, timeout=30)
     assert result.returncode == 0, result.stderr
     assert result.stdout.strip() == "cleaned up" and "Traceback" not in result.stderr
+
+
+DEFERRED = """
+import os, signal, time
+from uwb_common.core.signals import stop_signals_deferred
+try:
+    with stop_signals_deferred():
+        os.kill(os.getpid(), signal.SIGINT)
+        time.sleep(0.2)
+        print("built")
+    time.sleep(5)
+except KeyboardInterrupt:
+    print("stopped after it")
+"""
+
+
+def test_a_signal_during_a_deferred_block_is_delivered_at_its_end():
+    result = subprocess.run([sys.executable, "-c", DEFERRED], capture_output=True, text=True, timeout=30)
+    assert result.stdout.split() == ["built", "stopped", "after", "it"], result.stderr

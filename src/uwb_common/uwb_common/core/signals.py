@@ -8,6 +8,7 @@ processes, removing partial outputs) is not itself interrupted.
 
 from __future__ import annotations
 
+import contextlib
 import signal
 
 STOP_SIGNALS = (signal.SIGINT, signal.SIGTERM)
@@ -28,3 +29,15 @@ def stop_on_first_signal() -> None:
     """SIGINT and SIGTERM raise KeyboardInterrupt once; any signal after it is ignored."""
     for signal_number in STOP_SIGNALS:
         signal.signal(signal_number, _interrupt_once)
+
+
+@contextlib.contextmanager
+def stop_signals_deferred():
+    """SIGINT and SIGTERM held back while the block runs and delivered at its end: a
+    constructor they interrupt leaves a half-built object whose finaliser prints a traceback
+    (rclpy's Executor does)."""
+    previous = signal.pthread_sigmask(signal.SIG_BLOCK, STOP_SIGNALS)
+    try:
+        yield
+    finally:
+        signal.pthread_sigmask(signal.SIG_SETMASK, previous)

@@ -11,7 +11,7 @@ from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 from rclpy.node import Node
 
 from uwb_common.core.errors import ConfigurationError
-from uwb_common.core.signals import ignore_stop_signals
+from uwb_common.core.signals import ignore_stop_signals, stop_signals_deferred
 
 EXIT_CONFIGURATION_ERROR = 2
 # spin_once in a loop instead of spin(): rclpy 7.1's EventsExecutor.spin() busy-waits at 100%
@@ -43,7 +43,8 @@ def spin_node(make_node: Callable[[], Node], args: list[str] | None = None,
         node = make_node()
         if start is not None:
             start(node)
-        executor = make_executor()
+        with stop_signals_deferred():
+            executor = make_executor()
         executor.add_node(node)
         while rclpy.ok():
             executor.spin_once(timeout_sec=_SPIN_TIMEOUT_S)

@@ -17,6 +17,7 @@ from uwb_common.core.anchors import MAX_ANCHOR_ID
 from uwb_common.core.errors import ConfigurationError
 from uwb_eskf.core.eskf import ImuNoise
 from uwb_eskf.core.noise import TdoaNoiseModel
+from uwb_eskf.core.still import RestLimits
 
 PARAMS_FILE_NODE = "eskf_node"
 MAX_ORDERED_PAIRS = (MAX_ANCHOR_ID + 1) * MAX_ANCHOR_ID
@@ -42,6 +43,10 @@ class EskfConfig:
                                            **_POSITIVE)
     accel_bias_random_walk: float = _parameter(0.005, "Accelerometer bias random walk (m/s³/√Hz).", high=100.0,
                                                **_POSITIVE)
+    accel_bias_walk_per_vibration: float = _parameter(
+        0.0, "Accelerometer bias random walk per m/s² of the vibration measured on each IMU block (1/√s; "
+        "0: none): vibration rectification moves a MEMS accelerometer's offset in flight, more the more it "
+        "shakes. The walk used is the larger of this and accel_bias_random_walk, per axis.", 0.0, 100.0)
     gyro_bias_random_walk: float = _parameter(0.0002, "Gyroscope bias random walk (rad/s²/√Hz).", high=100.0,
                                               **_POSITIVE)
     covariance_period_s: float = _parameter(
@@ -94,24 +99,34 @@ class EskfConfig:
     initial_accel_bias_std_m_s2: float = _parameter(0.2, "Initial accelerometer bias std (m/s²).", high=100.0,
                                                     **_POSITIVE)
     initial_gyro_bias_std_rad_s: float = _parameter(0.01, "Initial gyro bias std (rad/s).", high=10.0, **_POSITIVE)
-    still_window_s: float = _parameter(0.2, "IMU block judged still or not, for levelling and rest (s).",
+    still_window_s: float = _parameter(0.2, "IMU block judged level or at rest (s); cut in four parts to judge rest.",
                                        high=10.0, **_POSITIVE)
-    still_max_gyro_rad_s: float = _parameter(0.1, "Levelling: largest mean rate of a still block (rad/s).",
+    # Levelling needs a quasi-static block: means only, whatever the vibration (core/still.py).
+    still_max_gyro_rad_s: float = _parameter(0.1, "Levelling: largest mean rate of a block (rad/s).",
                                              high=10.0, **_POSITIVE)
     still_max_accel_deviation_m_s2: float = _parameter(
-        0.5, "Levelling: largest deviation of the specific force from gravity, and its spread (m/s²).", high=10.0,
-        **_POSITIVE)
-    # At rest (zero-velocity updates while tracking): block limits like still_* but far
-    # stricter, met on the ground with motors off and by no block of the UTIL flights.
+        0.5, "Levelling: largest deviation of a block's mean specific force magnitude from gravity (m/s²).",
+        high=10.0, **_POSITIVE)
+    # At rest (zero-velocity updates, the gyro bias): quasi-static, and the block's low-passed
+    # signals constant to within the noise measured on it (core/still.py); met on the ground
+    # with the motors off and by no block of the UTIL flights in the air.
     zero_velocity_updates: bool = _parameter(True, "Zero-velocity updates after every at-rest IMU block.")
-    rest_max_gyro_rad_s: float = _parameter(0.04, "At rest: largest mean rate (rad/s).", high=10.0, **_POSITIVE)
+    rest_max_gyro_rad_s: float = _parameter(0.05, "At rest: largest mean rate (rad/s, the gyro bias included).",
+                                            high=10.0, **_POSITIVE)
     rest_max_accel_deviation_m_s2: float = _parameter(
-        0.1, "At rest: largest specific-force deviation from gravity and spread (m/s²).", high=10.0, **_POSITIVE)
+        0.5, "At rest: largest deviation of the mean specific force magnitude from gravity (m/s²).", high=10.0,
+        **_POSITIVE)
+    rest_accel_wander_floor_m_s2: float = _parameter(
+        0.1, "At rest the block's four part means of the specific force may differ by this std (m/s²) even when "
+        "its measured noise is smaller.", high=10.0, **_POSITIVE)
+    rest_gyro_wander_floor_rad_s: float = _parameter(
+        0.005, "At rest the block's four part means of the rate may differ by this std (rad/s) even when its "
+        "measured noise is smaller.", high=1.0, **_POSITIVE)
     zero_velocity_std_m_s: float = _parameter(0.02, "Std of the zero-velocity pseudo-measurement (m/s).",
                                               high=10.0, **_POSITIVE)
     rest_max_speed_m_s: float = _parameter(
-        0.3, "No zero-velocity update while the estimate moves faster (m/s): the IMU alone cannot tell rest from "
-        "smooth constant velocity.", high=100.0, **_POSITIVE)
+        0.3, "No zero-velocity update while the estimate moves faster (m/s): an IMU cannot tell rest from motion "
+        "at constant velocity (a wheeled robot on a smooth floor).", high=100.0, **_POSITIVE)
     fix_window_s: float = _parameter(0.3, "TDOA of the last this long make a multilateration fix (s).", high=10.0,
                                      **_POSITIVE)
     fix_interval_s: float = _parameter(0.1, "At most one fix attempt this often (s).", high=10.0, **_POSITIVE)
@@ -170,6 +185,10 @@ class EskfConfig:
         """The `ros__parameters` mapping that `from_parameters` reads back as this config."""
         return {f.name: list(value) if isinstance(value := getattr(self, f.name), tuple) else value
                 for f in dataclasses.fields(self)}
+
+    def rest_limits(self) -> RestLimits:
+        return RestLimits(self.rest_max_gyro_rad_s, self.rest_max_accel_deviation_m_s2,
+                          self.rest_accel_wander_floor_m_s2, self.rest_gyro_wander_floor_rad_s)
 
     def imu_noise(self) -> ImuNoise:
         return ImuNoise(self.accel_noise_density, self.gyro_noise_density,

@@ -251,6 +251,15 @@ class ErrorStateKalmanFilter:
         covariance *= 0.5
         self._clear_pending()
 
+    @property
+    def accel_bias_walk_m_s3(self) -> tuple[float, ...]:
+        """The accelerometer bias random walk in use (m/s³/√Hz, per body axis)."""
+        return tuple(float(value) ** 0.5 for value in self._noise_per_second[9:12])
+
+    def set_accel_bias_walk(self, random_walk: tuple[float, float, float]) -> None:
+        """From now on the accelerometer bias walks at these densities (m/s³/√Hz, per body axis)."""
+        self._noise_per_second[9:12] = [walk * walk for walk in random_walk]
+
     def update_tdoa(self, anchor_a_m, anchor_b_m, distance_diff_m: float, variance_m2: float,
                     rejection_threshold: float, full_weight_threshold: float = math.inf, lag_s: float = 0.0,
                     bias_a: int = -1, bias_b: int = -1) -> tuple[float, float, float]:

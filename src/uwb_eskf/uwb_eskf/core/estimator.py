@@ -3,8 +3,8 @@
 Feed IMU samples and TDOA measurements in arrival order (`process_imu`, `process_tdoa`; a
 `MeasurementRunner` does it for a live node and a replay alike). Three phases:
 
-- LEVELLING: the IMU must be still for `still_window_s` to give roll/pitch and the gyro bias
-  (`AttitudeBootstrap`);
+- LEVELLING: a quasi-static IMU block of `still_window_s` gives roll/pitch, a block at rest
+  the gyro bias too (`AttitudeBootstrap`);
 - POSITIONING: the gyro carries the attitude and a multilateration fix of the recent TDOA is
   tried every `fix_interval_s`; only a fix that explains most of them starts the filter
   (`FixScheduler`);
@@ -40,7 +40,7 @@ from uwb_eskf.core.lockout import FusionWatch, LockoutMonitor
 from uwb_eskf.core.measurements import TdoaMeasurement
 from uwb_eskf.core.multilateration import PositionFix
 from uwb_eskf.core.records import Counters, Innovation, RecoveryEvent
-from uwb_eskf.core.still import StillDetector
+from uwb_eskf.core.still import ImuBlock, ImuBlocks
 
 
 class Phase(enum.Enum):
@@ -66,9 +66,8 @@ class UwbImuEstimator:
         self._bias_index = {anchor: index if with_biases else -1 for index, anchor in enumerate(anchors.ids)}
         self._anchor_biases = (AnchorBiases(len(anchors.ids), config.anchor_bias_std_m,
                                             config.anchor_bias_time_constant_s) if with_biases else None)
-        # At rest: limits like levelling's but far stricter, met by no block of a flying Crazyflie.
-        self._at_rest = StillDetector(config.still_window_s, config.rest_max_gyro_rad_s,
-                                      config.rest_max_accel_deviation_m_s2)
+        self._rest_limits = config.rest_limits()
+        self._blocks = ImuBlocks(config.still_window_s)
         self._start_over()
 
     def _start_over(self) -> None:
@@ -81,7 +80,7 @@ class UwbImuEstimator:
         self._fixes.clear()
         self._lockout.clear()
         self._unfused.restart(None)
-        self._at_rest.clear()
+        self._blocks.clear()
 
     @property
     def time_s(self) -> float | None:
@@ -144,10 +143,9 @@ class UwbImuEstimator:
         if verdict is ImuVerdict.USE:
             if self.phase is Phase.TRACKING:
                 self.filter.predict(accel_m_s2, gyro_rad_s, dt_s)
-                if self.config.zero_velocity_updates:
-                    at_rest = self._at_rest.add(accel_m_s2, gyro_rad_s, dt_s)
-                    if at_rest is not None:
-                        self._rest_update(at_rest[1])
+                block = self._blocks.add(accel_m_s2, gyro_rad_s, dt_s)
+                if block is not None:
+                    self._measured_imu_block(block)
             else:
                 self._bootstrap.add(accel_m_s2, gyro_rad_s, dt_s)
                 if self.phase is Phase.LEVELLING and self._bootstrap.levelled:
@@ -167,6 +165,16 @@ class UwbImuEstimator:
             self._record(cause, "waiting for a new multilateration fix")
         else:
             self._fixes.clear()
+
+    def _measured_imu_block(self, block: ImuBlock) -> None:
+        """The accelerometer bias walks as fast as the vibration measured on the block says;
+        a block at rest pins velocity and rate."""
+        config = self.config
+        self.filter.set_accel_bias_walk(tuple(
+            max(config.accel_bias_random_walk, config.accel_bias_walk_per_vibration * vibration_m_s2)
+            for vibration_m_s2 in block.noise_std[:3]))
+        if config.zero_velocity_updates and block.at_rest(self._rest_limits):
+            self._rest_update(block.mean_gyro_rad_s)
 
     def _rest_update(self, mean_rate_rad_s) -> None:
         """v = 0 and ω = 0 (the gyro reads its bias) after an at-rest IMU block, unless the
@@ -273,7 +281,7 @@ class UwbImuEstimator:
         self.phase = Phase.TRACKING
         self._lockout.clear()
         self._unfused.restart(self._gate.last_imu_s)
-        self._at_rest.clear()
+        self._blocks.clear()
         if self.initialised_at_s is None:
             self.initialised_at_s = self._gate.last_imu_s
 

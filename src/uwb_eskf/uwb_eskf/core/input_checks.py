@@ -68,8 +68,9 @@ def no_estimate_reason(estimator: UwbImuEstimator, anchors: AnchorConstellation)
     if counters.imu == 0 or counters.imu == counters.imu_non_finite:
         return "no usable IMU sample"
     if estimator.phase is Phase.LEVELLING:
-        return (f"the IMU was never still for {estimator.config.still_window_s:g} s, so roll and pitch were never "
-                "found (the vehicle must rest once before it is tracked)")
+        return (f"the IMU was never still on average for {estimator.config.still_window_s:g} s (mean specific "
+                "force of gravity's magnitude, small mean rate), so roll and pitch were never found (the vehicle "
+                "must stand once before it is tracked)")
     unknown = sorted(counters.tdoa_unknown_anchor)
     usable_pairs = estimator.config.fix_min_pairs
     if counters.tdoa == 0:

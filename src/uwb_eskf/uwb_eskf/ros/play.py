@@ -205,6 +205,8 @@ def main(argv: list[str] | None = None) -> int:
               file=sys.stderr)
         return EXIT_USAGE
     except UsageError as error:
+        if not rclpy.ok():  # a SIGTERM shut the context down while the publishers were being made
+            return 0
         print(f"play: {error}", file=sys.stderr)
         return EXIT_USAGE
     except KeyboardInterrupt:
