@@ -15,6 +15,8 @@ SIGINT, in test_node_shutdown.py.
 from __future__ import annotations
 
 import contextlib
+import dataclasses
+import math
 import os
 import pathlib
 import shutil
@@ -30,6 +32,7 @@ from nav_msgs.msg import Odometry
 from uwb_common.testing import executable_path
 
 STOP_LIMIT_S = 2.0
+LAUNCH_AFTER_A_SECOND_CTRL_C_S = 10.0
 NODES = ("lps_driver_node", "eskf_node", "anchor_publisher")
 # (delay after the previous signal s, to the whole group?, signal)
 STOPS = {
@@ -78,17 +81,23 @@ def ros2() -> str:
 
 @pytest.mark.parametrize("stop", list(STOPS))
 def test_the_handheld_launch_stops_cleanly(stop, serial_link, driver_params_file, ros_probe, tmp_path):
-    status, took_s, output = run_and_stop(
+    twice = stop == "ctrl_c_twice"
+    stopped = run_and_stop(
         [ros2(), "launch", "uwb_eskf", "handheld.launch.py", f"port:={serial_link}",
-         f"driver_params_file:={driver_params_file}"], NODES, STOPS[stop], ros_probe, tmp_path)
+         f"driver_params_file:={driver_params_file}"], NODES, STOPS[stop], ros_probe, tmp_path,
+        command_limit_s=LAUNCH_AFTER_A_SECOND_CTRL_C_S if twice else STOP_LIMIT_S + 1.0)
+    output = stopped.output
     # Upstream launch ignores a second Ctrl-C only while it runs: one that comes after its nodes
     # have finished ends `ros2 launch` itself with -SIGINT (as for ros2 run, below).
-    assert status in ((0, -signal.SIGINT) if stop == "ctrl_c_twice" else (0,)), (
-        f"ros2 launch exited {status}:\n{output}")
+    assert stopped.status in ((0, -signal.SIGINT) if twice else (0,)), f"ros2 launch exited {stopped.status}:\n{output}"
     assert "Traceback" not in output, output
     assert "has died" not in output, output
     assert output.count("process has finished cleanly") == len(NODES), output
-    assert took_s <= STOP_LIMIT_S, f"stopped in {took_s:.2f} s:\n{output}"
+    assert stopped.children_took_s <= STOP_LIMIT_S, f"the nodes stopped in {stopped.children_took_s:.2f} s:\n{output}"
+    # After a second Ctrl-C upstream launch itself can take longer to exit than its nodes
+    # (ros2/launch#207, #473): seen at > 3 s on a loaded machine, its nodes all clean.
+    assert stopped.took_s <= (LAUNCH_AFTER_A_SECOND_CTRL_C_S if twice else STOP_LIMIT_S), (
+        f"ros2 launch stopped in {stopped.took_s:.2f} s:\n{output}")
 
 
 def test_the_systemd_units_stop_stops_the_handheld_launch_cleanly(serial_link, driver_params_file, ros_probe,
@@ -101,20 +110,22 @@ def test_the_systemd_units_stop_stops_the_handheld_launch_cleanly(serial_link, d
     assert service.get("KillMode", "control-group") == "control-group"
     assert "ros2 launch uwb_eskf handheld.launch.py" in service["ExecStart"]
     kill_signal = signal.Signals[service["KillSignal"]]
-    status, took_s, output = run_and_stop(
+    stopped = run_and_stop(
         [ros2(), "launch", "uwb_eskf", "handheld.launch.py", f"port:={serial_link}",
          f"driver_params_file:={driver_params_file}"], NODES, [(0.0, True, kill_signal)], ros_probe, tmp_path)
-    assert status == 0 and "Traceback" not in output, output
+    output = stopped.output
+    assert stopped.status == 0 and "Traceback" not in output, output
     assert output.count("process has finished cleanly") == len(NODES), output
-    assert took_s <= min(STOP_LIMIT_S, float(service["TimeoutStopSec"])), output
+    assert stopped.took_s <= min(STOP_LIMIT_S, float(service["TimeoutStopSec"])), output
 
 
 @pytest.mark.parametrize("stop", ["ctrl_c", "ctrl_c_twice"])
 def test_ros2_run_of_the_estimator_stops_cleanly(stop, config_dir, ros_probe, tmp_path):
-    status, took_s, output = run_and_stop(
+    stopped = run_and_stop(
         [ros2(), "run", "uwb_eskf", "eskf_node", "--ros-args", "--params-file", str(config_dir / "eskf.yaml"),
          "-p", f"anchors_file:={config_dir / 'anchors' / 'util_0426.yaml'}"], ("eskf_node",), STOPS[stop],
         ros_probe, tmp_path)
+    status, took_s, output = stopped.status, stopped.took_s, stopped.output
     # ros2 run reports a child that failed ("[ros2run]: Interrupt", "... exited with failure N").
     # Its own status may be -SIGINT: upstream ros2run catches Ctrl-C only while its child runs,
     # so a second one after the node has exited ends `ros2` itself.
@@ -144,11 +155,19 @@ def test_the_handheld_launch_fails_with_the_drivers_reason_when_the_driver_canno
     assert output.count("process has finished cleanly") == len(NODES) - 1, output
 
 
-def run_and_stop(command: list[str], nodes, stop, ros_probe, tmp_path, until=None,
-                 until_s: float = 0.0) -> tuple[int, float, str]:
+@dataclasses.dataclass(frozen=True)
+class Stopped:
+    status: int  # of the command (ros2 launch, ros2 run)
+    took_s: float  # from the first signal to the command's exit
+    children_took_s: float  # from the first signal until none of its children was left running
+    output: str
+
+
+def run_and_stop(command: list[str], nodes, stop, ros_probe, tmp_path, until=None, until_s: float = 0.0,
+                 command_limit_s: float = STOP_LIMIT_S + 1.0) -> Stopped:
     """Start `command` in a process group of its own, wait for `nodes` (names, or full names
-    when they start with /) in the graph and then for `until()` (or a second), deliver `stop`;
-    (exit status, seconds from the first signal to the exit, output)."""
+    when they start with /) in the graph and then for `until()` (or a second), deliver `stop`,
+    and wait `command_limit_s` for the command to exit."""
     log = (tmp_path / "output.log").open("w+")
     process = subprocess.Popen(command, stdout=log, stderr=subprocess.STDOUT, start_new_session=True)
 
@@ -169,15 +188,34 @@ def run_and_stop(command: list[str], nodes, stop, ros_probe, tmp_path, until=Non
             time.sleep(delay_s)
             with contextlib.suppress(ProcessLookupError):  # a later signal after the group had gone
                 (os.killpg if to_group else os.kill)(process.pid, signal_number)
-        try:
-            status = process.wait(timeout=STOP_LIMIT_S + 1.0)
-        except subprocess.TimeoutExpired:
-            pytest.fail(f"{command[1]} still running {STOP_LIMIT_S + 1.0} s after the stop:\n{_output(log)}")
-        return status, time.monotonic() - stopped_at_s, _output(log)
+        children_took_s = math.inf
+        deadline_s = stopped_at_s + command_limit_s
+        while time.monotonic() < deadline_s and process.poll() is None:
+            if children_took_s == math.inf and not _running_in_group(process.pid) - {process.pid}:
+                children_took_s = time.monotonic() - stopped_at_s
+            time.sleep(0.02)
+        if process.poll() is None:
+            pytest.fail(f"{command[1]} still running {command_limit_s} s after the stop:\n{_output(log)}")
+        took_s = time.monotonic() - stopped_at_s
+        return Stopped(process.returncode, took_s, min(children_took_s, took_s), _output(log))
     finally:
         if process.poll() is None:
             os.killpg(process.pid, signal.SIGKILL)
             process.wait()
+
+
+def _running_in_group(group_id: int) -> set[int]:
+    """The processes of a process group that have not exited (zombies are done)."""
+    running = set()
+    for entry in os.listdir("/proc"):
+        if entry.isdigit():
+            try:
+                state, _parent, group = pathlib.Path(f"/proc/{entry}/stat").read_text().rsplit(")", 1)[1].split()[:3]
+            except (OSError, ValueError):
+                continue  # gone meanwhile
+            if int(group) == group_id and state != "Z":
+                running.add(int(entry))
+    return running
 
 
 def _output(log) -> str:
@@ -217,7 +255,7 @@ def test_the_multi_agent_launch_gives_every_agent_its_estimate_in_its_namespace(
     try:
         ros_probe.spin_until(lambda: all((tmp_path / f"lps_{index}").exists() for index in range(AGENTS)), 60,
                              "the emulator's ptys")  # every pty exists before the drivers open them
-        status, _, output = run_and_stop(
+        stopped = run_and_stop(
             [ros2(), "launch", "uwb_eskf", "multi_agent.launch.py", f"agents:={AGENTS}",
              f"port_pattern:={tmp_path / 'lps_{index}'}", f"anchors_file:={design}",
              f"driver_params_file:={driver_params_file}"],
@@ -231,4 +269,4 @@ def test_the_multi_agent_launch_gives_every_agent_its_estimate_in_its_namespace(
     counts = {f"agent_{index}": len(messages) for index, messages in odometry.items()}
     assert min(counts.values()) >= ODOMETRY_EACH, f"odometry per agent {counts}; emulator: {_output(emulator_log)}"
     assert {m.header.frame_id for messages in odometry.values() for m in messages} == {"map"}
-    assert status == 0 and "Traceback" not in output, output
+    assert stopped.status == 0 and "Traceback" not in stopped.output, stopped.output

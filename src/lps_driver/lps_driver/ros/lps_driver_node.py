@@ -120,6 +120,10 @@ class LpsDriverNode(LifecycleNode):
         self._link: SerialLink | None = None
         self._imu_stream: ImuStream | None = None
         self._pipeline: SnifferPipeline | None = None
+        # What on_configure creates: None until then, so that a stop signal in the middle of it
+        # (launch stopping a node that is still starting) releases only what exists.
+        self._tdoa_publisher = self._imu_publisher = self._anchors_publisher = None
+        self._diagnostics_publisher = self._diagnostics_timer = None
         self._published_anchors: dict[int, tuple[float, float, float]] = {}
         self._imu_samples_at_last_report = 0  # of the current stream: a new one counts from 0
         self._last_report_s = time.time()
@@ -224,13 +228,14 @@ class LpsDriverNode(LifecycleNode):
         if self._imu_stream is not None:
             self._imu_stream.stop()
             self._imu_stream = None
-        if self._pipeline is not None:
+        if self._diagnostics_timer is not None:
             self.destroy_timer(self._diagnostics_timer)
-            for publisher in (self._tdoa_publisher, self._imu_publisher, self._anchors_publisher,
-                              self._diagnostics_publisher):
-                if publisher is not None:
-                    self.destroy_publisher(publisher)
-            self._pipeline = None
+            self._diagnostics_timer = None
+        for name in ("_tdoa_publisher", "_imu_publisher", "_anchors_publisher", "_diagnostics_publisher"):
+            if getattr(self, name) is not None:
+                self.destroy_publisher(getattr(self, name))
+                setattr(self, name, None)
+        self._pipeline = None
 
     # Data paths (serial and IMU threads) ----------------------------------------------
 
