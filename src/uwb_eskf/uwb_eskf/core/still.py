@@ -47,7 +47,7 @@ class RestLimits:
 @dataclass(frozen=True)
 class ImuBlock:
     """One block's mean specific force (m/s², body), mean rate (rad/s) and, per axis, how far
-    the sub-block means wander (std) next to what the block's noise explains (std of a mean)."""
+    its part means wander (their std) and the noise per sample inside the parts."""
 
     mean_accel_m_s2: Vector
     mean_gyro_rad_s: Vector
