@@ -43,9 +43,14 @@ def spin_node(make_node: Callable[[], Node], args: list[str] | None = None,
         node = make_node()
         if start is not None:
             start(node)
+        # A stop signal inside Executor.__init__, or one that shut the context down before it
+        # (an executor of a dead context fails half-built), leaves an executor whose __del__
+        # prints a traceback: none comes while it is built, and none is built after one came.
         with stop_signals_deferred():
-            executor = make_executor()
-        executor.add_node(node)
+            if rclpy.ok():
+                executor = make_executor()
+        if executor is not None:
+            executor.add_node(node)
         while rclpy.ok():
             executor.spin_once(timeout_sec=_SPIN_TIMEOUT_S)
     except ConfigurationError as error:
