@@ -92,11 +92,12 @@ def test_five_agents_at_once_are_each_tracked_in_their_own_namespace(tmp_path, c
         rmse = "no estimate" if summary["rmse_m"] is None else f"RMSE {summary['rmse_m']:.3f} m"
         print(f"{agent.namespace} {agent.route}: {rmse}, bound RMS {summary['bound_rms_m']:.3f} m, "
               f"{summary['n_estimates_scored']} estimates over {walk_s:.1f} s; the machine {agent.machine_line()}")
-    mean_late_s, largest_late_s = result.agents[0].emulator_late_s
-    if mean_late_s > result.agents[0].max_output_lag_s:
-        # The emulator itself could not keep its schedule (it stamps the IMU with it): every graph
-        # was fed late, and nothing here measures the system. What is asserted is that it says so.
-        said = f"the emulator {mean_late_s:.3f} s behind its schedule on average, at most {largest_late_s:.3f} s"
+    emulator = result.agents[0].emulator
+    if emulator.behind(result.agents[0].max_output_lag_s):
+        # The emulator itself could not keep its schedule (it stamps the IMU with it, and drops
+        # what is too late): every graph was fed late or lost samples, and nothing here measures
+        # the system. What is asserted is that it says so.
+        said = emulator.describe()
         assert all(agent.behind_real_time and said in agent.machine_line() for agent in result.agents)
         print(f"{said}: the agents are not judged")
         return

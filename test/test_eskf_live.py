@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import dataclasses
 import subprocess
+import time
 
 import numpy as np
 import pytest
@@ -64,6 +65,23 @@ class OdometryRecorder:
         probe.node.create_subscription(Odometry, topic, self.messages.append, RECEIVED)
 
 
+def spin_until_outputs_stop(probe, recorders: list[OdometryRecorder], quiet_s: float = 1.0,
+                            timeout_s: float = 60.0) -> None:
+    """Spin until no recorder has received anything for `quiet_s`: a node the machine let fall
+    behind works off what the players sent before they ended."""
+    counts = [-1] * len(recorders)
+    quiet_since = 0.0
+
+    def quiet() -> bool:
+        nonlocal counts, quiet_since
+        now_counts = [len(recorder.messages) for recorder in recorders]
+        if now_counts != counts:
+            counts, quiet_since = now_counts, time.monotonic()
+        return time.monotonic() - quiet_since > quiet_s
+
+    probe.spin_until(quiet, timeout_s, "the nodes' outputs to stop")
+
+
 @pytest.mark.slow
 @pytest.mark.parametrize("busy", [0, 3], ids=["quiet", "three_busy_processes"])
 def test_a_flight_played_into_the_node_matches_its_replay(launch_node, ros_probe, util_data_dir, config_dir,
@@ -78,7 +96,7 @@ def test_a_flight_played_into_the_node_matches_its_replay(launch_node, ros_probe
                                "--duration", "20", "--wait-for", "imu", "--wait-for", "tdoa"],
                               stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
     ros_probe.spin_until(lambda: player.poll() is not None, 60.0, "the player to finish")
-    ros_probe.spin_for(1.0)
+    spin_until_outputs_stop(ros_probe, [recorder])
     assert player.returncode == 0, player.stdout.read()
     live = live_positions(recorder.messages)
     assert len(live[0]) > 0.9 * PUBLISH_RATE_HZ * (20.0 - 2.2)  # tracking from ≈2.2 s
@@ -109,7 +127,7 @@ def test_five_agents_in_their_namespaces_each_match_their_replay(launch_node, ro
              "--namespace", f"agent{number}", "--rate", str(FIVE_AGENT_RATE), "--duration", str(FIVE_AGENT_PLAYED_S),
              "--wait-for", "imu", "--wait-for", "tdoa"], stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True))
     ros_probe.spin_until(lambda: all(player.poll() is not None for player in players), 90.0, "the players to finish")
-    ros_probe.spin_for(1.0)
+    spin_until_outputs_stop(ros_probe, recorders)
     for flight, player, recorder in zip(FIVE_FLIGHTS, players, recorders, strict=True):
         assert player.returncode == 0, player.stdout.read()
         live = live_positions(recorder.messages)

@@ -2,7 +2,8 @@
 ends (succeeded, or aborted with a reason that is not an "internal error") within the
 timeout, and the node keeps running and serves a valid goal after. One node serves every
 example (module-scoped, so hypothesis reuses it legitimately); its max_duration_s keeps a goal
-that would run long from starting at all."""
+that would run long from starting at all and caps the budget of those that start (a goal that
+runs to it takes that long: the 25 examples get a test timeout of their own)."""
 
 import math
 
@@ -18,7 +19,9 @@ from uwb_common.processes import write_params_file
 from uwb_common.testing import NodeProcess, RosProbe
 from uwb_tdoa_msgs.action import OptimizePlacement
 
+MAX_DURATION_S = 8.0
 RESULT_TIMEOUT_S = 60.0
+EXAMPLES = 25
 # A quick goal: the arena's nine flight-volume corners, ring pairs, at most 8 anchors.
 QUICK = {"environment": "util_arena", "sample_set": "flight_volume_corners", "pairs": "ring", "max_anchors": 8}
 
@@ -27,7 +30,7 @@ QUICK = {"environment": "util_arena", "sample_set": "flight_volume_corners", "pa
 def placement_node(tmp_path_factory, config_dir):
     require_loopback()
     directory = tmp_path_factory.mktemp("placement_action_fuzz")
-    limits = write_params_file(directory / "limits.yaml", {"max_duration_s": 20.0}, "/**/placement_node")
+    limits = write_params_file(directory / "limits.yaml", {"max_duration_s": MAX_DURATION_S}, "/**/placement_node")
     node = NodeProcess("uwb_placement", "placement_node", directory / "node.log",
                        params_files=[config_dir / "placement.yaml", limits])
     yield node
@@ -83,7 +86,9 @@ def goals(draw):
     return goal
 
 
-@settings(max_examples=25, deadline=None, suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large])
+@pytest.mark.timeout(EXAMPLES * RESULT_TIMEOUT_S)
+@settings(max_examples=EXAMPLES, deadline=None,
+          suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large])
 @given(goals())
 def test_malformed_goals_end_with_a_reason(placement_node, client, goal):
     outcome = run_goal(client, placement_node, goal)

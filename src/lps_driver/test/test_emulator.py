@@ -3,13 +3,14 @@
 import itertools
 import os
 import select
+import threading
 import time
 
 import pytest
 
 from lps_driver.core.frames import FRAME_OVERHEAD, MAX_PAYLOAD_SIZE, FrameReader
 from lps_driver.core.packets import PacketDecoder
-from lps_driver.emulator.main import parse_arguments
+from lps_driver.emulator.main import Lateness, paced, parse_arguments
 from lps_driver.emulator.radio import DeviceClock
 from lps_driver.emulator.sniffer_node import BOOT_BANNER, SnifferNodeEmulator
 
@@ -95,3 +96,18 @@ def test_bad_option_is_refused_naming_the_problem(option, value, reason, capsys)
     with pytest.raises(SystemExit):
         parse_arguments(["--link", "lps", "--anchors", "anchors.yaml", option, value])
     assert reason in capsys.readouterr().err
+
+
+def test_paced_drops_what_it_could_only_play_too_late_and_counts_it():
+    """A machine that stalls (here: the consumer sleeps 0.3 s on the first item) plays what is
+    within max_late_s late and drops what is beyond, so the timeline ends on schedule."""
+    lateness = Lateness()
+    start_s = time.time()
+    played = []
+    for item in paced(range(30), lambda k: 0.02 * k, start_s, threading.Event(), lateness, max_late_s=0.1):
+        played.append(item)
+        if item == 0:
+            time.sleep(0.3)
+    assert played[0] == 0 and 1 not in played and 29 in played  # item 1 was due 0.28 s before it could go
+    assert lateness.dropped == 30 - len(played) > 0 and lateness.given == 30
+    assert lateness.largest_s <= 0.1 + 0.05

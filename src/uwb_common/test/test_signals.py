@@ -42,3 +42,29 @@ except KeyboardInterrupt:
 def test_a_signal_during_a_deferred_block_is_delivered_at_its_end():
     result = subprocess.run([sys.executable, "-c", DEFERRED], capture_output=True, text=True, timeout=30)
     assert result.stdout.split() == ["built", "stopped", "after", "it"], result.stderr
+
+
+UNDER_RCLPY = """
+import os, signal, time
+import rclpy
+from uwb_common.core.signals import stop_on_first_signal
+stop_on_first_signal()
+rclpy.init()
+try:
+    os.kill(os.getpid(), signal.SIGINT)
+    time.sleep(5)
+    print("not interrupted")
+except KeyboardInterrupt:
+    print("context down" if not rclpy.ok() else "context up")
+    os.kill(os.getpid(), signal.SIGINT)  # launch's SIGINT after the terminal's
+    time.sleep(0.2)
+    print("cleaned up")
+"""
+
+
+def test_installed_before_rclpy_init_the_first_signal_shuts_rclpy_down_and_interrupts_once():
+    """What every node's main relies on (uwb_common.ros.node_main): rclpy's handlers call the
+    ones they found at init."""
+    result = subprocess.run([sys.executable, "-c", UNDER_RCLPY], capture_output=True, text=True, timeout=30)
+    assert result.returncode == 0, result.stderr
+    assert result.stdout.split() == ["context", "down", "cleaned", "up"], result.stderr

@@ -10,8 +10,9 @@ files read back and each agent judged over its walk against the design's bound. 
 machine kept up is measured beside it: each agent's odometry lag (the recorder's receive time
 less the IMU stamp, both the host's wall clock), the CPU of its driver and filter, and how far
 behind its schedule the emulator itself ran (it stamps the IMU with the schedule: a late
-emulator feeds every graph late). An agent whose median lag, or the emulator's mean lag,
-exceeds eskf_node's `max_output_lag_s` ran behind real time.
+emulator feeds every graph late) and how many samples it dropped for being later than its
+`--max-late-s`. An agent whose median lag, or the emulator's mean lag, exceeds eskf_node's
+`max_output_lag_s`, or whose emulator dropped samples, ran behind real time.
 
 `launch` starts a process the way the pytest fixture `launch_node` does, so a test's
 processes are the fixture's (logs printed on failure); `ProcessLauncher` is the same for a
@@ -38,7 +39,7 @@ from uwb_common.processes import NodeProcess, write_params_file
 from uwb_eskf.bag_io import read_topic_rows_and_log_times
 from uwb_evaluation.core.judgement import BoundSetup, RunJudgement, Track, judge_run
 from uwb_evaluation.core.routes import route_from_environment
-from uwb_evaluation.ros.handheld_emulator import namespace
+from uwb_evaluation.ros.handheld_emulator import DEFAULT_MAX_LATE_S, namespace
 from uwb_placement.core.environment import load_environment
 
 GROUP = "emulated deployment"
@@ -90,6 +91,37 @@ class OutputLag:
 
 
 @dataclass(frozen=True)
+class EmulatorSchedule:
+    """How the emulator kept its schedule: mean and largest lag behind it (s), and the samples
+    it dropped for being too late, of those it was to play."""
+
+    mean_late_s: float = 0.0
+    largest_late_s: float = 0.0
+    dropped: int = 0
+    given: int = 0
+
+    PATTERN = re.compile(r"([0-9.]+) s behind schedule on average, at most ([0-9.]+) s; dropped ([0-9]+) of "
+                         r"([0-9]+) samples")
+
+    @classmethod
+    def parse(cls, output: str) -> EmulatorSchedule | None:
+        """From handheld_emulator's last line ("routes walked, X s behind schedule on average,
+        at most Y s; dropped D of N samples …"); None when it has none."""
+        match = cls.PATTERN.search(output)
+        if match is None:
+            return None
+        return cls(float(match.group(1)), float(match.group(2)), int(match.group(3)), int(match.group(4)))
+
+    def behind(self, max_output_lag_s: float) -> bool:
+        return self.mean_late_s > max_output_lag_s or self.dropped > 0
+
+    def describe(self) -> str:
+        dropped = f", dropped {self.dropped} of {self.given} samples as too late" if self.dropped else ""
+        return (f"the emulator {self.mean_late_s:.3f} s behind its schedule on average, at most "
+                f"{self.largest_late_s:.3f} s{dropped}")
+
+
+@dataclass(frozen=True)
 class AgentResult:
     namespace: str
     route: str
@@ -97,18 +129,17 @@ class AgentResult:
     output_lag: OutputLag | None = None  # None: no odometry
     cpu_cores: dict[str, float] = field(default_factory=dict)  # its driver's and filter's CPU s per wall s
     max_output_lag_s: float = math.inf  # eskf_node's: a median lag beyond it is behind real time
-    emulator_late_s: tuple[float, float] = (0.0, 0.0)  # how far behind its schedule the emulator ran: mean, max
+    emulator: EmulatorSchedule = EmulatorSchedule()
 
     @property
     def behind_real_time(self) -> bool:
-        return (self.emulator_late_s[0] > self.max_output_lag_s
+        return (self.emulator.behind(self.max_output_lag_s)
                 or (self.output_lag is not None and self.output_lag.median_s > self.max_output_lag_s))
 
     def machine_line(self) -> str:
         """Whether the machine kept up with this agent, in words."""
         cpu = ", ".join(f"{name} {share:.2f}" for name, share in self.cpu_cores.items())
-        mean_s, largest_s = self.emulator_late_s
-        emulator = f"the emulator {mean_s:.3f} s behind its schedule on average, at most {largest_s:.3f} s"
+        emulator = self.emulator.describe()
         state = "fell behind real time" if self.behind_real_time else "kept up"
         if self.output_lag is None:
             return f"{state}: no odometry; {emulator}; CPU {cpu}"
@@ -179,7 +210,9 @@ def run_emulated_deployment(environment_file: pathlib.Path, design: Design, rout
             str(work_dir / f"recording_{index}"), "odometry", "tdoa", "--wait-timeout", str(START_TIMEOUT_S)]))
     processes["record"] = recorders
     walk_s = max(route_from_environment(environment, route, hold_s).duration_s for route in routes)
-    cpu_shares = _wait_measuring_cpu(emulator, processes, started_s, START_TIMEOUT_S + walk_s)
+    # Its start (≤ START_TIMEOUT_S to "ready", as long again for the graph) and the walk, which a
+    # machine short of CPU cannot make later than the emulator's --max-late-s.
+    cpu_shares = _wait_measuring_cpu(emulator, processes, started_s, 2 * START_TIMEOUT_S + walk_s + DEFAULT_MAX_LATE_S)
     if emulator.returncode != 0:
         raise DeploymentError(f"handheld_emulator exited {emulator.returncode}: {emulator.last_output_line()}")
     wall_time_s = time.monotonic() - started_s
@@ -188,16 +221,18 @@ def run_emulated_deployment(environment_file: pathlib.Path, design: Design, rout
         if recorder.stop() != 0:
             raise DeploymentError(f"record failed: {recorder.last_output_line()}")
     max_output_lag_s = float(_eskf_parameters(eskf_file).get("max_output_lag_s", math.inf))
-    emulator_late_s = _emulator_lateness_s(emulator)
+    schedule = EmulatorSchedule.parse(emulator.output())
+    if schedule is None:
+        raise DeploymentError(f"handheld_emulator did not say how late it ran: {emulator.last_output_line()}")
     agents = [judge_agent(index, route, work_dir, environment, design,
                           {name: cpu_shares[name][index] for name in ("lps_driver_node", "eskf_node")},
-                          max_output_lag_s, emulator_late_s) for index, route in enumerate(routes)]
+                          max_output_lag_s, schedule) for index, route in enumerate(routes)]
     return DeploymentResult(agents, {name: sum(shares) for name, shares in cpu_shares.items()}, wall_time_s)
 
 
 def judge_agent(index: int, route: str, work_dir: pathlib.Path, environment, design: Design,
                 cpu_cores: dict[str, float], max_output_lag_s: float,
-                emulator_late_s: tuple[float, float]) -> AgentResult:
+                emulator: EmulatorSchedule) -> AgentResult:
     """Agent `index`'s recording and truth, judged over its walk against the design's bound."""
     prefix = f"/{namespace(index)}"
     rows, received_ns = read_topic_rows_and_log_times(work_dir / f"recording_{index}",
@@ -208,16 +243,7 @@ def judge_agent(index: int, route: str, work_dir: pathlib.Path, environment, des
                           truth, walk_span_s, bound, rows[f"{prefix}/tdoa"])
     odometry = f"{prefix}/odometry"
     return AgentResult(namespace(index), route, judgement, OutputLag.of(rows[odometry][:, 0], received_ns[odometry]),
-                       cpu_cores, max_output_lag_s, emulator_late_s)
-
-
-def _emulator_lateness_s(emulator: NodeProcess) -> tuple[float, float]:
-    """How far behind its schedule the emulator said it ran, (mean, max) s ("routes walked, X s
-    behind schedule on average, at most Y s")."""
-    match = re.search(r"([0-9.]+) s behind schedule on average, at most ([0-9.]+) s", emulator.output())
-    if match is None:
-        raise DeploymentError(f"handheld_emulator did not say how late it ran: {emulator.last_output_line()}")
-    return float(match.group(1)), float(match.group(2))
+                       cpu_cores, max_output_lag_s, emulator)
 
 
 def read_truth(path: pathlib.Path) -> tuple[Track, tuple[float, float]]:

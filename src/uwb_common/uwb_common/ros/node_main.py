@@ -11,7 +11,7 @@ from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 from rclpy.node import Node
 
 from uwb_common.core.errors import ConfigurationError
-from uwb_common.core.signals import ignore_stop_signals, stop_signals_deferred
+from uwb_common.core.signals import ignore_stop_signals, stop_on_first_signal, stop_signals_deferred
 
 EXIT_CONFIGURATION_ERROR = 2
 # spin_once in a loop instead of spin(): rclpy 7.1's EventsExecutor.spin() busy-waits at 100%
@@ -29,6 +29,10 @@ def spin_node(make_node: Callable[[], Node], args: list[str] | None = None,
     when given, activates it (opens ports, starts threads) before spinning. A configuration
     error from either is printed as one line naming the problem, not a traceback.
     """
+    # The stop signal often comes twice (a terminal's Ctrl-C and launch's SIGINT, systemd's
+    # SIGTERM and launch's): only the first interrupts, so the shutdown it starts runs to its
+    # end. rclpy's handlers, installed by init, shut the context down and then call these.
+    stop_on_first_signal()
     try:
         rclpy.init(args=args)
     except _rclpy.RCLError as error:  # a params file missing or not valid YAML, an incomplete --ros-args option
@@ -63,9 +67,7 @@ def spin_node(make_node: Callable[[], Node], args: list[str] | None = None,
             raise
         # SIGINT/SIGTERM shut the context down under a callback a worker thread was running.
     finally:
-        # The stop signal often comes twice (a terminal's Ctrl-C and launch's SIGINT, systemd's
-        # SIGTERM and launch's): the second must not interrupt the shutdown with a traceback.
-        ignore_stop_signals()
+        ignore_stop_signals()  # also a stop that came as an rclpy shutdown, not as a signal
         if executor is not None:
             executor.shutdown()
         if node is not None:

@@ -31,7 +31,7 @@ from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rosgraph_msgs.msg import Clock
 
 from uwb_common.core.arguments import path_argument
-from uwb_common.core.signals import ignore_stop_signals
+from uwb_common.core.signals import ignore_stop_signals, stop_on_first_signal
 from uwb_eskf.bag_io import BagError
 from uwb_eskf.bag_playback import BagPlayback, PlayedTopic
 from uwb_eskf.ros.messages import to_stamp
@@ -187,6 +187,7 @@ def main(argv: list[str] | None = None) -> int:
         return EXIT_USAGE
     for topic, reason in sorted(playback.skipped.items()):
         print(f"play: not playing {topic}: {reason}", file=sys.stderr)
+    stop_on_first_signal()  # a stop's second signal (launch's, after a terminal's) must not interrupt the first's
     try:
         rclpy.init(args=["play", *ros_arguments])
     except (_rclpy.RCLError, _rclpy.UnknownROSArgsError) as error:  # an incomplete or unknown --ros-args option
@@ -212,7 +213,7 @@ def main(argv: list[str] | None = None) -> int:
     except KeyboardInterrupt:
         return 0
     finally:
-        ignore_stop_signals()  # a stop's second signal (launch's, after a terminal's) must not interrupt this
+        ignore_stop_signals()
         if node is not None:
             node.destroy_node()
         playback.close()

@@ -15,8 +15,10 @@ The walkers stand still until every driver has switched its sniffer to binary mo
 IMU topic has a subscriber (up to --wait-timeout-s), then stand --hold-s more and walk. The
 truth file of an agent (JSON lines): first the scenario (anchors, clocks, route, namespace,
 `walk_span_host_time_s`), then one line per IMU sample: {"kind": "truth", "host_time_s",
-"position_m"} of the IMU. Exit 0 when every route is walked, 2 on a bad argument, 1 when the
-drivers or subscribers never came or SIGINT/SIGTERM stopped it first (at once).
+"position_m"} of the IMU. A machine too short of CPU to play a sample within --max-late-s
+of its time drops it; the last line says how late the walk ran and what it dropped. Exit 0
+when every route is walked, 2 on a bad argument, 1 when the drivers or subscribers never came
+or SIGINT/SIGTERM stopped it first (at once).
 """
 
 from __future__ import annotations
@@ -61,6 +63,9 @@ POLL_PERIOD_S = 0.05  # while waiting for the drivers and subscribers
 # carries exactly the noise the bound assumes.
 DEFAULT_RANGE_NOISE_M = 0.1 * LOS_RANGE_NOISE_PER_TDOA_NOISE
 MAX_AGENTS = 32
+# A machine short of CPU plays a sample late; beyond this (s) it is dropped instead, so that a
+# late emulator stays bounded in time and says what it lost (a second of a USB link's buffer).
+DEFAULT_MAX_LATE_S = 1.0
 
 
 def namespace(index: int) -> str:
@@ -93,6 +98,9 @@ def parse_arguments(argv: list[str] | None) -> argparse.Namespace:
                         help="DW1000 range noise std (LOS)")
     parser.add_argument("--wait-timeout-s", type=bounded(0.0, 3600.0, "s"), default=30.0,
                         help="how long to wait for the drivers and IMU subscribers")
+    parser.add_argument("--max-late-s", type=bounded(0.0, 3600.0, "s"), default=DEFAULT_MAX_LATE_S,
+                        help="a sample the machine could not play within this of its time is dropped, as a "
+                             "device's link would lose it (the walk ends on schedule)")
     parser.add_argument("--seed", type=int, default=0)
     args = parser.parse_args(argv)
     agents = max(len(args.route), 1)
@@ -190,9 +198,10 @@ def wait_until_connected(agents: list[Agent], stop: threading.Event, timeout_s: 
     return False
 
 
-def walk(agents: list[Agent], message: Imu, stop: threading.Event, lateness: Lateness) -> bool:
+def walk(agents: list[Agent], message: Imu, stop: threading.Event, lateness: Lateness, max_late_s: float) -> bool:
     """Play every agent's IMU and receptions in real time; True when the routes were walked.
-    `lateness` learns how far behind real time the machine let it run."""
+    `lateness` learns how far behind real time the machine let it run, and what it dropped
+    for being later than `max_late_s`."""
     start_s = time.time()
     for agent in agents:
         if agent.truth_file is not None:
@@ -200,7 +209,8 @@ def walk(agents: list[Agent], message: Imu, stop: threading.Event, lateness: Lat
                       "walk_span_host_time_s": [start_s + agent.route.hold_s, start_s + agent.route.duration_s]}
             agent.truth_file.write(json.dumps(header) + "\n")
     acceleration, rate = message.linear_acceleration, message.angular_velocity
-    for route_time_s, kind, index, item in paced(timeline(agents), lambda event: event[0], start_s, stop, lateness):
+    for route_time_s, kind, index, item in paced(timeline(agents), lambda event: event[0], start_s, stop, lateness,
+                                                 max_late_s):
         agent = agents[index]
         if kind == 1:
             agent.sniffer.emit(item)
@@ -240,10 +250,11 @@ def main(argv: list[str] | None = None) -> int:
             print(f"walking {len(agents)} route(s), the longest {max(a.route.duration_s for a in agents):.1f} s",
                   flush=True)
             lateness = Lateness()
-            if walk(agents, imu_message(args.imu_frame_id, args.imu_rate_hz), stop, lateness):
+            if walk(agents, imu_message(args.imu_frame_id, args.imu_rate_hz), stop, lateness, args.max_late_s):
                 # The IMU is stamped with the schedule: a late emulator feeds the graph late.
                 print(f"routes walked, {lateness.mean_s:.3f} s behind schedule on average, at most "
-                      f"{lateness.largest_s:.3f} s", flush=True)
+                      f"{lateness.largest_s:.3f} s; dropped {lateness.dropped} of {lateness.given} samples "
+                      f"more than {args.max_late_s:g} s late", flush=True)
                 return 0
         if stop.is_set():
             print("handheld_emulator: interrupted before the routes were walked", file=sys.stderr)
