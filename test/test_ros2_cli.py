@@ -3,23 +3,21 @@ command (built from ../shared/ros2 by scripts/setup.sh) on this test's private D
 
 from __future__ import annotations
 
+import os
 import re
-import shutil
+import signal
 import subprocess
 import time
 
 import pytest
 
-from uwb_common.testing import executable_path
+from uwb_common.testing import executable_path, ros2_command
 
 ODOMETRY_RATE_HZ = 420.0
 
 
 def ros2(*arguments: str, timeout_s: float = 30.0) -> subprocess.CompletedProcess:
-    path = shutil.which("ros2")
-    if path is None:
-        pytest.fail("no `ros2` command: scripts/setup.sh builds it from ../shared/ros2 (source env.sh)")
-    return subprocess.run([path, *arguments], capture_output=True, text=True, timeout=timeout_s)
+    return subprocess.run([ros2_command(), *arguments], capture_output=True, text=True, timeout=timeout_s)
 
 
 @pytest.fixture(scope="module", autouse=True)
@@ -42,7 +40,7 @@ def test_ros2_topic_hz_shows_the_odometry_at_its_rate_on_a_real_flight(eskf_node
                               stdout=subprocess.DEVNULL, stderr=subprocess.STDOUT)
     try:
         # Past levelling and the first fix, then a window of rates.
-        hz = subprocess.run(["timeout", "-s", "INT", "12", shutil.which("ros2") or "ros2", "topic", "hz",
+        hz = subprocess.run(["timeout", "-s", "INT", "12", ros2_command(), "topic", "hz",
                              "/odometry", "--window", "400"], capture_output=True, text=True, timeout=30)
     finally:
         player.terminate()
@@ -96,3 +94,58 @@ def test_ros2_node_info_lists_the_estimators_topics_and_services(eskf_node):
 def test_ros2_interface_show_shows_the_projects_interfaces(interface, field):
     result = ros2("interface", "show", interface)
     assert result.returncode == 0 and field in result.stdout, result.stdout + result.stderr
+
+
+def test_ros2_service_call_set_pose_sets_the_pose(eskf_node):
+    eskf_node.wait_for_output("estimator started")
+    pose = ("{pose: {header: {frame_id: map}, "
+            "pose: {pose: {position: {x: 1.0, y: 2.0, z: 0.5}, orientation: {w: 1.0}}}}}")
+    result = ros2("service", "call", "/set_pose", "uwb_tdoa_msgs/srv/SetPose", pose)
+    assert "success=True" in result.stdout, result.stdout + result.stderr
+
+
+@pytest.fixture(scope="module")
+def placement_launch(tmp_path_factory):
+    """`ros2 launch uwb_bringup placement.launch.py` as the README starts it; Ctrl-C after."""
+    log = (tmp_path_factory.mktemp("placement_launch") / "launch.log").open("w+")
+    launch = subprocess.Popen([ros2_command(), "launch", "uwb_bringup", "placement.launch.py"], stdout=log,
+                              stderr=subprocess.STDOUT, start_new_session=True)
+    yield launch, log
+    os.killpg(launch.pid, signal.SIGINT)
+    try:
+        launch.wait(timeout=10)
+    except subprocess.TimeoutExpired:
+        os.killpg(launch.pid, signal.SIGKILL)
+        launch.wait()
+
+
+def launch_output(log) -> str:
+    log.seek(0)
+    return log.read()
+
+
+ARENA_ANCHORS = ", ".join(f"{{id: {k}, position: {{x: {x}, y: {y}, z: {z}}}}}" for k, (x, y, z) in enumerate(
+    [(-3.0, -4.0, 0.2), (4.0, -4.0, 2.8), (4.0, 3.5, 0.2), (-3.0, 3.5, 2.8), (0.5, -4.0, 1.5), (0.5, 3.5, 1.5)]))
+
+
+def test_ros2_service_call_evaluate_placement_answers_with_the_bound(placement_launch):
+    launch, log = placement_launch
+    request = f"{{environment: util_arena, anchors: [{ARENA_ANCHORS}], pairs: ring, sample_set: flight_volume_corners}}"
+    result = ros2("service", "call", "/evaluate_placement", "uwb_tdoa_msgs/srv/EvaluatePlacement", request,
+                  timeout_s=60.0)
+    assert launch.poll() is None, launch_output(log)
+    assert "success=True" in result.stdout and "mean bound" in result.stdout, result.stdout + result.stderr
+
+
+@pytest.mark.timeout(300)  # a 37 s search here, within placement.yaml's 120 s budget
+def test_ros2_run_placement_client_optimize_shows_the_goals_feedback_and_succeeds(placement_launch, tmp_path):
+    """The action through the project's client: the ros2 command built here has no `ros2
+    action` (../shared/ros2 lacks ros2action; `ros2 action send_goal` is Pi-only)."""
+    launch, log = placement_launch
+    output = tmp_path / "designed.yaml"
+    result = ros2("run", "uwb_placement", "placement_client", "optimize", "--environment", "cafeteria_hallway",
+                  "--target", "0.2", "--output", str(output), timeout_s=300.0)
+    assert launch.poll() is None, launch_output(log)
+    assert result.returncode == 0, result.stdout + result.stderr
+    assert "searches done" in result.stdout and "meets the 0.20 m target" in result.stdout, result.stdout
+    assert output.is_file()

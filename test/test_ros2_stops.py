@@ -1,5 +1,5 @@
-"""System test: `ros2 launch uwb_eskf handheld.launch.py` and `ros2 run` stop cleanly however
-a user stops them.
+"""System test: `ros2 launch uwb_bringup handheld.launch.py` (and placement.launch.py) and
+`ros2 run` stop cleanly however a user stops them.
 
 The real `ros2` command (built from ../shared/ros2 by scripts/setup.sh) runs the handheld:
 lps_driver_node on a pty fed by the LPS emulator, eskf_node and anchor_publisher. It is
@@ -19,7 +19,6 @@ import dataclasses
 import math
 import os
 import pathlib
-import shutil
 import signal
 import subprocess
 import time
@@ -29,7 +28,7 @@ import yaml
 from ament_index_python.packages import get_package_share_path
 from nav_msgs.msg import Odometry
 
-from uwb_common.testing import executable_path
+from uwb_common.testing import executable_path, ros2_command
 
 STOP_LIMIT_S = 2.0
 LAUNCH_AFTER_A_SECOND_CTRL_C_S = 10.0
@@ -72,19 +71,12 @@ def driver_params_file(tmp_path, config_dir):
     return write_driver_params(tmp_path, config_dir, imu_source="none")
 
 
-def ros2() -> str:
-    path = shutil.which("ros2")
-    if path is None:
-        pytest.fail("no `ros2` command: scripts/setup.sh builds it from ../shared/ros2 (source env.sh)")
-    return path
-
-
-@pytest.mark.parametrize("stop", list(STOPS))
-def test_the_handheld_launch_stops_cleanly(stop, serial_link, driver_params_file, ros_probe, tmp_path):
+def stop_launch(launch_file: str, arguments: list[str], nodes, stop: str, ros_probe, tmp_path) -> None:
+    """`ros2 launch uwb_bringup <launch_file>` stopped by `stop`: every node finishes cleanly
+    within 2 s, no traceback, and launch exits 0 (see below for a second Ctrl-C)."""
     twice = stop == "ctrl_c_twice"
     stopped = run_and_stop(
-        [ros2(), "launch", "uwb_eskf", "handheld.launch.py", f"port:={serial_link}",
-         f"driver_params_file:={driver_params_file}"], NODES, STOPS[stop], ros_probe, tmp_path,
+        [ros2_command(), "launch", "uwb_bringup", launch_file, *arguments], nodes, STOPS[stop], ros_probe, tmp_path,
         command_limit_s=LAUNCH_AFTER_A_SECOND_CTRL_C_S if twice else STOP_LIMIT_S + 1.0)
     output = stopped.output
     # Upstream launch ignores a second Ctrl-C only while it runs: one that comes after its nodes
@@ -92,7 +84,7 @@ def test_the_handheld_launch_stops_cleanly(stop, serial_link, driver_params_file
     assert stopped.status in ((0, -signal.SIGINT) if twice else (0,)), f"ros2 launch exited {stopped.status}:\n{output}"
     assert "Traceback" not in output, output
     assert "has died" not in output, output
-    assert output.count("process has finished cleanly") == len(NODES), output
+    assert output.count("process has finished cleanly") == len(nodes), output
     assert stopped.children_took_s <= STOP_LIMIT_S, f"the nodes stopped in {stopped.children_took_s:.2f} s:\n{output}"
     # After a second Ctrl-C upstream launch itself can take longer to exit than its nodes
     # (ros2/launch#207, #473): seen at > 3 s on a loaded machine, its nodes all clean.
@@ -100,18 +92,29 @@ def test_the_handheld_launch_stops_cleanly(stop, serial_link, driver_params_file
         f"ros2 launch stopped in {stopped.took_s:.2f} s:\n{output}")
 
 
+@pytest.mark.parametrize("stop", list(STOPS))
+def test_the_handheld_launch_stops_cleanly(stop, serial_link, driver_params_file, ros_probe, tmp_path):
+    stop_launch("handheld.launch.py", [f"port:={serial_link}", f"driver_params_file:={driver_params_file}"], NODES,
+                stop, ros_probe, tmp_path)
+
+
+@pytest.mark.parametrize("stop", list(STOPS))
+def test_the_placement_launch_stops_cleanly(stop, ros_probe, tmp_path):
+    stop_launch("placement.launch.py", [], ("placement_node",), stop, ros_probe, tmp_path)
+
+
 def test_the_systemd_units_stop_stops_the_handheld_launch_cleanly(serial_link, driver_params_file, ros_probe,
                                                                    tmp_path):
     """`systemctl stop` as the installed unit applies it: its KillSignal to every process of
     the unit (KillMode=control-group, the default), then launch's own SIGINT to its nodes."""
-    unit = (get_package_share_path("uwb_eskf") / "systemd" / "uwb-handheld.service").read_text()
+    unit = (get_package_share_path("uwb_bringup") / "systemd" / "uwb-handheld.service").read_text()
     service = dict(line.split("=", 1) for line in unit.split("[Service]")[1].split("[")[0].splitlines()
                    if "=" in line and not line.startswith("#"))
     assert service.get("KillMode", "control-group") == "control-group"
-    assert "ros2 launch uwb_eskf handheld.launch.py" in service["ExecStart"]
+    assert "ros2 launch uwb_bringup handheld.launch.py" in service["ExecStart"]
     kill_signal = signal.Signals[service["KillSignal"]]
     stopped = run_and_stop(
-        [ros2(), "launch", "uwb_eskf", "handheld.launch.py", f"port:={serial_link}",
+        [ros2_command(), "launch", "uwb_bringup", "handheld.launch.py", f"port:={serial_link}",
          f"driver_params_file:={driver_params_file}"], NODES, [(0.0, True, kill_signal)], ros_probe, tmp_path)
     output = stopped.output
     assert stopped.status == 0 and "Traceback" not in output, output
@@ -122,7 +125,7 @@ def test_the_systemd_units_stop_stops_the_handheld_launch_cleanly(serial_link, d
 @pytest.mark.parametrize("stop", ["ctrl_c", "ctrl_c_twice"])
 def test_ros2_run_of_the_estimator_stops_cleanly(stop, config_dir, ros_probe, tmp_path):
     stopped = run_and_stop(
-        [ros2(), "run", "uwb_eskf", "eskf_node", "--ros-args", "--params-file", str(config_dir / "eskf.yaml"),
+        [ros2_command(), "run", "uwb_eskf", "eskf_node", "--ros-args", "--params-file", str(config_dir / "eskf.yaml"),
          "-p", f"anchors_file:={config_dir / 'anchors' / 'util_0426.yaml'}"], ("eskf_node",), STOPS[stop],
         ros_probe, tmp_path)
     status, took_s, output = stopped.status, stopped.took_s, stopped.output
@@ -138,7 +141,7 @@ def test_the_handheld_launch_fails_with_the_drivers_reason_when_the_driver_canno
         serial_link, config_dir, ros_probe, tmp_path):
     no_imu_bus = write_driver_params(tmp_path, config_dir, imu_source="lsm9ds1", i2c_bus=255)
     log = (tmp_path / "output.log").open("w+")
-    launch = subprocess.Popen([ros2(), "launch", "uwb_eskf", "handheld.launch.py", f"port:={serial_link}",
+    launch = subprocess.Popen([ros2_command(), "launch", "uwb_bringup", "handheld.launch.py", f"port:={serial_link}",
                                f"driver_params_file:={no_imu_bus}"],
                               stdout=log, stderr=subprocess.STDOUT, start_new_session=True)
     try:
@@ -235,7 +238,7 @@ ODOMETRY_EACH = 50
 def test_the_multi_agent_launch_gives_every_agent_its_estimate_in_its_namespace(
         config_dir, driver_params_file, ros_probe, tmp_path):
     """Handhelds walking the cafeteria's routes (handheld_emulator: a sniffer on a pty and an
-    IMU each) into `ros2 launch uwb_eskf multi_agent.launch.py agents:=3`."""
+    IMU each) into `ros2 launch uwb_bringup multi_agent.launch.py agents:=3`."""
     environment = config_dir / "environments" / "cafeteria_hallway.yaml"
     design = tmp_path / "design.yaml"
     subprocess.run([str(executable_path("uwb_placement", "placement")), "optimize", "--environment",
@@ -256,7 +259,7 @@ def test_the_multi_agent_launch_gives_every_agent_its_estimate_in_its_namespace(
         ros_probe.spin_until(lambda: all((tmp_path / f"lps_{index}").exists() for index in range(AGENTS)), 60,
                              "the emulator's ptys")  # every pty exists before the drivers open them
         stopped = run_and_stop(
-            [ros2(), "launch", "uwb_eskf", "multi_agent.launch.py", f"agents:={AGENTS}",
+            [ros2_command(), "launch", "uwb_bringup", "multi_agent.launch.py", f"agents:={AGENTS}",
              f"port_pattern:={tmp_path / 'lps_{index}'}", f"anchors_file:={design}",
              f"driver_params_file:={driver_params_file}"],
             [f"/agent_{index}/eskf_node" for index in range(AGENTS)], STOPS["ctrl_c"], ros_probe, tmp_path,

@@ -20,10 +20,6 @@
   <exec_depend>uwb_common</exec_depend>
   <exec_depend>uwb_tdoa_msgs</exec_depend>
   <exec_depend>ament_index_python</exec_depend>
-  <!-- launch/*.launch.py: ros2 launch, and the driver they start -->
-  <exec_depend>launch</exec_depend>
-  <exec_depend>launch_ros</exec_depend>
-  <exec_depend>lps_driver</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-scipy</exec_depend>
   <exec_depend>python3-matplotlib</exec_depend>

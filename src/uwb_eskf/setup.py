@@ -1,5 +1,3 @@
-from glob import glob
-
 from setuptools import find_packages, setup
 
 package_name = "uwb_eskf"
@@ -13,10 +11,6 @@ setup(
         (f"share/{package_name}", ["package.xml"]),
         # The workspace's config/ is the one copy of every parameter file.
         (f"share/{package_name}/config", ["../../config/eskf.yaml"]),
-        # Where `ros2 launch uwb_eskf <file>` looks.
-        (f"share/{package_name}/launch", glob("launch/*.launch.py")),
-        # The handheld as a systemd service (README: "The Pi as an appliance").
-        (f"share/{package_name}/systemd", ["systemd/uwb-handheld.service"]),
     ],
     install_requires=["setuptools"],
     zip_safe=True,

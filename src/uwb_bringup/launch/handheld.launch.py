@@ -1,80 +1,62 @@
 """One handheld tag on a Pi: lps_driver_node (LPS sniffer + LSM9DS1) feeding eskf_node, and the
 anchor_publisher that gives the ESKF its constellation.
 
-    ros2 launch uwb_eskf handheld.launch.py [namespace:=agent_0] [port:=/dev/ttyACM1]
+    ros2 launch uwb_bringup handheld.launch.py [namespace:=agent_0] [port:=/dev/ttyACM1]
         [anchors_file:=/path/anchors.yaml] [use_anchor_publisher:=false] [anchors_topic:=/anchors]
         [driver_params_file:=...] [eskf_params_file:=...] [anchor_publisher_params_file:=...]
 
 Every topic is relative (`tdoa`, `imu`, `odometry`, `pose`, `innovations`, `anchors`), so a
 namespace moves the whole chain. When the driver exits with an error (it cannot run) the
-launch fails with its reason. test_launch_files.py checks that every package, executable,
-params file and parameter named here exists; test/test_ros2_stops.py launches it.
+launch fails with its reason. test/test_ros2_stops.py launches it.
 """
 
 from launch import LaunchDescription
 from launch.actions import DeclareLaunchArgument, RegisterEventHandler
-from launch.conditions import IfCondition
 from launch.event_handlers import OnProcessExit
-from launch.substitutions import AndSubstitution, EqualsSubstitution, LaunchConfiguration, PathJoinSubstitution
+from launch.substitutions import LaunchConfiguration
 from launch_ros.actions import Node
 from launch_ros.parameter_descriptions import ParameterValue
-from launch_ros.substitutions import FindPackageShare
+from uwb_bringup.launch_arguments import (
+    anchor_publisher_wanted,
+    anchors_arguments,
+    namespace_argument,
+    params_file_arguments,
+)
 
 
 def generate_launch_description():
     namespace = LaunchConfiguration("namespace")
-    anchors_file = LaunchConfiguration("anchors_file")
     # Typed as strings: launch would otherwise read the value as YAML, and an empty
     # anchors_file would then be no value at all.
-    anchors_file_parameter = ParameterValue(anchors_file, value_type=str)
-    start_anchor_publisher = IfCondition(AndSubstitution(LaunchConfiguration("use_anchor_publisher"),
-                                                         EqualsSubstitution(anchors_file, "")))
+    anchors_file = ParameterValue(LaunchConfiguration("anchors_file"), value_type=str)
     # A lifecycle node, but it configures and activates itself (autostart in its params
     # file), so a plain Node suffices: no lifecycle manager needed.
     driver = Node(package="lps_driver", executable="lps_driver_node", name="lps_driver_node", namespace=namespace,
                   parameters=[LaunchConfiguration("driver_params_file"),
                               {"port": ParameterValue(LaunchConfiguration("port"), value_type=str),
-                               "anchors_file": anchors_file_parameter}],
+                               "anchors_file": anchors_file}],
                   output="screen")
     return LaunchDescription([
-        DeclareLaunchArgument("namespace", default_value="",
-                              description="Namespace of every node and topic (e.g. agent_0); empty: the root."),
+        namespace_argument(),
         DeclareLaunchArgument("port", default_value="/dev/ttyACM0",
                               description="Serial device of the Loco Positioning node (sniffer)."),
-        DeclareLaunchArgument("anchors_file", default_value="",
-                              description="Anchor constellation (a path or package://pkg/path) for the driver "
-                                          "and the ESKF; empty: the ESKF takes it from the `anchors` topic."),
-        DeclareLaunchArgument("use_anchor_publisher", default_value="true", choices=["true", "false"],
-                              description="Start anchor_publisher when anchors_file is empty; false when "
-                                          "another node publishes the anchors."),
+        *anchors_arguments(),
         DeclareLaunchArgument("anchors_topic", default_value="anchors",
                               description="Where eskf_node reads the constellation; /anchors for one shared "
                                           "anchor_publisher outside the namespace."),
-        DeclareLaunchArgument("driver_params_file",
-                              default_value=PathJoinSubstitution([FindPackageShare("lps_driver"), "config",
-                                                                  "lps_driver.yaml"]),
-                              description="Params file of lps_driver_node."),
-        DeclareLaunchArgument("eskf_params_file",
-                              default_value=PathJoinSubstitution([FindPackageShare("uwb_eskf"), "config",
-                                                                  "eskf.yaml"]),
-                              description="Params file of eskf_node."),
-        DeclareLaunchArgument("anchor_publisher_params_file",
-                              default_value=PathJoinSubstitution([FindPackageShare("uwb_common"), "config",
-                                                                  "anchor_publisher.yaml"]),
-                              description="Params file of anchor_publisher (which constellation it publishes)."),
+        *params_file_arguments("driver_params_file", "eskf_params_file", "anchor_publisher_params_file"),
         driver,
         # The driver exits only when it cannot run (a bad parameter, no IMU bus; an unplugged
         # sniffer it waits for): without it nothing feeds the ESKF, so the launch fails.
         RegisterEventHandler(OnProcessExit(target_action=driver, on_exit=_fail_when_the_driver_failed)),
         Node(package="uwb_eskf", executable="eskf_node", name="eskf_node", namespace=namespace,
-             parameters=[LaunchConfiguration("eskf_params_file"), {"anchors_file": anchors_file_parameter}],
+             parameters=[LaunchConfiguration("eskf_params_file"), {"anchors_file": anchors_file}],
              remappings=[("anchors", LaunchConfiguration("anchors_topic"))],
              output="screen"),
-        # With an anchors_file the ESKF does not subscribe to `anchors`: nothing to publish.
         Node(package="uwb_common", executable="anchor_publisher", name="anchor_publisher", namespace=namespace,
              parameters=[LaunchConfiguration("anchor_publisher_params_file")],
              remappings=[("anchors", LaunchConfiguration("anchors_topic"))],
-             condition=start_anchor_publisher, output="screen"),
+             condition=anchor_publisher_wanted(), output="screen"),
     ])
 
 
