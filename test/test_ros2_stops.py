@@ -5,11 +5,13 @@ The real `ros2` command (built from ../shared/ros2 by scripts/setup.sh) runs the
 lps_driver_node on a pty fed by the LPS emulator, eskf_node and anchor_publisher. It is
 stopped as a terminal does: Ctrl-C (SIGINT to the whole process group: each node gets it, and
 launch sends it once more), twice 0.2 s apart, and SIGINT to launch alone (launch passes it
-on). Every node must exit 0 with no traceback and launch must say so, within 2 s. SIGTERM is
-not among them: upstream launch takes it for an abort ("using SIGTERM can result in orphaned
-processes") and exits by it, so a service manager stops `ros2 launch` with SIGINT (the
-systemd unit's KillSignal); the nodes themselves are stopped by SIGTERM, alone or followed by
-SIGINT, in test_node_shutdown.py.
+on); and as a service manager without KillSignal=SIGINT does, SIGTERM to the group and then
+SIGINT. Every node must exit 0 with no traceback and launch must say so, within 2 s — but
+for SIGTERM, which upstream `ros2 launch` and `ros2 run` themselves die of at once (launch
+cancels its run: "using SIGTERM can result in orphaned processes"; ros2run has no handler),
+before they can report their nodes: then what is asserted is that the nodes, which got the
+SIGTERM too, are gone within 2 s without a traceback (their exit status under SIGTERM,
+alone or followed by SIGINT: test_node_shutdown.py). Hence the systemd unit's KillSignal=SIGINT.
 """
 
 from __future__ import annotations
@@ -38,7 +40,12 @@ STOPS = {
     "ctrl_c": [(0.0, True, signal.SIGINT)],
     "ctrl_c_twice": [(0.0, True, signal.SIGINT), (0.2, True, signal.SIGINT)],
     "sigint_to_launch_alone": [(0.0, False, signal.SIGINT)],
+    "sigterm_to_group_then_sigint": [(0.0, True, signal.SIGTERM), (0.2, True, signal.SIGINT)],
 }
+# What `ros2 launch` and `ros2 run` themselves exit with, by stop (upstream behaviour, above):
+# they catch Ctrl-C only while their nodes run, so a second one that comes after ends them by it.
+COMMAND_STATUSES = {"ctrl_c": (0,), "ctrl_c_twice": (0, -signal.SIGINT), "sigint_to_launch_alone": (0,),
+                    "sigterm_to_group_then_sigint": (-signal.SIGTERM,)}
 
 
 @pytest.fixture
@@ -79,12 +86,11 @@ def stop_launch(launch_file: str, arguments: list[str], nodes, stop: str, ros_pr
         [ros2_command(), "launch", "uwb_bringup", launch_file, *arguments], nodes, STOPS[stop], ros_probe, tmp_path,
         command_limit_s=LAUNCH_AFTER_A_SECOND_CTRL_C_S if twice else STOP_LIMIT_S + 1.0)
     output = stopped.output
-    # Upstream launch ignores a second Ctrl-C only while it runs: one that comes after its nodes
-    # have finished ends `ros2 launch` itself with -SIGINT (as for ros2 run, below).
-    assert stopped.status in ((0, -signal.SIGINT) if twice else (0,)), f"ros2 launch exited {stopped.status}:\n{output}"
+    assert stopped.status in COMMAND_STATUSES[stop], f"ros2 launch exited {stopped.status}:\n{output}"
     assert "Traceback" not in output, output
     assert "has died" not in output, output
-    assert output.count("process has finished cleanly") == len(nodes), output
+    if stopped.status == 0:
+        assert output.count("process has finished cleanly") == len(nodes), output
     assert stopped.children_took_s <= STOP_LIMIT_S, f"the nodes stopped in {stopped.children_took_s:.2f} s:\n{output}"
     # After a second Ctrl-C upstream launch itself can take longer to exit than its nodes
     # (ros2/launch#207, #473): seen at > 3 s on a loaded machine, its nodes all clean.
@@ -122,19 +128,18 @@ def test_the_systemd_units_stop_stops_the_handheld_launch_cleanly(serial_link, d
     assert stopped.took_s <= min(STOP_LIMIT_S, float(service["TimeoutStopSec"])), output
 
 
-@pytest.mark.parametrize("stop", ["ctrl_c", "ctrl_c_twice"])
+@pytest.mark.parametrize("stop", ["ctrl_c", "ctrl_c_twice", "sigterm_to_group_then_sigint"])
 def test_ros2_run_of_the_estimator_stops_cleanly(stop, config_dir, ros_probe, tmp_path):
     stopped = run_and_stop(
         [ros2_command(), "run", "uwb_eskf", "eskf_node", "--ros-args", "--params-file", str(config_dir / "eskf.yaml"),
          "-p", f"anchors_file:={config_dir / 'anchors' / 'util_0426.yaml'}"], ("eskf_node",), STOPS[stop],
         ros_probe, tmp_path)
-    status, took_s, output = stopped.status, stopped.took_s, stopped.output
+    status, output = stopped.status, stopped.output
     # ros2 run reports a child that failed ("[ros2run]: Interrupt", "... exited with failure N").
-    # Its own status may be -SIGINT: upstream ros2run catches Ctrl-C only while its child runs,
-    # so a second one after the node has exited ends `ros2` itself.
     assert "[ros2run]" not in output and "Traceback" not in output, output
-    assert status in ((0, -signal.SIGINT) if stop == "ctrl_c_twice" else (0,)), f"ros2 run exited {status}:\n{output}"
-    assert took_s <= STOP_LIMIT_S, f"stopped in {took_s:.2f} s:\n{output}"
+    assert status in COMMAND_STATUSES[stop], f"ros2 run exited {status}:\n{output}"
+    assert stopped.children_took_s <= STOP_LIMIT_S, f"the node stopped in {stopped.children_took_s:.2f} s:\n{output}"
+    assert stopped.took_s <= STOP_LIMIT_S, f"stopped in {stopped.took_s:.2f} s:\n{output}"
 
 
 def test_the_handheld_launch_fails_with_the_drivers_reason_when_the_driver_cannot_run(
@@ -191,20 +196,27 @@ def run_and_stop(command: list[str], nodes, stop, ros_probe, tmp_path, until=Non
             time.sleep(delay_s)
             with contextlib.suppress(ProcessLookupError):  # a later signal after the group had gone
                 (os.killpg if to_group else os.kill)(process.pid, signal_number)
-        children_took_s = math.inf
+        # Until the command and every process it started have gone (a command killed by the
+        # signal leaves its nodes behind it, to be timed all the same).
+        took_s = children_took_s = math.inf
         deadline_s = stopped_at_s + command_limit_s
-        while time.monotonic() < deadline_s and process.poll() is None:
+        while time.monotonic() < deadline_s and math.inf in (took_s, children_took_s):
+            now_s = time.monotonic()
+            if took_s == math.inf and process.poll() is not None:
+                took_s = now_s - stopped_at_s
             if children_took_s == math.inf and not _running_in_group(process.pid) - {process.pid}:
-                children_took_s = time.monotonic() - stopped_at_s
+                children_took_s = now_s - stopped_at_s
             time.sleep(0.02)
-        if process.poll() is None:
+        if took_s == math.inf:
             pytest.fail(f"{command[1]} still running {command_limit_s} s after the stop:\n{_output(log)}")
-        took_s = time.monotonic() - stopped_at_s
-        return Stopped(process.returncode, took_s, min(children_took_s, took_s), _output(log))
+        if children_took_s == math.inf:
+            pytest.fail(f"{command[1]} exited, its nodes still running {command_limit_s} s after the stop:\n"
+                        f"{_output(log)}")
+        return Stopped(process.returncode, took_s, children_took_s, _output(log))
     finally:
-        if process.poll() is None:
+        with contextlib.suppress(ProcessLookupError):  # the group has gone: the usual case
             os.killpg(process.pid, signal.SIGKILL)
-            process.wait()
+        process.wait()
 
 
 def _running_in_group(group_id: int) -> set[int]:
