@@ -10,7 +10,9 @@ import subprocess
 import time
 
 import pytest
+from visualization_msgs.msg import MarkerArray
 
+from uwb_common.ros.qos import LATCHED
 from uwb_common.testing import executable_path, ros2_command
 
 ODOMETRY_RATE_HZ = 420.0
@@ -67,6 +69,26 @@ def test_ros2_param_set_of_a_read_only_parameter_is_refused_with_the_reason(eskf
         result.stdout + result.stderr)
     assert ros2("param", "get", "/eskf_node", "publish_rate_hz", "--no-daemon", "--timeout", "20").stdout.strip() == \
         "Double value is: 420.0"
+
+
+def test_ros2_param_set_of_a_runtime_parameter_is_applied_at_once(launch_node, ros_probe, config_dir):
+    """anchor_publisher's marker size: accepted, and the markers are published again at it."""
+    launch_node("uwb_common", "anchor_publisher", params_files=[config_dir / "anchor_publisher.yaml"])
+    sizes: list[float] = []
+    ros_probe.node.create_subscription(MarkerArray, "anchor_markers",
+                                       lambda markers: sizes.append(markers.markers[0].scale.x), LATCHED)
+    ros_probe.spin_until(lambda: sizes, 20.0, "the anchor markers")
+    result = ros2("param", "set", "/anchor_publisher", "marker_scale_m", "0.5", "--no-daemon", "--timeout", "20")
+    assert result.stdout.strip() == "Set parameter successful", result.stdout + result.stderr
+    ros_probe.spin_until(lambda: sizes[-1] == 0.5, 10.0, "markers at the new size")
+
+
+def test_ros2_param_set_outside_a_parameters_range_is_refused_with_the_range(launch_node, config_dir):
+    node = launch_node("uwb_common", "anchor_publisher", params_files=[config_dir / "anchor_publisher.yaml"])
+    node.wait_for_output("publishing")
+    result = ros2("param", "set", "/anchor_publisher", "marker_scale_m", "5.0", "--no-daemon", "--timeout", "20")
+    assert result.stderr.strip() == ("Setting parameter failed: Parameter marker_scale_m out of range "
+                                     "Min: 0.01, Max: 2.0, value: 5.0"), result.stdout + result.stderr
 
 
 def test_ros2_service_call_reset_answers_the_reset(eskf_node):

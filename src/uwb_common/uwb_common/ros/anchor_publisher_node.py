@@ -1,7 +1,8 @@
 """anchor_publisher: publish an anchor constellation file as AnchorArray and RViz markers.
 
 Both topics are latched (transient local), so an estimator or RViz started later still
-receives the constellation.
+receives the constellation. `marker_scale_m` may be set at runtime (`ros2 param set`): the
+markers are published again at the new size.
 """
 
 from __future__ import annotations
@@ -37,15 +38,26 @@ class AnchorPublisherNode(Node):
     def __init__(self) -> None:
         super().__init__("anchor_publisher")
         parameters = declare_parameters(self, PARAMETERS)
-        constellation = load_anchors(resolve_path(parameters["anchors_file"]))
-        stamp = self.get_clock().now().to_msg()
+        self._constellation = load_anchors(resolve_path(parameters["anchors_file"]))
+        self._stamp = self.get_clock().now().to_msg()
         self._anchors_publisher = self.create_publisher(AnchorArray, "anchors", LATCHED)
         self._markers_publisher = self.create_publisher(MarkerArray, "anchor_markers", LATCHED)
-        self._anchors_publisher.publish(to_anchor_array(constellation, stamp))
-        self._markers_publisher.publish(to_anchor_markers(constellation, stamp, parameters["marker_scale_m"]))
+        self._anchors_publisher.publish(to_anchor_array(self._constellation, self._stamp))
+        self._publish_markers(parameters["marker_scale_m"])
+        self.add_post_set_parameters_callback(self._on_parameters_set)
         self.get_logger().info(
-            f"publishing {len(constellation)} anchors in frame '{constellation.frame_id}' from {constellation.source}"
+            f"publishing {len(self._constellation)} anchors in frame '{self._constellation.frame_id}' from "
+            f"{self._constellation.source}"
         )
+
+    def _publish_markers(self, scale_m: float) -> None:
+        self._markers_publisher.publish(to_anchor_markers(self._constellation, self._stamp, scale_m))
+
+    def _on_parameters_set(self, parameters) -> None:
+        """After a validated change: a new marker size is published at once."""
+        for parameter in parameters:
+            if parameter.name == "marker_scale_m":
+                self._publish_markers(parameter.value)
 
 
 def main(args: list[str] | None = None) -> int:
