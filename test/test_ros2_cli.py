@@ -148,12 +148,13 @@ def launch_output(log) -> str:
 
 ARENA_ANCHORS = ", ".join(f"{{id: {k}, position: {{x: {x}, y: {y}, z: {z}}}}}" for k, (x, y, z) in enumerate(
     [(-3.0, -4.0, 0.2), (4.0, -4.0, 2.8), (4.0, 3.5, 0.2), (-3.0, 3.5, 2.8), (0.5, -4.0, 1.5), (0.5, 3.5, 1.5)]))
+ARENA_REQUEST = (f"{{environment: util_arena, anchors: [{ARENA_ANCHORS}], pairs: ring, "
+                 f"sample_set: flight_volume_corners}}")
 
 
 def test_ros2_service_call_evaluate_placement_answers_with_the_bound(placement_launch):
     launch, log = placement_launch
-    request = f"{{environment: util_arena, anchors: [{ARENA_ANCHORS}], pairs: ring, sample_set: flight_volume_corners}}"
-    result = ros2("service", "call", "/evaluate_placement", "uwb_tdoa_msgs/srv/EvaluatePlacement", request,
+    result = ros2("service", "call", "/evaluate_placement", "uwb_tdoa_msgs/srv/EvaluatePlacement", ARENA_REQUEST,
                   timeout_s=60.0)
     assert launch.poll() is None, launch_output(log)
     assert "success=True" in result.stdout and "mean bound" in result.stdout, result.stdout + result.stderr
@@ -171,3 +172,22 @@ def test_ros2_run_placement_client_optimize_shows_the_goals_feedback_and_succeed
     assert result.returncode == 0, result.stdout + result.stderr
     assert "searches done" in result.stdout and "meets the 0.20 m target" in result.stdout, result.stdout
     assert output.is_file()
+
+
+def evaluated_mean_rmse_m() -> float:
+    result = ros2("service", "call", "/evaluate_placement", "uwb_tdoa_msgs/srv/EvaluatePlacement", ARENA_REQUEST,
+                  timeout_s=60.0)
+    match = re.search(r"mean_rmse=([0-9.e+-]+)", result.stdout)
+    assert match, result.stdout + result.stderr
+    return float(match.group(1))
+
+
+def test_ros2_param_set_of_placement_nodes_sigma_applies_to_the_next_request(placement_launch):
+    """Without obstacles the bound scales with the TDOA noise: twice sigma_m, twice the bound."""
+    before_m = evaluated_mean_rmse_m()
+    try:
+        result = ros2("param", "set", "/placement_node", "sigma_m", "0.2", "--no-daemon", "--timeout", "20")
+        assert result.stdout.strip() == "Set parameter successful", result.stdout + result.stderr
+        assert evaluated_mean_rmse_m() == pytest.approx(2.0 * before_m, rel=1e-6)
+    finally:
+        ros2("param", "set", "/placement_node", "sigma_m", "0.1", "--no-daemon", "--timeout", "20")
