@@ -70,20 +70,12 @@ def declare_parameters(node: Node, specs: Iterable[ParameterSpec]) -> dict[str, 
     return values
 
 
-def undeclared_parameters(names: Iterable[str], specs: Iterable[ParameterSpec]) -> list[str]:
-    """The names among `names` that a node declaring `specs` refuses at start-up, sorted:
-    neither a spec nor a parameter rclpy declares itself. Launch-file checks use it too, so
-    they apply the node's own rule."""
-    declared = {spec.name for spec in specs}
-    return sorted(name for name in names
-                  if name not in declared and name not in _STANDARD_PARAMETERS
-                  and not name.startswith(_QOS_OVERRIDE_PREFIX))
-
-
 def _refuse_unknown_overrides(node: Node, specs: dict[str, ParameterSpec]) -> None:
     """A params file entry no spec declares is a typo or a parameter of another node: rclpy
     would ignore it silently. (rclpy offers the overrides only as `_parameter_overrides`.)"""
-    unknown = undeclared_parameters(node._parameter_overrides, specs.values())
+    unknown = sorted(name for name in node._parameter_overrides
+                     if name not in specs and name not in _STANDARD_PARAMETERS
+                     and not name.startswith(_QOS_OVERRIDE_PREFIX))
     if unknown:
         raise ConfigurationError(f"unknown parameter(s) {', '.join(unknown)} for node '{node.get_name()}'; "
                                  f"it has: {', '.join(sorted(specs))}")
