@@ -5,8 +5,9 @@ import subprocess
 import sys
 import textwrap
 
-# Stands for an import a stop signal interrupts: plain Python code, and a C extension whose
-# initialisation turns the handler's exception into "ImportError: initialization failed".
+# Stands for an import a stop signal interrupts: plain Python code, a C extension whose
+# initialisation turns an exception into "ImportError: initialization failed", and code that
+# swallows one (importlib's module-lock callbacks: "Exception ignored").
 SLOW_MODULES = {
     "python_code": """
         import os, signal, time
@@ -20,6 +21,14 @@ SLOW_MODULES = {
             time.sleep(5)
         except BaseException as stop:
             raise ImportError("initialization failed") from stop
+    """,
+    "swallowed_in_a_callback": """
+        import os, signal, time
+        try:
+            os.kill(os.getpid(), signal.SIGINT)
+            time.sleep(5)
+        except BaseException:
+            pass
     """,
 }
 BROKEN_MODULE = 'raise ImportError("no module named numpy")'

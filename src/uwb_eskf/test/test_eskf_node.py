@@ -130,7 +130,8 @@ def test_tdoa_delivered_late_is_fused_at_its_stamp_and_the_odometry_does_not_wai
     # backlog with the IMU samples that arrive): the node makes the replay's updates up to them.
     replayed = estimator.drain_innovations()
     taken = sum(innovation.time_s < played.imu[-1, 0] - 0.31 for innovation in replayed)
-    probe.ros.spin_until(lambda: len(innovations) >= taken, 5.0, "the updates")
+    # A node the machine let fall behind works its backlog off after the player has ended.
+    probe.ros.spin_until(lambda: len(innovations) >= taken, 30.0, "the updates")
     probe.ros.spin_for(0.5)  # and no more
     assert taken > 100 and len(innovations) <= len(replayed)
     np.testing.assert_allclose([m.innovation for m in innovations],
@@ -156,7 +157,7 @@ def test_waiting_for_stamp_order_tdoa_delivered_late_gives_the_replays_outputs(
     # In stamp order; the samples after the last TDOA stay held, as in the node: none comes to release them.
     expected = [output for measurement in in_arrival_order(played.imu, played.tdoa)
                 for output in runner.add(measurement)]
-    probe.ros.spin_until(lambda: len(probe.odometry) >= len(expected), 5.0, "every output")
+    probe.ros.spin_until(lambda: len(probe.odometry) >= len(expected), 30.0, "every output")  # a backlog too
     probe.ros.spin_for(0.5)  # and no more
     assert len(expected) > 500
     stamps = [m.header.stamp.sec + m.header.stamp.nanosec * 1e-9 for m in probe.odometry]

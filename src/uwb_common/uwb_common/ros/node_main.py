@@ -29,12 +29,9 @@ def spin_node(make_node: Callable[[], Node], args: list[str] | None = None,
     when given, activates it (opens ports, starts threads) before spinning. A configuration
     error from either is printed as one line naming the problem, not a traceback.
     """
-    # The stop signal often comes twice (a terminal's Ctrl-C and launch's SIGINT, systemd's
-    # SIGTERM and launch's): only the first interrupts, so the shutdown it starts runs to its
-    # end. rclpy's handlers, installed by init, shut the context down and then call these.
-    stop_on_first_signal()
     try:
-        rclpy.init(args=args)
+        if not init_rclpy(args):
+            return 0
     except _rclpy.RCLError as error:  # a params file missing or not valid YAML, an incomplete --ros-args option
         print(f"configuration error: cannot start: {_first_line(error)}", file=sys.stderr)
         return EXIT_CONFIGURATION_ERROR
@@ -75,6 +72,25 @@ def spin_node(make_node: Callable[[], Node], args: list[str] | None = None,
         rclpy.try_shutdown()
         ignore_stop_signals()  # try_shutdown restored the handlers rclpy found at init
     return 0
+
+
+def init_rclpy(args: list[str] | None) -> bool:
+    """rclpy.init(args), False when a stop signal came during it (then shut down again).
+
+    The stop signal often comes twice (a terminal's Ctrl-C and launch's SIGINT, systemd's
+    SIGTERM and launch's): only the first interrupts, so the shutdown it starts runs to its
+    end. rclpy's handlers, installed by init, shut the context down and then call these. A
+    signal inside init waits for its end: interrupted, rcl's initialisation is left half done.
+    """
+    stop_on_first_signal()
+    try:
+        with stop_signals_deferred():
+            rclpy.init(args=args)
+    except KeyboardInterrupt:
+        rclpy.try_shutdown()
+        ignore_stop_signals()  # try_shutdown restored the handlers rclpy found at init
+        return False
+    return True
 
 
 def _first_line(error: Exception) -> str:

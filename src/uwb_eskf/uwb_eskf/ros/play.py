@@ -31,7 +31,8 @@ from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rosgraph_msgs.msg import Clock
 
 from uwb_common.core.arguments import path_argument
-from uwb_common.core.signals import ignore_stop_signals, stop_on_first_signal
+from uwb_common.core.signals import ignore_stop_signals
+from uwb_common.ros.node_main import init_rclpy
 from uwb_eskf.bag_io import BagError
 from uwb_eskf.bag_playback import BagPlayback, PlayedTopic
 from uwb_eskf.ros.messages import to_stamp
@@ -187,9 +188,10 @@ def main(argv: list[str] | None = None) -> int:
         return EXIT_USAGE
     for topic, reason in sorted(playback.skipped.items()):
         print(f"play: not playing {topic}: {reason}", file=sys.stderr)
-    stop_on_first_signal()  # a stop's second signal (launch's, after a terminal's) must not interrupt the first's
     try:
-        rclpy.init(args=["play", *ros_arguments])
+        if not init_rclpy(["play", *ros_arguments]):
+            playback.close()
+            return 0
     except (_rclpy.RCLError, _rclpy.UnknownROSArgsError) as error:  # an incomplete or unknown --ros-args option
         playback.close()
         reason = (f"unknown argument(s) {error}" if isinstance(error, _rclpy.UnknownROSArgsError)
