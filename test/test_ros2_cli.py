@@ -4,6 +4,7 @@ command (built from ../shared/ros2 by scripts/setup.sh) on this test's private D
 from __future__ import annotations
 
 import os
+import pathlib
 import re
 import signal
 import subprocess
@@ -191,3 +192,84 @@ def test_ros2_param_set_of_placement_nodes_sigma_applies_to_the_next_request(pla
         assert evaluated_mean_rmse_m() == pytest.approx(2.0 * before_m, rel=1e-6)
     finally:
         ros2("param", "set", "/placement_node", "sigma_m", "0.1", "--no-daemon", "--timeout", "20")
+
+
+COMMAND_LINE_TOOLS = [("lps_driver", "lps_emulator"), ("uwb_eskf", "replay"), ("uwb_eskf", "play"),
+                      ("uwb_eskf", "record"), ("uwb_evaluation", "uwb-evaluate"),
+                      ("uwb_evaluation", "handheld_emulator"), ("uwb_placement", "placement"),
+                      ("uwb_placement", "placement_client")]
+NODE_EXECUTABLES = [("lps_driver", "lps_driver_node"), ("uwb_common", "anchor_publisher"),
+                    ("uwb_eskf", "eskf_node"), ("uwb_placement", "placement_node")]
+
+
+def test_ros2_pkg_executables_lists_every_executable_of_the_project():
+    """What the README runs with `ros2 run` on the Pi (nodes: test_ros2_stops.py)."""
+    result = ros2("pkg", "executables")  # of every package installed
+    ours = {package for package, _ in COMMAND_LINE_TOOLS + NODE_EXECUTABLES} | {"uwb_bringup", "uwb_tdoa_msgs"}
+    listed = sorted(tuple(line.split()) for line in result.stdout.splitlines() if line.split()[0] in ours)
+    assert listed == sorted(COMMAND_LINE_TOOLS + NODE_EXECUTABLES), result.stdout + result.stderr
+
+
+@pytest.mark.parametrize(("package", "executable"), COMMAND_LINE_TOOLS, ids=[e for _, e in COMMAND_LINE_TOOLS])
+def test_ros2_run_of_a_command_line_tool_shows_its_usage(package, executable):
+    result = ros2("run", package, executable, "--help")
+    assert result.returncode == 0 and result.stdout.startswith(f"usage: {executable}"), result.stdout + result.stderr
+
+
+def test_ros2_pkg_prefix_finds_the_installed_systemd_unit():
+    """The README's `sudo cp $(ros2 pkg prefix uwb_bringup)/share/uwb_bringup/systemd/...`."""
+    prefix = ros2("pkg", "prefix", "uwb_bringup").stdout.strip()
+    assert (pathlib.Path(prefix) / "share" / "uwb_bringup" / "systemd" / "uwb-handheld.service").is_file(), prefix
+
+
+def test_ros2_topic_echo_diagnostics_shows_the_estimators_status(eskf_node):
+    eskf_node.wait_for_output("odometry at")
+    result = ros2("topic", "echo", "--once", "/diagnostics", "diagnostic_msgs/msg/DiagnosticArray", timeout_s=60.0)
+    assert "name: '/eskf_node: imu'" in result.stdout and "hardware_id: /eskf_node" in result.stdout, (
+        result.stdout + result.stderr)
+
+
+# node -> (package, params file, parameters on top, a parameter, its value as `ros2 param get` shows it, range)
+EVERY_NODE = {
+    "lps_driver_node": ("lps_driver", "lps_driver.yaml", {"port": "/tmp/no_such_lps_port", "imu_source": "none"},
+                        "max_clock_offset_ppm", "Double value is: 50.0", (1.0, 500.0)),
+    "anchor_publisher": ("uwb_common", "anchor_publisher.yaml", {}, "marker_scale_m", "Double value is: 0.2",
+                         (0.01, 2.0)),
+    "eskf_node": ("uwb_eskf", "eskf.yaml", {"anchors_file": "package://uwb_common/config/anchors/util_0426.yaml"},
+                  "tdoa_std_m", None, (0.0, 10.0)),
+    "placement_node": ("uwb_placement", "placement.yaml", {}, "sigma_m", "Double value is: 0.1", (0.001, 2.0)),
+}
+
+
+@pytest.fixture(params=sorted(EVERY_NODE))
+def any_node(request, launch_node, config_dir):
+    """Each node with its shipped params file (the driver waiting for a sniffer not plugged in)."""
+    package, params_file, parameters, *described = EVERY_NODE[request.param]
+    launch_node(package, request.param, parameters, params_files=[config_dir / params_file])
+    return request.param, described
+
+
+def param(*arguments: str) -> subprocess.CompletedProcess:
+    """`ros2 param ...` without the daemon: each call discovers the graph anew, so it retries
+    while the node is not found yet."""
+    deadline_s = time.monotonic() + 30.0
+    while "Node not found" in (result := ros2("param", *arguments, "--no-daemon", "--timeout", "20",
+                                              timeout_s=60.0)).stdout + \
+            result.stderr and time.monotonic() < deadline_s:
+        time.sleep(0.5)
+    return result
+
+
+def test_ros2_param_get_shows_each_nodes_value(any_node):
+    node, (name, shown, _) = any_node
+    result = param("get", f"/{node}", name)
+    assert result.returncode == 0 and result.stdout.startswith("Double value is: "), result.stdout + result.stderr
+    if shown is not None:
+        assert result.stdout.strip() == shown
+
+
+def test_ros2_param_describe_shows_each_nodes_range(any_node):
+    node, (name, _, (low, high)) = any_node
+    result = param("describe", f"/{node}", name)
+    assert "Type: double" in result.stdout and "Description: " in result.stdout, result.stdout + result.stderr
+    assert f"Min value: {low}" in result.stdout and f"Max value: {high}" in result.stdout, result.stdout

@@ -128,11 +128,23 @@ def test_the_systemd_units_stop_stops_the_handheld_launch_cleanly(serial_link, d
     assert stopped.took_s <= min(STOP_LIMIT_S, float(service["TimeoutStopSec"])), output
 
 
+# node -> (package, params file, parameters on top): each as the README runs it (the driver
+# waiting for a sniffer that is not plugged in).
+RUN_NODES = {
+    "lps_driver_node": ("lps_driver", "lps_driver.yaml", ["port:=/tmp/no_such_lps_port", "imu_source:=none"]),
+    "anchor_publisher": ("uwb_common", "anchor_publisher.yaml", []),
+    "eskf_node": ("uwb_eskf", "eskf.yaml", ["anchors_file:=package://uwb_common/config/anchors/util_0426.yaml"]),
+    "placement_node": ("uwb_placement", "placement.yaml", []),
+}
+
+
+@pytest.mark.parametrize("node", sorted(RUN_NODES))
 @pytest.mark.parametrize("stop", ["ctrl_c", "ctrl_c_twice", "sigterm_to_group_then_sigint"])
-def test_ros2_run_of_the_estimator_stops_cleanly(stop, config_dir, ros_probe, tmp_path):
+def test_ros2_run_of_a_node_stops_cleanly(stop, node, config_dir, ros_probe, tmp_path):
+    package, params_file, parameters = RUN_NODES[node]
     stopped = run_and_stop(
-        [ros2_command(), "run", "uwb_eskf", "eskf_node", "--ros-args", "--params-file", str(config_dir / "eskf.yaml"),
-         "-p", f"anchors_file:={config_dir / 'anchors' / 'util_0426.yaml'}"], ("eskf_node",), STOPS[stop],
+        [ros2_command(), "run", package, node, "--ros-args", "--params-file", str(config_dir / params_file),
+         *(argument for parameter in parameters for argument in ("-p", parameter))], (node,), STOPS[stop],
         ros_probe, tmp_path)
     status, output = stopped.status, stopped.output
     # ros2 run reports a child that failed ("[ros2run]: Interrupt", "... exited with failure N").

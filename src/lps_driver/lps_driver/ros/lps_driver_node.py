@@ -111,11 +111,11 @@ class LpsDriverNode(LifecycleNode):
     def __init__(self, open_i2c_bus=None, **node_options) -> None:
         """`open_i2c_bus(bus_number)` returns an smbus2-like bus: smbus2.SMBus unless a test gives another."""
         super().__init__("lps_driver_node", **node_options)
-        self._parameters = declare_parameters(self, PARAMETERS)
+        self._settings = declare_parameters(self, PARAMETERS)
         self._open_i2c_bus = open_i2c_bus or SMBus
         # Read once here, not per message on the serial thread.
-        self._tdoa_frame_id: str = self._parameters["tdoa_frame_id"]
-        self._tdoa_variance_m2: float = self._parameters["tdoa_variance_m2"]
+        self._tdoa_frame_id: str = self._settings["tdoa_frame_id"]
+        self._tdoa_variance_m2: float = self._settings["tdoa_variance_m2"]
         self._streaming = False
         self._link: SerialLink | None = None
         self._imu_stream: ImuStream | None = None
@@ -154,7 +154,7 @@ class LpsDriverNode(LifecycleNode):
     def autostart(self) -> None:
         """Configure and activate when `autostart` is set (nothing else manages the node where
         there is no launch); ConfigurationError with the reason when configuring fails."""
-        if self._parameters["autostart"]:
+        if self._settings["autostart"]:
             if self.trigger_configure() != TransitionCallbackReturn.SUCCESS:
                 raise ConfigurationError(self._configure_error)
             self.trigger_activate()
@@ -162,7 +162,7 @@ class LpsDriverNode(LifecycleNode):
     # Lifecycle -------------------------------------------------------------------------
 
     def on_configure(self, state: State) -> TransitionCallbackReturn:
-        p = self._parameters
+        p = self._settings
         try:
             surveyed = load_anchors(resolve_path(p["anchors_file"])) if p["anchors_file"] else None
         except ConfigurationError as error:
@@ -241,7 +241,7 @@ class LpsDriverNode(LifecycleNode):
 
     def _on_serial_connect(self) -> None:
         self._pipeline.restart()
-        self.get_logger().info(f"opened {self._parameters['port']}")
+        self.get_logger().info(f"opened {self._settings['port']}")
 
     def _on_serial_data(self, chunk: bytes, host_time_s: float) -> None:
         measurements = self._pipeline.feed(chunk, host_time_s)
@@ -255,7 +255,7 @@ class LpsDriverNode(LifecycleNode):
                 distance_diff=measurement.distance_diff_m, variance=variance_m2))
 
     def _configure_imu(self) -> Lsm9ds1:
-        p = self._parameters
+        p = self._settings
         config = ImuConfig(address=p["i2c_address"], rate_hz=p["imu_rate_hz"], accel_range_g=p["imu_accel_range_g"],
                            gyro_range_dps=p["imu_gyro_range_dps"])
         imu = Lsm9ds1(self._open_i2c_bus(p["i2c_bus"]), config)
@@ -267,7 +267,7 @@ class LpsDriverNode(LifecycleNode):
         return imu
 
     def _imu_template(self, config: ImuConfig) -> Imu:
-        p = self._parameters
+        p = self._settings
         message = Imu()
         message.header.frame_id = p["imu_frame_id"]
         message.orientation_covariance[0] = -1.0  # no orientation estimate
@@ -307,7 +307,7 @@ class LpsDriverNode(LifecycleNode):
             return
         health = pipeline.health(now_s)
         reports = [link_report(link.port, link.stats), sniffer_report(health, link.stats.connected),
-                   *anchor_reports(health, self._parameters["silent_anchor_timeout_s"]),
+                   *anchor_reports(health, self._settings["silent_anchor_timeout_s"]),
                    imu_report(*self._imu_rate(now_s))]
         self._diagnostics_publisher.publish(to_diagnostic_array(reports, link.port, to_time(now_s)))
         self._publish_anchor_positions(pipeline)
@@ -327,7 +327,7 @@ class LpsDriverNode(LifecycleNode):
         if self._anchors_publisher is None or not self._streaming or positions == self._published_anchors:
             return
         ids = sorted(positions)
-        constellation = AnchorConstellation(self._parameters["anchors_frame_id"], tuple(ids),
+        constellation = AnchorConstellation(self._settings["anchors_frame_id"], tuple(ids),
                                             [positions[i] for i in ids], source="LPP")
         self._anchors_publisher.publish(to_anchor_array(constellation, to_time(time.time())))
         self._published_anchors = positions
