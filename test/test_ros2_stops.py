@@ -254,7 +254,7 @@ def _output(log) -> str:
 # The agents' routes: the launch's namespacing is tested, not the machine's capacity (the
 # five-agent system test, test_eskf_live.py, measures that) nor positioning: through this
 # launch (no initial yaw per agent) hallway_out_and_back found no fix in 2 of 2 runs here.
-AGENT_ROUTES = ("trajectory", "cafeteria_loop", "cafeteria_west")
+AGENT_ROUTES = ("trajectory", "cafeteria_loop", "hallway_out_and_back", "counter_to_hallway", "cafeteria_west")
 AGENTS = len(AGENT_ROUTES)
 ODOMETRY_EACH = 50
 
@@ -262,7 +262,8 @@ ODOMETRY_EACH = 50
 def test_the_multi_agent_launch_gives_every_agent_its_estimate_in_its_namespace(
         config_dir, driver_params_file, ros_probe, tmp_path):
     """Handhelds walking the cafeteria's routes (handheld_emulator: a sniffer on a pty and an
-    IMU each) into `ros2 launch uwb_bringup multi_agent.launch.py agents:=3`."""
+    IMU each) into `ros2 launch uwb_bringup multi_agent.launch.py agents:=5`, one per route of
+    the environment."""
     environment = config_dir / "environments" / "cafeteria_hallway.yaml"
     design = tmp_path / "design.yaml"
     subprocess.run([str(executable_path("uwb_placement", "placement")), "optimize", "--environment",
