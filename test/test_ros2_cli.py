@@ -53,23 +53,11 @@ def test_ros2_topic_hz_shows_the_odometry_at_its_rate_on_a_real_flight(eskf_node
     assert rates[-1] == pytest.approx(ODOMETRY_RATE_HZ, rel=0.15), hz.stdout
 
 
-def test_ros2_param_get_shows_a_parameters_value(eskf_node):
-    result = ros2("param", "get", "/eskf_node", "publish_rate_hz", "--no-daemon", "--timeout", "20")
-    assert result.stdout.strip() == "Double value is: 420.0", result.stdout + result.stderr
-
-
-def test_ros2_param_describe_shows_the_range_and_the_meaning(eskf_node):
-    result = ros2("param", "describe", "/eskf_node", "tdoa_std_m", "--no-daemon", "--timeout", "20")
-    assert "Type: double" in result.stdout and "Read only: true" in result.stdout, result.stdout + result.stderr
-    assert re.search(r"Min value: 0\.0.*Max value: 10\.0", result.stdout, re.DOTALL), result.stdout
-
-
 def test_ros2_param_set_of_a_read_only_parameter_is_refused_with_the_reason(eskf_node):
-    result = ros2("param", "set", "/eskf_node", "publish_rate_hz", "100.0", "--no-daemon", "--timeout", "20")
+    result = param("set", "/eskf_node", "publish_rate_hz", "100.0")
     assert result.stderr.strip() == "Setting parameter failed: Trying to set a read-only parameter: publish_rate_hz.", (
         result.stdout + result.stderr)
-    assert ros2("param", "get", "/eskf_node", "publish_rate_hz", "--no-daemon", "--timeout", "20").stdout.strip() == \
-        "Double value is: 420.0"
+    assert param("get", "/eskf_node", "publish_rate_hz").stdout.strip() == "Double value is: 420.0"
 
 
 def test_ros2_param_set_of_a_runtime_parameter_is_applied_at_once(launch_node, ros_probe, config_dir):
@@ -79,7 +67,7 @@ def test_ros2_param_set_of_a_runtime_parameter_is_applied_at_once(launch_node, r
     ros_probe.node.create_subscription(MarkerArray, "anchor_markers",
                                        lambda markers: sizes.append(markers.markers[0].scale.x), LATCHED)
     ros_probe.spin_until(lambda: sizes, 20.0, "the anchor markers")
-    result = ros2("param", "set", "/anchor_publisher", "marker_scale_m", "0.5", "--no-daemon", "--timeout", "20")
+    result = param("set", "/anchor_publisher", "marker_scale_m", "0.5")
     assert result.stdout.strip() == "Set parameter successful", result.stdout + result.stderr
     ros_probe.spin_until(lambda: sizes[-1] == 0.5, 10.0, "markers at the new size")
 
@@ -87,7 +75,7 @@ def test_ros2_param_set_of_a_runtime_parameter_is_applied_at_once(launch_node, r
 def test_ros2_param_set_outside_a_parameters_range_is_refused_with_the_range(launch_node, config_dir):
     node = launch_node("uwb_common", "anchor_publisher", params_files=[config_dir / "anchor_publisher.yaml"])
     node.wait_for_output("publishing")
-    result = ros2("param", "set", "/anchor_publisher", "marker_scale_m", "5.0", "--no-daemon", "--timeout", "20")
+    result = param("set", "/anchor_publisher", "marker_scale_m", "5.0")
     assert result.stderr.strip() == ("Setting parameter failed: Parameter marker_scale_m out of range "
                                      "Min: 0.01, Max: 2.0, value: 5.0"), result.stdout + result.stderr
 
@@ -187,11 +175,11 @@ def test_ros2_param_set_of_placement_nodes_sigma_applies_to_the_next_request(pla
     """Without obstacles the bound scales with the TDOA noise: twice sigma_m, twice the bound."""
     before_m = evaluated_mean_rmse_m()
     try:
-        result = ros2("param", "set", "/placement_node", "sigma_m", "0.2", "--no-daemon", "--timeout", "20")
+        result = param("set", "/placement_node", "sigma_m", "0.2")
         assert result.stdout.strip() == "Set parameter successful", result.stdout + result.stderr
         assert evaluated_mean_rmse_m() == pytest.approx(2.0 * before_m, rel=1e-6)
     finally:
-        ros2("param", "set", "/placement_node", "sigma_m", "0.1", "--no-daemon", "--timeout", "20")
+        param("set", "/placement_node", "sigma_m", "0.1")
 
 
 COMMAND_LINE_TOOLS = [("lps_driver", "lps_emulator"), ("uwb_eskf", "replay"), ("uwb_eskf", "play"),
@@ -216,10 +204,13 @@ def test_ros2_run_of_a_command_line_tool_shows_its_usage(package, executable):
     assert result.returncode == 0 and result.stdout.startswith(f"usage: {executable}"), result.stdout + result.stderr
 
 
-def test_ros2_pkg_prefix_finds_the_installed_systemd_unit():
-    """The README's `sudo cp $(ros2 pkg prefix uwb_bringup)/share/uwb_bringup/systemd/...`."""
-    prefix = ros2("pkg", "prefix", "uwb_bringup").stdout.strip()
-    assert (pathlib.Path(prefix) / "share" / "uwb_bringup" / "systemd" / "uwb-handheld.service").is_file(), prefix
+@pytest.mark.parametrize(("package", "installed"), [
+    ("uwb_bringup", "systemd/uwb-handheld.service"),  # sudo cp $(ros2 pkg prefix uwb_bringup)/share/...
+    ("uwb_common", "config/dds/fastdds_loopback.xml"),  # FASTRTPS_DEFAULT_PROFILES_FILE=$(ros2 pkg prefix ...
+])
+def test_ros2_pkg_prefix_finds_the_files_the_readme_names_under_it(package, installed):
+    prefix = ros2("pkg", "prefix", package).stdout.strip()
+    assert (pathlib.Path(prefix) / "share" / package / installed).is_file(), prefix
 
 
 def test_ros2_topic_echo_diagnostics_shows_the_estimators_status(eskf_node):
@@ -236,7 +227,7 @@ EVERY_NODE = {
     "anchor_publisher": ("uwb_common", "anchor_publisher.yaml", {}, "marker_scale_m", "Double value is: 0.2",
                          (0.01, 2.0)),
     "eskf_node": ("uwb_eskf", "eskf.yaml", {"anchors_file": "package://uwb_common/config/anchors/util_0426.yaml"},
-                  "tdoa_std_m", None, (0.0, 10.0)),
+                  "publish_rate_hz", "Double value is: 420.0", (1.0, 5000.0)),
     "placement_node": ("uwb_placement", "placement.yaml", {}, "sigma_m", "Double value is: 0.1", (0.001, 2.0)),
 }
 
@@ -263,9 +254,7 @@ def param(*arguments: str) -> subprocess.CompletedProcess:
 def test_ros2_param_get_shows_each_nodes_value(any_node):
     node, (name, shown, _) = any_node
     result = param("get", f"/{node}", name)
-    assert result.returncode == 0 and result.stdout.startswith("Double value is: "), result.stdout + result.stderr
-    if shown is not None:
-        assert result.stdout.strip() == shown
+    assert result.stdout.strip() == shown, result.stdout + result.stderr
 
 
 def test_ros2_param_describe_shows_each_nodes_range(any_node):

@@ -25,9 +25,11 @@ import signal
 import subprocess
 import time
 
+import numpy as np
 import pytest
 import yaml
 from ament_index_python.packages import get_package_share_path
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from nav_msgs.msg import Odometry
 
 from uwb_common.testing import executable_path, ros2_command
@@ -259,41 +261,88 @@ AGENTS = len(AGENT_ROUTES)
 ODOMETRY_EACH = 50
 
 
-def test_the_multi_agent_launch_gives_every_agent_its_estimate_in_its_namespace(
-        config_dir, driver_params_file, ros_probe, tmp_path):
-    """Handhelds walking the cafeteria's routes (handheld_emulator: a sniffer on a pty and an
-    IMU each) into `ros2 launch uwb_bringup multi_agent.launch.py agents:=5`, one per route of
-    the environment."""
+@pytest.fixture(scope="module")
+def cafeteria(tmp_path_factory, config_dir):
+    """The cafeteria's environment and anchors designed for all its routes (placement optimize)."""
     environment = config_dir / "environments" / "cafeteria_hallway.yaml"
-    design = tmp_path / "design.yaml"
+    directory = tmp_path_factory.mktemp("cafeteria_design")
+    design = directory / "design.yaml"
     subprocess.run([str(executable_path("uwb_placement", "placement")), "optimize", "--environment",
                     str(environment), "--samples", "all_routes", "--max-anchors", "10", "--seed", "0",
-                    "--restarts", "3", "--output", str(design), "--report", str(tmp_path / "design.json")],
+                    "--restarts", "3", "--output", str(design), "--report", str(directory / "design.json")],
                    check=True, capture_output=True, timeout=120)
-    routes = AGENT_ROUTES
-    emulator_log = (tmp_path / "emulator.log").open("w+")
+    return environment, design
+
+
+@contextlib.contextmanager
+def handhelds_walking(cafeteria, routes, imu_rate_hz: float, tmp_path, ros_probe):
+    """handheld_emulator: a sniffer on a pty (tmp_path/lps_<i>) and an IMU (agent_<i>/imu) per
+    route; yields it and its output log once every pty exists, for the drivers to open."""
+    environment, design = cafeteria
+    log = (tmp_path / "emulator.log").open("w+")
     emulator = subprocess.Popen(
         [str(executable_path("uwb_evaluation", "handheld_emulator")), "--environment", str(environment),
          "--anchors", str(design), *(a for route in routes for a in ("--route", route)),
-         "--link", str(tmp_path / "lps_{index}"), "--imu-rate-hz", "200", "--hold-s", "3"],
-        stdout=emulator_log, stderr=subprocess.STDOUT, start_new_session=True)
-    odometry = {index: [] for index in range(AGENTS)}
-    for index in range(AGENTS):
-        ros_probe.node.create_subscription(Odometry, f"/agent_{index}/odometry", odometry[index].append, 100)
+         "--link", str(tmp_path / "lps_{index}"), "--imu-rate-hz", str(imu_rate_hz), "--hold-s", "3"],
+        stdout=log, stderr=subprocess.STDOUT, start_new_session=True)
     try:
-        ros_probe.spin_until(lambda: all((tmp_path / f"lps_{index}").exists() for index in range(AGENTS)), 60,
-                             "the emulator's ptys")  # every pty exists before the drivers open them
-        stopped = run_and_stop(
-            [ros2_command(), "launch", "uwb_bringup", "multi_agent.launch.py", f"agents:={AGENTS}",
-             f"port_pattern:={tmp_path / 'lps_{index}'}", f"anchors_file:={design}",
-             f"driver_params_file:={driver_params_file}"],
-            [f"/agent_{index}/eskf_node" for index in range(AGENTS)], STOPS["ctrl_c"], ros_probe, tmp_path,
-            until=lambda: all(len(messages) >= ODOMETRY_EACH for messages in odometry.values())
-            or emulator.poll() is not None, until_s=90.0)
+        ros_probe.spin_until(lambda: all((tmp_path / f"lps_{index}").exists() for index in range(len(routes))), 60,
+                             "the emulator's ptys")
+        yield emulator, log
     finally:
         with contextlib.suppress(ProcessLookupError):
             os.killpg(emulator.pid, signal.SIGINT)
         emulator.wait(timeout=10)
+
+
+HANDHELD_RATE_HZ = 420.0
+
+
+def test_the_handheld_launch_gives_odometry_at_420_hz_and_diagnostics_ok_once_tracking(
+        cafeteria, driver_params_file, ros_probe, tmp_path):
+    """One handheld walking the route the layout was designed for into `ros2 launch uwb_bringup
+    handheld.launch.py`, its IMU at 420 Hz: the odometry comes at that rate and the estimator
+    reports OK ("tracking") on /diagnostics."""
+    stamps_s, estimator_levels = [], []
+    ros_probe.node.create_subscription(
+        Odometry, "/agent_0/odometry",
+        lambda m: stamps_s.append(m.header.stamp.sec + m.header.stamp.nanosec * 1e-9), 1000)
+    ros_probe.node.create_subscription(
+        DiagnosticArray, "/diagnostics", lambda array: estimator_levels.extend(
+            status.level for status in array.status if status.name == "/agent_0/eskf_node: estimator"), 100)
+    tracking = 3.0 * HANDHELD_RATE_HZ
+    with handhelds_walking(cafeteria, ["trajectory"], HANDHELD_RATE_HZ, tmp_path, ros_probe) as (emulator,
+                                                                                                 emulator_log):
+        stopped = run_and_stop(
+            [ros2_command(), "launch", "uwb_bringup", "handheld.launch.py", "namespace:=agent_0",
+             f"port:={tmp_path / 'lps_0'}", f"anchors_file:={cafeteria[1]}",
+             f"driver_params_file:={driver_params_file}"],
+            ["/agent_0/eskf_node", "/agent_0/lps_driver_node"], STOPS["ctrl_c"], ros_probe, tmp_path,
+            until=lambda: (len(stamps_s) >= tracking and DiagnosticStatus.OK in estimator_levels)
+            or emulator.poll() is not None, until_s=90.0)
+    assert len(stamps_s) >= tracking, f"{len(stamps_s)} odometry; emulator: {_output(emulator_log)}"
+    assert DiagnosticStatus.OK in estimator_levels, estimator_levels
+    last_second = np.array(stamps_s[-int(HANDHELD_RATE_HZ):])
+    assert (len(last_second) - 1) / (last_second[-1] - last_second[0]) == pytest.approx(HANDHELD_RATE_HZ, rel=0.1)
+    assert stopped.status == 0 and "Traceback" not in stopped.output, stopped.output
+
+
+def test_the_multi_agent_launch_gives_every_agent_its_estimate_in_its_namespace(
+        cafeteria, driver_params_file, ros_probe, tmp_path):
+    """Handhelds walking the cafeteria's routes (handheld_emulator: a sniffer on a pty and an
+    IMU each) into `ros2 launch uwb_bringup multi_agent.launch.py agents:=5`, one per route of
+    the environment."""
+    odometry = {index: [] for index in range(AGENTS)}
+    for index in range(AGENTS):
+        ros_probe.node.create_subscription(Odometry, f"/agent_{index}/odometry", odometry[index].append, 100)
+    with handhelds_walking(cafeteria, AGENT_ROUTES, 200.0, tmp_path, ros_probe) as (emulator, emulator_log):
+        stopped = run_and_stop(
+            [ros2_command(), "launch", "uwb_bringup", "multi_agent.launch.py", f"agents:={AGENTS}",
+             f"port_pattern:={tmp_path / 'lps_{index}'}", f"anchors_file:={cafeteria[1]}",
+             f"driver_params_file:={driver_params_file}"],
+            [f"/agent_{index}/eskf_node" for index in range(AGENTS)], STOPS["ctrl_c"], ros_probe, tmp_path,
+            until=lambda: all(len(messages) >= ODOMETRY_EACH for messages in odometry.values())
+            or emulator.poll() is not None, until_s=90.0)
     counts = {f"agent_{index}": len(messages) for index, messages in odometry.items()}
     assert min(counts.values()) >= ODOMETRY_EACH, f"odometry per agent {counts}; emulator: {_output(emulator_log)}"
     assert {m.header.frame_id for messages in odometry.values() for m in messages} == {"map"}
