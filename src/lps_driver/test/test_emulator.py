@@ -3,7 +3,6 @@
 import itertools
 import os
 import select
-import threading
 import time
 
 import pytest
@@ -13,6 +12,7 @@ from lps_driver.core.packets import PacketDecoder
 from lps_driver.emulator.main import Lateness, paced, parse_arguments
 from lps_driver.emulator.radio import DeviceClock
 from lps_driver.emulator.sniffer_node import BOOT_BANNER, SnifferNodeEmulator
+from uwb_common.core.signals import SignalRequest
 
 
 def read_port_until(fd: int, complete, timeout_s: float = 5.0) -> bytes:
@@ -104,7 +104,7 @@ def test_paced_drops_what_it_could_only_play_too_late_and_counts_it():
     lateness = Lateness()
     start_s = time.time()
     played = []
-    for item in paced(range(30), lambda k: 0.02 * k, start_s, threading.Event(), lateness, max_late_s=0.1):
+    for item in paced(range(30), lambda k: 0.02 * k, start_s, SignalRequest(), lateness, max_late_s=0.1):
         played.append(item)
         if item == 0:
             time.sleep(0.3)

@@ -126,14 +126,13 @@ def test_tdoa_delivered_late_is_fused_at_its_stamp_and_the_odometry_does_not_wai
     played = read_flight([bag], project_layout())
     tracked = [output.time_s for output in MeasurementRunner(estimator, 420.0).run(
         in_arrival_order(played.imu, played.tdoa))]  # in stamp order: the replay
-    # The TDOA delivered after the last IMU sample wait for the next one (the estimator takes its
-    # backlog with the IMU samples that arrive): the node makes the replay's updates up to them.
+    # The TDOA stamped after the last IMU sample wait for the next one; the rest, the backlog of
+    # a node the machine let fall behind included, are fused once the IMU has gone silent.
     replayed = estimator.drain_innovations()
-    taken = sum(innovation.time_s < played.imu[-1, 0] - 0.31 for innovation in replayed)
-    # A node the machine let fall behind works its backlog off after the player has ended.
+    taken = sum(innovation.time_s <= played.imu[-1, 0] for innovation in replayed)
     probe.ros.spin_until(lambda: len(innovations) >= taken, 30.0, "the updates")
     probe.ros.spin_for(0.5)  # and no more
-    assert taken > 100 and len(innovations) <= len(replayed)
+    assert taken > 100 and len(innovations) == taken
     np.testing.assert_allclose([m.innovation for m in innovations],
                                [i.innovation_m for i in replayed[:len(innovations)]], rtol=0, atol=1e-9)
     # An output for every tracked sample, the last one's included: none waited for the TDOA 0.3 s

@@ -207,6 +207,19 @@ def test_with_a_forecast_a_late_burst_is_worked_off_a_few_measurements_per_imu_s
     assert runner.estimator.drain_innovations() == stamp_order_innovations(config, anchors, flight)
 
 
+def test_with_a_forecast_what_the_backlog_holds_when_the_imu_stops_is_fused_at_once(config, anchors, simulate):
+    """TDOA 0.3 s late: those delivered after the last IMU sample wait in the backlog for a
+    share that no sample comes to take; worked off whole, they make the stamp-order updates."""
+    flight = simulate(54, plan=PLAN)
+    _, runner = forecast_run(config, anchors,
+                             delivered_late(in_arrival_order(flight.imu, flight.tdoa), TdoaMeasurement, 0.3))
+    waiting = len(runner.estimator.innovations)
+    runner.work_off_whole_backlog()
+    replayed = [i for i in stamp_order_innovations(config, anchors, flight) if i.time_s <= flight.imu[-1, 0]]
+    assert len(replayed) > waiting + 20
+    assert runner.estimator.drain_innovations() == replayed
+
+
 def test_with_a_forecast_the_backlogs_updates_wait_until_the_samples_output_is_returned(
         config, anchors, simulate):
     flight = simulate(53, plan=PLAN)

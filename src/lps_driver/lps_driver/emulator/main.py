@@ -15,7 +15,6 @@ import json
 import math
 import signal
 import sys
-import threading
 import time
 from collections.abc import Callable, Iterable, Iterator
 from typing import TypeVar
@@ -27,6 +26,7 @@ from uwb_common.core.anchors import load_anchors
 from uwb_common.core.arguments import path_argument
 from uwb_common.core.errors import ConfigurationError
 from uwb_common.core.output_files import check_writable
+from uwb_common.core.signals import SignalRequest
 
 # Beyond these the scenario is a typo, not a flight: clock errors no crystal has (the DW1000's
 # is ±20 ppm; ±1e6 ppm would stop a clock), and distances far past a UWB radio's reach (a tag
@@ -150,7 +150,7 @@ class Lateness:
         return self._count + self.dropped
 
 
-def paced(timeline: Iterable[T], time_of: Callable[[T], float], start_s: float, stop: threading.Event,
+def paced(timeline: Iterable[T], time_of: Callable[[T], float], start_s: float, stop: SignalRequest,
           lateness: Lateness | None = None, max_late_s: float = math.inf) -> Iterator[T]:
     """Yield each item at start_s + time_of(item) on the host clock (`time.time()`, what the
     driver stamps with) until `stop` is set; `lateness` learns how far behind that it ran (a
@@ -178,22 +178,15 @@ def reception_record(start_s: float, reception: Reception) -> dict:
             "position_m": reception.tag_position_m}
 
 
-def run(world: RadioWorld, node: SnifferNodeEmulator, duration_s: float, truth, stop: threading.Event,
-        replug: threading.Event) -> None:
+def run(world: RadioWorld, node: SnifferNodeEmulator, duration_s: float, truth, stop: SignalRequest,
+        replug: SignalRequest) -> None:
     """Emit every reception at its time on the host clock, writing the truth."""
     start_s = time.time()
     for reception in paced(world.receptions(duration_s), lambda reception: reception.time_s, start_s, stop):
-        if replug.is_set():
-            replug.clear()
+        if replug.take():
             node.replug()
         if node.emit(reception) and truth is not None:
             truth.write(json.dumps(reception_record(start_s, reception)) + "\n")
-
-
-def stop_on_signals(stop: threading.Event) -> None:
-    """SIGINT and SIGTERM set `stop`: the real-time loop ends at its next wait."""
-    signal.signal(signal.SIGTERM, lambda *_: stop.set())
-    signal.signal(signal.SIGINT, lambda *_: stop.set())
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -206,9 +199,8 @@ def main(argv: list[str] | None = None) -> int:
     except (ConfigurationError, ValueError) as error:
         print(f"lps_emulator: {error}", file=sys.stderr)
         return 2
-    stop, replug = threading.Event(), threading.Event()
-    stop_on_signals(stop)
-    signal.signal(signal.SIGUSR1, lambda *_: replug.set())
+    # SIGINT/SIGTERM end the real-time loop at its next wait; SIGUSR1 unplugs and replugs.
+    stop, replug = SignalRequest().listen(), SignalRequest().listen([signal.SIGUSR1])
     device = PtyDevice(args.link)
     node = SnifferNodeEmulator(device, args.garbage_probability, args.cut_probability, not args.no_banner, args.seed,
                                args.corrupt_probability)

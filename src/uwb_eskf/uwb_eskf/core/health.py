@@ -80,6 +80,10 @@ class HealthMonitor:
         self._received_imu += 1
         self._last_imu_s = now_s
 
+    @property
+    def last_imu_received_s(self) -> float | None:
+        return self._last_imu_s
+
     def tdoa_received(self, now_s: float) -> None:
         self._period.tdoa += 1
         self._received_tdoa += 1

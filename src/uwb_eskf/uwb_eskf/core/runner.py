@@ -21,8 +21,8 @@ forecast, what is released waits in a backlog, and the estimator takes at most
 `BACKLOG_PER_SAMPLE` of it, in stamp order, after each IMU sample that arrives
 (`work_off_backlog`, called once the sample's output is out: the updates it makes cost more
 than the output); the samples behind the backlog are forecast like the held ones. So a burst is
-worked off a few measurements at a time between the IMU's outputs; what arrives after the last
-IMU sample waits for the next one (`flush` at a recording's end).
+worked off a few measurements at a time between the IMU's outputs; what is left when the IMU
+stops is worked off at once (`work_off_whole_backlog`; `flush` at a recording's end).
 
 The forecast starts again from the estimator after every update while it reaches no more
 than `FORECAST_EXACT_HORIZON_S` ahead (a TDOA stream on time: the held samples are the few
@@ -129,10 +129,16 @@ class MeasurementRunner:
         backlog = self._backlog
         return [backlog.popleft() for _ in range(min(len(backlog), BACKLOG_PER_SAMPLE))]
 
-    def flush(self) -> list[EstimateOutput]:
-        """Process what the history and the backlog still hold (the end of a recording)."""
+    def work_off_whole_backlog(self) -> list[EstimateOutput]:
+        """All of the backlog at once: for when no IMU sample comes to take its share (the IMU
+        stopped, a recording ended), so that no output waits behind it."""
         backlog, self._backlog = list(self._backlog), deque()
-        return self._process(backlog + self._order.drain())
+        self._backlog_share_due = False
+        return self._process(backlog)
+
+    def flush(self) -> list[EstimateOutput]:
+        """Process what the backlog and the history still hold (the end of a recording)."""
+        return self.work_off_whole_backlog() + self._process(self._order.drain())
 
     def run(self, measurements: Iterable[Measurement]) -> Iterator[EstimateOutput]:
         """The outputs of a whole recording (or stream), in order."""

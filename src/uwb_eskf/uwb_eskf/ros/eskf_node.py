@@ -53,6 +53,8 @@ TF_QOS = QoSProfile(depth=100)  # tf2_ros's DynamicBroadcasterQoS: reliable, vol
 INPUT_QOS = QoSProfile(depth=100, reliability=qos_profile_sensor_data.reliability,
                        durability=qos_profile_sensor_data.durability, history=qos_profile_sensor_data.history)
 OUTPUT_DEPTH = 10
+# The IMU unheard for this long (s; 40 samples of a 420 Hz one) has stopped or stalled.
+IMU_SILENCE_S = 0.1
 
 
 class EskfNode(Node):
@@ -95,6 +97,7 @@ class EskfNode(Node):
         self.create_service(Trigger, "reset", self._on_reset)
         self.create_service(SetPose, "set_pose", self._on_set_pose)
         self.create_timer(settings.diagnostics_period_s, self._publish_diagnostics)
+        self.create_timer(IMU_SILENCE_S, self._work_off_while_imu_silent)
         source = settings.anchors_file or "the `anchors` topic"
         self.get_logger().info(f"odometry at {settings.publish_rate_hz:g} Hz in '{settings.map_frame}'; "
                                f"anchors from {source}")
@@ -150,6 +153,14 @@ class EskfNode(Node):
         if runner is None:
             return
         self._publish(runner.add(TdoaMeasurement(*tdoa_fields(data))), received_s)
+
+    def _work_off_while_imu_silent(self) -> None:
+        """The backlog of a late TDOA stream is worked off a share per IMU sample, so that no
+        output waits behind it; an IMU that has gone silent (stopped, a recording ended) leaves
+        no output to wait, and what it left is fused now rather than never."""
+        runner, last_imu_s, now_s = self._runner, self._health.last_imu_received_s, time.monotonic()
+        if runner is not None and last_imu_s is not None and now_s - last_imu_s >= IMU_SILENCE_S:
+            self._publish(runner.work_off_whole_backlog(), now_s)
 
     def _take_waiting_imu(self) -> None:
         """The IMU samples that reached the node before this TDOA, first: the executor serves

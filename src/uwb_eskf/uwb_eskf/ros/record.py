@@ -19,7 +19,6 @@ from __future__ import annotations
 
 import argparse
 import math
-import signal
 import sys
 import time
 
@@ -31,6 +30,7 @@ from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.signals import SignalHandlerOptions
 
 from uwb_common.core.arguments import path_argument, topic_argument
+from uwb_common.core.signals import SignalRequest
 from uwb_eskf.bag_recording import (
     BagRecorder,
     NothingRecorded,
@@ -75,25 +75,13 @@ def parse_arguments(argv: list[str]) -> argparse.Namespace:
     return arguments
 
 
-class StopRequest:
-    """Why recording should end (None: it goes on); set by SIGINT/SIGTERM or a limit."""
-
-    def __init__(self) -> None:
-        self.reason: str | None = None
-
-    def on_signal(self, signal_number: int, frame) -> None:
-        # Only a flag: the handler runs between two bytecodes of whatever the main thread does,
-        # possibly inside a write to the bag, which must be allowed to finish.
-        self.reason = self.reason or signal.Signals(signal_number).name
-
-
 def main(argv: list[str] | None = None) -> int:
     argv = list(sys.argv[1:] if argv is None else argv)
     ros_arguments = argv[argv.index("--ros-args"):] if "--ros-args" in argv else []
     arguments = parse_arguments(argv[:len(argv) - len(ros_arguments)])
-    stop = StopRequest()
-    for signal_number in (signal.SIGINT, signal.SIGTERM):
-        signal.signal(signal_number, stop.on_signal)
+    # Why recording ends (None: it goes on): SIGINT/SIGTERM, or a limit. Never in the middle of
+    # a write to the bag: the signals only name the reason, the loop ends between two messages.
+    stop = SignalRequest().listen()
     try:
         check_new_output(arguments.output)
     except RecordingError as error:
@@ -101,7 +89,7 @@ def main(argv: list[str] | None = None) -> int:
         return EXIT_USAGE
     try:
         # rclpy's own handlers would shut the context down and raise KeyboardInterrupt in the
-        # middle of a write; StopRequest lets the loop end the recording between two messages.
+        # middle of a write; SignalRequest lets the loop end the recording between two messages.
         rclpy.init(args=["record", *ros_arguments], signal_handler_options=SignalHandlerOptions.NO)
     except (_rclpy.RCLError, _rclpy.UnknownROSArgsError) as error:  # an incomplete or unknown --ros-args option
         reason = (f"unknown argument(s) {error}" if isinstance(error, _rclpy.UnknownROSArgsError)
@@ -121,7 +109,7 @@ def main(argv: list[str] | None = None) -> int:
         rclpy.try_shutdown()
 
 
-def _record(node: Node, arguments: argparse.Namespace, stop: StopRequest) -> int:
+def _record(node: Node, arguments: argparse.Namespace, stop: SignalRequest) -> int:
     names = list(dict.fromkeys(_resolve(node, topic) for topic in arguments.topics))  # once each, in order
     publishers = _wait_for_publishers(node, names, arguments.wait_timeout, stop)
     if publishers is None:
@@ -172,7 +160,7 @@ def _record(node: Node, arguments: argparse.Namespace, stop: StopRequest) -> int
     return 0
 
 
-def _spin_until_stopped(node: Node, recorder: BagRecorder, duration_s: float, stop: StopRequest) -> None:
+def _spin_until_stopped(node: Node, recorder: BagRecorder, duration_s: float, stop: SignalRequest) -> None:
     """spin_once in a loop (rclpy 7.1's EventsExecutor.spin() busy-waits and never returns to
     Python for a signal), until a signal, `duration_s` or the recorder's message limit."""
     executor = EventsExecutor()
@@ -214,7 +202,7 @@ def _resolve(node: Node, topic: str) -> str:
         raise RecordingError(f"topic {topic!r}: {reason}") from None
 
 
-def _wait_for_publishers(node: Node, names: list[str], timeout_s: float, stop: StopRequest) -> dict | None:
+def _wait_for_publishers(node: Node, names: list[str], timeout_s: float, stop: SignalRequest) -> dict | None:
     """{name: its publishers' endpoint infos} once every name has a publisher; None when a
     signal came first; RecordingError naming the topics still unpublished after `timeout_s`."""
     deadline_s = time.monotonic() + timeout_s

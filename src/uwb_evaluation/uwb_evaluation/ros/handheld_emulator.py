@@ -27,7 +27,6 @@ import argparse
 import heapq
 import json
 import sys
-import threading
 import time
 from dataclasses import dataclass
 
@@ -37,7 +36,7 @@ from rclpy.qos import qos_profile_sensor_data
 from rclpy.signals import SignalHandlerOptions
 from sensor_msgs.msg import Imu
 
-from lps_driver.emulator.main import Lateness, bounded, paced, scenario_record, stop_on_signals
+from lps_driver.emulator.main import Lateness, bounded, paced, scenario_record
 from lps_driver.emulator.pty_device import PtyDevice
 from lps_driver.emulator.radio import RadioScenario, RadioWorld, Reception, positions_by_id
 from lps_driver.emulator.sniffer_node import SnifferNodeEmulator
@@ -45,6 +44,7 @@ from uwb_common.core.anchors import AnchorConstellation, load_anchors
 from uwb_common.core.arguments import path_argument
 from uwb_common.core.errors import ConfigurationError
 from uwb_common.core.output_files import check_writable
+from uwb_common.core.signals import SignalRequest
 from uwb_common.core.time_stamps import split_seconds
 from uwb_evaluation.core.nlos_channel import LOS_RANGE_NOISE_PER_TDOA_NOISE, NlosChannel
 from uwb_evaluation.core.routes import (
@@ -180,7 +180,7 @@ def imu_message(frame_id: str, rate_hz: float) -> Imu:
     return message
 
 
-def wait_until_connected(agents: list[Agent], stop: threading.Event, timeout_s: float) -> bool:
+def wait_until_connected(agents: list[Agent], stop: SignalRequest, timeout_s: float) -> bool:
     """Until every sniffer is in binary mode and every IMU topic has a subscriber."""
     deadline = time.monotonic() + timeout_s
     while not stop.is_set():
@@ -198,7 +198,7 @@ def wait_until_connected(agents: list[Agent], stop: threading.Event, timeout_s: 
     return False
 
 
-def walk(agents: list[Agent], message: Imu, stop: threading.Event, lateness: Lateness, max_late_s: float) -> bool:
+def walk(agents: list[Agent], message: Imu, stop: SignalRequest, lateness: Lateness, max_late_s: float) -> bool:
     """Play every agent's IMU and receptions in real time; True when the routes were walked.
     `lateness` learns how far behind real time the machine let it run, and what it dropped
     for being later than `max_late_s`."""
@@ -236,8 +236,7 @@ def main(argv: list[str] | None = None) -> int:
     except (ConfigurationError, ValueError) as error:
         print(f"handheld_emulator: {error}", file=sys.stderr)
         return 2
-    stop = threading.Event()
-    stop_on_signals(stop)
+    stop = SignalRequest().listen()  # SIGINT/SIGTERM: the walk ends at its next wait
     rclpy.init(args=argv, signal_handler_options=SignalHandlerOptions.NO)
     node = rclpy.create_node("handheld_emulator")
     try:
