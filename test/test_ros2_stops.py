@@ -254,11 +254,14 @@ def _output(log) -> str:
 
 
 # The agents' routes: the launch's namespacing is tested, not the machine's capacity (the
-# five-agent system test, test_eskf_live.py, measures that) nor positioning: through this
-# launch (no initial yaw per agent) hallway_out_and_back found no fix in 2 of 2 runs here.
+# five-agent system test, test_eskf_live.py, measures that) nor positioning.
 AGENT_ROUTES = ("trajectory", "cafeteria_loop", "hallway_out_and_back", "counter_to_hallway", "cafeteria_west")
 AGENTS = len(AGENT_ROUTES)
 ODOMETRY_EACH = 50
+# Standing still before walking. Ten nodes starting on a machine short of CPU level late: with
+# 3 s, hallway_out_and_back's estimator was still waiting for its first fix when the walk began
+# and found none in the hallway (2 of 5 runs here with two busy processes; with 8 s, 0 of 4).
+AGENTS_HOLD_S = 8.0
 
 
 @pytest.fixture(scope="module")
@@ -275,15 +278,16 @@ def cafeteria(tmp_path_factory, config_dir):
 
 
 @contextlib.contextmanager
-def handhelds_walking(cafeteria, routes, imu_rate_hz: float, tmp_path, ros_probe):
+def handhelds_walking(cafeteria, routes, imu_rate_hz: float, tmp_path, ros_probe, hold_s: float = 3.0):
     """handheld_emulator: a sniffer on a pty (tmp_path/lps_<i>) and an IMU (agent_<i>/imu) per
-    route; yields it and its output log once every pty exists, for the drivers to open."""
+    route, standing `hold_s` before walking; yields it and its output log once every pty
+    exists, for the drivers to open."""
     environment, design = cafeteria
     log = (tmp_path / "emulator.log").open("w+")
     emulator = subprocess.Popen(
         [str(executable_path("uwb_evaluation", "handheld_emulator")), "--environment", str(environment),
          "--anchors", str(design), *(a for route in routes for a in ("--route", route)),
-         "--link", str(tmp_path / "lps_{index}"), "--imu-rate-hz", str(imu_rate_hz), "--hold-s", "3"],
+         "--link", str(tmp_path / "lps_{index}"), "--imu-rate-hz", str(imu_rate_hz), "--hold-s", str(hold_s)],
         stdout=log, stderr=subprocess.STDOUT, start_new_session=True)
     try:
         ros_probe.spin_until(lambda: all((tmp_path / f"lps_{index}").exists() for index in range(len(routes))), 60,
@@ -335,7 +339,12 @@ def test_the_multi_agent_launch_gives_every_agent_its_estimate_in_its_namespace(
     odometry = {index: [] for index in range(AGENTS)}
     for index in range(AGENTS):
         ros_probe.node.create_subscription(Odometry, f"/agent_{index}/odometry", odometry[index].append, 100)
-    with handhelds_walking(cafeteria, AGENT_ROUTES, 200.0, tmp_path, ros_probe) as (emulator, emulator_log):
+    estimator_said = {}  # what each agent's estimator last said on /diagnostics, for a failure's message
+    ros_probe.node.create_subscription(DiagnosticArray, "/diagnostics", lambda array: estimator_said.update(
+        (status.name, status.message) for status in array.status if status.name.endswith("eskf_node: estimator")),
+                                       100)
+    with handhelds_walking(cafeteria, AGENT_ROUTES, 200.0, tmp_path, ros_probe, AGENTS_HOLD_S) as (emulator,
+                                                                                               emulator_log):
         stopped = run_and_stop(
             [ros2_command(), "launch", "uwb_bringup", "multi_agent.launch.py", f"agents:={AGENTS}",
              f"port_pattern:={tmp_path / 'lps_{index}'}", f"anchors_file:={cafeteria[1]}",
@@ -344,6 +353,7 @@ def test_the_multi_agent_launch_gives_every_agent_its_estimate_in_its_namespace(
             until=lambda: all(len(messages) >= ODOMETRY_EACH for messages in odometry.values())
             or emulator.poll() is not None, until_s=90.0)
     counts = {f"agent_{index}": len(messages) for index, messages in odometry.items()}
-    assert min(counts.values()) >= ODOMETRY_EACH, f"odometry per agent {counts}; emulator: {_output(emulator_log)}"
+    assert min(counts.values()) >= ODOMETRY_EACH, (f"odometry per agent {counts}; estimators: {estimator_said}; "
+                                                   f"emulator: {_output(emulator_log)}")
     assert {m.header.frame_id for messages in odometry.values() for m in messages} == {"map"}
     assert stopped.status == 0 and "Traceback" not in stopped.output, stopped.output
