@@ -136,3 +136,28 @@ def _wait_until_importing(process, timeout_s: float = 10.0) -> None:
                 return
         time.sleep(0.005)
     pytest.fail(f"{process.command[0]} loaded none of {IMPORTED_LIBRARIES} in {timeout_s} s:\n{process.output()}")
+
+
+def test_play_signalled_while_opening_its_bags_exits_0_without_a_traceback(launch_node, util_data_dir):
+    """Reading a bag's index takes a while (0.2–0.5 s here): SIGINT as soon as the bag is open."""
+    bag = util_data_dir / "0426-traj1.bag"
+    process = launch_node("uwb_eskf", "play", arguments=[str(bag), "--profile", "util"])
+    deadline_s = time.monotonic() + 10.0
+    while not _has_open(process.pid, bag):
+        assert time.monotonic() < deadline_s, f"play did not open {bag} in 10 s:\n{process.output()}"
+        time.sleep(0.001)
+    process.send_signal(signal.SIGINT)
+    try:
+        status = process.wait(timeout_s=STOP_LIMIT_S)
+    except subprocess.TimeoutExpired:
+        pytest.fail(f"play still running {STOP_LIMIT_S} s after the signal:\n{process.output()}")
+    assert (status, "Traceback" in process.output()) == (0, False), process.output()
+
+
+def _has_open(pid: int, path: pathlib.Path) -> bool:
+    with contextlib.suppress(FileNotFoundError, ProcessLookupError):
+        for descriptor in pathlib.Path(f"/proc/{pid}/fd").iterdir():
+            with contextlib.suppress(FileNotFoundError):
+                if descriptor.readlink() == path.resolve():
+                    return True
+    return False

@@ -31,7 +31,7 @@ from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rosgraph_msgs.msg import Clock
 
 from uwb_common.core.arguments import path_argument
-from uwb_common.core.signals import ignore_stop_signals
+from uwb_common.core.signals import ignore_stop_signals, stop_on_first_signal
 from uwb_common.ros.node_main import init_rclpy
 from uwb_eskf.bag_io import BagError
 from uwb_eskf.bag_playback import BagPlayback, PlayedTopic
@@ -180,18 +180,24 @@ def main(argv: list[str] | None = None) -> int:
     argv = list(sys.argv[1:] if argv is None else argv)
     ros_arguments = argv[argv.index("--ros-args"):] if "--ros-args" in argv else []
     arguments = parse_arguments(argv[:len(argv) - len(ros_arguments)])
+    stop_on_first_signal()  # reading the bags' indexes takes a while: a stop then ends it, nothing played
     try:
         playback = BagPlayback(arguments.bags, arguments.profile, arguments.topics, arguments.remaps,
                                is_publishable=lambda msgtype: message_class(msgtype) is not None)
     except BagError as error:
         print(f"play: {error}", file=sys.stderr)
         return EXIT_USAGE
-    for topic, reason in sorted(playback.skipped.items()):
-        print(f"play: not playing {topic}: {reason}", file=sys.stderr)
+    except KeyboardInterrupt:
+        return 0
     try:
+        for topic, reason in sorted(playback.skipped.items()):
+            print(f"play: not playing {topic}: {reason}", file=sys.stderr)
         if not init_rclpy(["play", *ros_arguments]):
             playback.close()
             return 0
+    except KeyboardInterrupt:
+        playback.close()
+        return 0
     except (_rclpy.RCLError, _rclpy.UnknownROSArgsError) as error:  # an incomplete or unknown --ros-args option
         playback.close()
         reason = (f"unknown argument(s) {error}" if isinstance(error, _rclpy.UnknownROSArgsError)
