@@ -6,9 +6,11 @@ import dataclasses
 import numpy as np
 import pytest
 
+from uwb_eskf.core import forecast
+from uwb_eskf.core.eskf import propagate_nominal
 from uwb_eskf.core.estimator import Phase, UwbImuEstimator
 from uwb_eskf.core.measurements import ImuSample, TdoaMeasurement, in_arrival_order
-from uwb_eskf.core.runner import BACKLOG_PER_SAMPLE, MeasurementRunner
+from uwb_eskf.core.runner import BACKLOG_PER_SAMPLE, FORECAST_STEPS_PER_SAMPLE, MeasurementRunner
 from uwb_eskf.core.simulator import FlightPlan
 
 PLAN = FlightPlan(duration_s=6.0, hold_s=1.0)
@@ -235,6 +237,47 @@ def test_with_a_forecast_the_backlogs_updates_wait_until_the_samples_output_is_r
         else:
             runner.work_off_backlog()
     assert deferred > 500
+
+
+def test_with_a_forecast_a_lagging_streams_new_forecast_is_built_after_the_samples_output(
+        config, anchors, simulate, monkeypatch):
+    """TDOA 0.3 s late: `add` carries the serving forecast one step to the sample's output; the
+    new forecast's steps wait for `work_off_backlog` (bar the first forecast, built at once)."""
+    steps = []
+    monkeypatch.setattr(forecast, "propagate_nominal", lambda *args: steps.append(1) or propagate_nominal(*args))
+    flight = simulate(55, plan=PLAN)
+    runner = MeasurementRunner(UwbImuEstimator(config, anchors), 420.0, forecast=True)
+    in_add, in_work_off = [], []
+    for measurement in delivered_late(in_arrival_order(flight.imu, flight.tdoa), TdoaMeasurement, 0.3):
+        steps.clear()
+        runner.add(measurement)
+        in_add.append(len(steps))
+        steps.clear()
+        runner.work_off_backlog()
+        in_work_off.append(len(steps))
+    assert sum(count > 1 for count in in_add) <= 2
+    assert max(in_work_off) == FORECAST_STEPS_PER_SAMPLE
+
+
+def test_with_a_forecast_samples_output_one_after_another_get_each_their_share_at_once(config, anchors, simulate):
+    """A node outputs the samples queued in its subscription first: one `work_off_backlog`
+    afterwards takes the backlog share of each (BACKLOG_PER_SAMPLE per sample)."""
+    flight = simulate(56, plan=PLAN)
+    late = sorted(in_arrival_order(flight.imu, flight.tdoa),
+                  key=lambda m: 3.5 if isinstance(m, TdoaMeasurement) and 3.0 <= m.time_s < 3.5 else m.time_s)
+    burst_end = max(k for k, m in enumerate(late) if isinstance(m, TdoaMeasurement) and 3.0 <= m.time_s < 3.5)
+    runner = MeasurementRunner(UwbImuEstimator(config, anchors), 420.0, forecast=True)
+    for measurement in late[:burst_end + 1]:  # 0.5 s of TDOA at once: a backlog of ~200
+        runner.add(measurement)
+        runner.work_off_backlog()
+    queue = late[burst_end + 1:]
+    fifth_imu = [k for k, m in enumerate(queue) if isinstance(m, ImuSample)][4]
+    for measurement in queue[:fifth_imu + 1]:
+        runner.add(measurement)
+    counters = runner.estimator.counters
+    before = counters.imu + counters.tdoa
+    runner.work_off_backlog()
+    assert counters.imu + counters.tdoa - before == 5 * BACKLOG_PER_SAMPLE
 
 
 def test_a_tdoa_later_than_the_history_is_counted_stale(config, anchors, simulate):

@@ -32,7 +32,8 @@ on time), so it restarts only once its last start is `FORECAST_RESTART_SHARE` of
 old: ten samples propagated per sample on average whatever the lag. A restart is built
 `FORECAST_STEPS_PER_SAMPLE` samples per arriving sample while the old forecast serves
 (measured: a whole second of 1 kHz samples at once held one callback 8 ms), so a forecast 1 s
-ahead misses at most ~0.13 s of corrections. The estimator's state never depends on it.
+ahead misses at most ~0.13 s of corrections; like the backlog's share, those steps are taken in
+`work_off_backlog`, once the sample's output is out. The estimator's state never depends on it.
 
 Outputs are due on a fixed grid of 1/rate from the first tracked sample, taking the sample
 nearest each due time (up to half an IMU interval early): a 420 Hz IMU gives an output after
@@ -91,11 +92,12 @@ class MeasurementRunner:
         self._order = StampOrder(config.history_length_s, estimator.counters)
         self._forecast = Forecast(config.imu_max_gap_s) if forecast and config.history_length_s > 0 else None
         self._rebuild: ForecastRebuild | None = None  # the next forecast, being built
+        self._rebuild_due_after: ImuSample | None = None  # forecast, its output out: work_off_backlog builds on
         self._forecast_from: tuple | None = None  # the estimator's `_updates_key` the forecast started from
         self._forecast_started_s = -math.inf  # the sample stamp it last started from the estimator at
         self._forecast_samples: deque[ImuSample] = deque()  # held samples whose output was forecast, oldest first
         self._backlog: deque[Measurement] = deque()  # released, not yet processed (forecast only)
-        self._backlog_share_due = False  # the last `add` forecast an IMU sample: work_off_backlog takes a share
+        self._shares_due = 0  # IMU samples forecast since work_off_backlog last ran: a share of its work each
         self._period_s = 1.0 / output_rate_hz
         self._next_output_s = -math.inf
         self._last_imu_s: float | None = None
@@ -113,27 +115,30 @@ class MeasurementRunner:
         if len(backlog) <= BACKLOG_PER_SAMPLE and released and released[-1] is measurement:
             return self._process(self._take_from_backlog())  # on time: the estimator's own output
         output = self._forecast_output(measurement)  # held for the TDOA stream, or behind the backlog
-        self._backlog_share_due = True
+        self._shares_due += 1
         return [] if output is None else [output]
 
     def work_off_backlog(self) -> list[EstimateOutput]:
-        """After each `add`, once the outputs it returned are out: the estimator's share of the
-        backlog when that was an IMU sample it forecast (none of its own outputs: its samples
-        had theirs)."""
-        if not self._backlog_share_due:
+        """Once the outputs that `add` returned are out (those of every sample waiting, for a
+        live node): per IMU sample forecast since the last call, its share of the new forecast's
+        steps and of the backlog (none of its own outputs: its samples had theirs)."""
+        shares, self._shares_due = self._shares_due, 0
+        if not shares:
             return []
-        self._backlog_share_due = False
-        return self._process(self._take_from_backlog())
+        sample, self._rebuild_due_after = self._rebuild_due_after, None
+        if sample is not None:
+            self._advance_rebuild(sample, shares * FORECAST_STEPS_PER_SAMPLE)
+        return self._process(self._take_from_backlog(shares * BACKLOG_PER_SAMPLE))
 
-    def _take_from_backlog(self) -> list[Measurement]:
+    def _take_from_backlog(self, count: int = BACKLOG_PER_SAMPLE) -> list[Measurement]:
         backlog = self._backlog
-        return [backlog.popleft() for _ in range(min(len(backlog), BACKLOG_PER_SAMPLE))]
+        return [backlog.popleft() for _ in range(min(len(backlog), count))]
 
     def work_off_whole_backlog(self) -> list[EstimateOutput]:
         """All of the backlog at once: for when no IMU sample comes to take its share (the IMU
         stopped, a recording ended), so that no output waits behind it."""
         backlog, self._backlog = list(self._backlog), deque()
-        self._backlog_share_due = False
+        self._shares_due = 0
         return self._process(backlog)
 
     def flush(self) -> list[EstimateOutput]:
@@ -177,26 +182,38 @@ class MeasurementRunner:
             self._forecast.clear()  # a reset, a set pose or a recovery: not a correction to follow slowly
             self._rebuild = None
         self._forecast.advance(sample)
-        rebuild = self._rebuild
-        if rebuild is not None:
-            rebuild.add(sample)
-        elif self._restart_due(sample):
-            rebuild = self._rebuild = self._start_rebuild(sample)
-        # Built a few samples at a time while the current forecast serves; at once when none does.
-        serving = self._forecast.time_s == sample.time_s
-        if rebuild is not None and rebuild.step(FORECAST_STEPS_PER_SAMPLE if serving else math.inf):
-            self._forecast, self._rebuild = rebuild.forecast, None
+        if self._rebuild is not None:
+            self._rebuild.add(sample)
+        if self._forecast.time_s != sample.time_s:  # none yet, or it could not follow (a time jump): now
+            if self._rebuild is None:
+                self._rebuild = self._start_rebuild(sample)
+            self._finish_rebuild(math.inf)
+        elif sample.time_s - self._state_time_s() <= FORECAST_EXACT_HORIZON_S:
+            # The estimator a few samples behind: a forecast from its state now is exact and cheap.
+            if self._rebuild is not None or self._updates_key() != self._forecast_from:
+                self._rebuild = self._start_rebuild(sample)
+                self._finish_rebuild(math.inf)
+        else:  # further behind: the new forecast is built once this output is out (work_off_backlog)
+            self._rebuild_due_after = sample
         forecast = self._forecast
         return self._output_if_due(sample, forecast if forecast.time_s == sample.time_s else None)
 
-    def _restart_due(self, sample: ImuSample) -> bool:
-        if self._forecast.time_s != sample.time_s:  # none yet, or it could not follow (a time jump)
-            return True
-        if self._updates_key() == self._forecast_from:
-            return False
-        horizon_s = sample.time_s - self._state_time_s()
-        return (horizon_s <= FORECAST_EXACT_HORIZON_S
-                or sample.time_s - self._forecast_started_s >= FORECAST_RESTART_SHARE * horizon_s)
+    def _advance_rebuild(self, sample: ImuSample, budget: int) -> None:
+        """Start a new forecast when its last start is `FORECAST_RESTART_SHARE` of the horizon
+        old and updates have changed the estimator since; carry the one being built `budget`
+        samples further."""
+        if self._rebuild is None:
+            horizon_s = sample.time_s - self._state_time_s()
+            if (self._updates_key() == self._forecast_from
+                    or sample.time_s - self._forecast_started_s < FORECAST_RESTART_SHARE * horizon_s):
+                return
+            self._rebuild = self._start_rebuild(sample)
+        self._finish_rebuild(budget)
+
+    def _finish_rebuild(self, budget: float) -> None:
+        """Carry the new forecast `budget` more samples; it serves once it has them all."""
+        if self._rebuild.step(budget):
+            self._forecast, self._rebuild = self._rebuild.forecast, None
 
     def _start_rebuild(self, sample: ImuSample) -> ForecastRebuild:
         """A forecast from the estimator's state now, over every sample it has not taken (this one's included)."""

@@ -133,6 +133,11 @@ class EskfNode(Node):
 
     # ------------------------------------------------------------------- data path
     def _on_imu(self, data: bytes) -> None:
+        self._output_imu(data)
+        self._output_waiting_imu()
+
+    def _output_imu(self, data: bytes) -> None:
+        """The sample to the runner and its output out (the work it defers waits)."""
         received_s = time.monotonic()
         self._health.imu_received(received_s)
         runner = self._runner
@@ -143,10 +148,9 @@ class EskfNode(Node):
         self._publish(runner.add(ImuSample(seconds + nanoseconds * 1e-9, (accel[0] * a, accel[1] * a, accel[2] * a),
                                            (gyro[0] * g, gyro[1] * g, gyro[2] * g), (seconds, nanoseconds))),
                       received_s)
-        self._publish(runner.work_off_backlog(), received_s)
 
     def _on_tdoa(self, data: bytes) -> None:
-        self._take_waiting_imu()
+        self._output_waiting_imu()
         received_s = time.monotonic()
         self._health.tdoa_received(received_s)
         runner = self._runner
@@ -162,15 +166,18 @@ class EskfNode(Node):
         if runner is not None and last_imu_s is not None and now_s - last_imu_s >= IMU_SILENCE_S:
             self._publish(runner.work_off_whole_backlog(), now_s)
 
-    def _take_waiting_imu(self) -> None:
-        """The IMU samples that reached the node before this TDOA, first: the executor serves
-        messages in arrival order, and a late TDOA stream's backlog (hundreds at once) would
-        hold every IMU sample, hence the odometry, behind it. Their own callbacks then find
-        nothing to take."""
+    def _output_waiting_imu(self) -> None:
+        """The outputs of the IMU samples waiting in the subscription, then the work the runner
+        deferred for them (`work_off_backlog`): the executor serves messages in arrival order,
+        and a late TDOA stream's backlog (hundreds at once) or the deferred work would hold every
+        sample queued behind it, hence the odometry. Their own callbacks then find nothing to
+        take."""
         subscription = self._imu_subscription
         with subscription.handle:
             while (taken := subscription.handle.take_message(Imu, True)) is not None:
-                self._on_imu(taken[0])
+                self._output_imu(taken[0])
+        if self._runner is not None:
+            self._publish(self._runner.work_off_backlog(), time.monotonic())
 
     def _publish(self, outputs: list[EstimateOutput], received_s: float) -> None:
         """The outputs a message released, each stamped with its IMU sample's own stamp, and the
