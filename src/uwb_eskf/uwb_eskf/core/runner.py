@@ -202,6 +202,8 @@ class MeasurementRunner:
         """Start a new forecast when its last start is `FORECAST_RESTART_SHARE` of the horizon
         old and updates have changed the estimator since; carry the one being built `budget`
         samples further."""
+        if self.estimator.phase is not Phase.TRACKING:  # a recovery since the sample's output
+            return
         if self._rebuild is None:
             horizon_s = sample.time_s - self._state_time_s()
             if (self._updates_key() == self._forecast_from
