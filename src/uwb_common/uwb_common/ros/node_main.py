@@ -69,8 +69,7 @@ def spin_node(make_node: Callable[[], Node], args: list[str] | None = None,
             executor.shutdown()
         if node is not None:
             node.destroy_node()
-        rclpy.try_shutdown()
-        ignore_stop_signals()  # try_shutdown restored the handlers rclpy found at init
+        shutdown_rclpy()
     return 0
 
 
@@ -87,10 +86,23 @@ def init_rclpy(args: list[str] | None) -> bool:
         with stop_signals_deferred():
             rclpy.init(args=args)
     except KeyboardInterrupt:
-        rclpy.try_shutdown()
-        ignore_stop_signals()  # try_shutdown restored the handlers rclpy found at init
+        shutdown_rclpy()
         return False
     return True
+
+
+def shutdown_rclpy() -> None:
+    """rclpy.try_shutdown() after a node ran with rclpy's signal handlers, which shut the context
+    down from rclpy's own thread: when that thread does it between try_shutdown's check and its
+    shutdown, rcl says "already called" (a SIGTERM to a placement_node on the CI machine). Stop
+    signals stay ignored: try_shutdown restores the handlers rclpy found at init."""
+    try:
+        rclpy.try_shutdown()
+    except _rclpy.RCLError:
+        if rclpy.ok():
+            raise
+    finally:
+        ignore_stop_signals()
 
 
 def _first_line(error: Exception) -> str:

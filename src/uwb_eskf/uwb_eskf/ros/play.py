@@ -32,7 +32,7 @@ from rosgraph_msgs.msg import Clock
 
 from uwb_common.core.arguments import path_argument
 from uwb_common.core.signals import ignore_stop_signals, stop_on_first_signal
-from uwb_common.ros.node_main import init_rclpy
+from uwb_common.ros.node_main import init_rclpy, shutdown_rclpy
 from uwb_eskf.bag_io import BagError
 from uwb_eskf.bag_playback import BagPlayback, PlayedTopic
 from uwb_eskf.ros.messages import to_stamp
@@ -225,8 +225,7 @@ def main(argv: list[str] | None = None) -> int:
         if node is not None:
             node.destroy_node()
         playback.close()
-        rclpy.try_shutdown()
-        ignore_stop_signals()  # try_shutdown restored the handlers rclpy found at init
+        shutdown_rclpy()
 
 
 def _publisher(node: Node, message_type, name: str, qos, what: str):
