@@ -247,6 +247,12 @@ def _running_in_group(group_id: int) -> set[int]:
     return running
 
 
+def _brief(status: DiagnosticStatus) -> str:
+    """A diagnostic status's message and its nonzero counts."""
+    counts = ", ".join(f"{pair.key} {pair.value}" for pair in status.values if pair.value not in ("0", ""))
+    return f"{status.message} ({counts})" if counts else status.message
+
+
 def _output(log) -> str:
     log.flush()
     log.seek(0)
@@ -331,6 +337,7 @@ def test_the_handheld_launch_gives_odometry_at_420_hz_and_diagnostics_ok_once_tr
     assert stopped.status == 0 and "Traceback" not in stopped.output, stopped.output
 
 
+@pytest.mark.timeout(240)  # ten nodes starting, a walk of 8 + 34 s, up to 90 s for the odometry, the stop
 def test_the_multi_agent_launch_gives_every_agent_its_estimate_in_its_namespace(
         cafeteria, driver_params_file, ros_probe, tmp_path):
     """Handhelds walking the cafeteria's routes (handheld_emulator: a sniffer on a pty and an
@@ -339,10 +346,10 @@ def test_the_multi_agent_launch_gives_every_agent_its_estimate_in_its_namespace(
     odometry = {index: [] for index in range(AGENTS)}
     for index in range(AGENTS):
         ros_probe.node.create_subscription(Odometry, f"/agent_{index}/odometry", odometry[index].append, 100)
-    estimator_said = {}  # what each agent's estimator last said on /diagnostics, for a failure's message
-    ros_probe.node.create_subscription(DiagnosticArray, "/diagnostics", lambda array: estimator_said.update(
-        (status.name, status.message) for status in array.status if status.name.endswith("eskf_node: estimator")),
-                                       100)
+    said = {}  # what each agent's estimator and TDOA input last said on /diagnostics, for a failure's message
+    ros_probe.node.create_subscription(DiagnosticArray, "/diagnostics", lambda array: said.update(
+        (status.name, _brief(status)) for status in array.status
+        if status.name.endswith(("eskf_node: estimator", "eskf_node: tdoa"))), 100)
     with handhelds_walking(cafeteria, AGENT_ROUTES, 200.0, tmp_path, ros_probe, AGENTS_HOLD_S) as (emulator,
                                                                                                emulator_log):
         stopped = run_and_stop(
@@ -353,7 +360,7 @@ def test_the_multi_agent_launch_gives_every_agent_its_estimate_in_its_namespace(
             until=lambda: all(len(messages) >= ODOMETRY_EACH for messages in odometry.values())
             or emulator.poll() is not None, until_s=90.0)
     counts = {f"agent_{index}": len(messages) for index, messages in odometry.items()}
-    assert min(counts.values()) >= ODOMETRY_EACH, (f"odometry per agent {counts}; estimators: {estimator_said}; "
+    assert min(counts.values()) >= ODOMETRY_EACH, (f"odometry per agent {counts}; estimators: {said}; "
                                                    f"emulator: {_output(emulator_log)}")
     assert {m.header.frame_id for messages in odometry.values() for m in messages} == {"map"}
     assert stopped.status == 0 and "Traceback" not in stopped.output, stopped.output

@@ -136,9 +136,11 @@ def test_tdoa_delivered_late_is_fused_at_its_stamp_and_the_odometry_does_not_wai
     np.testing.assert_allclose([m.innovation for m in innovations],
                                [i.innovation_m for i in replayed[:len(innovations)]], rtol=0, atol=1e-9)
     # An output for every tracked sample, the last one's included: none waited for the TDOA 0.3 s
-    # behind it; the first as soon as the fix that starts tracking arrived, 0.3 s after its stamp.
+    # behind it; the first as soon as the fix that starts tracking arrived, 0.3 s after its stamp
+    # (waiting, it would be the fix's own sample), or the few samples later that a loaded machine
+    # had waiting when the node took the fix.
     stamps = [m.header.stamp.sec + m.header.stamp.nanosec * 1e-9 for m in probe.odometry]
-    assert stamps[0] == pytest.approx(tracked[0] + 0.3, abs=0.011)
+    assert tracked[0] + 0.3 - 0.011 <= stamps[0] <= tracked[0] + 0.3 + 0.1
     np.testing.assert_allclose(stamps, [t for t in tracked if t >= stamps[0] - 1e-9], rtol=0, atol=1e-9)
     assert _value(probe.status("tdoa"), "stale") == "0"
 

@@ -2,6 +2,7 @@
 stamp order within the history, with the odometry forecast or waiting."""
 
 import dataclasses
+from collections import deque
 
 import numpy as np
 import pytest
@@ -154,6 +155,25 @@ def test_with_a_forecast_the_estimate_is_the_stamp_order_one_at_every_tdoa(confi
     flight = simulate(49, plan=PLAN)
     late = delivered_late(in_arrival_order(flight.imu, flight.tdoa), TdoaMeasurement, 0.3)
     _, runner = forecast_run(config, anchors, late)
+    runner.flush()
+    assert runner.estimator.counters.tdoa_stale == 0
+    assert runner.estimator.drain_innovations() == stamp_order_innovations(config, anchors, flight)
+
+
+def test_a_node_behind_adding_imu_ahead_of_waiting_tdoa_while_it_may_keeps_the_stamp_order(config, anchors,
+                                                                                            simulate):
+    """A node that fell a whole flight behind, its TDOA 0.3 s late: every measurement waits when it
+    takes the first. It adds IMU samples first while `may_add_imu_ahead`, TDOA otherwise, as
+    eskf_node does: none is stale, and every update is the stamp-order one (IMU first regardless:
+    the TDOA beyond the history would be stale)."""
+    flight = simulate(49, plan=PLAN)
+    late = delivered_late(in_arrival_order(flight.imu, flight.tdoa), TdoaMeasurement, 0.3)
+    waiting = {kind: deque(m for m in late if type(m) is kind) for kind in (ImuSample, TdoaMeasurement)}
+    runner = MeasurementRunner(UwbImuEstimator(config, anchors), 420.0, forecast=True)
+    while waiting[ImuSample] or waiting[TdoaMeasurement]:
+        imu_first = waiting[ImuSample] and (runner.may_add_imu_ahead() or not waiting[TdoaMeasurement])
+        runner.add(waiting[ImuSample if imu_first else TdoaMeasurement].popleft())
+        runner.work_off_backlog()
     runner.flush()
     assert runner.estimator.counters.tdoa_stale == 0
     assert runner.estimator.drain_innovations() == stamp_order_innovations(config, anchors, flight)

@@ -112,3 +112,11 @@ def test_a_non_finite_stamp_in_the_held_stream_releases_them_first():
 def test_the_window_must_be_finite_and_not_negative(window_s):
     with pytest.raises(ValueError, match="history length must be a finite number ≥ 0 s"):
         StampOrder(window_s, Counters())
+
+
+def test_the_imu_lead_is_the_newest_imu_stamp_less_the_newest_tdoa_stamp():
+    order = StampOrder(1.0, Counters())
+    released(order, [imu(2.0)])
+    assert order.imu_lead_s == math.inf  # no TDOA yet
+    released(order, [tdoa(1.5), imu(2.5), tdoa(1.7)])
+    assert order.imu_lead_s == pytest.approx(0.8)

@@ -118,6 +118,19 @@ class MeasurementRunner:
         self._shares_due += 1
         return [] if output is None else [output]
 
+    @property
+    def forecasts(self) -> bool:
+        """Whether the outputs of held IMU samples are forecast (else they wait for the TDOA)."""
+        return self._forecast is not None
+
+    def may_add_imu_ahead(self) -> bool:
+        """Whether an IMU sample may be added before TDOA that have already reached a live node
+        (queued behind it, their stamps no older than the newest TDOA added), so that its output
+        does not wait behind them: while the IMU leads the TDOA by less than the history less one
+        IMU interval (`imu_gap_s`). Further, `StampOrder` would release IMU before those TDOA,
+        and they would find the estimator past them."""
+        return self._order.imu_lead_s + self.estimator.config.imu_gap_s < self._order.window_s
+
     def work_off_backlog(self) -> list[EstimateOutput]:
         """Once the outputs that `add` returned are out (those of every sample waiting, for a
         live node): per IMU sample forecast since the last call, its share of the new forecast's

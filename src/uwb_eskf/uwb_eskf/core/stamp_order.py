@@ -51,6 +51,12 @@ class StampOrder:
         """What is held, oldest first: measurements of one stream only. Read, never change."""
         return self._held
 
+    @property
+    def imu_lead_s(self) -> float:
+        """How far the newest IMU stamp that arrived is ahead of the newest TDOA stamp (s; inf
+        before any TDOA, nan before any measurement)."""
+        return self._arrived_s[ImuSample] - self._arrived_s[TdoaMeasurement]
+
     def push(self, measurement: Measurement) -> list[Measurement]:
         """Take one measurement as it arrives; those it releases, in processing order."""
         if not self.window_s:  # arrival order: nothing is ever held

@@ -92,8 +92,8 @@ class EskfNode(Node):
         # Serialised inputs: the node reads only the fields it uses (wire_format), not rclpy's objects.
         self._imu_subscription = self.create_subscription(Imu, "imu", self._on_imu, INPUT_QOS,
                                                           qos_overriding_options=overridable, raw=True)
-        self.create_subscription(Tdoa, "tdoa", self._on_tdoa, INPUT_QOS, qos_overriding_options=overridable,
-                                 raw=True)
+        self._tdoa_subscription = self.create_subscription(Tdoa, "tdoa", self._on_tdoa, INPUT_QOS,
+                                                           qos_overriding_options=overridable, raw=True)
         self.create_service(Trigger, "reset", self._on_reset)
         self.create_service(SetPose, "set_pose", self._on_set_pose)
         self.create_timer(settings.diagnostics_period_s, self._publish_diagnostics)
@@ -150,7 +150,10 @@ class EskfNode(Node):
                       received_s)
 
     def _on_tdoa(self, data: bytes) -> None:
+        self._add_tdoa(data)
         self._output_waiting_imu()
+
+    def _add_tdoa(self, data: bytes) -> None:
         received_s = time.monotonic()
         self._health.tdoa_received(received_s)
         runner = self._runner
@@ -170,14 +173,29 @@ class EskfNode(Node):
         """The outputs of the IMU samples waiting in the subscription, then the work the runner
         deferred for them (`work_off_backlog`): the executor serves messages in arrival order,
         and a late TDOA stream's backlog (hundreds at once) or the deferred work would hold every
-        sample queued behind it, hence the odometry. Their own callbacks then find nothing to
-        take."""
-        subscription = self._imu_subscription
+        sample queued behind it, hence the odometry. While the IMU may not run further ahead
+        (`may_add_imu_ahead`), the TDOA waiting go in first: with a forecast, adding one costs
+        little, its update is deferred. Their own callbacks then find nothing to take."""
+        runner = self._runner
+        if runner is None or not runner.forecasts:
+            return  # the outputs wait for the TDOA anyway: the arrival order serves
+        while True:
+            if runner.may_add_imu_ahead():
+                if not self._take(self._imu_subscription, Imu, self._output_imu):
+                    break
+            elif not self._take(self._tdoa_subscription, Tdoa, self._add_tdoa):
+                break
+        self._publish(runner.work_off_backlog(), time.monotonic())
+
+    @staticmethod
+    def _take(subscription, message_type, handle) -> bool:
+        """One message waiting in `subscription` to `handle` (False: none waits)."""
         with subscription.handle:
-            while (taken := subscription.handle.take_message(Imu, True)) is not None:
-                self._output_imu(taken[0])
-        if self._runner is not None:
-            self._publish(self._runner.work_off_backlog(), time.monotonic())
+            taken = subscription.handle.take_message(message_type, True)
+        if taken is None:
+            return False
+        handle(taken[0])
+        return True
 
     def _publish(self, outputs: list[EstimateOutput], received_s: float) -> None:
         """The outputs a message released, each stamped with its IMU sample's own stamp, and the
