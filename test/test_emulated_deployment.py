@@ -70,6 +70,7 @@ def test_live_rmse_along_the_walked_route_is_within_twice_the_designs_bound(tmp_
     assert summary["rmse_m"] <= 2.0 * summary["bound_rms_m"]
 
 
+@pytest.mark.timeout(300)  # 60 s here, over 120 on the CI machine (pytest-timeout fired there, unheard, in gc)
 @pytest.mark.parametrize("busy", [0, 3], ids=["quiet", "three_busy_processes"])
 def test_five_agents_at_once_are_each_tracked_in_their_own_namespace(tmp_path, config_dir, launch_node,
                                                                     fleet_design, busy_processes, busy):
