@@ -55,6 +55,9 @@ INPUT_QOS = QoSProfile(depth=100, reliability=qos_profile_sensor_data.reliabilit
 OUTPUT_DEPTH = 10
 # The IMU unheard for this long (s; 40 samples of a 420 Hz one) has stopped or stalled.
 IMU_SILENCE_S = 0.1
+# A callback takes the messages waiting for at most this long (s), so that the timers (the
+# diagnostics that say the node is behind) and the services are served also when it cannot keep up.
+TAKE_WAITING_FOR_S = 0.05
 
 
 class EskfNode(Node):
@@ -179,7 +182,8 @@ class EskfNode(Node):
         runner = self._runner
         if runner is None or not runner.forecasts:
             return  # the outputs wait for the TDOA anyway: the arrival order serves
-        while True:
+        deadline_s = time.monotonic() + TAKE_WAITING_FOR_S
+        while time.monotonic() < deadline_s:
             if runner.may_add_imu_ahead():
                 if not self._take(self._imu_subscription, Imu, self._output_imu):
                     break
