@@ -8,6 +8,7 @@
   <license>BSD-3-Clause</license>
 
   <exec_depend>rclpy</exec_depend>
+  <exec_depend>diagnostic_msgs</exec_depend>
   <exec_depend>sensor_msgs</exec_depend>
   <exec_depend>uwb_common</exec_depend>
   <exec_depend>uwb_tdoa_msgs</exec_depend>

@@ -12,7 +12,8 @@ import time
 
 import numpy as np
 import pytest
-from rclpy.qos import qos_profile_sensor_data
+from rclpy.duration import Duration
+from rclpy.qos import QoSProfile, ReliabilityPolicy, qos_profile_sensor_data
 from rclpy.serialization import deserialize_message
 from rosbags.highlevel import AnyReader
 from rosbags.interfaces import QosDurability
@@ -22,6 +23,9 @@ from sensor_msgs.msg import Imu
 from uwb_common.core.anchors import load_anchors
 from uwb_common.testing import executable_path
 from uwb_eskf.bag_playback import BagPlayback
+from uwb_eskf.bag_recording import RecordedTopic, bag_recording
+from uwb_eskf.ros.play import published_counts
+from uwb_eskf.ros.record import QUEUE_DEPTH, record_waiting
 from uwb_eskf.typestore import project_typestore
 
 FLIGHT = "0426-traj1.bag"
@@ -93,6 +97,7 @@ def test_every_message_play_publishes_is_recorded_as_its_cdr_and_replays_as_the_
     assert recorder.wait(timeout_s=60) == 0, recorder.output()
     published = int(re.search(r"published (\d+) messages", player.output()).group(1))
     assert published == len(records)
+    assert published_counts(player.output()) == {topic: len(data) for topic, data in expected.items()}
     summary = recorder.output().strip().splitlines()[-1]
     assert summary.startswith(f"record: {published} messages in ") and summary.endswith("stopped by --count")
     assert "warning" not in recorder.output()
@@ -153,6 +158,27 @@ def test_a_signal_mid_stream_stops_it_within_2_s_with_a_complete_bag(
         assert playback.damage is None and not playback.read_front_to_back
     finally:
         playback.close()
+
+
+def test_a_stop_writes_what_arrived_but_still_waits_in_the_subscriptions(ros_probe, tmp_path):
+    reliable = QoSProfile(depth=QUEUE_DEPTH, reliability=ReliabilityPolicy.RELIABLE)
+    publisher = ros_probe.node.create_publisher(Imu, "/waiting_imu", reliable)
+    # Never spun: what arrives waits in the subscription, as for a recorder behind its publisher.
+    subscription = ros_probe.node.create_subscription(Imu, "/waiting_imu", lambda _: None, reliable, raw=True)
+    ros_probe.spin_until(lambda: publisher.get_subscription_count() > 0, 10.0, "the subscription")
+    sent = []
+    for index in range(100):
+        message = Imu()
+        message.header.stamp.sec = index
+        publisher.publish(message)
+        sent.append(message)
+    assert publisher.wait_for_all_acked(Duration(seconds=10))  # all of it has arrived
+    typestore = project_typestore()
+    with bag_recording(tmp_path / "recorded", [RecordedTopic("/waiting_imu", "sensor_msgs/msg/Imu")],
+                       typestore) as recorder:
+        record_waiting([subscription], [Imu], recorder)
+    messages, _, _ = recorded(tmp_path / "recorded")
+    assert [deserialize_message(data, Imu) for data in messages["/waiting_imu"]] == sent
 
 
 def test_a_recorder_killed_outright_leaves_its_written_chunks_where_play_reads_them(

@@ -5,9 +5,10 @@ installed eskf_node with the flight's anchors, reliable, keep-all inputs (a QoS 
 node that falls behind queues the samples instead of losing them) taken in stamp order (so
 its estimate is the offline replay's however the machine schedules it), `record` of its
 odometry, innovations and /diagnostics and of the TDOA and truth the player published, and
-`play --profile util` once both listen. When the player is done the node's last diagnostics
-(its counters) are awaited, then the recorder and the node are stopped as a terminal's
-Ctrl-C would. The MCAP is read back into the estimate, truth and TDOA rows and judged with
+`play --profile util` once both listen. When the player is done, the node's diagnostics are
+watched until its counters show every IMU sample and TDOA the player published taken (a node
+behind real time takes them late), then the recorder and the node are stopped as a
+terminal's Ctrl-C would. The MCAP is read back into the estimate, truth and TDOA rows and judged with
 `judge_run`, as `uwb-evaluate` judges a replay.
 """
 
@@ -28,7 +29,10 @@ from uwb_common.core.output_files import remove_previous_recording
 from uwb_common.processes import NodeProcess, write_params_file
 from uwb_eskf.bag_io import BagError, check_readable, read_topic_rows
 from uwb_eskf.core.metrics import motion_span_s
+from uwb_eskf.ros.play import published_counts
 from uwb_evaluation.core.judgement import BoundSetup, RunJudgement, Track, judge_run, measured_pairs
+from uwb_evaluation.core.node_counters import counters_of, node_reports
+from uwb_evaluation.ros.diagnostics_watch import DIAGNOSTICS_TOPIC, DiagnosticsWatch
 from uwb_placement.core.environment import Environment
 
 GROUP = "UTIL flights, live graph"
@@ -45,12 +49,11 @@ _LOSSLESS = {"reliability": "reliable", "history": "keep_all"}
 # TDOA reached it over 5 s (of stamps) after the IMU (measured: 5 agents, 2 cores, 3 busy
 # processes). The wait costs latency only while a stream stalls.
 PLAYBACK_HISTORY_S = 60.0
-# How long the node's counters take to reach /diagnostics after the last input: one
-# diagnostics period (config/eskf.yaml: 1 s) plus the time to deliver it.
-FINAL_DIAGNOSTICS_WAIT_S = 1.5
+# How long after the player's end the node may take to have taken every input: a node still
+# behind by more has not kept up, and the flight fails with its counts.
+CATCH_UP_TIMEOUT_S = 60.0
 START_TIMEOUT_S = 30.0
 POLL_PERIOD_S = 0.1
-DIAGNOSTICS_TOPIC = "/diagnostics"
 
 
 class LiveFlightError(RuntimeError):
@@ -95,34 +98,52 @@ def run_live_flight(bag: pathlib.Path, anchors_file: pathlib.Path, params_file: 
     in_namespace = ["-r", f"__ns:=/{namespace}"]
     node_params = write_params_file(work_dir / "eskf_node.params.yaml", node_parameters(anchors_file, namespace))
     processes: list[NodeProcess] = []
-    try:
-        node = NodeProcess("uwb_eskf", "eskf_node", work_dir / "eskf_node.log",
-                           params_files=[params_file, node_params], ros_arguments=in_namespace)
-        processes.append(node)
-        played = ["--duration", str(duration_s)] if duration_s is not None else []
-        # The player waits for the node and for the recorder, which subscribes to `truth` last
-        # once it has found the player's publishers.
-        player = NodeProcess("uwb_eskf", "play", work_dir / "play.log",
-                             arguments=[str(bag), "--profile", "util", "--namespace", namespace, "--rate", str(rate),
-                                        *played, "--wait-for", "imu", "--wait-for", "tdoa", "--wait-for", "truth",
-                                        "--wait-timeout", str(START_TIMEOUT_S)])
-        processes.append(player)
-        recorder = NodeProcess("uwb_eskf", "record", work_dir / "record.log", ros_arguments=in_namespace,
-                               arguments=[str(recording), "odometry", "innovations", DIAGNOSTICS_TOPIC, "tdoa",
-                                          "truth", "--wait-timeout", str(START_TIMEOUT_S)])
-        processes.append(recorder)
-        while player.returncode is None:
-            if cancelled.wait(POLL_PERIOD_S):
-                raise LiveFlightError("cancelled")
-        if player.returncode != 0:
-            raise LiveFlightError(f"play failed: {player.last_output_line()}")
-        time.sleep(FINAL_DIAGNOSTICS_WAIT_S)
-        if recorder.stop() != 0:
-            raise LiveFlightError(f"record failed: {recorder.last_output_line()}")
-    finally:
-        for process in reversed(processes):
-            process.stop()
+    with DiagnosticsWatch(f"/{namespace}/eskf_node", namespace) as watch:
+        try:
+            node = NodeProcess("uwb_eskf", "eskf_node", work_dir / "eskf_node.log",
+                               params_files=[params_file, node_params], ros_arguments=in_namespace)
+            processes.append(node)
+            played = ["--duration", str(duration_s)] if duration_s is not None else []
+            # The player waits for the node and for the recorder, which subscribes to `truth` last
+            # once it has found the player's publishers.
+            player = NodeProcess("uwb_eskf", "play", work_dir / "play.log",
+                                 arguments=[str(bag), "--profile", "util", "--namespace", namespace, "--rate",
+                                            str(rate), *played, "--wait-for", "imu", "--wait-for", "tdoa",
+                                            "--wait-for", "truth", "--wait-timeout", str(START_TIMEOUT_S)])
+            processes.append(player)
+            recorder = NodeProcess("uwb_eskf", "record", work_dir / "record.log", ros_arguments=in_namespace,
+                                   arguments=[str(recording), "odometry", "innovations", DIAGNOSTICS_TOPIC, "tdoa",
+                                              "truth", "--wait-timeout", str(START_TIMEOUT_S)])
+            processes.append(recorder)
+            while player.returncode is None:
+                if cancelled.wait(POLL_PERIOD_S):
+                    raise LiveFlightError("cancelled")
+            if player.returncode != 0:
+                raise LiveFlightError(f"play failed: {player.last_output_line()}")
+            _wait_until_inputs_taken(watch, published_counts(player.output()), f"/{namespace}", cancelled)
+            if recorder.stop() != 0:
+                raise LiveFlightError(f"record failed: {recorder.last_output_line()}")
+        finally:
+            for process in reversed(processes):
+                process.stop()
     return replace(read_recording(recording, namespace), wall_time_s=time.monotonic() - started_s)
+
+
+def _wait_until_inputs_taken(watch: DiagnosticsWatch, published: dict[str, int] | None, prefix: str,
+                             cancelled: threading.Event) -> None:
+    """Until the node's counters show every IMU sample and TDOA of `published` (play's
+    summary) taken; LiveFlightError naming the counts when it does not come to that."""
+    if published is None:
+        raise LiveFlightError("play ended without its summary of what it published")
+    expected = {name: published.get(f"{prefix}/{name}", 0) for name in ("imu", "tdoa")}
+    counters = watch.wait_for(lambda counted: all(counted[name] >= n for name, n in expected.items()),
+                              CATCH_UP_TIMEOUT_S, cancelled)
+    if cancelled.is_set():
+        raise LiveFlightError("cancelled")
+    if counters is None:
+        counted = watch.counters or {}
+        raise LiveFlightError(f"eskf_node had not taken what play published {CATCH_UP_TIMEOUT_S:g} s after its end: "
+                              + ", ".join(f"{name} {counted.get(name, 'none')} of {n}" for name, n in expected.items()))
 
 
 def read_recording(recording: pathlib.Path, namespace: str) -> LiveRecording:
@@ -141,11 +162,6 @@ def read_recording(recording: pathlib.Path, namespace: str) -> LiveRecording:
                          rows[f"{prefix}/tdoa"], n_innovations, counters, recoveries)
 
 
-# The node's diagnostics entries (uwb_eskf.core.health) the evaluation reads, by report.
-_COUNTER_KEYS = {"imu": ("imu", "received"), "tdoa": ("tdoa", "received"), "rejected": ("tdoa", "rejected"),
-                 "odometry": ("output", "published"), "recoveries": ("estimator", "recoveries")}
-
-
 def _diagnostics_and_innovations(recording: pathlib.Path, prefix: str) -> tuple[dict[str, int], list[dict], int]:
     """The node's counters in its last diagnostics, the recoveries they named (the last of each
     period: more than one in a second shows as the count only), and the innovations recorded."""
@@ -156,19 +172,17 @@ def _diagnostics_and_innovations(recording: pathlib.Path, prefix: str) -> tuple[
         innovations = [c for c in reader.connections if c.topic == f"{prefix}/innovations"]
         diagnostics = [c for c in reader.connections if c.topic == DIAGNOSTICS_TOPIC]
         for connection, _, raw in reader.messages(connections=diagnostics):
-            for status in reader.deserialize(raw, connection.msgtype).status:
-                part = status.name.removeprefix(f"{node_name}: ")
-                if status.name.startswith(f"{node_name}: "):  # other flights' nodes share /diagnostics
-                    latest[part] = values = {value.key: value.value for value in status.values}
-                    if "last recovery at (s)" in values:
-                        event = {"time_s": float(values["last recovery at (s)"]),
-                                 "cause": values["last recovery cause"], "action": values["last recovery action"]}
-                        recoveries[tuple(event.values())] = event
+            reports = node_reports(reader.deserialize(raw, connection.msgtype).status, node_name)
+            latest.update(reports)
+            for values in reports.values():
+                if "last recovery at (s)" in values:
+                    event = {"time_s": float(values["last recovery at (s)"]),
+                             "cause": values["last recovery cause"], "action": values["last recovery action"]}
+                    recoveries[tuple(event.values())] = event
         n_innovations = sum(connection.msgcount for connection in innovations)
-    try:
-        counters = {name: int(latest[part][key]) for name, (part, key) in _COUNTER_KEYS.items()}
-    except KeyError:
-        raise LiveFlightError(f"no diagnostics from {node_name} with its counters were recorded") from None
+    counters = counters_of(latest)
+    if counters is None:
+        raise LiveFlightError(f"no diagnostics from {node_name} with its counters were recorded")
     return counters, list(recoveries.values()), n_innovations
 
 
@@ -183,7 +197,6 @@ def judge_live_flight(name: str, recording: LiveRecording, anchors: AnchorConste
     bound = BoundSetup(environment, anchors, measured_pairs(recording.tdoa, anchors), sigma_m, BOUND_LABEL)
     return judge_run(name, GROUP, recording.estimate, truth, span, bound, recording.tdoa,
                      n_tdoa_rejected=recording.node_counters["rejected"], recoveries=recording.recoveries)
-
 
 
 @dataclass(frozen=True)

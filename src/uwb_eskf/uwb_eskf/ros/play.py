@@ -19,6 +19,7 @@ from __future__ import annotations
 import argparse
 import importlib
 import math
+import re
 import sys
 import time
 
@@ -120,6 +121,7 @@ class Player:
                             for topic, name in zip(playback.topics, names, strict=True)]
         self._by_name = {publisher.topic_name: publisher for publisher in self._publishers}
         self.topic_names = sorted(self._by_name)
+        self._published_by_index = [0] * len(self._publishers)
         self._clock = _publisher(node, Clock, "/clock", 10, "--clock") if clock_rate_hz else None
         # At most 2^62 ns (146 years, a /clock at the start only): 1e9 / 1e-300 Hz is no integer.
         self._clock_period_ns = int(min(1e9 / clock_rate_hz, 2 ** 62)) if clock_rate_hz else 0
@@ -156,7 +158,15 @@ class Player:
                 next_clock_ns = log_time_ns + self._clock_period_ns
             self._publish(publishers[index], data)
             self.published += 1
+            self._published_by_index[index] += 1
         return True
+
+    def published_by_topic(self) -> dict[str, int]:
+        """{topic name: messages published on it}, in name order."""
+        counts = dict.fromkeys(self.topic_names, 0)
+        for publisher, count in zip(self._publishers, self._published_by_index, strict=True):
+            counts[publisher.topic_name] += count
+        return counts
 
     def _publish(self, publisher, data: bytes) -> None:
         """Publish `data`, waiting for the subscribers while the writer's history is full."""
@@ -260,12 +270,29 @@ def _run(node: Node, playback: BagPlayback, arguments: argparse.Namespace) -> in
     wall_start_s = time.monotonic()
     _play_until_done_or_interrupted(player, playback, arguments, start_ns, stop_ns)
     elapsed_s = time.monotonic() - wall_start_s
-    print(f"play: published {player.published} messages on {', '.join(player.topic_names)} in {elapsed_s:.1f} s "
+    print(f"play: published {player.published} messages ({_per_topic(player.published_by_topic())}) "
+          f"in {elapsed_s:.1f} s "
           f"({player.late} more than 5 ms late, held back {player.held_back} times by a slow subscriber)")
     if playback.damage is not None:
         print(f"play: stopped: {playback.damage}", file=sys.stderr)
         return EXIT_DAMAGED
     return 0
+
+
+def _per_topic(counts: dict[str, int]) -> str:
+    return ", ".join(f"{name} {count}" for name, count in counts.items())
+
+
+_SUMMARY = re.compile(r"^play: published \d+ messages \(([^)]*)\)", re.MULTILINE)
+
+
+def published_counts(output: str) -> dict[str, int] | None:
+    """{topic: messages published} from the summary line in play's `output`; None without one
+    (play did not get to the end)."""
+    match = _SUMMARY.search(output)
+    if match is None:
+        return None
+    return {name: int(count) for name, count in (item.rsplit(" ", 1) for item in match.group(1).split(", ") if item)}
 
 
 def _play_until_done_or_interrupted(player: Player, playback: BagPlayback, arguments: argparse.Namespace,

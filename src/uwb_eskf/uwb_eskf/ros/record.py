@@ -10,7 +10,8 @@ their receive time (system clock, ns): the order `play` and `replay` read them b
 `--qos auto` (default) subscribes as the publishers offer (best effort to a sensor-data
 publisher, transient local to a latched one), `sensor` best effort, `reliable` reliable;
 the queue is 1000 deep in every case. Stops on Ctrl-C or SIGTERM, after --duration seconds
-or after --count messages (all topics together), and prints one line with the messages per
+or after --count messages (all topics together), having written what had arrived by then
+(up to 1 s of it, for a recorder behind its publishers), and prints one line with the messages per
 topic. Exit 0: the bag was written; 1: nothing arrived (no bag is kept); 2: the arguments
 cannot be recorded (one line says why).
 """
@@ -52,6 +53,9 @@ QUEUE_DEPTH = 1000
 # The loop re-checks the stop conditions at least this often (s): a signal is seen within it.
 _SPIN_TIMEOUT_S = 0.1
 _GRAPH_POLL_S = 0.05
+# On a stop, what still waits in the subscriptions is written for at most this long (s), well
+# inside the 2 s a process has to stop in.
+TAKE_WAITING_FOR_S = 1.0
 
 
 def parse_arguments(argv: list[str]) -> argparse.Namespace:
@@ -140,6 +144,7 @@ def _record(node: Node, arguments: argparse.Namespace, stop: SignalRequest) -> i
             print(f"record: recording {', '.join(described)} into {arguments.output}", flush=True)
             start_s = time.monotonic()
             _spin_until_stopped(node, recorder, arguments.duration, stop)
+            record_waiting(subscriptions, message_classes, recorder)
             elapsed_s = time.monotonic() - start_s
             for subscription in subscriptions:  # nothing arrives while the bag is closed
                 node.destroy_subscription(subscription)
@@ -175,6 +180,19 @@ def _spin_until_stopped(node: Node, recorder: BagRecorder, duration_s: float, st
                 stop.reason = "--duration"
     finally:
         executor.shutdown()
+
+
+def record_waiting(subscriptions: list, message_classes: list, recorder: BagRecorder) -> None:
+    """Write what arrived before the stop but still waits in the subscriptions (a recorder
+    behind its publishers), for at most TAKE_WAITING_FOR_S: the process still stops in time."""
+    deadline_s = time.monotonic() + TAKE_WAITING_FOR_S
+    for index, (subscription, message_type) in enumerate(zip(subscriptions, message_classes, strict=True)):
+        while not recorder.full and time.monotonic() < deadline_s:
+            with subscription.handle:
+                taken = subscription.handle.take_message(message_type, True)
+            if taken is None:
+                break
+            recorder.write(index, time.time_ns(), taken[0])
 
 
 def _writer_of(recorder: BagRecorder, index: int):
