@@ -8,8 +8,8 @@ odometry, innovations and /diagnostics and of the TDOA and truth the player publ
 `play --profile util` once both listen. When the player is done, the node's diagnostics are
 watched until its counters show every IMU sample and TDOA the player published taken (a node
 behind real time takes them late), then the recorder and the node are stopped as a
-terminal's Ctrl-C would. The MCAP is read back into the estimate, truth and TDOA rows and judged with
-`judge_run`, as `uwb-evaluate` judges a replay.
+terminal's Ctrl-C would. The MCAP is read back into the estimate, truth and TDOA rows and
+judged with `judge_run`, as `uwb-evaluate` judges a replay.
 """
 
 from __future__ import annotations

@@ -41,7 +41,10 @@ from uwb_eskf.ros.messages import to_stamp
 EXIT_DAMAGED, EXIT_USAGE = 1, 2
 # Keep-all: a keep-last writer overwrites what a lagging reader has not acknowledged yet.
 PUBLISHER_QOS = QoSProfile(history=HistoryPolicy.KEEP_ALL, reliability=ReliabilityPolicy.RELIABLE)
-_DELIVERY_TIMEOUT = Duration(seconds=2.0)
+# At its end the player waits up to this long (s) for its reliable subscribers to acknowledge
+# everything: one behind real time (a node catching up, its queue full) has not received the
+# rest yet, and what is unacknowledged when the player goes is lost to it.
+DELIVERY_TIMEOUT_S = 60.0
 # A keep-all writer whose history is full of unacknowledged samples refuses the next one (after
 # DDS's own blocking time); the player then waits this long at a time for the readers.
 _BACKPRESSURE_WAIT = Duration(seconds=0.1)
@@ -180,10 +183,17 @@ class Player:
             self.held_back += 1
             publisher.wait_for_all_acked(_BACKPRESSURE_WAIT)
 
-    def drain(self) -> None:
-        """Let reliable subscribers acknowledge what was published before the node goes."""
+    def drain(self) -> list[str]:
+        """Let reliable subscribers acknowledge what was published before the node goes (a
+        signal ends the wait); the topics some subscriber of which had not after DELIVERY_TIMEOUT_S."""
+        deadline_s = time.monotonic() + DELIVERY_TIMEOUT_S
+        unacknowledged = []
         for publisher in self._publishers:
-            publisher.wait_for_all_acked(_DELIVERY_TIMEOUT)
+            while not publisher.wait_for_all_acked(_BACKPRESSURE_WAIT) and rclpy.ok():
+                if time.monotonic() > deadline_s:
+                    unacknowledged.append(publisher.topic_name)
+                    break
+        return unacknowledged
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -268,11 +278,14 @@ def _run(node: Node, playback: BagPlayback, arguments: argparse.Namespace) -> in
     start_ns = playback.start_ns + round(arguments.start_offset * 1e9)
     stop_ns = None if math.isinf(arguments.duration * 1e9) else start_ns + round(arguments.duration * 1e9)
     wall_start_s = time.monotonic()
-    _play_until_done_or_interrupted(player, playback, arguments, start_ns, stop_ns)
+    unacknowledged = _play_until_done_or_interrupted(player, playback, arguments, start_ns, stop_ns)
     elapsed_s = time.monotonic() - wall_start_s
-    print(f"play: published {player.published} messages ({_per_topic(player.published_by_topic())}) "
-          f"in {elapsed_s:.1f} s "
-          f"({player.late} more than 5 ms late, held back {player.held_back} times by a slow subscriber)")
+    print(f"play: published {player.published} messages ({_per_topic(player.published_by_topic())}) in "
+          f"{elapsed_s:.1f} s ({player.late} more than 5 ms late, held back {player.held_back} times by a slow "
+          "subscriber)")
+    if unacknowledged:
+        print(f"play: warning: a reliable subscriber of {', '.join(unacknowledged)} had not acknowledged everything "
+              f"{DELIVERY_TIMEOUT_S:g} s after the end; it lacks the rest", file=sys.stderr)
     if playback.damage is not None:
         print(f"play: stopped: {playback.damage}", file=sys.stderr)
         return EXIT_DAMAGED
@@ -296,11 +309,12 @@ def published_counts(output: str) -> dict[str, int] | None:
 
 
 def _play_until_done_or_interrupted(player: Player, playback: BagPlayback, arguments: argparse.Namespace,
-                                    start_ns: int, stop_ns: int | None) -> None:
+                                    start_ns: int, stop_ns: int | None) -> list[str]:
+    """Play (and loop); the topics a subscriber of which had not acknowledged everything at the end."""
     try:
         while player.play(start_ns, stop_ns, arguments.rate) and arguments.loop and playback.damage is None:
             pass
-        player.drain()
+        return player.drain()
     except KeyboardInterrupt:
         pass
     except _rclpy.RCLError:
@@ -309,6 +323,7 @@ def _play_until_done_or_interrupted(player: Player, playback: BagPlayback, argum
         # SIGTERM shut the context down between the loop's check and a publish or the drain.
     finally:
         ignore_stop_signals()  # what is left, the summary and the clean-up, runs to its end
+    return []
 
 
 if __name__ == "__main__":

@@ -9,10 +9,10 @@ Each topic's type is the one its publishers have on the graph (waited for up to
 their receive time (system clock, ns): the order `play` and `replay` read them back in.
 `--qos auto` (default) subscribes as the publishers offer (best effort to a sensor-data
 publisher, transient local to a latched one), `sensor` best effort, `reliable` reliable;
-the queue is 1000 deep in every case. Stops on Ctrl-C or SIGTERM, after --duration seconds
-or after --count messages (all topics together), having written what had arrived by then
-(up to 1 s of it, for a recorder behind its publishers), and prints one line with the messages per
-topic. Exit 0: the bag was written; 1: nothing arrived (no bag is kept); 2: the arguments
+the queue is 10,000 deep in every case. Stops on Ctrl-C or SIGTERM, after --duration seconds
+or after --count messages (all topics together), having written what had arrived by then (up
+to 1 s of it, for a recorder behind its publishers), and prints one line with the messages
+per topic. Exit 0: the bag was written; 1: nothing arrived (no bag is kept); 2: the arguments
 cannot be recorded (one line says why).
 """
 
@@ -48,8 +48,10 @@ from uwb_eskf.bag_recording import (
 from uwb_eskf.ros.play import message_class
 
 EXIT_NOTHING_RECORDED, EXIT_USAGE = 1, 2
-# Deep enough for 1 kHz to ride out a stall of the recorder's thread (a chunk written to disk).
-QUEUE_DEPTH = 1000
+# Deep enough for 1 kHz to ride out 10 s of a recorder starved of CPU: with 1000, two live
+# flights side by side on 2 cores lost 124-150 TDOA in one recording of eight, twice; with
+# 10,000 none in a run of eight.
+QUEUE_DEPTH = 10000
 # The loop re-checks the stop conditions at least this often (s): a signal is seen within it.
 _SPIN_TIMEOUT_S = 0.1
 _GRAPH_POLL_S = 0.05
