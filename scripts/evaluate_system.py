@@ -52,7 +52,7 @@ from uwb_evaluation.emulated_deployment import (
     ProcessLauncher,
     run_emulated_deployment,
 )
-from uwb_evaluation.live_flight import PLAYBACK_HISTORY_S, FlightOutcome, run_live_flights
+from uwb_evaluation.live_flight import PLAYBACK_HISTORY_S, FlightOutcome, LiveRecording, run_live_flights
 from uwb_placement.cli import sigma_argument
 from uwb_placement.core.environment import load_environment
 from uwb_placement.core.pairs import pairs_for
@@ -65,6 +65,9 @@ PARTS = ("util", "deployment", "agents")
 # Two flights side by side at real time: on 2 cores both nodes keep up (measured: README), and
 # the eight take about four and a half minutes.
 CONCURRENCY, RATE = 2, 1.0
+# A player that took longer than this × the flight's time (at --rate) was held back: the graph
+# did not keep up with real time (the recording is still whole, as the replay's).
+KEPT_UP_FACTOR = 1.1
 SAME_STAMP_S = 1e-6
 DESIGN_TARGET_M, DESIGN_MAX_ANCHORS, DESIGN_SEED = 0.20, 16, 0
 # Where people walk, all of it: the environment's sample set that joins its five routes.
@@ -170,8 +173,20 @@ def difference_to_replay_m(estimate: Track, bag: pathlib.Path, anchors, config, 
     return float(np.linalg.norm(trajectory.state[index, :3] - estimate.position_m, axis=1).max())
 
 
+def played_line(recording: LiveRecording, rate: float) -> str:
+    """How long the flight took, and whether the graph kept up with real time while it played."""
+    line = f"played and recorded in {recording.wall_time_s:.0f} s"
+    played, truth_s = recording.played, recording.truth.time_s
+    flight_s = truth_s[-1] - truth_s[0] if truth_s.size else 0.0
+    if played.elapsed_s > KEPT_UP_FACTOR * flight_s / rate:
+        line += (f"; the graph fell behind real time: {flight_s:.0f} s of flight took {played.elapsed_s:.0f} s to "
+                 f"play, the player held back {played.held_back} times by a slow subscriber")
+    return line
+
+
 def flight_entry(outcome: FlightOutcome, replay_difference_m: float) -> dict:
     return {**outcome.judgement.summary(), "wall_time_s": outcome.recording.wall_time_s,
+            "play_elapsed_s": outcome.recording.played.elapsed_s, "play_held_back": outcome.recording.played.held_back,
             "node_counters": outcome.recording.node_counters, "innovations_recorded": outcome.recording.n_innovations,
             "max_difference_to_replay_m": replay_difference_m}
 
@@ -200,7 +215,7 @@ def util_flights_live(job: Job, part: int, title: str) -> PartResult:
         if outcome.error is not None:
             progress(part, title, f"{outcome.name:<12} failed: {outcome.error}")
         else:
-            progress(part, title, f"{outcome.name:<12} played and recorded in {outcome.recording.wall_time_s:.0f} s")
+            progress(part, title, f"{outcome.name:<12} {played_line(outcome.recording, arguments.rate)}")
 
     outcomes = run_live_flights(bags, job.util_anchors_file, arguments.params, job.util_environment, job.sigma_m,
                                 arguments.output_dir / "util_live", arguments.rate, arguments.concurrency, on_done)

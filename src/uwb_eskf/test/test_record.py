@@ -24,7 +24,7 @@ from uwb_common.core.anchors import load_anchors
 from uwb_common.testing import executable_path
 from uwb_eskf.bag_playback import BagPlayback
 from uwb_eskf.bag_recording import RecordedTopic, bag_recording
-from uwb_eskf.ros.play import published_counts
+from uwb_eskf.ros.play import read_summary
 from uwb_eskf.ros.record import QUEUE_DEPTH, record_waiting
 from uwb_eskf.typestore import project_typestore
 
@@ -97,7 +97,7 @@ def test_every_message_play_publishes_is_recorded_as_its_cdr_and_replays_as_the_
     assert recorder.wait(timeout_s=60) == 0, recorder.output()
     published = int(re.search(r"published (\d+) messages", player.output()).group(1))
     assert published == len(records)
-    assert published_counts(player.output()) == {topic: len(data) for topic, data in expected.items()}
+    assert read_summary(player.output()).published == {topic: len(data) for topic, data in expected.items()}
     summary = recorder.output().strip().splitlines()[-1]
     assert summary.startswith(f"record: {published} messages in ") and summary.endswith("stopped by --count")
     assert "warning" not in recorder.output()

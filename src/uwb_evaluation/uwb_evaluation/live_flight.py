@@ -29,7 +29,7 @@ from uwb_common.core.output_files import remove_previous_recording
 from uwb_common.processes import NodeProcess, write_params_file
 from uwb_eskf.bag_io import BagError, check_readable, read_topic_rows
 from uwb_eskf.core.metrics import motion_span_s
-from uwb_eskf.ros.play import published_counts
+from uwb_eskf.ros.play import PlaySummary, read_summary
 from uwb_evaluation.core.judgement import BoundSetup, RunJudgement, Track, judge_run, measured_pairs
 from uwb_evaluation.core.node_counters import counters_of, node_reports
 from uwb_evaluation.ros.diagnostics_watch import DIAGNOSTICS_TOPIC, DiagnosticsWatch
@@ -71,6 +71,7 @@ class LiveRecording:
     node_counters: dict[str, int]  # the node's last diagnostics: imu, tdoa, rejected, published
     recoveries: list[dict]  # {"time_s", "cause", "action"}: each recovery the diagnostics named
     wall_time_s: float = 0.0  # from starting the node to the recorder's stop
+    played: PlaySummary | None = None  # what the player said it published, and how long it took
 
 
 def node_parameters(anchors_file: pathlib.Path, namespace: str = "") -> dict:
@@ -103,12 +104,12 @@ def run_live_flight(bag: pathlib.Path, anchors_file: pathlib.Path, params_file: 
             node = NodeProcess("uwb_eskf", "eskf_node", work_dir / "eskf_node.log",
                                params_files=[params_file, node_params], ros_arguments=in_namespace)
             processes.append(node)
-            played = ["--duration", str(duration_s)] if duration_s is not None else []
+            duration = ["--duration", str(duration_s)] if duration_s is not None else []
             # The player waits for the node and for the recorder, which subscribes to `truth` last
             # once it has found the player's publishers.
             player = NodeProcess("uwb_eskf", "play", work_dir / "play.log",
                                  arguments=[str(bag), "--profile", "util", "--namespace", namespace, "--rate",
-                                            str(rate), *played, "--wait-for", "imu", "--wait-for", "tdoa",
+                                            str(rate), *duration, "--wait-for", "imu", "--wait-for", "tdoa",
                                             "--wait-for", "truth", "--wait-timeout", str(START_TIMEOUT_S)])
             processes.append(player)
             recorder = NodeProcess("uwb_eskf", "record", work_dir / "record.log", ros_arguments=in_namespace,
@@ -120,21 +121,22 @@ def run_live_flight(bag: pathlib.Path, anchors_file: pathlib.Path, params_file: 
                     raise LiveFlightError("cancelled")
             if player.returncode != 0:
                 raise LiveFlightError(f"play failed: {player.last_output_line()}")
-            _wait_until_inputs_taken(watch, published_counts(player.output()), f"/{namespace}", cancelled)
+            played = read_summary(player.output())
+            if played is None:
+                raise LiveFlightError("play ended without its summary of what it published")
+            _wait_until_inputs_taken(watch, played.published, f"/{namespace}", cancelled)
             if recorder.stop() != 0:
                 raise LiveFlightError(f"record failed: {recorder.last_output_line()}")
         finally:
             for process in reversed(processes):
                 process.stop()
-    return replace(read_recording(recording, namespace), wall_time_s=time.monotonic() - started_s)
+    return replace(read_recording(recording, namespace), wall_time_s=time.monotonic() - started_s, played=played)
 
 
-def _wait_until_inputs_taken(watch: DiagnosticsWatch, published: dict[str, int] | None, prefix: str,
+def _wait_until_inputs_taken(watch: DiagnosticsWatch, published: dict[str, int], prefix: str,
                              cancelled: threading.Event) -> None:
-    """Until the node's counters show every IMU sample and TDOA of `published` (play's
-    summary) taken; LiveFlightError naming the counts when it does not come to that."""
-    if published is None:
-        raise LiveFlightError("play ended without its summary of what it published")
+    """Until the node's counters show every IMU sample and TDOA of `published` ({topic: count})
+    taken; LiveFlightError naming the counts when it does not come to that."""
     expected = {name: published.get(f"{prefix}/{name}", 0) for name in ("imu", "tdoa")}
     counters = watch.wait_for(lambda counted: all(counted[name] >= n for name, n in expected.items()),
                               CATCH_UP_TIMEOUT_S, cancelled)

@@ -22,6 +22,7 @@ import math
 import re
 import sys
 import time
+from dataclasses import dataclass
 
 import rclpy
 from rclpy.duration import Duration
@@ -296,16 +297,27 @@ def _per_topic(counts: dict[str, int]) -> str:
     return ", ".join(f"{name} {count}" for name, count in counts.items())
 
 
-_SUMMARY = re.compile(r"^play: published \d+ messages \(([^)]*)\)", re.MULTILINE)
+@dataclass(frozen=True)
+class PlaySummary:
+    """What play's last line says, for a caller that ran it."""
+
+    published: dict[str, int]  # {topic: messages published on it}
+    elapsed_s: float  # from the first message to the end
+    held_back: int  # times a slow reliable subscriber held the player back
 
 
-def published_counts(output: str) -> dict[str, int] | None:
-    """{topic: messages published} from the summary line in play's `output`; None without one
-    (play did not get to the end)."""
+_SUMMARY = re.compile(r"^play: published \d+ messages \(([^)]*)\) in ([\d.]+) s \(\d+ more than 5 ms late, "
+                      r"held back (\d+) times", re.MULTILINE)
+
+
+def read_summary(output: str) -> PlaySummary | None:
+    """The summary line in play's `output`; None without one (play did not get to the end)."""
     match = _SUMMARY.search(output)
     if match is None:
         return None
-    return {name: int(count) for name, count in (item.rsplit(" ", 1) for item in match.group(1).split(", ") if item)}
+    counts, elapsed_s, held_back = match.groups()
+    published = {name: int(count) for name, count in (item.rsplit(" ", 1) for item in counts.split(", ") if item)}
+    return PlaySummary(published, float(elapsed_s), int(held_back))
 
 
 def _play_until_done_or_interrupted(player: Player, playback: BagPlayback, arguments: argparse.Namespace,
