@@ -22,7 +22,7 @@
     wait_for_stamp_order: false       # true: odometry waits for the TDOA stream (replay's outputs exactly, for evaluation)
     max_output_lag_s: 0.25            # odometry stamped further behind the wall clock: behind real time, thinned
     behind_output_rate_hz: 10.0       # the newest odometry at this rate while behind; /diagnostics warns
-    reset_on_time_jump: true          # an IMU time jump (looped bag, reset clock) restarts the whole estimator
+    reset_on_time_jump_back: true     # an IMU time jump back (looped bag, reset clock) restarts the whole estimator
 
     # ---- the estimator -----------------------------------------------------------------------
     # One set for every shipped UTIL flight, chosen by benchmarks/eskf_tuning.py (grid over the

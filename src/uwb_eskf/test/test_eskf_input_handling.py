@@ -1,5 +1,6 @@
 """Timing edge cases and bad input: counted and skipped, never a crash, nothing good lost."""
 
+import dataclasses
 import math
 
 import numpy as np
@@ -78,6 +79,36 @@ def test_backwards_time_jump_restarts_on_the_new_time_base(tracking):
     assert estimator.phase is Phase.POSITIONING
     assert estimator.process_imu(row[0] - 3.995, tuple(row[1:4]), tuple(row[4:7]))
     assert estimator.counters.imu_backwards_stamp == 0
+
+
+@pytest.fixture
+def tracking_resetting_on_jumps_back(config, anchors, simulate, feed, split):
+    """As `tracking`, with reset_on_time_jump_back (config/eskf.yaml's choice)."""
+    flight = simulate(11, plan=PLAN)
+    estimator = UwbImuEstimator(dataclasses.replace(config, reset_on_time_jump_back=True), anchors)
+    feed(estimator, split(flight, 5.0)[0])
+    assert estimator.phase is Phase.TRACKING
+    return estimator, flight
+
+
+def test_a_time_jump_forward_keeps_the_attitude_where_a_reset_would_wait_for_stillness(
+        tracking_resetting_on_jumps_back):
+    """An outage (samples lost): levelling again would need the IMU still, which a moving vehicle never is."""
+    estimator, flight = tracking_resetting_on_jumps_back
+    row = last_imu(flight)
+    quaternion = tuple(estimator.filter.quaternion)
+    estimator.process_imu(row[0] + 0.6, tuple(row[1:4]), tuple(row[4:7]))
+    assert estimator.counters.imu_time_jumps == 1
+    assert estimator.phase is Phase.POSITIONING
+    assert tuple(estimator.filter.quaternion) == quaternion
+
+
+def test_a_time_jump_back_resets_the_whole_estimator_when_configured(tracking_resetting_on_jumps_back):
+    estimator, flight = tracking_resetting_on_jumps_back
+    row = last_imu(flight)
+    estimator.process_imu(row[0] - 4.0, tuple(row[1:4]), tuple(row[4:7]))
+    assert estimator.phase is Phase.LEVELLING
+    assert "estimator reset" in estimator.recoveries[-1].action
 
 
 @pytest.mark.parametrize("bad", [math.nan, math.inf])

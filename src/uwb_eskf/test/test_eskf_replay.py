@@ -247,7 +247,7 @@ def test_stamps_that_jump_back_mid_flight_are_a_time_jump_and_are_scored_stretch
     flight = simulate_with(EskfConfig(), 21, plan=FlightPlan(duration_s=14.0, hold_s=1.0))
     bag = write_project_bag(tmp_path / "jumpy", flight, clock_jump_s=(7.0, -10.0))
     parameters = yaml.safe_load((config_dir / "eskf.yaml").read_text())
-    parameters["/**/eskf_node"]["ros__parameters"]["reset_on_time_jump"] = False  # keep the attitude, fix again
+    parameters["/**/eskf_node"]["ros__parameters"]["reset_on_time_jump_back"] = False  # keep the attitude, fix again
     params_path = tmp_path / "eskf.yaml"
     params_path.write_text(yaml.safe_dump(parameters))
     status, _, report_path = run_replay(tmp_path, bag, config_dir / "anchors" / "util_0426.yaml",

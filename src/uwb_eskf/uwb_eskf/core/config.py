@@ -86,8 +86,10 @@ class EskfConfig:
     imu_max_gap_s: float = _parameter(
         0.5, "Longer IMU intervals, either way, are time jumps: the position is initialised again (s).", high=60.0,
         **_POSITIVE)
-    reset_on_time_jump: bool = _parameter(
-        False, "On an IMU time jump (a looped bag, a reset clock) reset the whole estimator, not just the position.")
+    reset_on_time_jump_back: bool = _parameter(
+        False, "On an IMU time jump back (a looped bag, a reset clock) reset the whole estimator, not just the "
+        "position. A jump forward is an outage (samples lost): the attitude and biases are kept either way, since "
+        "levelling again needs the IMU still, which a moving vehicle never is.")
 
     # Self-initialisation.
     initial_yaw_rad: float = _parameter(0.0, "Yaw the filter starts with (rad).", -2 * math.pi, 2 * math.pi)

@@ -152,11 +152,11 @@ class UwbImuEstimator:
                     self.phase = Phase.POSITIONING
             return True
         if verdict is ImuVerdict.TIME_JUMP:
-            self._on_time_jump(f"IMU time jump of {dt_s:+.3f} s")
+            self._on_time_jump(f"IMU time jump of {dt_s:+.3f} s", dt_s)
         return verdict is not ImuVerdict.SKIP
 
-    def _on_time_jump(self, cause: str) -> None:
-        if self.config.reset_on_time_jump:
+    def _on_time_jump(self, cause: str, dt_s: float) -> None:
+        if self.config.reset_on_time_jump_back and dt_s < 0:
             self.reset(cause)
         elif self.phase is Phase.TRACKING:
             # An outage: the attitude is still good, the position is not.
