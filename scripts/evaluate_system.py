@@ -62,8 +62,10 @@ ROOT = pathlib.Path(__file__).resolve().parents[1]
 FLIGHTS = ("0426-traj1", "0426-traj2", "0426-traj3", "0426-traj5", "0426-traj6", "0426-traj9", "0426-traj13",
            "0426-traj14")
 PARTS = ("util", "deployment", "agents")
-# Two flights side by side at real time: on 2 cores both nodes keep up (measured: README), and
-# the eight take about four and a half minutes.
+# Two flights side by side at real time: on 2 cores both nodes kept up on quieter days
+# (measured: README) and the eight took about four and a half minutes; on 2026-12-21 one or two
+# flights of each run fell behind (played at a half to a quarter of real time, none lost: the
+# line says so) and the eight took 5-9 minutes.
 CONCURRENCY, RATE = 2, 1.0
 # A player that took longer than this × the flight's time (at --rate) was held back: the graph
 # did not keep up with real time (the recording is still whole, as the replay's).

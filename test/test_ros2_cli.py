@@ -7,6 +7,7 @@ import os
 import pathlib
 import re
 import signal
+import statistics
 import subprocess
 import time
 
@@ -50,7 +51,9 @@ def test_ros2_topic_hz_shows_the_odometry_at_its_rate_on_a_real_flight(eskf_node
         player.wait(timeout=10)
     rates = [float(rate) for rate in re.findall(r"average rate: ([0-9.]+)", hz.stdout)]
     assert rates, hz.stdout + hz.stderr
-    assert rates[-1] == pytest.approx(ODOMETRY_RATE_HZ, rel=0.15), hz.stdout
+    # The typical window, not the last: on the CI machine a CPU hiccup of the graph's last
+    # seconds gave 396, 354, 305 Hz after five windows at 418-422 Hz.
+    assert statistics.median(rates) == pytest.approx(ODOMETRY_RATE_HZ, rel=0.15), hz.stdout
 
 
 def test_ros2_param_set_of_a_read_only_parameter_is_refused_with_the_reason(eskf_node):
