@@ -78,6 +78,7 @@
     fix_window_s: 0.3
     fix_inlier_threshold_m: 0.3
     fix_min_inlier_fraction: 0.8
+    fix_min_inlier_fraction_at_rest: 0.6
     fix_min_pairs: 6
     workspace_margin_m: 0.5
     # Never stop listening: a suspect block of updates re-initialises the position only when a

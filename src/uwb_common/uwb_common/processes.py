@@ -115,6 +115,18 @@ class NodeProcess:
         return self._process.returncode
 
 
+def set_own_niceness(niceness: int) -> None:
+    """Run this process, every thread of it, at `niceness` (below 0 needs CAP_SYS_NICE: OSError
+    otherwise). Where the kernel groups each session's processes (autogroup; every NodeProcess
+    is a session of its own) it first shares the CPU between the groups by the group's nice,
+    so that is set too."""
+    for task in pathlib.Path("/proc/self/task").iterdir():
+        os.setpriority(os.PRIO_PROCESS, int(task.name), niceness)
+    autogroup = pathlib.Path("/proc/self/autogroup")
+    if autogroup.exists():
+        autogroup.write_text(f"{niceness}\n")
+
+
 class BusyProcesses:
     """`count` processes that each keep a core busy (a pure-Python loop) until closed: the other
     work a handheld's computer does, for load tests and benchmarks. A context manager."""

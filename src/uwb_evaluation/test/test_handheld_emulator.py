@@ -5,7 +5,10 @@ from __future__ import annotations
 import signal
 import time
 
+import numpy as np
 import pytest
+
+from uwb_evaluation.ros.handheld_emulator import build_agents, parse_arguments
 
 ENVIRONMENT = "environments/cafeteria_hallway.yaml"
 ANCHORS = "anchors/util_0426.yaml"
@@ -42,3 +45,14 @@ def test_sigint_stops_it_within_2_s_without_claiming_the_walk(launch_node, confi
     assert time.monotonic() - stopped_s < 2.0
     assert "interrupted before the routes were walked" in emulator.output()
     assert not (tmp_path / "lps_0").exists()  # the port is gone with the device
+
+
+def test_a_route_draws_the_same_noise_alone_as_in_a_fleet(config_dir, tmp_path):
+    """Seeded by route, not by index: an agent alone and the same route as a fleet's third
+    agent hear the same ranges and feel the same IMU, so their figures compare."""
+    fleet = build_agents(parse_arguments(emulator_arguments(
+        config_dir, tmp_path, "--route", "trajectory", "--route", "cafeteria_loop", "--route", "cafeteria_west")))
+    alone = build_agents(parse_arguments(emulator_arguments(config_dir, tmp_path, "--route", "cafeteria_west")))
+    np.testing.assert_array_equal(fleet[2].imu, alone[0].imu)
+    assert [r.rx_timestamp_ticks for r in fleet[2].receptions] == [r.rx_timestamp_ticks for r in alone[0].receptions]
+    assert not np.array_equal(fleet[0].imu[:100, 1:], fleet[1].imu[:100, 1:])  # routes draw apart

@@ -7,12 +7,17 @@ designed anchors, the route's initial heading as initial_yaw_rad: the walker sta
 along the route, as an operator would set it) and `record` of its odometry and TDOA. When
 the emulator has walked every route the recorders are stopped, the recordings and the truth
 files read back and each agent judged over its walk against the design's bound. Whether the
-machine kept up is measured beside it: each agent's odometry lag (the recorder's receive time
+machine kept up is measured beside it: what each agent's filter took of its inputs (its
+/diagnostics counters once it stopped counting, against the emulator's IMU samples and the TDOA
+its recorder got from the driver), its odometry lag (the recorder's receive time
 less the IMU stamp, both the host's wall clock), the CPU of its driver and filter, and how far
 behind its schedule the emulator itself ran (it stamps the IMU with the schedule: a late
 emulator feeds every graph late) and how many samples it dropped for being later than its
-`--max-late-s`. An agent whose median lag, or the emulator's mean lag, exceeds eskf_node's
-`max_output_lag_s`, or whose emulator dropped samples, ran behind real time.
+`--max-late-s`. An agent with more than MAX_LATE_OUTPUT_SHARE of its odometry later than
+eskf_node's `max_output_lag_s` (forecasts of an IMU whose TDOA had not come yet), or whose
+filter missed more than MAX_MISSED_INPUT_SHARE of its inputs (lost in DDS while it was busy, or
+too late for its history), ran behind real time; so did every agent when the emulator dropped samples or ran more than
+MAX_EMULATOR_LATE_S behind on average (its late TDOA are stamped late, its IMU not).
 
 `launch` starts a process the way the pytest fixture `launch_node` does, so a test's
 processes are the fixture's (logs printed on failure); `ProcessLauncher` is the same for a
@@ -26,8 +31,10 @@ import math
 import os
 import pathlib
 import re
+import threading
 import time
 from collections.abc import Callable, Sequence
+from contextlib import ExitStack
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -39,18 +46,29 @@ from uwb_common.processes import NodeProcess, write_params_file
 from uwb_eskf.bag_io import read_topic_rows_and_log_times
 from uwb_evaluation.core.judgement import BoundSetup, RunJudgement, Track, judge_run
 from uwb_evaluation.core.routes import route_from_environment
+from uwb_evaluation.ros.diagnostics_watch import DiagnosticsWatch
 from uwb_evaluation.ros.handheld_emulator import DEFAULT_MAX_LATE_S, namespace
 from uwb_placement.core.environment import load_environment
 
 GROUP = "emulated deployment"
 BOUND_LABEL = "the design's bound"
 START_TIMEOUT_S = 30.0  # the drivers, filters and recorders to come up
-FINAL_MESSAGES_WAIT_S = 0.5  # the last odometry to reach the recorders after the walk ends
+FINAL_MESSAGES_WAIT_S = 0.5  # the last odometry to reach the recorders after the filters settled
+SETTLE_TIMEOUT_S = 30.0  # a filter behind real time to take what is queued for it after the walk
+# A filter that missed more of its inputs than this did not estimate what the replay of its
+# inputs would: its RMSE is the loaded machine's.
+MAX_MISSED_INPUT_SHARE = 0.01
+# Odometry later than eskf_node's max_output_lag_s was forecast from the IMU ahead of TDOA still
+# queued: more than this share of it, and the RMSE is that of the forecasts, not the filter's.
+MAX_LATE_OUTPUT_SHARE = 0.05
 CLOCK_TICKS_PER_S = os.sysconf("SC_CLK_TCK")
 
 # (package, executable, parameters=None, params_files=(), ros_arguments=(), arguments=()) -> NodeProcess
 Launch = Callable[..., NodeProcess]
 CPU_SAMPLE_PERIOD_S = 0.5
+# An emulator this late on average skews each agent's TDOA stamps by about as much against its
+# IMU's: 7 cm at walking speed (1.4 m/s), a tenth of an agent's RMSE added in quadrature at 0.3 m.
+MAX_EMULATOR_LATE_S = 0.05
 
 
 class DeploymentError(RuntimeError):
@@ -76,18 +94,26 @@ class Design:
 
 @dataclass(frozen=True)
 class OutputLag:
-    """How late an agent's odometry reached its recorder (s): median, 99th percentile, largest."""
+    """How late an agent's odometry reached its recorder (s): median, 99th percentile, largest,
+    and the share later than `late_after_s`."""
 
     median_s: float
     p99_s: float
     max_s: float
+    late_share: float
+    late_after_s: float
 
     @classmethod
-    def of(cls, stamps_s: np.ndarray, received_ns: np.ndarray) -> OutputLag | None:
+    def of(cls, stamps_s: np.ndarray, received_ns: np.ndarray, late_after_s: float) -> OutputLag | None:
         if not stamps_s.size:
             return None
         lag_s = received_ns * 1e-9 - stamps_s
-        return cls(float(np.median(lag_s)), float(np.percentile(lag_s, 99)), float(lag_s.max()))
+        return cls(float(np.median(lag_s)), float(np.percentile(lag_s, 99)), float(lag_s.max()),
+                   float(np.mean(lag_s > late_after_s)), late_after_s)
+
+    def describe(self) -> str:
+        return (f"odometry {self.median_s:.3f} s late (median), {self.p99_s:.3f} s p99, {self.max_s:.3f} s max, "
+                f"{self.late_share:.0%} later than {self.late_after_s:g} s")
 
 
 @dataclass(frozen=True)
@@ -112,13 +138,35 @@ class EmulatorSchedule:
             return None
         return cls(float(match.group(1)), float(match.group(2)), int(match.group(3)), int(match.group(4)))
 
-    def behind(self, max_output_lag_s: float) -> bool:
-        return self.mean_late_s > max_output_lag_s or self.dropped > 0
+    @property
+    def behind(self) -> bool:
+        return self.mean_late_s > MAX_EMULATOR_LATE_S or self.dropped > 0
 
     def describe(self) -> str:
         dropped = f", dropped {self.dropped} of {self.given} samples as too late" if self.dropped else ""
         return (f"the emulator {self.mean_late_s:.3f} s behind its schedule on average, at most "
                 f"{self.largest_late_s:.3f} s{dropped}")
+
+
+@dataclass(frozen=True)
+class InputsTaken:
+    """What an agent's eskf_node took of what reached it: the emulator's IMU samples and the
+    TDOA its recorder got from the driver."""
+
+    imu_sent: int
+    imu_taken: int
+    tdoa_sent: int
+    tdoa_taken: int
+    tdoa_stale: int  # taken later than the filter's history could use
+
+    @property
+    def missed_share(self) -> float:
+        missed = max(self.imu_sent - self.imu_taken, 0) + max(self.tdoa_sent - self.tdoa_taken, 0) + self.tdoa_stale
+        return missed / max(self.imu_sent + self.tdoa_sent, 1)
+
+    def describe(self) -> str:
+        return (f"eskf_node took {self.imu_taken} of {self.imu_sent} IMU samples and {self.tdoa_taken} of "
+                f"{self.tdoa_sent} TDOA ({self.tdoa_stale} too late for its history)")
 
 
 @dataclass(frozen=True)
@@ -128,24 +176,21 @@ class AgentResult:
     judgement: RunJudgement
     output_lag: OutputLag | None = None  # None: no odometry
     cpu_cores: dict[str, float] = field(default_factory=dict)  # its driver's and filter's CPU s per wall s
-    max_output_lag_s: float = math.inf  # eskf_node's: a median lag beyond it is behind real time
     emulator: EmulatorSchedule = EmulatorSchedule()
+    inputs: InputsTaken | None = None  # None: eskf_node reported no counters
 
     @property
     def behind_real_time(self) -> bool:
-        return (self.emulator.behind(self.max_output_lag_s)
-                or (self.output_lag is not None and self.output_lag.median_s > self.max_output_lag_s))
+        return (self.emulator.behind or self.inputs is None or self.inputs.missed_share > MAX_MISSED_INPUT_SHARE
+                or (self.output_lag is not None and self.output_lag.late_share > MAX_LATE_OUTPUT_SHARE))
 
     def machine_line(self) -> str:
         """Whether the machine kept up with this agent, in words."""
         cpu = ", ".join(f"{name} {share:.2f}" for name, share in self.cpu_cores.items())
-        emulator = self.emulator.describe()
+        inputs = "eskf_node reported no counters" if self.inputs is None else self.inputs.describe()
         state = "fell behind real time" if self.behind_real_time else "kept up"
-        if self.output_lag is None:
-            return f"{state}: no odometry; {emulator}; CPU {cpu}"
-        lag = self.output_lag
-        return (f"{state}: odometry {lag.median_s:.3f} s late (median), {lag.p99_s:.3f} s p99, "
-                f"{lag.max_s:.3f} s max; {emulator}; CPU {cpu}")
+        odometry = "no odometry" if self.output_lag is None else self.output_lag.describe()
+        return f"{state}: {odometry}; {inputs}; {self.emulator.describe()}; CPU {cpu}"
 
 
 @dataclass(frozen=True)
@@ -183,8 +228,7 @@ def run_emulated_deployment(environment_file: pathlib.Path, design: Design, rout
     """Walk `routes` (one agent each) through the live graph; every agent judged. The caller
     stops what `launch` started (the fixture does; `ProcessLauncher.stop_all` otherwise)."""
     environment = load_environment(environment_file)
-    eskf_file, driver_file = config_dir / "eskf.yaml", config_dir / "lps_driver.yaml"
-    lever_arm_m = _eskf_parameters(eskf_file)["lever_arm_m"]
+    lever_arm_m = _eskf_parameters(config_dir / "eskf.yaml")["lever_arm_m"]
     started_s = time.monotonic()
     emulator = launch("uwb_evaluation", "handheld_emulator", arguments=[
         "--environment", str(environment_file), "--anchors", str(design.anchors_file),
@@ -193,6 +237,18 @@ def run_emulated_deployment(environment_file: pathlib.Path, design: Design, rout
         "--imu-rate-hz", str(imu_rate_hz), "--hold-s", str(hold_s), "--lever-arm-m", *map(str, lever_arm_m),
         "--wait-timeout-s", str(START_TIMEOUT_S), "--seed", str(seed)])
     emulator.wait_for_output(f"ready {namespace(len(routes) - 1)}", START_TIMEOUT_S)
+    with ExitStack() as watching:
+        watches = [watching.enter_context(DiagnosticsWatch(f"/{namespace(index)}/eskf_node", namespace(index)))
+                   for index in range(len(routes))]
+        return _walk(environment, design, routes, config_dir, work_dir, launch, imu_rate_hz, hold_s, emulator,
+                     watches, started_s)
+
+
+def _walk(environment, design: Design, routes: Sequence[str], config_dir: pathlib.Path, work_dir: pathlib.Path,
+          launch: Launch, imu_rate_hz: float, hold_s: float, emulator: NodeProcess,
+          watches: list[DiagnosticsWatch], started_s: float) -> DeploymentResult:
+    """The graph of every agent, the walk, each filter's counters once it has settled, the judgement."""
+    eskf_file, driver_file = config_dir / "eskf.yaml", config_dir / "lps_driver.yaml"
     recorders, processes = [], {"handheld_emulator": [emulator]}
     for index, route in enumerate(routes):
         in_namespace = ["-r", f"__ns:=/{namespace(index)}"]
@@ -216,6 +272,9 @@ def run_emulated_deployment(environment_file: pathlib.Path, design: Design, rout
     if emulator.returncode != 0:
         raise DeploymentError(f"handheld_emulator exited {emulator.returncode}: {emulator.last_output_line()}")
     wall_time_s = time.monotonic() - started_s
+    never = threading.Event()
+    counters = [watch.wait_until_settled(("imu", "tdoa"), SETTLE_TIMEOUT_S, never) or watch.counters
+                for watch in watches]
     time.sleep(FINAL_MESSAGES_WAIT_S)
     for recorder in recorders:
         if recorder.stop() != 0:
@@ -226,14 +285,15 @@ def run_emulated_deployment(environment_file: pathlib.Path, design: Design, rout
         raise DeploymentError(f"handheld_emulator did not say how late it ran: {emulator.last_output_line()}")
     agents = [judge_agent(index, route, work_dir, environment, design,
                           {name: cpu_shares[name][index] for name in ("lps_driver_node", "eskf_node")},
-                          max_output_lag_s, schedule) for index, route in enumerate(routes)]
+                          max_output_lag_s, schedule, counters[index]) for index, route in enumerate(routes)]
     return DeploymentResult(agents, {name: sum(shares) for name, shares in cpu_shares.items()}, wall_time_s)
 
 
 def judge_agent(index: int, route: str, work_dir: pathlib.Path, environment, design: Design,
-                cpu_cores: dict[str, float], max_output_lag_s: float,
-                emulator: EmulatorSchedule) -> AgentResult:
-    """Agent `index`'s recording and truth, judged over its walk against the design's bound."""
+                cpu_cores: dict[str, float], max_output_lag_s: float, emulator: EmulatorSchedule,
+                counters: dict[str, int] | None) -> AgentResult:
+    """Agent `index`'s recording and truth, judged over its walk against the design's bound;
+    `counters` are its filter's last (None: it reported none)."""
     prefix = f"/{namespace(index)}"
     rows, received_ns = read_topic_rows_and_log_times(work_dir / f"recording_{index}",
                                                       [f"{prefix}/odometry", f"{prefix}/tdoa"])
@@ -242,8 +302,10 @@ def judge_agent(index: int, route: str, work_dir: pathlib.Path, environment, des
     judgement = judge_run(f"{route} ({namespace(index)})", GROUP, Track.from_rows(rows[f"{prefix}/odometry"]),
                           truth, walk_span_s, bound, rows[f"{prefix}/tdoa"])
     odometry = f"{prefix}/odometry"
-    return AgentResult(namespace(index), route, judgement, OutputLag.of(rows[odometry][:, 0], received_ns[odometry]),
-                       cpu_cores, max_output_lag_s, emulator)
+    inputs = None if counters is None else InputsTaken(truth.time_s.size, counters["imu"], len(rows[f"{prefix}/tdoa"]),
+                                                       counters["tdoa"], counters["stale"])
+    lag = OutputLag.of(rows[odometry][:, 0], received_ns[odometry], max_output_lag_s)
+    return AgentResult(namespace(index), route, judgement, lag, cpu_cores, emulator, inputs)
 
 
 def read_truth(path: pathlib.Path) -> tuple[Track, tuple[float, float]]:

@@ -136,6 +136,10 @@ class EskfConfig:
                                                high=10.0, **_POSITIVE)
     fix_min_inlier_fraction: float = _parameter(0.8, "A fix must explain at least this share of its window.",
                                                 high=1.0, **_POSITIVE)
+    fix_min_inlier_fraction_at_rest: float = _parameter(
+        0.6, "A vehicle at rest may start from a fix that explains this share, when a fix of an earlier window "
+        "at rest (not overlapping) agrees with it: NLOS-heavy places (the end of a hallway) keep a quarter of a "
+        "still handheld's TDOA biased beyond fix_inlier_threshold_m.", high=1.0, **_POSITIVE)
     fix_min_pairs: int = _parameter(6, "A fix needs this many distinct anchor pairs among its inliers.", 3,
                                     MAX_ORDERED_PAIRS)
     fix_min_position_std_m: float = _parameter(0.1, "Floor added to a fix's position std (m).", high=100.0,

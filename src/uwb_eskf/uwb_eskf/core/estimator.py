@@ -6,8 +6,8 @@ Feed IMU samples and TDOA measurements in arrival order (`process_imu`, `process
 - LEVELLING: a quasi-static IMU block of `still_window_s` gives roll/pitch, a block at rest
   the gyro bias too (`AttitudeBootstrap`);
 - POSITIONING: the gyro carries the attitude and a multilateration fix of the recent TDOA is
-  tried every `fix_interval_s`; only a fix that explains most of them starts the filter
-  (`FixScheduler`);
+  tried every `fix_interval_s`; only a fix that explains most of them starts the filter, or,
+  at rest, one that explains a majority and agrees with an earlier window's (`FixScheduler`);
 - TRACKING: IMU propagation and robust scalar TDOA updates (`ErrorStateKalmanFilter`: full
   weight up to `tdoa_full_weight_threshold`, a falling weight beyond, rejection past
   `tdoa_rejection_threshold`), per-anchor NLOS bias states when `anchor_bias_std_m` > 0,
@@ -201,7 +201,7 @@ class UwbImuEstimator:
             self._update(measurement, *anchors)
         else:
             self.counters.tdoa_before_tracking += 1
-            fix = self._fixes.due_fix(time_s) if self.phase is Phase.POSITIONING else None
+            fix = self._fixes.due_fix(time_s, self._bootstrap.at_rest) if self.phase is Phase.POSITIONING else None
             if fix is not None:
                 self._start_tracking(time_s, fix)
         return True

@@ -2,7 +2,11 @@
 
 A fix is a robust, bounded multilateration of the last `fix_window_s` of TDOA. It passes
 only when it explains at least `fix_min_inlier_fraction` of them with `fix_min_pairs`
-distinct pairs, so ground-phase data (off by metres) cannot start or reset the filter.
+distinct pairs, so ground-phase data (off by metres) cannot start or reset the filter. A
+vehicle at rest has no motion inside its window to blur the fix: it may start from one that
+explains `fix_min_inlier_fraction_at_rest` when the fix of an earlier, separate window at rest
+lies within `fix_inlier_threshold_m` of it (two draws of the same place agree; the NLOS of a
+cluttered place keeps a share of the TDOA out, in every window alike).
 """
 
 from __future__ import annotations
@@ -30,6 +34,7 @@ class FixScheduler:
         self._recent: deque[TdoaMeasurement] = deque(maxlen=_RECENT_TDOA_CAPACITY)
         self._next_fix_s = -math.inf
         self._last_candidate_m: np.ndarray | None = None  # where the last solve ended: the next one starts there
+        self._rest_candidates: deque[tuple[float, np.ndarray]] = deque()  # (time s, position) while at rest
 
     def record(self, measurement: TdoaMeasurement) -> None:
         self._recent.append(measurement)
@@ -38,17 +43,38 @@ class FixScheduler:
         self._recent.clear()
         self._next_fix_s = -math.inf
         self._last_candidate_m = None
+        self._rest_candidates.clear()
 
     def postpone(self, time_s: float) -> None:
         """No fix before `fix_interval_s` from `time_s` (one was just tried)."""
         self._next_fix_s = time_s + self._config.fix_interval_s
 
-    def due_fix(self, time_s: float) -> PositionFix | None:
-        """A passing fix when one is due (at most every `fix_interval_s`), else None."""
+    def due_fix(self, time_s: float, at_rest: bool = False) -> PositionFix | None:
+        """A passing fix when one is due (at most every `fix_interval_s`), else None; `at_rest`:
+        the vehicle's last IMU block was at rest."""
         if time_s < self._next_fix_s:
             return None
         self.postpone(time_s)
-        return self.fix(time_s)[0]
+        fix, candidate = self.fix(time_s)
+        if not at_rest:
+            self._rest_candidates.clear()
+            return fix
+        return fix or self._confirmed_at_rest(time_s, candidate)
+
+    def _confirmed_at_rest(self, time_s: float, candidate: PositionFix | None) -> PositionFix | None:
+        """`candidate` when it explains enough for a vehicle at rest and an earlier window's
+        candidate at rest, not overlapping its own, agrees with it."""
+        config = self._config
+        if (candidate is None or candidate.inlier_fraction < config.fix_min_inlier_fraction_at_rest
+                or candidate.n_pairs < config.fix_min_pairs):
+            return None
+        earlier = [position for stamp_s, position in self._rest_candidates if stamp_s <= time_s - config.fix_window_s]
+        self._rest_candidates.append((time_s, candidate.position_m))
+        while len(self._rest_candidates) > 1 and self._rest_candidates[1][0] <= time_s - config.fix_window_s:
+            self._rest_candidates.popleft()  # the newest of the separate windows is the one compared
+        if earlier and np.linalg.norm(candidate.position_m - earlier[-1]) <= config.fix_inlier_threshold_m:
+            return candidate
+        return None
 
     def fix(self, time_s: float, near_m: np.ndarray | None = None) -> tuple[PositionFix | None, PositionFix | None]:
         """(fix, candidate): the fix of the recent TDOA when it passes, and the best candidate

@@ -29,12 +29,14 @@ class AttitudeBootstrap:
         self._rest_limits = config.rest_limits()
         self._blocks = ImuBlocks(config.still_window_s)
         self.levelled = False
+        self.at_rest = False  # the last complete IMU block was at rest
         self.attitude: Quaternion = (1.0, 0.0, 0.0, 0.0)
         self.gyro_bias_rad_s: Vector = (0.0, 0.0, 0.0)
 
     def continue_from(self, attitude: Quaternion, gyro_bias_rad_s: Vector) -> None:
         """Carry on from a tracked attitude (the filter stopped, the IMU did not)."""
         self.attitude, self.gyro_bias_rad_s, self.levelled = attitude, gyro_bias_rad_s, True
+        self.at_rest = False
         self._blocks.clear()
 
     def add(self, accel_m_s2: Vector, gyro_rad_s: Vector, dt_s: float) -> None:
@@ -42,7 +44,10 @@ class AttitudeBootstrap:
         increment = rotation_vector_to_quaternion(*((gyro_rad_s[k] - bias[k]) * dt_s for k in range(3)))
         self.attitude = quaternion_multiply(self.attitude, increment)
         block = self._blocks.add(accel_m_s2, gyro_rad_s, dt_s)
-        if block is not None and block.quasi_static(*self._level_limits):
+        if block is None:
+            return
+        self.at_rest = block.at_rest(self._rest_limits)
+        if block.quasi_static(*self._level_limits):
             self._level(block)
 
     def _level(self, block: ImuBlock) -> None:
@@ -55,6 +60,6 @@ class AttitudeBootstrap:
         pitch = math.atan2(-mean_accel[0], math.hypot(mean_accel[1], mean_accel[2]))
         attitude = Rotation.from_euler("ZYX", (yaw, pitch, roll)).as_quat(canonical=True, scalar_first=True)
         self.attitude = tuple(attitude.tolist())
-        if block.at_rest(self._rest_limits):
+        if self.at_rest:
             self.gyro_bias_rad_s = block.mean_gyro_rad_s
         self.levelled = True

@@ -15,6 +15,7 @@ latched `anchors` topic; a new constellation restarts the estimator.
 from __future__ import annotations
 
 import gc
+import math
 import time
 
 from builtin_interfaces.msg import Time
@@ -48,16 +49,28 @@ from uwb_eskf.ros.wire_format import imu_fields, tdoa_fields
 from uwb_tdoa_msgs.msg import AnchorArray, Tdoa, TdoaInnovation
 from uwb_tdoa_msgs.srv import SetPose
 
-# Sensor-data QoS (best effort), with room for a few ms of a 1 kHz IMU should a callback lag.
 TF_QOS = QoSProfile(depth=100)  # tf2_ros's DynamicBroadcasterQoS: reliable, volatile, keep last 100
-INPUT_QOS = QoSProfile(depth=100, reliability=qos_profile_sensor_data.reliability,
-                       durability=qos_profile_sensor_data.durability, history=qos_profile_sensor_data.history)
+# The inputs' queues hold the whole history (and half as much again) at the input's rate, so that
+# a node that fell behind still takes every message its history can use: 100 deep, five agents'
+# filters on a busy machine lost a third of their IMU and TDOA in DDS, and an IMU gap re-fixed
+# the position of a walking handheld.
+INPUT_DEPTH_MARGIN = 1.5
+MIN_INPUT_DEPTH = 100
+# The most TDOA an LPS sniffer delivers (s⁻¹): 16 anchors in TDoA3 at 25 Hz give ~400.
+MAX_TDOA_RATE_HZ = 500.0
 OUTPUT_DEPTH = 10
 # The IMU unheard for this long (s; 40 samples of a 420 Hz one) has stopped or stalled.
 IMU_SILENCE_S = 0.1
 # A callback takes the messages waiting for at most this long (s), so that the timers (the
 # diagnostics that say the node is behind) and the services are served also when it cannot keep up.
 TAKE_WAITING_FOR_S = 0.05
+
+
+def input_qos(rate_hz: float, history_length_s: float) -> QoSProfile:
+    """Sensor-data QoS (best effort, keep last), deep enough for `history_length_s` of an input at `rate_hz`."""
+    depth = max(MIN_INPUT_DEPTH, math.ceil(INPUT_DEPTH_MARGIN * rate_hz * history_length_s))
+    return QoSProfile(depth=depth, reliability=qos_profile_sensor_data.reliability,
+                      durability=qos_profile_sensor_data.durability, history=qos_profile_sensor_data.history)
 
 
 class EskfNode(Node):
@@ -93,9 +106,12 @@ class EskfNode(Node):
         else:
             self.create_subscription(AnchorArray, "anchors", self._on_anchors, LATCHED)
         # Serialised inputs: the node reads only the fields it uses (wire_format), not rclpy's objects.
-        self._imu_subscription = self.create_subscription(Imu, "imu", self._on_imu, INPUT_QOS,
+        history_s = self._config.history_length_s
+        self._imu_subscription = self.create_subscription(Imu, "imu", self._on_imu,
+                                                          input_qos(settings.expected_imu_rate_hz, history_s),
                                                           qos_overriding_options=overridable, raw=True)
-        self._tdoa_subscription = self.create_subscription(Tdoa, "tdoa", self._on_tdoa, INPUT_QOS,
+        self._tdoa_subscription = self.create_subscription(Tdoa, "tdoa", self._on_tdoa,
+                                                           input_qos(MAX_TDOA_RATE_HZ, history_s),
                                                            qos_overriding_options=overridable, raw=True)
         self.create_service(Trigger, "reset", self._on_reset)
         self.create_service(SetPose, "set_pose", self._on_set_pose)

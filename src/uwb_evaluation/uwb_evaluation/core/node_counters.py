@@ -8,7 +8,8 @@ from collections.abc import Iterable
 
 # The counters the evaluation reads: {name: (report, key)}.
 COUNTER_KEYS = {"imu": ("imu", "received"), "tdoa": ("tdoa", "received"), "rejected": ("tdoa", "rejected"),
-                "odometry": ("output", "published"), "recoveries": ("estimator", "recoveries")}
+                "stale": ("tdoa", "stale"), "odometry": ("output", "published"),
+                "recoveries": ("estimator", "recoveries")}
 
 
 def node_reports(statuses: Iterable, node_name: str) -> dict[str, dict[str, str]]:

@@ -80,6 +80,25 @@ class DiagnosticsWatch:
                 self._changed.wait(min(remaining_s, _SPIN_TIMEOUT_S))
         return None
 
+    def wait_until_settled(self, names: tuple[str, ...], timeout_s: float,
+                           cancelled: threading.Event) -> dict[str, int] | None:
+        """The node's counters once two reports in a row agree on `names` (a node that has
+        taken all its input stops counting it, however much of it was lost); None when
+        `timeout_s` passed or `cancelled` was set first."""
+        deadline_s = time.monotonic() + timeout_s
+        with self._changed:
+            previous, previous_seen = self._counters, self._reports_seen
+            while not cancelled.is_set():
+                if self._reports_seen != previous_seen:
+                    if previous is not None and all(self._counters[name] == previous[name] for name in names):
+                        return self._counters
+                    previous, previous_seen = self._counters, self._reports_seen
+                remaining_s = deadline_s - time.monotonic()
+                if remaining_s <= 0:
+                    return None
+                self._changed.wait(min(remaining_s, _SPIN_TIMEOUT_S))
+        return None
+
     @property
     def counters(self) -> dict[str, int] | None:
         """The latest counters reported (None before the first report)."""

@@ -9,13 +9,16 @@ decentralised mode) over the environment's NLOS model (the materials the placeme
 uses) plus DW1000 noise; and the IMU the same motion implies, published as sensor_msgs/Imu
 on agent_i/imu (FLU body frame, m/s² and rad/s, sensor-data QoS). Both are on the host's
 clock, `time.time()`: the IMU stamps directly, the packets by arriving when the driver
-(`lps_driver_node` with imu_source none) maps them to that clock.
+(`lps_driver_node` with imu_source none) maps them to that clock. As hardware would, it runs
+ahead of the graph in CPU priority (nice WORLD_NICENESS, where the machine allows it).
 
 The walkers stand still until every driver has switched its sniffer to binary mode and every
 IMU topic has a subscriber (up to --wait-timeout-s), then stand --hold-s more and walk. The
 truth file of an agent (JSON lines): first the scenario (anchors, clocks, route, namespace,
 `walk_span_host_time_s`), then one line per IMU sample: {"kind": "truth", "host_time_s",
-"position_m"} of the IMU. A machine too short of CPU to play a sample within --max-late-s
+"position_m"} of the IMU. Each agent's noise (IMU, ranges, NLOS) is drawn from --seed and its route's name,
+not its index: a route walked alone draws what it draws in a fleet, so the two compare. A
+machine too short of CPU to play a sample within --max-late-s
 of its time drops it; the last line says how late the walk ran and what it dropped. Exit 0
 when every route is walked, 2 on a bad argument, 1 when the drivers or subscribers never came
 or SIGINT/SIGTERM stopped it first (at once).
@@ -28,6 +31,7 @@ import heapq
 import json
 import sys
 import time
+import zlib
 from dataclasses import dataclass
 
 import numpy as np
@@ -46,6 +50,7 @@ from uwb_common.core.errors import ConfigurationError
 from uwb_common.core.output_files import check_writable
 from uwb_common.core.signals import SignalRequest
 from uwb_common.core.time_stamps import split_seconds
+from uwb_common.processes import set_own_niceness
 from uwb_evaluation.core.nlos_channel import LOS_RANGE_NOISE_PER_TDOA_NOISE, NlosChannel
 from uwb_evaluation.core.routes import (
     HANDHELD_IMU_NOISE,
@@ -66,6 +71,10 @@ MAX_AGENTS = 32
 # A machine short of CPU plays a sample late; beyond this (s) it is dropped instead, so that a
 # late emulator stays bounded in time and says what it lost (a second of a USB link's buffer).
 DEFAULT_MAX_LATE_S = 1.0
+# The emulator plays hardware (the LPS node, the IMU), which never waits for the host's CPU: it
+# runs ahead of the graph it feeds. Late, it would skew the TDOA stamps (the driver stamps at
+# reception) against the IMU's (stamped with the schedule).
+WORLD_NICENESS = -10
 
 
 def namespace(index: int) -> str:
@@ -139,13 +148,18 @@ def build_agents(args: argparse.Namespace) -> list[Agent]:
     agents = []
     for index, name in enumerate(names):
         route = route_from_environment(environment, name, args.hold_s, gait)
-        motion, imu = route.imu(args.imu_rate_hz, HANDHELD_IMU_NOISE, np.random.default_rng([args.seed, index]))
-        world = radio_world(anchors, AntennaTrajectory(route, args.lever_arm_m), channel, args.range_noise_m,
-                            seed=args.seed * MAX_AGENTS + index)
+        seed = route_seed(args.seed, name)
+        motion, imu = route.imu(args.imu_rate_hz, HANDHELD_IMU_NOISE, np.random.default_rng(seed))
+        world = radio_world(anchors, AntennaTrajectory(route, args.lever_arm_m), channel, args.range_noise_m, seed)
         # Computed before the walk: the radio model costs more CPU than the walk itself.
         receptions = list(world.receptions(route.duration_s))
         agents.append(Agent(index, name, route, world, imu.imu, motion.position_m, receptions))
     return agents
+
+
+def route_seed(seed: int, route_name: str) -> int:
+    """The seed of an agent's noise: the job's seed and its route, whatever the agent's index."""
+    return int(np.random.SeedSequence([seed, zlib.crc32(route_name.encode())]).generate_state(1)[0])
 
 
 def radio_world(anchors: AnchorConstellation, trajectory: AntennaTrajectory, channel: NlosChannel,
@@ -237,11 +251,16 @@ def main(argv: list[str] | None = None) -> int:
         print(f"handheld_emulator: {error}", file=sys.stderr)
         return 2
     stop = SignalRequest().listen()  # SIGINT/SIGTERM: the walk ends at its next wait
+    try:  # before rclpy starts its threads, which inherit it
+        set_own_niceness(WORLD_NICENESS)
+    except OSError as error:
+        print(f"handheld_emulator: runs at the graph's CPU priority ({error}): on a machine short of CPU "
+              "it may fall behind its schedule, and its last line says how far", file=sys.stderr)
     rclpy.init(args=argv, signal_handler_options=SignalHandlerOptions.NO)
     node = rclpy.create_node("handheld_emulator")
     try:
         for agent, link in zip(agents, links, strict=True):
-            agent.sniffer = SnifferNodeEmulator(PtyDevice(link), seed=args.seed * MAX_AGENTS + agent.index)
+            agent.sniffer = SnifferNodeEmulator(PtyDevice(link), seed=route_seed(args.seed, agent.route_name))
             agent.publisher = node.create_publisher(Imu, f"{namespace(agent.index)}/imu", qos_profile_sensor_data)
             agent.truth_file = open(truths[agent.index], "w") if truths else None  # noqa: SIM115 - closed below
             print(f"ready {namespace(agent.index)} {link}", flush=True)

@@ -1,0 +1,32 @@
+"""uwb_common.processes helpers that a test can prove without a ROS graph."""
+
+from __future__ import annotations
+
+import pathlib
+import subprocess
+import sys
+import textwrap
+
+REPORT_NICENESS = textwrap.dedent("""
+    import os, pathlib, sys, threading
+    from uwb_common.processes import set_own_niceness
+    started = threading.Event()
+    threading.Thread(target=lambda: (started.set(), threading.Event().wait(5)), daemon=True).start()
+    started.wait()
+    set_own_niceness(int(sys.argv[1]))
+    tasks = [int(task.name) for task in pathlib.Path("/proc/self/task").iterdir()]
+    print(sorted({os.getpriority(os.PRIO_PROCESS, task) for task in tasks}), len(tasks))
+    autogroup = pathlib.Path("/proc/self/autogroup")
+    print(autogroup.read_text().split()[-1] if autogroup.exists() else "none")
+""")
+
+
+def test_set_own_niceness_lowers_every_thread_and_its_session_group():
+    """Run in a process of its own (a session, as NodeProcess starts them): raising one's own
+    nice needs no privilege."""
+    result = subprocess.run([sys.executable, "-c", REPORT_NICENESS, "7"], capture_output=True, text=True,
+                            start_new_session=True, timeout=30, check=True)
+    niceness, autogroup = result.stdout.splitlines()
+    assert niceness == "[7] 2"  # the main thread and the one started before
+    if pathlib.Path("/proc/self/autogroup").exists():
+        assert autogroup == "7"
