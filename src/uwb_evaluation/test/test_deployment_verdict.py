@@ -46,7 +46,7 @@ def test_no_last_line_is_none():
 
 
 ON_TIME = OutputLag(median_s=0.004, p99_s=0.08, max_s=0.14, late_share=0.0, late_after_s=0.25)
-ALL_TAKEN = InputsTaken(imu_sent=6000, imu_taken=6000, tdoa_sent=6500, tdoa_taken=6500, tdoa_stale=0)
+ALL_TAKEN = InputsTaken(imu_sent=6000, imu_taken=6000, tdoa_taken=6500, tdoa_stale=0)
 
 
 def agent(inputs: InputsTaken | None, lag: OutputLag = ON_TIME) -> AgentResult:
@@ -61,16 +61,16 @@ def test_an_agent_whose_filter_took_every_input_in_time_kept_up():
 
 def test_an_agent_whose_filter_lost_inputs_in_dds_fell_behind_though_its_odometry_was_fresh():
     """Seen on 2026-12-21: five filters 0.1 s behind (median) had lost a third of their IMU and TDOA."""
-    lost = InputsTaken(imu_sent=6000, imu_taken=4167, tdoa_sent=5874, tdoa_taken=2459, tdoa_stale=0)
+    lost = InputsTaken(imu_sent=6000, imu_taken=4167, tdoa_taken=2459, tdoa_stale=0)
     assert agent(lost).behind_real_time
-    assert "eskf_node took 4167 of 6000 IMU samples and 2459 of 5874 TDOA" in agent(lost).machine_line()
+    assert "eskf_node took 4167 of 6000 IMU samples and 2459 TDOA" in agent(lost).machine_line()
 
 
 def test_a_few_inputs_too_late_for_the_history_are_tolerated_many_are_not():
     few = int(0.5 * MAX_MISSED_INPUT_SHARE * 12500)
     many = int(2.0 * MAX_MISSED_INPUT_SHARE * 12500)
-    assert not agent(InputsTaken(6000, 6000, 6500, 6500, tdoa_stale=few)).behind_real_time
-    assert agent(InputsTaken(6000, 6000, 6500, 6500, tdoa_stale=many)).behind_real_time
+    assert not agent(InputsTaken(6000, 6000, 6500, tdoa_stale=few)).behind_real_time
+    assert agent(InputsTaken(6000, 6000, 6500, tdoa_stale=many)).behind_real_time
 
 
 def test_an_agent_whose_filter_reported_no_counters_is_not_judged_as_kept_up():

@@ -8,8 +8,8 @@ along the route, as an operator would set it) and `record` of its odometry and T
 the emulator has walked every route the recorders are stopped, the recordings and the truth
 files read back and each agent judged over its walk against the design's bound. Whether the
 machine kept up is measured beside it: what each agent's filter took of its inputs (its
-/diagnostics counters once it stopped counting, against the emulator's IMU samples and the TDOA
-its recorder got from the driver), its odometry lag (the recorder's receive time
+/diagnostics counters once it stopped counting: of the emulator's IMU samples, and the TDOA too
+late for its history), its odometry lag (the recorder's receive time
 less the IMU stamp, both the host's wall clock), the CPU of its driver and filter, and how far
 behind its schedule the emulator itself ran (it stamps the IMU with the schedule: a late
 emulator feeds every graph late) and how many samples it dropped for being later than its
@@ -150,23 +150,23 @@ class EmulatorSchedule:
 
 @dataclass(frozen=True)
 class InputsTaken:
-    """What an agent's eskf_node took of what reached it: the emulator's IMU samples and the
-    TDOA its recorder got from the driver."""
+    """What an agent's eskf_node took of its inputs: of the emulator's IMU samples (the emulator
+    starts once the filter subscribes, so every one should reach it), and how many of the TDOA
+    it took came too late for its history. Its TDOA queue holds longer than its IMU queue: a
+    filter that lost TDOA in DDS lost IMU samples first."""
 
     imu_sent: int
     imu_taken: int
-    tdoa_sent: int
     tdoa_taken: int
-    tdoa_stale: int  # taken later than the filter's history could use
+    tdoa_stale: int
 
     @property
     def missed_share(self) -> float:
-        missed = max(self.imu_sent - self.imu_taken, 0) + max(self.tdoa_sent - self.tdoa_taken, 0) + self.tdoa_stale
-        return missed / max(self.imu_sent + self.tdoa_sent, 1)
+        return (max(self.imu_sent - self.imu_taken, 0) + self.tdoa_stale) / max(self.imu_sent + self.tdoa_taken, 1)
 
     def describe(self) -> str:
-        return (f"eskf_node took {self.imu_taken} of {self.imu_sent} IMU samples and {self.tdoa_taken} of "
-                f"{self.tdoa_sent} TDOA ({self.tdoa_stale} too late for its history)")
+        return (f"eskf_node took {self.imu_taken} of {self.imu_sent} IMU samples and {self.tdoa_taken} TDOA "
+                f"({self.tdoa_stale} too late for its history)")
 
 
 @dataclass(frozen=True)
@@ -302,8 +302,8 @@ def judge_agent(index: int, route: str, work_dir: pathlib.Path, environment, des
     judgement = judge_run(f"{route} ({namespace(index)})", GROUP, Track.from_rows(rows[f"{prefix}/odometry"]),
                           truth, walk_span_s, bound, rows[f"{prefix}/tdoa"])
     odometry = f"{prefix}/odometry"
-    inputs = None if counters is None else InputsTaken(truth.time_s.size, counters["imu"], len(rows[f"{prefix}/tdoa"]),
-                                                       counters["tdoa"], counters["stale"])
+    inputs = None if counters is None else InputsTaken(truth.time_s.size, counters["imu"], counters["tdoa"],
+                                                       counters["stale"])
     lag = OutputLag.of(rows[odometry][:, 0], received_ns[odometry], max_output_lag_s)
     return AgentResult(namespace(index), route, judgement, lag, cpu_cores, emulator, inputs)
 
