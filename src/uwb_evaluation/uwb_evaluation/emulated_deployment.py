@@ -334,22 +334,24 @@ def _wait_measuring_cpu(emulator: NodeProcess, processes: dict[str, list[NodePro
         if time.monotonic() > deadline:
             raise DeploymentError(f"handheld_emulator still running after {timeout_s:.0f} s")
         elapsed_s = time.monotonic() - started_s
-        share = {name: [_cpu_seconds(process) / elapsed_s for process in group] for name, group in processes.items()}
+        cpu_s = _cpu_seconds_by_group()  # one pass over /proc: one per process cost a quarter of a core
+        share = {name: [cpu_s.get(process.pid, 0.0) / elapsed_s for process in group]
+                 for name, group in processes.items()}
         time.sleep(CPU_SAMPLE_PERIOD_S)
     return share
 
 
-def _cpu_seconds(process: NodeProcess) -> float:
-    """User + system CPU of every live process in `process`'s group (its session's leader and
-    whatever it re-executed)."""
-    total_ticks = 0
+def _cpu_seconds_by_group() -> dict[int, float]:
+    """User + system CPU s of every live process, summed per process group (a NodeProcess's
+    pid: its session's leader and whatever it re-executed)."""
+    ticks: dict[int, int] = {}
     for stat in pathlib.Path("/proc").glob("[0-9]*/stat"):
         try:
             fields = stat.read_text().rsplit(")", 1)[1].split()
         except (OSError, IndexError):
             continue  # gone meanwhile
-        if int(fields[2]) == process.pid:  # the process group (field 5 of stat)
-            total_ticks += int(fields[11]) + int(fields[12])  # utime, stime
-    return total_ticks / CLOCK_TICKS_PER_S
+        group = int(fields[2])  # the process group (field 5 of stat)
+        ticks[group] = ticks.get(group, 0) + int(fields[11]) + int(fields[12])  # utime, stime
+    return {group: count / CLOCK_TICKS_PER_S for group, count in ticks.items()}
 
 
