@@ -56,3 +56,18 @@ def test_a_route_draws_the_same_noise_alone_as_in_a_fleet(config_dir, tmp_path):
     np.testing.assert_array_equal(fleet[2].imu, alone[0].imu)
     assert [r.rx_timestamp_ticks for r in fleet[2].receptions] == [r.rx_timestamp_ticks for r in alone[0].receptions]
     assert not np.array_equal(fleet[0].imu[:100, 1:], fleet[1].imu[:100, 1:])  # routes draw apart
+
+
+def test_sigint_while_it_computes_the_receptions_stops_it_within_2_s_without_a_traceback(launch_node, config_dir,
+                                                                                        tmp_path):
+    routes = ("trajectory", "cafeteria_loop", "hallway_out_and_back", "counter_to_hallway", "cafeteria_west")
+    emulator = launch_node("uwb_evaluation", "handheld_emulator", arguments=emulator_arguments(
+        config_dir, tmp_path, *(argument for route in routes for argument in ("--route", route))))
+    time.sleep(2.0)  # five routes' receptions take several seconds
+    assert "ready" not in emulator.output()
+    stopped_s = time.monotonic()
+    emulator.send_signal(signal.SIGINT)
+    assert emulator.wait(timeout_s=5) == 1
+    assert time.monotonic() - stopped_s < 2.0
+    assert "interrupted before the routes were walked" in emulator.output()
+    assert "Traceback" not in emulator.output()

@@ -230,16 +230,18 @@ def run_emulated_deployment(environment_file: pathlib.Path, design: Design, rout
     environment = load_environment(environment_file)
     lever_arm_m = _eskf_parameters(config_dir / "eskf.yaml")["lever_arm_m"]
     started_s = time.monotonic()
-    emulator = launch("uwb_evaluation", "handheld_emulator", arguments=[
-        "--environment", str(environment_file), "--anchors", str(design.anchors_file),
-        *(argument for route in routes for argument in ("--route", route)),
-        "--link", str(work_dir / "lps_{index}"), "--truth", str(work_dir / "truth_{index}.jsonl"),
-        "--imu-rate-hz", str(imu_rate_hz), "--hold-s", str(hold_s), "--lever-arm-m", *map(str, lever_arm_m),
-        "--wait-timeout-s", str(START_TIMEOUT_S), "--seed", str(seed)])
-    emulator.wait_for_output(f"ready {namespace(len(routes) - 1)}", START_TIMEOUT_S)
     with ExitStack() as watching:
+        # Before the emulator: its wait for the graph starts at its "ready", and a context each
+        # takes this (maybe loaded) process a while.
         watches = [watching.enter_context(DiagnosticsWatch(f"/{namespace(index)}/eskf_node", namespace(index)))
                    for index in range(len(routes))]
+        emulator = launch("uwb_evaluation", "handheld_emulator", arguments=[
+            "--environment", str(environment_file), "--anchors", str(design.anchors_file),
+            *(argument for route in routes for argument in ("--route", route)),
+            "--link", str(work_dir / "lps_{index}"), "--truth", str(work_dir / "truth_{index}.jsonl"),
+            "--imu-rate-hz", str(imu_rate_hz), "--hold-s", str(hold_s), "--lever-arm-m", *map(str, lever_arm_m),
+            "--wait-timeout-s", str(START_TIMEOUT_S), "--seed", str(seed)])
+        emulator.wait_for_output(f"ready {namespace(len(routes) - 1)}", START_TIMEOUT_S)
         return _walk(environment, design, routes, config_dir, work_dir, launch, imu_rate_hz, hold_s, emulator,
                      watches, started_s)
 

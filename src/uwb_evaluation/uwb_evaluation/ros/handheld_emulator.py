@@ -68,6 +68,7 @@ POLL_PERIOD_S = 0.05  # while waiting for the drivers and subscribers
 # carries exactly the noise the bound assumes.
 DEFAULT_RANGE_NOISE_M = 0.1 * LOS_RANGE_NOISE_PER_TDOA_NOISE
 MAX_AGENTS = 32
+INTERRUPTED = "handheld_emulator: interrupted before the routes were walked"
 # A machine short of CPU plays a sample late; beyond this (s) it is dropped instead, so that a
 # late emulator stays bounded in time and says what it lost (a second of a USB link's buffer).
 DEFAULT_MAX_LATE_S = 1.0
@@ -243,6 +244,11 @@ def main(argv: list[str] | None = None) -> int:
     args = parse_arguments(rclpy.utilities.remove_ros_args(sys.argv[1:] if argv is None else argv))
     links = [args.link.replace(INDEX_FIELD, str(k)) for k in range(max(len(args.route), 1))]
     truths = [args.truth.replace(INDEX_FIELD, str(k)) for k in range(len(links))] if args.truth else []
+    try:  # first: computing the receptions is the world's work too; and before rclpy's threads, which inherit it
+        set_own_niceness(WORLD_NICENESS)
+    except OSError as error:
+        print(f"handheld_emulator: runs at the graph's CPU priority ({error}): on a machine short of CPU "
+              "it may fall behind its schedule, and its last line says how far", file=sys.stderr)
     try:
         for what, path in [*(("--link", link) for link in links), *(("--truth", truth) for truth in truths)]:
             check_writable(path, what)
@@ -250,12 +256,10 @@ def main(argv: list[str] | None = None) -> int:
     except (ConfigurationError, ValueError) as error:
         print(f"handheld_emulator: {error}", file=sys.stderr)
         return 2
+    except KeyboardInterrupt:  # Ctrl-C while the receptions are computed (seconds)
+        print(INTERRUPTED, file=sys.stderr)
+        return 1
     stop = SignalRequest().listen()  # SIGINT/SIGTERM: the walk ends at its next wait
-    try:  # before rclpy starts its threads, which inherit it
-        set_own_niceness(WORLD_NICENESS)
-    except OSError as error:
-        print(f"handheld_emulator: runs at the graph's CPU priority ({error}): on a machine short of CPU "
-              "it may fall behind its schedule, and its last line says how far", file=sys.stderr)
     rclpy.init(args=argv, signal_handler_options=SignalHandlerOptions.NO)
     node = rclpy.create_node("handheld_emulator")
     try:
@@ -275,7 +279,7 @@ def main(argv: list[str] | None = None) -> int:
                       f"more than {args.max_late_s:g} s late", flush=True)
                 return 0
         if stop.is_set():
-            print("handheld_emulator: interrupted before the routes were walked", file=sys.stderr)
+            print(INTERRUPTED, file=sys.stderr)
         return 1
     finally:
         for agent in agents:
