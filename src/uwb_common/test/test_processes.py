@@ -21,12 +21,21 @@ REPORT_NICENESS = textwrap.dedent("""
 """)
 
 
-def test_set_own_niceness_lowers_every_thread_and_its_session_group():
-    """Run in a process of its own (a session, as NodeProcess starts them): raising one's own
-    nice needs no privilege."""
+def test_set_own_niceness_lowers_every_thread_and_the_session_it_leads():
+    """In a session of its own, as NodeProcess starts them (raising one's own nice needs no privilege)."""
     result = subprocess.run([sys.executable, "-c", REPORT_NICENESS, "7"], capture_output=True, text=True,
                             start_new_session=True, timeout=30, check=True)
     niceness, autogroup = result.stdout.splitlines()
     assert niceness == "[7] 2"  # the main thread and the one started before
     if pathlib.Path("/proc/self/autogroup").exists():
         assert autogroup == "7"
+
+
+def test_set_own_niceness_leaves_a_shared_session_alone():
+    """Started from a terminal (`ros2 run`), the terminal's other programs keep their share."""
+    before = pathlib.Path("/proc/self/autogroup").read_text() if pathlib.Path("/proc/self/autogroup").exists() else ""
+    result = subprocess.run([sys.executable, "-c", REPORT_NICENESS, "3"], capture_output=True, text=True,
+                            timeout=30, check=True)
+    assert result.stdout.splitlines()[0] == "[3] 2"
+    if before:
+        assert pathlib.Path("/proc/self/autogroup").read_text() == before

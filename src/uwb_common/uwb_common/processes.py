@@ -117,13 +117,13 @@ class NodeProcess:
 
 def set_own_niceness(niceness: int) -> None:
     """Run this process, every thread of it, at `niceness` (below 0 needs CAP_SYS_NICE: OSError
-    otherwise). Where the kernel groups each session's processes (autogroup; every NodeProcess
-    is a session of its own) it first shares the CPU between the groups by the group's nice,
-    so that is set too."""
+    otherwise). Where the kernel groups each session's processes (autogroup) it first shares
+    the CPU between the groups by the group's nice: that is set too when this process leads
+    its session (every NodeProcess does), never for a session it shares (a user's terminal)."""
     for task in pathlib.Path("/proc/self/task").iterdir():
         os.setpriority(os.PRIO_PROCESS, int(task.name), niceness)
     autogroup = pathlib.Path("/proc/self/autogroup")
-    if autogroup.exists():
+    if os.getsid(0) == os.getpid() and autogroup.exists():
         autogroup.write_text(f"{niceness}\n")
 
 
