@@ -8,16 +8,17 @@ along the route, as an operator would set it) and `record` of its odometry and T
 the emulator has walked every route the recorders are stopped, the recordings and the truth
 files read back and each agent judged over its walk against the design's bound. Whether the
 machine kept up is measured beside it: what each agent's filter took of its inputs (its
-/diagnostics counters once it stopped counting: of the emulator's IMU samples, and the TDOA too
-late for its history), its odometry lag (the recorder's receive time
-less the IMU stamp, both the host's wall clock), the CPU of its driver and filter, and how far
-behind its schedule the emulator itself ran (it stamps the IMU with the schedule: a late
-emulator feeds every graph late) and how many samples it dropped for being later than its
-`--max-late-s`. An agent with more than MAX_LATE_OUTPUT_SHARE of its odometry later than
-eskf_node's `max_output_lag_s` (forecasts of an IMU whose TDOA had not come yet), or whose
-filter missed more than MAX_MISSED_INPUT_SHARE of its inputs (lost in DDS while it was busy, or
-too late for its history), ran behind real time; so did every agent when the emulator dropped samples or ran more than
-MAX_EMULATOR_LATE_S behind on average (its late TDOA are stamped late, its IMU not).
+/diagnostics counters once it stopped counting: of the emulator's IMU samples, and the TDOA
+too late for its history), its odometry lag (the recorder's receive time less the IMU stamp,
+both the host's wall clock), the CPU of its driver and filter, and how far behind its
+schedule the emulator itself ran (it stamps the IMU with the schedule: a late emulator feeds
+every graph late) and how many samples it dropped for being later than its `--max-late-s`.
+An agent with more than MAX_LATE_OUTPUT_SHARE of its odometry later than eskf_node's
+`max_output_lag_s` (forecasts of an IMU whose TDOA had not come yet), or whose filter missed
+more than MAX_MISSED_INPUT_SHARE of its inputs (lost in DDS while it was busy, or too late for
+its history), ran behind real time; so did every agent when the emulator dropped samples or
+ran more than MAX_EMULATOR_LATE_S behind on average (its late TDOA are stamped late, its IMU
+not).
 
 `launch` starts a process the way the pytest fixture `launch_node` does, so a test's
 processes are the fixture's (logs printed on failure); `ProcessLauncher` is the same for a
