@@ -41,28 +41,30 @@ def spin_node(make_node: Callable[[], Node], args: list[str] | None = None,
     node = None
     executor = None
     try:
-        node = make_node()
-        if start is not None:
-            start(node)
-        # A stop signal inside Executor.__init__, or one that shut the context down before it
-        # (an executor of a dead context fails half-built), leaves an executor whose __del__
-        # prints a traceback: none comes while it is built, and none is built after one came.
-        with stop_signals_deferred():
+        try:
+            node = make_node()
+            if start is not None:
+                start(node)
+            # A stop signal inside Executor.__init__, or one that shut the context down before it
+            # (an executor of a dead context fails half-built), leaves an executor whose __del__
+            # prints a traceback: none comes while it is built, and none is built after one came.
+            with stop_signals_deferred():
+                if rclpy.ok():
+                    executor = make_executor()
+            if executor is not None:
+                executor.add_node(node)
+            while rclpy.ok():
+                executor.spin_once(timeout_sec=_SPIN_TIMEOUT_S)
+        except ConfigurationError as error:
+            print(f"configuration error: {error}", file=sys.stderr)
+            return EXIT_CONFIGURATION_ERROR
+        except _rclpy.RCLError:
             if rclpy.ok():
-                executor = make_executor()
-        if executor is not None:
-            executor.add_node(node)
-        while rclpy.ok():
-            executor.spin_once(timeout_sec=_SPIN_TIMEOUT_S)
-    except ConfigurationError as error:
-        print(f"configuration error: {error}", file=sys.stderr)
-        return EXIT_CONFIGURATION_ERROR
+                raise
+            # SIGINT/SIGTERM shut the context down under the node being built or a callback a
+            # worker thread was running.
     except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    except _rclpy.RCLError:
-        if rclpy.ok():
-            raise
-        # SIGINT/SIGTERM shut the context down under a callback a worker thread was running.
+        pass  # also the same stop's KeyboardInterrupt, raised while its RCLError was handled
     finally:
         ignore_stop_signals()  # also a stop that came as an rclpy shutdown, not as a signal
         if executor is not None:
