@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import os
 import pathlib
 import subprocess
 import sys
@@ -21,21 +22,33 @@ REPORT_NICENESS = textwrap.dedent("""
 """)
 
 
+def nicer_than_now(step: int) -> int:
+    """A niceness `step` above this process's (raising one's own nice needs no privilege: a CI
+    may run the tests niced already, without CAP_SYS_NICE)."""
+    return min(os.getpriority(os.PRIO_PROCESS, 0) + step, 19)
+
+
+def report_niceness(niceness: int, **popen_arguments) -> list[str]:
+    result = subprocess.run([sys.executable, "-c", REPORT_NICENESS, str(niceness)], capture_output=True, text=True,
+                            timeout=30, **popen_arguments)
+    assert result.returncode == 0, result.stderr
+    return result.stdout.splitlines()
+
+
 def test_set_own_niceness_lowers_every_thread_and_the_session_it_leads():
-    """In a session of its own, as NodeProcess starts them (raising one's own nice needs no privilege)."""
-    result = subprocess.run([sys.executable, "-c", REPORT_NICENESS, "7"], capture_output=True, text=True,
-                            start_new_session=True, timeout=30, check=True)
-    niceness, autogroup = result.stdout.splitlines()
-    assert niceness == "[7] 2"  # the main thread and the one started before
+    """In a session of its own, as NodeProcess starts them."""
+    niceness = nicer_than_now(7)
+    threads, autogroup = report_niceness(niceness, start_new_session=True)
+    assert threads == f"[{niceness}] 2"  # the main thread and the one started before
     if pathlib.Path("/proc/self/autogroup").exists():
-        assert autogroup == "7"
+        assert autogroup == str(niceness)
 
 
 def test_set_own_niceness_leaves_a_shared_session_alone():
     """Started from a terminal (`ros2 run`), the terminal's other programs keep their share."""
     before = pathlib.Path("/proc/self/autogroup").read_text() if pathlib.Path("/proc/self/autogroup").exists() else ""
-    result = subprocess.run([sys.executable, "-c", REPORT_NICENESS, "3"], capture_output=True, text=True,
-                            timeout=30, check=True)
-    assert result.stdout.splitlines()[0] == "[3] 2"
+    niceness = nicer_than_now(3)
+    threads, _ = report_niceness(niceness)
+    assert threads == f"[{niceness}] 2"
     if before:
         assert pathlib.Path("/proc/self/autogroup").read_text() == before

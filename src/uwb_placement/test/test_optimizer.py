@@ -1,5 +1,6 @@
 """The objective's scoring, the searches and the anchor-count search."""
 
+import pickle
 import time
 from dataclasses import replace
 
@@ -177,6 +178,21 @@ def test_blocked_link_tables_equal_the_tables_built_at_once(cafeteria, cafeteria
     # The obstruction sums are float32 products, rounded as BLAS blocks them.
     np.testing.assert_allclose(blocked.tag_links.excess_delay_m, cafeteria_model.tag_links.excess_delay_m, rtol=1e-6)
     np.testing.assert_allclose(blocked.tag_links.variance_m2, cafeteria_model.tag_links.variance_m2, rtol=1e-6)
+
+
+# What a pipe takes without waiting for its reader (Linux): a worker being spawned reads its
+# start-up data only once its interpreter runs.
+PIPE_CAPACITY_BYTES = 65_536
+
+
+def test_a_model_with_shared_tables_pickles_small_whatever_its_points_and_scores_the_same(util_arena, tmp_path):
+    points = np.random.default_rng(0).uniform([-3.0, -4.0, 0.5], [4.0, 3.5, 2.5], (20_000, 3))
+    model = PlacementModel(util_arena, points, mounting_candidates(util_arena), 0.1, 5.0)
+    layout, pairs = np.arange(8), pair_indices(pairs_for("ring", range(8)), range(8))
+    model.share_tables(tmp_path)
+    sent = pickle.dumps(model)
+    assert len(sent) < PIPE_CAPACITY_BYTES
+    assert pickle.loads(sent).objective(layout, pairs) == model.objective(layout, pairs)
 
 
 def test_max_anchors_below_four_pairs_is_refused():

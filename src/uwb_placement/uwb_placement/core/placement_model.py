@@ -44,7 +44,12 @@ _VALUES_PER_TERM = 24
 
 Checkpoint = Callable[[], None]
 _LINK_FIELDS = ("excess_delay_m", "variance_m2", "blocked")  # LinkStats.arrays() order
-_TABLE_NAMES = ("unit_components", *(f"{prefix}_{field}" for prefix in ("tag", "anchor") for field in _LINK_FIELDS))
+# Shared with the workers as files: everything sized by the points (a goal's 20,000 points and
+# their weights pickle to 640 kB, which a worker spawning would read only once started: the
+# caller's write would wait for its interpreter to start, a second or more, deaf to a cancel).
+_POINT_ARRAYS = ("samples_m", "point_weights")
+_TABLE_NAMES = ("unit_components", *(f"{prefix}_{field}" for prefix in ("tag", "anchor") for field in _LINK_FIELDS),
+                *_POINT_ARRAYS)
 
 
 def _no_checkpoint() -> None:
@@ -77,7 +82,7 @@ class PlacementModel:
     def __getstate__(self) -> dict:
         state = {**self.__dict__, "checkpoint": _no_checkpoint}
         if getattr(self, "table_directory", None) is not None:
-            state.update(unit_components=None, tag_links=None, anchor_links=None)
+            state.update(dict.fromkeys(("unit_components", "tag_links", "anchor_links", *_POINT_ARRAYS)))
         return state
 
     def __setstate__(self, state: dict) -> None:
@@ -85,13 +90,15 @@ class PlacementModel:
         if state.get("table_directory") is not None:
             tables = {name: np.load(pathlib.Path(self.table_directory) / f"{name}.npy", mmap_mode="r")
                       for name in _TABLE_NAMES}
-            self.unit_components = tables["unit_components"]
+            self.unit_components, self.samples_m, self.point_weights = (
+                tables["unit_components"], *(tables[name] for name in _POINT_ARRAYS))
             self.tag_links = LinkStats(*(tables[f"tag_{field}"] for field in _LINK_FIELDS))
             self.anchor_links = LinkStats(*(tables[f"anchor_{field}"] for field in _LINK_FIELDS))
 
     def share_tables(self, directory: pathlib.Path) -> None:
         """Writes the tables to `directory`; from now on the model pickles as their paths."""
-        tables = {"unit_components": self.unit_components}
+        tables = {"unit_components": self.unit_components, "samples_m": self.samples_m,
+                  "point_weights": self.point_weights}
         for prefix, links in (("tag", self.tag_links), ("anchor", self.anchor_links)):
             tables.update({f"{prefix}_{field}": array for field, array in zip(_LINK_FIELDS, links.arrays(),
                                                                               strict=True)})
