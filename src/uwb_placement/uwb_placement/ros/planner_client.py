@@ -62,10 +62,24 @@ class PlannerClient:
             rclpy.spin_once(self.node, timeout_sec=_SPIN_S)
 
     def evaluate(self, request: EvaluatePlacement.Request) -> EvaluatePlacement.Response:
+        """The node's answer, within ten times the client's timeout. The request is sent again
+        each `timeout_s` without one: Fast DDS drops an answer that the node sends before it has
+        discovered this client (it waits 100 ms for that), which a loaded machine can make late."""
         self.wait_for(self.evaluate_client.service_is_ready, "evaluate_placement (is placement_node running?)")
-        future = self.evaluate_client.call_async(request)
-        self.wait_for(future.done, "evaluate_placement", timeout_s=self.timeout_s * 10)
-        return future.result()
+        calls: list = []
+        resend_at_s = -math.inf
+
+        def answered() -> bool:
+            nonlocal resend_at_s
+            if any(call.done() for call in calls):
+                return True
+            if time.monotonic() >= resend_at_s:
+                calls.append(self.evaluate_client.call_async(request))
+                resend_at_s = time.monotonic() + self.timeout_s
+            return False
+
+        self.wait_for(answered, "evaluate_placement", timeout_s=self.timeout_s * 10)
+        return next(call.result() for call in calls if call.done())
 
     def optimize(self, goal: OptimizePlacement.Goal, max_wait_s: float) -> OptimizePlacement.Result:
         self.wait_for(self.optimize_client.server_is_ready, "optimize_placement (is placement_node running?)")
