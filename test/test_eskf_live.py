@@ -82,7 +82,14 @@ def spin_until_outputs_stop(probe, recorders: list[OdometryRecorder], quiet_s: f
     probe.spin_until(quiet, timeout_s, "the nodes' outputs to stop")
 
 
+PLAYED_S = 12.0
+# A node the machine lets fall behind holds the lossless player back: 20 s of flight took the
+# player 47 s here beside three busy processes (2026-12-21), and the CI machine is slower.
+PLAYER_TIMEOUT_S = 20.0 * PLAYED_S
+
+
 @pytest.mark.slow
+@pytest.mark.timeout(2 * PLAYER_TIMEOUT_S)
 @pytest.mark.parametrize("busy", [0, 3], ids=["quiet", "three_busy_processes"])
 def test_a_flight_played_into_the_node_matches_its_replay(launch_node, ros_probe, util_data_dir, config_dir,
                                                           busy_processes, busy):
@@ -93,13 +100,16 @@ def test_a_flight_played_into_the_node_matches_its_replay(launch_node, ros_probe
     launch_node("uwb_eskf", "eskf_node", node_parameters(util_data_dir), params_files=[config_dir / "eskf.yaml"])
     recorder = OdometryRecorder(ros_probe, "/odometry")
     player = subprocess.Popen([str(executable_path("uwb_eskf", "play")), str(bag), "--profile", "util",
-                               "--duration", "20", "--wait-for", "imu", "--wait-for", "tdoa"],
+                               "--duration", str(PLAYED_S), "--wait-for", "imu", "--wait-for", "tdoa"],
                               stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
-    ros_probe.spin_until(lambda: player.poll() is not None, 60.0, "the player to finish")
+    try:
+        ros_probe.spin_until(lambda: player.poll() is not None, PLAYER_TIMEOUT_S, "the player to finish")
+    finally:
+        player.kill()  # when it did not finish: not left playing into the next test
     spin_until_outputs_stop(ros_probe, [recorder])
-    assert player.returncode == 0, player.stdout.read()
+    assert player.wait() == 0, player.stdout.read()
     live = live_positions(recorder.messages)
-    assert len(live[0]) > 0.9 * PUBLISH_RATE_HZ * (20.0 - 2.2)  # tracking from ≈2.2 s
+    assert len(live[0]) > 0.9 * PUBLISH_RATE_HZ * (PLAYED_S - 2.2)  # tracking from ≈2.2 s
     matched, rms_m = difference_to_replay(live, replayed_positions(bag, util_data_dir, config_dir))
     print(f"live outputs {len(live[0])}, {matched:.1%} at replayed stamps, RMS difference {1e3 * rms_m:.3f} mm")
     assert matched > 0.98

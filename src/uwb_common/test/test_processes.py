@@ -8,6 +8,8 @@ import subprocess
 import sys
 import textwrap
 
+from uwb_common.processes import BusyProcesses
+
 REPORT_NICENESS = textwrap.dedent("""
     import os, pathlib, sys, threading
     from uwb_common.processes import set_own_niceness
@@ -52,3 +54,9 @@ def test_set_own_niceness_leaves_a_shared_session_alone():
     assert threads == f"[{niceness}] 2"
     if before:
         assert pathlib.Path("/proc/self/autogroup").read_text() == before
+
+
+def test_busy_processes_each_lead_a_session_of_their_own():
+    """So that they load the nodes, each in its own session too, rather than this process."""
+    with BusyProcesses(2) as busy:
+        assert [os.getsid(pid) for pid in busy.pids] == busy.pids

@@ -129,12 +129,23 @@ def set_own_niceness(niceness: int) -> None:
 
 class BusyProcesses:
     """`count` processes that each keep a core busy (a pure-Python loop) until closed: the other
-    work a handheld's computer does, for load tests and benchmarks. A context manager."""
+    work a handheld's computer does, for load tests and benchmarks. A context manager.
+
+    Each in a session of its own, as every NodeProcess is (and a service under systemd, in a
+    cgroup of its own): where the kernel shares the CPU between sessions first (autogroup),
+    three busy processes in the caller's session would share one session's part, and starve
+    the caller (a test's probe, a player) instead of loading the nodes (measured: 0.35 core
+    each beside 0.96 for one in its own session)."""
 
     def __init__(self, count: int) -> None:
         self._processes = [subprocess.Popen([sys.executable, "-c", "while True: pass"],
-                                            stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL)
+                                            stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL,
+                                            start_new_session=True)
                            for _ in range(count)]
+
+    @property
+    def pids(self) -> list[int]:
+        return [process.pid for process in self._processes]
 
     def close(self) -> None:
         for process in self._processes:

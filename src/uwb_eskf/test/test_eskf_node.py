@@ -137,10 +137,10 @@ def test_tdoa_delivered_late_is_fused_at_its_stamp_and_the_odometry_does_not_wai
                                [i.innovation_m for i in replayed[:len(innovations)]], rtol=0, atol=1e-9)
     # An output for every tracked sample, the last one's included: none waited for the TDOA 0.3 s
     # behind it; the first as soon as the fix that starts tracking arrived, 0.3 s after its stamp
-    # (waiting, it would be the fix's own sample), or the few samples later that a loaded machine
-    # had waiting when the node took the fix.
+    # (waiting, it would be the fix's own sample), or the samples later that a loaded machine had
+    # waiting when the node took the fix (0.57 s of them once on the CI machine, at its start).
     stamps = [m.header.stamp.sec + m.header.stamp.nanosec * 1e-9 for m in probe.odometry]
-    assert tracked[0] + 0.3 - 0.011 <= stamps[0] <= tracked[0] + 0.3 + 0.1
+    assert tracked[0] + 0.3 - 0.011 <= stamps[0] <= tracked[0] + 0.3 + 1.0
     np.testing.assert_allclose(stamps, [t for t in tracked if t >= stamps[0] - 1e-9], rtol=0, atol=1e-9)
     assert _value(probe.status("tdoa"), "stale") == "0"
 

@@ -54,6 +54,9 @@ from uwb_placement.core.environment import load_environment
 GROUP = "emulated deployment"
 BOUND_LABEL = "the design's bound"
 START_TIMEOUT_S = 30.0  # the drivers, filters and recorders to come up
+# The emulator to compute every route's receptions before its "ready": 9 s of CPU for five
+# routes here, and a part of a core on a machine two times slower and busy.
+READY_TIMEOUT_S = 120.0
 FINAL_MESSAGES_WAIT_S = 0.5  # the last odometry to reach the recorders after the filters settled
 SETTLE_TIMEOUT_S = 30.0  # a filter behind real time to take what is queued for it after the walk
 # A filter that missed more of its inputs than this did not estimate what the replay of its
@@ -197,8 +200,9 @@ class AgentResult:
 @dataclass(frozen=True)
 class DeploymentResult:
     agents: list[AgentResult]
-    cpu_share: dict[str, float]  # per executable: CPU s per wall s up to the walk's end, processes summed
-    wall_time_s: float
+    # Per executable, processes summed: CPU s per wall s from the graph's start to the walk's end.
+    cpu_share: dict[str, float]
+    wall_time_s: float  # from the graph's start (the emulator's "ready") to the emulator's exit
 
 
 class ProcessLauncher:
@@ -230,7 +234,6 @@ def run_emulated_deployment(environment_file: pathlib.Path, design: Design, rout
     stops what `launch` started (the fixture does; `ProcessLauncher.stop_all` otherwise)."""
     environment = load_environment(environment_file)
     lever_arm_m = _eskf_parameters(config_dir / "eskf.yaml")["lever_arm_m"]
-    started_s = time.monotonic()
     with ExitStack() as watching:
         # Before the emulator: its wait for the graph starts at its "ready", and a context each
         # takes this (maybe loaded) process a while.
@@ -242,15 +245,16 @@ def run_emulated_deployment(environment_file: pathlib.Path, design: Design, rout
             "--link", str(work_dir / "lps_{index}"), "--truth", str(work_dir / "truth_{index}.jsonl"),
             "--imu-rate-hz", str(imu_rate_hz), "--hold-s", str(hold_s), "--lever-arm-m", *map(str, lever_arm_m),
             "--wait-timeout-s", str(START_TIMEOUT_S), "--seed", str(seed)])
-        emulator.wait_for_output(f"ready {namespace(len(routes) - 1)}", START_TIMEOUT_S)
+        emulator.wait_for_output(f"ready {namespace(len(routes) - 1)}", READY_TIMEOUT_S)
         return _walk(environment, design, routes, config_dir, work_dir, launch, imu_rate_hz, hold_s, emulator,
-                     watches, started_s)
+                     watches)
 
 
 def _walk(environment, design: Design, routes: Sequence[str], config_dir: pathlib.Path, work_dir: pathlib.Path,
           launch: Launch, imu_rate_hz: float, hold_s: float, emulator: NodeProcess,
-          watches: list[DiagnosticsWatch], started_s: float) -> DeploymentResult:
+          watches: list[DiagnosticsWatch]) -> DeploymentResult:
     """The graph of every agent, the walk, each filter's counters once it has settled, the judgement."""
+    started_s, cpu_before_s = time.monotonic(), _cpu_seconds_by_group()  # the emulator's reception work
     eskf_file, driver_file = config_dir / "eskf.yaml", config_dir / "lps_driver.yaml"
     recorders, processes = [], {"handheld_emulator": [emulator]}
     for index, route in enumerate(routes):
@@ -269,9 +273,10 @@ def _walk(environment, design: Design, routes: Sequence[str], config_dir: pathli
             str(work_dir / f"recording_{index}"), "odometry", "tdoa", "--wait-timeout", str(START_TIMEOUT_S)]))
     processes["record"] = recorders
     walk_s = max(route_from_environment(environment, route, hold_s).duration_s for route in routes)
-    # Its start (≤ START_TIMEOUT_S to "ready", as long again for the graph) and the walk, which a
-    # machine short of CPU cannot make later than the emulator's --max-late-s.
-    cpu_shares = _wait_measuring_cpu(emulator, processes, started_s, 2 * START_TIMEOUT_S + walk_s + DEFAULT_MAX_LATE_S)
+    # The graph's start (the emulator waits START_TIMEOUT_S for it), the walk, which a machine
+    # short of CPU cannot make later than the emulator's --max-late-s, and as long again to exit.
+    cpu_shares = _wait_measuring_cpu(emulator, processes, started_s, cpu_before_s,
+                                     2 * START_TIMEOUT_S + walk_s + DEFAULT_MAX_LATE_S)
     if emulator.returncode != 0:
         raise DeploymentError(f"handheld_emulator exited {emulator.returncode}: {emulator.last_output_line()}")
     wall_time_s = time.monotonic() - started_s
@@ -327,10 +332,10 @@ def _eskf_parameters(path: pathlib.Path) -> dict:
 
 
 def _wait_measuring_cpu(emulator: NodeProcess, processes: dict[str, list[NodeProcess]], started_s: float,
-                        timeout_s: float) -> dict[str, list[float]]:
+                        cpu_before_s: dict[int, float], timeout_s: float) -> dict[str, list[float]]:
     """Wait for the emulator to exit; the CPU share of each process of each executable (CPU s
-    per wall s since `started_s`) at the last look before it did (an exited process has none
-    left to read)."""
+    per wall s since `started_s`, less what it had used by then: `cpu_before_s` by process
+    group) at the last look before it did (an exited process has none left to read)."""
     deadline = time.monotonic() + timeout_s
     share: dict[str, list[float]] = {name: [0.0] * len(group) for name, group in processes.items()}
     while emulator.returncode is None:
@@ -338,7 +343,8 @@ def _wait_measuring_cpu(emulator: NodeProcess, processes: dict[str, list[NodePro
             raise DeploymentError(f"handheld_emulator still running after {timeout_s:.0f} s")
         elapsed_s = time.monotonic() - started_s
         cpu_s = _cpu_seconds_by_group()  # one pass over /proc: one per process cost a quarter of a core
-        share = {name: [cpu_s.get(process.pid, 0.0) / elapsed_s for process in group]
+        share = {name: [(cpu_s.get(process.pid, 0.0) - cpu_before_s.get(process.pid, 0.0)) / elapsed_s
+                        for process in group]
                  for name, group in processes.items()}
         time.sleep(CPU_SAMPLE_PERIOD_S)
     return share
