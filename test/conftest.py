@@ -12,13 +12,25 @@ PEERS = pathlib.Path(__file__).parent / "peers"
 
 
 @pytest.fixture
-def tdoa_echo_peer():
-    """The tdoa_echo peer in its own process, stopped after the test."""
-    require_loopback()
-    process = subprocess.Popen(
-        [sys.executable, str(PEERS / "tdoa_echo.py")], stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True
-    )
-    assert process.stdout.readline().strip() == "ready", "tdoa_echo peer did not start"
-    yield process
-    process.terminate()
-    process.wait(timeout=10)
+def start_peer():
+    """start_peer(name): the peer test/peers/<name>.py in its own process once it printed
+    "ready"; every peer started is stopped after the test."""
+    started: list[subprocess.Popen] = []
+
+    def start(name: str) -> subprocess.Popen:
+        require_loopback()
+        process = subprocess.Popen([sys.executable, str(PEERS / f"{name}.py")], stdout=subprocess.PIPE,
+                                   stderr=subprocess.STDOUT, text=True)
+        started.append(process)
+        assert process.stdout.readline().strip() == "ready", f"the {name} peer did not start"
+        return process
+
+    yield start
+    for process in started:
+        process.terminate()
+        process.wait(timeout=10)
+
+
+@pytest.fixture
+def tdoa_echo_peer(start_peer):
+    return start_peer("tdoa_echo")

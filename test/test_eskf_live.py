@@ -85,7 +85,7 @@ def spin_until_outputs_stop(probe, recorders: list[OdometryRecorder], quiet_s: f
 PLAYED_S = 12.0
 # A node the machine lets fall behind holds the lossless player back: 20 s of flight took the
 # player 47 s here beside three busy processes (2026-12-21), and the CI machine is slower.
-PLAYER_TIMEOUT_S = 20.0 * PLAYED_S
+PLAYER_TIMEOUT_S = 10.0 * PLAYED_S
 
 
 @pytest.mark.slow

@@ -1,18 +1,13 @@
 """placement_client, the README's example of a planner calling placement_node, works against the
 real node: a bound for a layout, a layout for a target written as an anchors file, and a clear
-failure when no node answers."""
+failure when no node answers; an evaluation whose first answer is lost is asked for again."""
 
-import pathlib
 import subprocess
-import sys
 
 import pytest
 
 from uwb_common.core.anchors import load_anchors
-from uwb_common.core.ros_environment import require_loopback
 from uwb_common.processes import executable_path
-
-PEERS = pathlib.Path(__file__).parent / "peers"
 
 
 @pytest.fixture
@@ -49,18 +44,8 @@ def test_without_a_placement_node_it_fails_in_one_line(util_data_dir):
                                      "running?) within 1 s")
 
 
-@pytest.fixture
-def server_losing_its_first_answer():
-    require_loopback()
-    process = subprocess.Popen([sys.executable, str(PEERS / "evaluate_loses_first_answer.py")],
-                               stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
-    assert process.stdout.readline().strip() == "ready", "the evaluate_loses_first_answer peer did not start"
-    yield process
-    process.terminate()
-    process.wait(timeout=10)
-
-
-def test_a_lost_answer_is_asked_for_again_after_the_timeout(server_losing_its_first_answer, util_data_dir):
+def test_a_lost_answer_is_asked_for_again_after_the_timeout(start_peer, util_data_dir):
+    start_peer("evaluate_loses_first_answer")
     # The timeout covers the discovery too (a second or more on a loaded machine).
     result = run_client("--timeout-s", "5", "evaluate", "--environment", "util_arena", "--anchors",
                         util_data_dir / "anchors_0426.yaml", timeout_s=30)
