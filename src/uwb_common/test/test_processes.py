@@ -19,8 +19,10 @@ REPORT_NICENESS = textwrap.dedent("""
     set_own_niceness(int(sys.argv[1]))
     tasks = [int(task.name) for task in pathlib.Path("/proc/self/task").iterdir()]
     print(sorted({os.getpriority(os.PRIO_PROCESS, task) for task in tasks}), len(tasks))
+    # Empty for a process in the kernel's default group (a container's init session, no setsid since).
     autogroup = pathlib.Path("/proc/self/autogroup")
-    print(autogroup.read_text().split()[-1] if autogroup.exists() else "none")
+    fields = autogroup.read_text().split() if autogroup.exists() else []
+    print(fields[-1] if fields else "none")
 """)
 
 
@@ -42,7 +44,7 @@ def test_set_own_niceness_lowers_every_thread_and_the_session_it_leads():
     niceness = nicer_than_now(7)
     threads, autogroup = report_niceness(niceness, start_new_session=True)
     assert threads == f"[{niceness}] 2"  # the main thread and the one started before
-    if pathlib.Path("/proc/self/autogroup").exists():
+    if pathlib.Path("/proc/self/autogroup").exists():  # a new session is a group of its own
         assert autogroup == str(niceness)
 
 
