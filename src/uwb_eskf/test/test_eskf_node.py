@@ -26,6 +26,7 @@ from uwb_eskf.core.measurements import in_arrival_order
 from uwb_eskf.core.runner import MeasurementRunner
 from uwb_eskf.core.simulator import FlightPlan
 from uwb_eskf.replay import load_config
+from uwb_eskf.ros.eskf_node import input_qos
 from uwb_tdoa_msgs.msg import TdoaInnovation
 from uwb_tdoa_msgs.srv import SetPose
 
@@ -321,6 +322,15 @@ def test_a_bad_parameter_exits_2_with_one_line_naming_it(launch_node, config_dir
     output = node.output()
     assert message in output
     assert "Traceback" not in output
+
+
+@pytest.mark.parametrize("history_length_s", [0.0, 1.0, 60.0])
+def test_an_input_queue_holds_seconds_of_input_beyond_a_short_history(history_length_s):
+    """A node starved of CPU for a few seconds (a loaded handheld, five agents on two cores)
+    still takes every sample: it falls behind and catches up, rather than seeing an IMU gap.
+    Twice the 1.5 s that five agents' filters fell behind by on two cores, at least."""
+    rate_hz = 200.0
+    assert input_qos(rate_hz, history_length_s).depth >= rate_hz * max(history_length_s, 3.0)
 
 
 def _value(status, key: str):

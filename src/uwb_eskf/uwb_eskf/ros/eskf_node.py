@@ -50,12 +50,14 @@ from uwb_tdoa_msgs.msg import AnchorArray, Tdoa, TdoaInnovation
 from uwb_tdoa_msgs.srv import SetPose
 
 TF_QOS = QoSProfile(depth=100)  # tf2_ros's DynamicBroadcasterQoS: reliable, volatile, keep last 100
-# The inputs' queues hold the whole history (and half as much again) at the input's rate, so that
-# a node that fell behind still takes every message its history can use: 100 deep, five agents'
-# filters on a busy machine lost a third of their IMU and TDOA in DDS, and an IMU gap re-fixed
-# the position of a walking handheld.
+# The inputs' queues hold the whole history, and at least MIN_INPUT_SPAN_S, at the input's rate
+# (and half as much again), so that a node starved of CPU for seconds loses no input: it falls
+# behind real time, thins its outputs (which lets it catch up) and says so, and its estimate stays
+# `replay`'s. Shallower, the IMU queue overflowed first: five agents' filters on 2 cores with
+# 1.5 s of IMU queued lost up to a third of their IMU and a tenth of their TDOA (the IMU ahead of
+# them by more than the history), and each gap over imu_max_gap_s re-fixed a walking handheld.
 INPUT_DEPTH_MARGIN = 1.5
-MIN_INPUT_DEPTH = 100
+MIN_INPUT_SPAN_S = 5.0
 # The most TDOA an LPS sniffer delivers (s⁻¹): 16 anchors in TDoA3 at 25 Hz give ~400.
 MAX_TDOA_RATE_HZ = 500.0
 OUTPUT_DEPTH = 10
@@ -67,8 +69,9 @@ TAKE_WAITING_FOR_S = 0.05
 
 
 def input_qos(rate_hz: float, history_length_s: float) -> QoSProfile:
-    """Sensor-data QoS (best effort, keep last), deep enough for `history_length_s` of an input at `rate_hz`."""
-    depth = max(MIN_INPUT_DEPTH, math.ceil(INPUT_DEPTH_MARGIN * rate_hz * history_length_s))
+    """Sensor-data QoS (best effort, keep last), deep enough for `history_length_s` (at least
+    MIN_INPUT_SPAN_S) of an input at `rate_hz`."""
+    depth = math.ceil(INPUT_DEPTH_MARGIN * rate_hz * max(history_length_s, MIN_INPUT_SPAN_S))
     return QoSProfile(depth=depth, reliability=qos_profile_sensor_data.reliability,
                       durability=qos_profile_sensor_data.durability, history=qos_profile_sensor_data.history)
 
