@@ -51,6 +51,7 @@ REPO_ROOT = pathlib.Path(__file__).resolve().parents[1]
 FLIGHT = "0426-traj2.bag"
 PUBLISH_RATE_HZ = 420.0
 WARM_UP_S = 5.0
+RELIABLE_PUBLISHER_DEPTH = 10_000  # 10 s of the 1 kHz IMU
 TARGETS = {"output_rate_hz_min": 419.0, "largest_gap_ms_max": 6.0, "imu_dropped_share_max": 0.001,
            "tdoa_dropped_max": 0, "odometry_lost_max": 0, "latency_p50_ms_max": 0.5, "latency_p99_ms_max": 1.0,
            "process_cpu_share_max": 0.30, "executor_cpu_share_max": 0.22, "live_minus_replay_m_max": 0.001}
@@ -147,7 +148,9 @@ def publish(imu: np.ndarray, tdoa: np.ndarray, duration_s: float, on_second=None
 
     rclpy.init()
     node = rclpy.create_node("benchmark_publisher")
-    qos = QoSProfile(depth=1000 if reliable else 100,
+    # Reliable, the writer keeps what the node has not acknowledged: 1,000 deep, a 1.5 s stall at
+    # 1 kHz overwrote 150-171 IMU samples before the node could take them.
+    qos = QoSProfile(depth=RELIABLE_PUBLISHER_DEPTH if reliable else 100,
                      reliability=ReliabilityPolicy.RELIABLE if reliable else ReliabilityPolicy.BEST_EFFORT)
     imu_publisher, tdoa_publisher = node.create_publisher(Imu, "/imu", qos), node.create_publisher(Tdoa, "/tdoa", qos)
     while imu_publisher.get_subscription_count() == 0 or tdoa_publisher.get_subscription_count() == 0:
