@@ -38,7 +38,7 @@ from uwb_common.core.errors import ConfigurationError
 from uwb_common.core.output_files import check_writable, write_text_atomically
 from uwb_common.core.ros_environment import enforce_loopback_environment
 from uwb_common.core.yaml_files import read_node_parameters
-from uwb_common.processes import executable_path
+from uwb_common.processes import ProcessLauncher, executable_path
 from uwb_eskf.bag_io import UTIL_LAYOUT, BagError
 from uwb_eskf.core.config import PARAMS_FILE_NODE
 from uwb_eskf.replay import load_config, replay
@@ -49,7 +49,6 @@ from uwb_evaluation.emulated_deployment import (
     DeploymentError,
     DeploymentResult,
     Design,
-    ProcessLauncher,
     run_emulated_deployment,
 )
 from uwb_evaluation.live_flight import PLAYBACK_HISTORY_S, FlightOutcome, LiveRecording, run_live_flights

@@ -115,6 +115,33 @@ class NodeProcess:
         return self._process.returncode
 
 
+class ProcessLauncher:
+    """Starts installed executables as NodeProcesses, each with its log and params file in
+    `work_dir` (`<executable>_<n>.log`, `.params.yaml`); the pytest fixture `launch_node` is
+    one, and a script's job another."""
+
+    def __init__(self, work_dir: pathlib.Path) -> None:
+        self._work_dir = work_dir
+        self.processes: list[NodeProcess] = []
+
+    def __call__(self, package: str, executable: str, parameters: Mapping[str, Any] | None = None,
+                 params_files: Sequence[pathlib.Path] = (), ros_arguments: Sequence[str] = (),
+                 arguments: Sequence[str] = ()) -> NodeProcess:
+        files = [pathlib.Path(path) for path in params_files]
+        name = f"{executable}_{len(self.processes)}"
+        if parameters:
+            files.append(write_params_file(self._work_dir / f"{name}.params.yaml", parameters))
+        process = NodeProcess(package, executable, self._work_dir / f"{name}.log", params_files=files,
+                              ros_arguments=ros_arguments, arguments=arguments)
+        self.processes.append(process)
+        return process
+
+    def stop_all(self) -> None:
+        """The last started first: a recorder or a node before what feeds it."""
+        for process in reversed(self.processes):
+            process.stop()
+
+
 def set_own_niceness(niceness: int) -> None:
     """Run this process, every thread of it, at `niceness` (below 0 needs CAP_SYS_NICE: OSError
     otherwise). Where the kernel groups each session's processes (autogroup) it first shares

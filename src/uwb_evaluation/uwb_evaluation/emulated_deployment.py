@@ -20,9 +20,8 @@ its history), ran behind real time; so did every agent when the emulator dropped
 ran more than MAX_EMULATOR_LATE_S behind on average (its late TDOA are stamped late, its IMU
 not).
 
-`launch` starts a process the way the pytest fixture `launch_node` does, so a test's
-processes are the fixture's (logs printed on failure); `ProcessLauncher` is the same for a
-script.
+`launch` is a `uwb_common.processes.ProcessLauncher`: the pytest fixture `launch_node` (logs
+printed on failure) or a script's own.
 """
 
 from __future__ import annotations
@@ -43,7 +42,7 @@ import yaml
 
 from uwb_common.core.anchors import AnchorConstellation, load_anchors
 from uwb_common.core.output_files import remove_previous_recording
-from uwb_common.processes import NodeProcess, write_params_file
+from uwb_common.processes import NodeProcess
 from uwb_eskf.bag_io import read_topic_rows_and_log_times
 from uwb_evaluation.core.judgement import BoundSetup, RunJudgement, Track, judge_run
 from uwb_evaluation.core.routes import route_from_environment
@@ -205,33 +204,11 @@ class DeploymentResult:
     wall_time_s: float  # from the graph's start (the emulator's "ready") to the emulator's exit
 
 
-class ProcessLauncher:
-    """`launch_node` outside pytest: every process's log and params file in `work_dir`."""
-
-    def __init__(self, work_dir: pathlib.Path) -> None:
-        self._work_dir = work_dir
-        self.processes: list[NodeProcess] = []
-
-    def __call__(self, package, executable, parameters=None, params_files=(), ros_arguments=(), arguments=()):
-        files = [pathlib.Path(path) for path in params_files]
-        name = f"{executable}_{len(self.processes)}"
-        if parameters:
-            files.append(write_params_file(self._work_dir / f"{name}.params.yaml", parameters))
-        process = NodeProcess(package, executable, self._work_dir / f"{name}.log", params_files=files,
-                              ros_arguments=ros_arguments, arguments=arguments)
-        self.processes.append(process)
-        return process
-
-    def stop_all(self) -> None:
-        for process in reversed(self.processes):
-            process.stop()
-
-
 def run_emulated_deployment(environment_file: pathlib.Path, design: Design, routes: Sequence[str],
                             config_dir: pathlib.Path, work_dir: pathlib.Path, launch: Launch,
                             imu_rate_hz: float = 420.0, hold_s: float = 5.0, seed: int = 0) -> DeploymentResult:
     """Walk `routes` (one agent each) through the live graph; every agent judged. The caller
-    stops what `launch` started (the fixture does; `ProcessLauncher.stop_all` otherwise)."""
+    stops what `launch` started (the fixture does; `ProcessLauncher.stop_all` for a script)."""
     environment = load_environment(environment_file)
     lever_arm_m = _eskf_parameters(config_dir / "eskf.yaml")["lever_arm_m"]
     with ExitStack() as watching:

@@ -16,7 +16,7 @@ import pathlib
 import pytest
 
 from uwb_common.core.ros_environment import enforce_loopback_environment, require_loopback
-from uwb_common.processes import BusyProcesses, NodeProcess, write_params_file
+from uwb_common.processes import BusyProcesses, ProcessLauncher
 from uwb_common.testing.probe import RosProbe
 
 _DOMAIN_KEY = pytest.StashKey[int]()
@@ -50,22 +50,10 @@ def ros_probe():
 
 @pytest.fixture
 def launch_node(tmp_path: pathlib.Path, request: pytest.FixtureRequest):
-    processes: list[NodeProcess] = []
-
-    def launch(package, executable, parameters=None, params_files=(), ros_arguments=(), arguments=()):
-        files = [pathlib.Path(path) for path in params_files]
-        if parameters:
-            files.append(write_params_file(tmp_path / f"{executable}_{len(processes)}.params.yaml", parameters))
-        process = NodeProcess(
-            package, executable, tmp_path / f"{executable}_{len(processes)}.log",
-            params_files=files, ros_arguments=ros_arguments, arguments=arguments,
-        )
-        processes.append(process)
-        return process
-
-    yield launch
+    launcher = ProcessLauncher(tmp_path)
+    yield launcher
     failed = request.node.stash.get(_FAILED_KEY, False)
-    for process in processes:
+    for process in launcher.processes:
         process.stop()
         if failed:
             print(f"--- output of {' '.join(process.command)} ---\n{process.output()}")
