@@ -175,7 +175,7 @@ def test_with_surveyed_anchors_corrupted_frames_give_no_impossible_tdoa_and_are_
                    for message in messages)
     assert excess_m <= 0.2
     caught = (f"rejected: {Rejection.TOF_DISAGREES}", f"rejected: {Rejection.BEYOND_BASELINE}")
-    status = diagnostics_status(ros_probe, "lps_driver: sniffer",
+    status = diagnostics_status(ros_probe, "/lps_driver_node: sniffer",
                                 lambda s: sum(int(values_of(s)[key]) for key in caught) > 0, timeout_s=10)
     assert status.level == DiagnosticStatus.OK
 
@@ -186,7 +186,7 @@ def test_driver_survives_unplug_and_replug_and_diagnostics_report_it(
     start_driver(launch_node, config_dir, emulator)
     ros_probe.collect(Tdoa, "tdoa", qos_profile_sensor_data, count=50, timeout_s=20)
     emulator.replug()
-    status = diagnostics_status(ros_probe, "lps_driver: serial link",
+    status = diagnostics_status(ros_probe, "/lps_driver_node: serial link",
                                 lambda s: values_of(s)["disconnects"] == "1" and values_of(s)["connected"] == "True",
                                 timeout_s=15)
     assert status.message == "connected again after 1 disconnect(s)"

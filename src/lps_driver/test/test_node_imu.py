@@ -134,7 +134,8 @@ def test_imu_rate_in_diagnostics_starts_afresh_after_cleanup_and_configure(tmp_p
     rates = []
 
     def on_diagnostics(array):
-        rates.extend(float(value.value) for status in array.status if status.name == "lps_driver: imu"
+        rates.extend(float(value.value) for status in array.status
+                     if status.name == "/in_process_test/lps_driver_node: imu"  # named after the node
                      for value in status.values if value.key == "rate (Hz)")
 
     with running_driver(tmp_path, model, diagnostics_period_s=0.05) as (node, executor):

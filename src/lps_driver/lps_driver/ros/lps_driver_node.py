@@ -306,9 +306,10 @@ class LpsDriverNode(LifecycleNode):
         if link is None or pipeline is None:
             return
         health = pipeline.health(now_s)
-        reports = [link_report(link.port, link.stats), sniffer_report(health, link.stats.connected),
-                   *anchor_reports(health, self._settings["silent_anchor_timeout_s"]),
-                   imu_report(*self._imu_rate(now_s))]
+        node = self.get_fully_qualified_name()
+        reports = [link_report(node, link.port, link.stats), sniffer_report(node, health, link.stats.connected),
+                   *anchor_reports(node, health, self._settings["silent_anchor_timeout_s"]),
+                   imu_report(node, *self._imu_rate(now_s))]
         self._diagnostics_publisher.publish(to_diagnostic_array(reports, link.port, to_time(now_s)))
         self._publish_anchor_positions(pipeline)
 
