@@ -122,7 +122,7 @@ def test_a_slow_output_is_a_warning_with_latencies(tracking_estimator):
     monitor = HealthMonitor(LIMITS, 0.0)
     feed_inputs(monitor, 0.0, 1.0)
     for k in range(200):
-        monitor.output_published(k / 200.0, 0.0004, 0.001)
+        monitor.output_published(k / 200.0, 0.0004, 0.001, 0.0)
     output = report(monitor.reports(1.0, tracking_estimator), "output")
     assert output.level == WARN and output.message == "odometry at 200 Hz, expected 420"
     assert output.values["callback to published p50 (ms)"] == "0.400"
@@ -130,9 +130,21 @@ def test_a_slow_output_is_a_warning_with_latencies(tracking_estimator):
     assert output.values["largest gap (ms)"] == "5.00"
 
 
+def test_outputs_forecast_beyond_the_lag_are_counted_and_how_far_reported(tracking_estimator):
+    """Published on time, but forecast over IMU held for a TDOA stream 0.4 s late: dead reckoning."""
+    monitor = HealthMonitor(LIMITS, 0.0)
+    feed_inputs(monitor, 0.0, 1.0)
+    for k in range(100):
+        monitor.output_published(k / 100.0, 0.0004, 0.001, 0.4 if k % 4 == 0 else 0.005)
+    values = report(monitor.reports(1.0, tracking_estimator), "output").values
+    assert values["forecasts beyond max_output_lag_s"] == "25"
+    assert values["forecast ahead of the fused TDOA p50 (ms)"] == "5.000"
+    assert values["forecast ahead of the fused TDOA max (ms)"] == "400.000"
+
+
 def test_stamps_from_another_clock_are_not_taken_for_latency(tracking_estimator):
     monitor = HealthMonitor(LIMITS, 0.0)
-    monitor.output_published(0.0, 0.0004, 1.7e9)  # a bag's stamps against the wall clock
+    monitor.output_published(0.0, 0.0004, 1.7e9, 0.0)  # a bag's stamps against the wall clock
     output = report(monitor.reports(1.0, tracking_estimator), "output")
     assert output.values["IMU stamp to published"].startswith("stamps are not wall-clock time")
 
@@ -158,7 +170,7 @@ def publish_outputs(monitor, start_s, duration_s, stamp_age_s, rate_hz=420.0):
     for k in range(int(duration_s * rate_hz)):
         now_s = start_s + k / rate_hz
         if monitor.publish_now(now_s, stamp_age_s):
-            monitor.output_published(now_s, 0.0002, stamp_age_s)
+            monitor.output_published(now_s, 0.0002, stamp_age_s, 0.0)
             published += 1
     return published
 

@@ -150,6 +150,18 @@ def test_with_a_forecast_a_lagging_tdoa_stream_delays_no_output(config, anchors,
     assert all(index == arrived_imu[output.time_s] for index, output in delivered)
 
 
+def test_each_output_says_how_far_past_the_fused_tdoa_it_was_forecast(config, anchors, simulate):
+    """TDOA 0.3 s late: the outputs are forecast over the IMU held for them, 0.3 s and the few
+    samples before the next TDOA; on time over those few alone (up to 15 ms here)."""
+    flight = simulate(48, plan=PLAN)
+    on_time, _ = forecast_run(config, anchors, in_arrival_order(flight.imu, flight.tdoa))
+    late, _ = forecast_run(config, anchors,
+                           delivered_late(in_arrival_order(flight.imu, flight.tdoa), TdoaMeasurement, 0.3))
+    assert max(output.forecast_s for _, output in on_time) < 0.05
+    steady = [output.forecast_s for _, output in late if output.time_s > late[0][1].time_s + 0.5]
+    assert 0.3 <= np.median(steady) < 0.35
+
+
 def test_with_a_forecast_the_estimate_is_the_stamp_order_one_at_every_tdoa(config, anchors, simulate):
     """Every update of the late stream is made on the replay's state: equal innovations."""
     flight = simulate(49, plan=PLAN)

@@ -13,6 +13,7 @@ from uwb_evaluation.emulated_deployment import (
     AgentResult,
     EmulatorSchedule,
     InputsTaken,
+    LongForecasts,
     OutputLag,
 )
 
@@ -49,9 +50,13 @@ ON_TIME = OutputLag(median_s=0.004, p99_s=0.08, max_s=0.14, late_share=0.0, late
 ALL_TAKEN = InputsTaken(imu_sent=6000, imu_taken=6000, tdoa_taken=6500, tdoa_stale=0)
 
 
-def agent(inputs: InputsTaken | None, lag: OutputLag = ON_TIME) -> AgentResult:
+FEW_FORECASTS = LongForecasts(published=4000, beyond_lag=0, lag_s=0.25)
+
+
+def agent(inputs: InputsTaken | None, lag: OutputLag = ON_TIME, forecasts: LongForecasts = FEW_FORECASTS
+          ) -> AgentResult:
     return AgentResult("agent_0", "trajectory", judgement=None, output_lag=lag,
-                       emulator=EmulatorSchedule(0.002, 0.05, 0, 79000), inputs=inputs)
+                       emulator=EmulatorSchedule(0.002, 0.05, 0, 79000), inputs=inputs, forecasts=forecasts)
 
 
 def test_an_agent_whose_filter_took_every_input_in_time_kept_up():
@@ -96,3 +101,17 @@ def test_the_share_of_late_outputs_is_measured_against_the_nodes_limit():
     lag = OutputLag.of(stamps_s, received_ns, late_after_s=0.25)
     assert lag.late_share == pytest.approx(0.07)
     assert lag.median_s == pytest.approx(0.01)
+
+
+def test_an_agent_whose_odometry_was_fresh_but_forecast_far_past_its_fused_tdoa_fell_behind():
+    """Its odometry on time, but the IMU's dead reckoning over a TDOA stream 0.3 s late: that
+    RMSE is the forecasts', not the filter's."""
+    far = LongForecasts(published=4000, beyond_lag=int(2 * MAX_LATE_OUTPUT_SHARE * 4000), lag_s=0.25)
+    assert agent(ALL_TAKEN, forecasts=far).behind_real_time
+    assert "10% of its odometry forecast more than 0.25 s past its fused TDOA" in agent(ALL_TAKEN,
+                                                                                          forecasts=far).machine_line()
+
+
+def test_an_agent_with_a_few_far_forecasts_kept_up():
+    few = LongForecasts(published=4000, beyond_lag=int(0.5 * MAX_LATE_OUTPUT_SHARE * 4000), lag_s=0.25)
+    assert not agent(ALL_TAKEN, forecasts=few).behind_real_time

@@ -14,7 +14,8 @@ both the host's wall clock), the CPU of its driver and filter, and how far behin
 schedule the emulator itself ran (it stamps the IMU with the schedule: a late emulator feeds
 every graph late) and how many samples it dropped for being later than its `--max-late-s`.
 An agent with more than MAX_LATE_OUTPUT_SHARE of its odometry later than eskf_node's
-`max_output_lag_s` (forecasts of an IMU whose TDOA had not come yet), or whose filter missed
+`max_output_lag_s`, or forecast further than that past the TDOA its filter had fused (its own
+count: dead reckoning over IMU held for a TDOA stream that late), or whose filter missed
 more than MAX_MISSED_INPUT_SHARE of its inputs (lost in DDS while it was busy, or too late for
 its history), ran behind real time; so did every agent when the emulator dropped samples or
 ran more than MAX_EMULATOR_LATE_S behind on average (its late TDOA are stamped late, its IMU
@@ -61,8 +62,9 @@ SETTLE_TIMEOUT_S = 30.0  # a filter behind real time to take what is queued for 
 # A filter that missed more of its inputs than this did not estimate what the replay of its
 # inputs would: its RMSE is the loaded machine's.
 MAX_MISSED_INPUT_SHARE = 0.01
-# Odometry later than eskf_node's max_output_lag_s was forecast from the IMU ahead of TDOA still
-# queued: more than this share of it, and the RMSE is that of the forecasts, not the filter's.
+# Odometry later than eskf_node's max_output_lag_s, or forecast further than that past its fused
+# TDOA, is IMU dead reckoning over TDOA still queued: more than this share of it, and the RMSE is
+# that of the forecasts, not the filter's.
 MAX_LATE_OUTPUT_SHARE = 0.05
 CLOCK_TICKS_PER_S = os.sysconf("SC_CLK_TCK")
 
@@ -173,6 +175,24 @@ class InputsTaken:
 
 
 @dataclass(frozen=True)
+class LongForecasts:
+    """How many of the odometry messages an agent's eskf_node published were forecast further
+    than its `max_output_lag_s` past the TDOA it had fused (its counters): published on time,
+    but the IMU's dead reckoning over a TDOA stream that late."""
+
+    published: int
+    beyond_lag: int
+    lag_s: float
+
+    @property
+    def share(self) -> float:
+        return self.beyond_lag / max(self.published, 1)
+
+    def describe(self) -> str:
+        return f"{self.share:.0%} of its odometry forecast more than {self.lag_s:g} s past its fused TDOA"
+
+
+@dataclass(frozen=True)
 class AgentResult:
     namespace: str
     route: str
@@ -181,11 +201,13 @@ class AgentResult:
     cpu_cores: dict[str, float] = field(default_factory=dict)  # its driver's and filter's CPU s per wall s
     emulator: EmulatorSchedule = EmulatorSchedule()
     inputs: InputsTaken | None = None  # None: eskf_node reported no counters
+    forecasts: LongForecasts | None = None  # None: eskf_node reported no counters
 
     @property
     def behind_real_time(self) -> bool:
         return (self.emulator.behind or self.inputs is None or self.inputs.missed_share > MAX_MISSED_INPUT_SHARE
-                or (self.output_lag is not None and self.output_lag.late_share > MAX_LATE_OUTPUT_SHARE))
+                or (self.output_lag is not None and self.output_lag.late_share > MAX_LATE_OUTPUT_SHARE)
+                or (self.forecasts is not None and self.forecasts.share > MAX_LATE_OUTPUT_SHARE))
 
     def machine_line(self) -> str:
         """Whether the machine kept up with this agent, in words."""
@@ -193,7 +215,8 @@ class AgentResult:
         inputs = "eskf_node reported no counters" if self.inputs is None else self.inputs.describe()
         state = "fell behind real time" if self.behind_real_time else "kept up"
         odometry = "no odometry" if self.output_lag is None else self.output_lag.describe()
-        return f"{state}: {odometry}; {inputs}; {self.emulator.describe()}; CPU {cpu}"
+        forecasts = "" if self.forecasts is None else f", {self.forecasts.describe()}"
+        return f"{state}: {odometry}{forecasts}; {inputs}; {self.emulator.describe()}; CPU {cpu}"
 
 
 @dataclass(frozen=True)
@@ -289,8 +312,10 @@ def judge_agent(index: int, route: str, work_dir: pathlib.Path, environment, des
     odometry = f"{prefix}/odometry"
     inputs = None if counters is None else InputsTaken(truth.time_s.size, counters["imu"], counters["tdoa"],
                                                        counters["stale"])
+    forecasts = None if counters is None else LongForecasts(counters["odometry"], counters["long_forecasts"],
+                                                            max_output_lag_s)
     lag = OutputLag.of(rows[odometry][:, 0], received_ns[odometry], max_output_lag_s)
-    return AgentResult(namespace(index), route, judgement, lag, cpu_cores, emulator, inputs)
+    return AgentResult(namespace(index), route, judgement, lag, cpu_cores, emulator, inputs, forecasts)
 
 
 def read_truth(path: pathlib.Path) -> tuple[Track, tuple[float, float]]:

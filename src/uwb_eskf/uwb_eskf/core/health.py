@@ -9,7 +9,10 @@ It also decides which outputs a node that has fallen behind real time publishes
 (`publish_now`): every sample is still estimated, but of outputs stamped more than
 `max_output_lag_s` before the wall clock only one per `1/behind_output_rate_hz` is published,
 the newest (a controller is better served by no pose than by a backlog of stale ones), the
-rest counted as thinned, and the output report says how far behind the node is.
+rest counted as thinned, and the output report says how far behind the node is. A node on
+time may still publish forecasts far ahead of the TDOA it has fused (a TDOA stream that lags:
+IMU dead reckoning); the output report gives how far (`forecast_s`), and counts those beyond
+`max_output_lag_s`.
 Times are monotonic seconds of the host, except stamp ages, which compare a message's stamp
 with the host's wall clock and mean something only when the stamps are wall-clock time.
 """
@@ -54,6 +57,7 @@ class _Period:
         self.largest_output_gap_s = 0.0
         self.processing_s: list[float] = []
         self.stamp_age_s: list[float] = []
+        self.forecast_s: list[float] = []
         self.thinned = 0
         self.largest_lag_s = 0.0  # of the outputs thinned
 
@@ -70,6 +74,7 @@ class HealthMonitor:
         self._received_imu = self._received_tdoa = 0
         self._last_output_s: float | None = None
         self._published = 0
+        self._forecasts_beyond_lag = 0
         self._thinned = 0
         self._last_published_behind_s = -math.inf
         self._seen = Counters()  # the estimator's counts at the last report
@@ -104,11 +109,15 @@ class HealthMonitor:
         self._thinned += 1
         return False
 
-    def output_published(self, now_s: float, processing_s: float, stamp_age_s: float) -> None:
-        """One output: `processing_s` from the IMU callback's start to the end of publishing."""
+    def output_published(self, now_s: float, processing_s: float, stamp_age_s: float, forecast_s: float) -> None:
+        """One output: `processing_s` from the IMU callback's start to the end of publishing,
+        forecast `forecast_s` past the estimator's state (`EstimateOutput.forecast_s`)."""
         period = self._period
         period.outputs += 1
         self._published += 1
+        period.forecast_s.append(forecast_s)
+        if forecast_s > self.limits.max_output_lag_s:
+            self._forecasts_beyond_lag += 1
         if self._last_output_s is not None:
             period.largest_output_gap_s = max(period.largest_output_gap_s, now_s - self._last_output_s)
         self._last_output_s = now_s
@@ -225,8 +234,10 @@ class HealthMonitor:
         expected = min(self.limits.output_rate_hz, imu_rate_hz)
         values = {"rate (Hz)": f"{rate_hz:.1f}", "expected rate (Hz)": f"{expected:.1f}",
                   "published": str(self._published), "thinned": str(self._thinned),
+                  "forecasts beyond max_output_lag_s": str(self._forecasts_beyond_lag),
                   "largest gap (ms)": f"{1e3 * period.largest_output_gap_s:.2f}"}
         values.update(_latency_values("callback to published", period.processing_s))
+        values.update(_latency_values("forecast ahead of the fused TDOA", period.forecast_s))
         ages = [age for age in period.stamp_age_s if abs(age) < _PLAUSIBLE_STAMP_AGE_S]
         if ages:
             values.update(_latency_values("IMU stamp to published", ages))

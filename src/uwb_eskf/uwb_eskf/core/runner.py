@@ -75,6 +75,9 @@ class EstimateOutput(NamedTuple):
     rate_rad_s: Vector  # the sample's rate less the gyro bias, body frame
     covariance: np.ndarray  # (15, 15) error covariance of δp, δv, δθ (local), δb_a, δb_ω: a copy
     stamp: tuple[int, int] | None = None  # the sample's own `ImuSample.stamp`, unchanged
+    # How far past the estimator's state the output was forecast (s): the IMU held for a TDOA
+    # stream that lags (dead reckoning over it); 0 for the estimator's own.
+    forecast_s: float = 0.0
 
     @property
     def state(self) -> tuple[float, ...]:
@@ -209,7 +212,9 @@ class MeasurementRunner:
         else:  # further behind: the new forecast is built once this output is out (work_off_backlog)
             self._rebuild_due_after = sample
         forecast = self._forecast
-        return self._output_if_due(sample, forecast if forecast.time_s == sample.time_s else None)
+        if forecast.time_s != sample.time_s:
+            return self._output_if_due(sample, None)
+        return self._output_if_due(sample, forecast, sample.time_s - self._state_time_s())
 
     def _advance_rebuild(self, sample: ImuSample, budget: int) -> None:
         """Start a new forecast when its last start is `FORECAST_RESTART_SHARE` of the horizon
@@ -257,9 +262,9 @@ class MeasurementRunner:
         return (id(estimator.filter), len(estimator.recoveries), counters.tdoa_accepted,
                 counters.zero_velocity_updates)
 
-    def _output_if_due(self, sample: ImuSample, state) -> EstimateOutput | None:
-        """The output of `state` (the filter or a forecast, at the sample; None: no state)
-        when one is due after this sample."""
+    def _output_if_due(self, sample: ImuSample, state, forecast_s: float = 0.0) -> EstimateOutput | None:
+        """The output of `state` (the filter, or a forecast `forecast_s` past the filter's
+        state; None: no state) when one is due after this sample."""
         time_s, gyro = sample.time_s, sample.gyro_rad_s
         previous_s, self._last_imu_s = self._last_imu_s, time_s
         if state is None or self.estimator.phase is not Phase.TRACKING:
@@ -275,4 +280,4 @@ class MeasurementRunner:
         return EstimateOutput(time_s, tuple(state.position_m), tuple(state.velocity_m_s), state.quaternion,
                               tuple(filt.accel_bias_m_s2), tuple(bias),
                               (gyro[0] - bias[0], gyro[1] - bias[1], gyro[2] - bias[2]),
-                              filt.propagated_covariance[:STATE_SIZE, :STATE_SIZE].copy(), sample.stamp)
+                              filt.propagated_covariance[:STATE_SIZE, :STATE_SIZE].copy(), sample.stamp, forecast_s)

@@ -236,7 +236,8 @@ class EskfNode(Node):
                 self._messages.fill_transform(output, Time(sec=seconds, nanosec=nanoseconds))
                 self._tf_publisher.publish(self._messages.transforms)
             published_s = time.monotonic()
-            health.output_published(published_s, published_s - received_s, time.time() - output.time_s)
+            health.output_published(published_s, published_s - received_s, time.time() - output.time_s,
+                                    output.forecast_s)
         estimator = self._runner.estimator
         if not estimator.innovations:
             return

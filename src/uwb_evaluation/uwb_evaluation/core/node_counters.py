@@ -9,6 +9,7 @@ from collections.abc import Iterable
 # The counters the evaluation reads: {name: (report, key)}.
 COUNTER_KEYS = {"imu": ("imu", "received"), "tdoa": ("tdoa", "received"), "rejected": ("tdoa", "rejected"),
                 "stale": ("tdoa", "stale"), "odometry": ("output", "published"),
+                "long_forecasts": ("output", "forecasts beyond max_output_lag_s"),
                 "recoveries": ("estimator", "recoveries")}
 
 
