@@ -108,3 +108,34 @@ print(request.wait(10.0), request.reason, time.monotonic() - start_s < 1.0)
 def test_a_signal_ends_a_long_wait_at_once():
     result = subprocess.run([sys.executable, "-c", WAITING_LONG], capture_output=True, text=True, timeout=30)
     assert result.stdout.split() == ["True", "SIGTERM", "True"], result.stderr
+
+
+# What rclpy's handler does after it has shut the context down: it calls the handler it found
+# at init (CPython's, which marks the signal for the main thread) when the program may already
+# be cleaning up with stop signals ignored. Called here directly, through its C address.
+HANDLER_CALLED_LATE = """
+import ctypes, signal
+from uwb_common.core.signals import ignore_stop_signals, stop_on_first_signal
+
+class SigAction(ctypes.Structure):  # glibc's struct sigaction
+    _fields_ = [("handler", ctypes.c_void_p), ("mask", ctypes.c_ulong * 16), ("flags", ctypes.c_int),
+                ("restorer", ctypes.c_void_p)]
+
+stop_on_first_signal()
+found_at_init = SigAction()
+assert ctypes.CDLL(None).sigaction(signal.SIGTERM, None, ctypes.byref(found_at_init)) == 0
+ignore_stop_signals()
+ctypes.CFUNCTYPE(None, ctypes.c_int)(found_at_init.handler)(signal.SIGTERM)
+sum(range(1000))  # the main thread runs the handlers of marked signals between bytecodes
+print("still cleaning up")
+"""
+
+
+def test_a_stop_signal_marked_after_signals_were_ignored_prints_no_traceback():
+    """Seen once on the CI machine, eskf_node and play, SIGTERM then SIGINT: "OSError: Signal 15
+    ignored due to race condition" with a traceback, from CPython finding SIG_IGN for a signal
+    marked before."""
+    result = subprocess.run([sys.executable, "-c", HANDLER_CALLED_LATE], capture_output=True, text=True, timeout=30)
+    assert result.returncode == 0, result.stderr
+    assert result.stdout.strip() == "still cleaning up"
+    assert result.stderr == "", result.stderr

@@ -9,6 +9,7 @@ two steps instead (a real-time player, a recorder) waits on a `SignalRequest`.
 
 from __future__ import annotations
 
+import atexit
 import contextlib
 import os
 import select
@@ -17,10 +18,26 @@ import signal
 STOP_SIGNALS = (signal.SIGINT, signal.SIGTERM)
 
 
+def _ignore(_signal_number, _frame) -> None:
+    """A handler that does nothing. Not SIG_IGN while the program runs: rclpy's handler passes a
+    signal on from its own thread after it has shut the context down, and CPython, finding
+    SIG_IGN for a signal so marked, prints "Signal 15 ignored due to race condition" with a
+    traceback (CI, eskf_node and play, SIGTERM then SIGINT)."""
+
+
+def _ignore_until_the_end() -> None:
+    """SIG_IGN from the interpreter's exit on: CPython resets every Python handler to SIG_DFL
+    as it finalises, and a second Ctrl-C then would end the process by the signal (−2)."""
+    for signal_number in STOP_SIGNALS:
+        signal.signal(signal_number, signal.SIG_IGN)
+
+
 def ignore_stop_signals() -> None:
     """SIGINT and SIGTERM ignored from now on: a clean-up under way runs to its end."""
     for signal_number in STOP_SIGNALS:
-        signal.signal(signal_number, signal.SIG_IGN)
+        signal.signal(signal_number, _ignore)
+    atexit.unregister(_ignore_until_the_end)  # registered once, however often this is called
+    atexit.register(_ignore_until_the_end)
 
 
 def _interrupt_once(_signal_number, _frame) -> None:
