@@ -118,7 +118,7 @@ import ctypes, signal
 from uwb_common.core.signals import ignore_stop_signals, stop_on_first_signal
 
 class SigAction(ctypes.Structure):  # glibc's struct sigaction
-    _fields_ = [("handler", ctypes.c_void_p), ("mask", ctypes.c_ulong * 16), ("flags", ctypes.c_int),
+    _fields_ = [("handler", ctypes.c_void_p), ("mask", ctypes.c_ubyte * 128), ("flags", ctypes.c_int),
                 ("restorer", ctypes.c_void_p)]
 
 stop_on_first_signal()
