@@ -1,6 +1,7 @@
 """One measurement path: outputs due on a grid at the output rate, never changing the estimate;
 stamp order within the history, with the odometry forecast or waiting."""
 
+import copy
 import dataclasses
 from collections import deque
 
@@ -289,6 +290,44 @@ def test_with_a_forecast_a_lagging_streams_new_forecast_is_built_after_the_sampl
         in_work_off.append(len(steps))
     assert sum(count > 1 for count in in_add) <= 2
     assert max(in_work_off) == FORECAST_STEPS_PER_SAMPLE
+
+
+def test_with_a_forecast_a_lagging_stream_costs_about_two_steps_per_sample_whatever_its_lag(
+        config, anchors, simulate, monkeypatch):
+    """TDOA 0.3 s late (60 held samples of the 200 Hz IMU): the forecast carries each arriving
+    sample once and restarts about once per 0.3 s, not after every update."""
+    steps = []
+    monkeypatch.setattr(forecast, "propagate_nominal", lambda *args: steps.append(1) or propagate_nominal(*args))
+    flight = simulate(55, plan=PLAN)
+    outputs, _ = forecast_run(config, anchors, delivered_late(in_arrival_order(flight.imu, flight.tdoa),
+                                                              TdoaMeasurement, 0.3))
+    assert len(outputs) > 900
+    assert len(steps) < 2.5 * len(flight.imu)
+
+
+def test_with_a_forecast_each_output_is_the_estimators_state_now_carried_over_the_held_samples(
+        config, anchors, simulate):
+    """TDOA 0.3 s late, tracking converged: every output is the estimator's state when it was
+    made, propagated by the filter itself over the samples it had not taken, to 0.2 mm and
+    2 mm/s: the gyro bias is that of the forecast's start, up to 0.6 s old (0.06 mm, 0.6 mm/s
+    here; until 2026-12-22 a forecast followed the updates once per 0.03 s: 2 cm off here)."""
+    flight = simulate(57, plan=PLAN)
+    runner = MeasurementRunner(UwbImuEstimator(config, anchors), 420.0, forecast=True)
+    checked = 0
+    for measurement in delivered_late(in_arrival_order(flight.imu, flight.tdoa), TdoaMeasurement, 0.3):
+        estimator = runner.estimator
+        before = copy.deepcopy(estimator.filter), estimator.time_s, list(runner._not_taken())
+        outputs = runner.add(measurement)
+        if outputs and outputs[0].forecast_s > 0.25 and outputs[0].time_s > 2.0:
+            filt, time_s, not_taken = before
+            for sample in [m for m in not_taken if type(m) is ImuSample] + [measurement]:
+                filt.predict(sample.accel_m_s2, sample.gyro_rad_s, sample.time_s - time_s)
+                time_s = sample.time_s
+            assert np.allclose(outputs[0].position_m, filt.position_m, rtol=0, atol=2e-4)
+            assert np.allclose(outputs[0].velocity_m_s, filt.velocity_m_s, rtol=0, atol=2e-3)
+            checked += 1
+        runner.work_off_backlog()
+    assert checked > 500
 
 
 def test_with_a_forecast_samples_output_one_after_another_get_each_their_share_at_once(config, anchors, simulate):

@@ -90,11 +90,13 @@ def quaternion_multiply(a: tuple[float, ...], b: tuple[float, ...]) -> tuple[flo
 
 
 def propagate_nominal(position_m: list[float], velocity_m_s: list[float], quaternion: tuple[float, ...],
-                      accel_bias_m_s2, gyro_bias_rad_s, accel_m_s2, gyro_rad_s, dt_s: float) -> tuple:
+                      accel_bias_m_s2, gyro_bias_rad_s, accel_m_s2, gyro_rad_s, dt_s: float,
+                      gravity_m_s2: float = GRAVITY_M_S2) -> tuple:
     """The nominal state over one IMU sample: position and velocity (lists) updated in place;
     returns the new quaternion, the old one's rotation matrix (9), the bias-corrected specific
     force (3, body, m/s²) and rotation vector (3, rad) that the covariance step needs. The
-    filter and the runner's forecast (`core/forecast.py`) share it, so they agree to the bit."""
+    runner's forecast (`core/forecast.py`) integrates the same steps without gravity
+    (`gravity_m_s2` 0) relative to a starting state, so that the two agree to rounding."""
     ax = accel_m_s2[0] - accel_bias_m_s2[0]
     ay = accel_m_s2[1] - accel_bias_m_s2[1]
     az = accel_m_s2[2] - accel_bias_m_s2[2]
@@ -102,7 +104,7 @@ def propagate_nominal(position_m: list[float], velocity_m_s: list[float], quater
     r00, r01, r02, r10, r11, r12, r20, r21, r22 = rotation
     world_ax = r00 * ax + r01 * ay + r02 * az
     world_ay = r10 * ax + r11 * ay + r12 * az
-    world_az = r20 * ax + r21 * ay + r22 * az - GRAVITY_M_S2
+    world_az = r20 * ax + r21 * ay + r22 * az - gravity_m_s2
     p, v = position_m, velocity_m_s
     half_dt2 = 0.5 * dt_s * dt_s
     p[0] += v[0] * dt_s + world_ax * half_dt2

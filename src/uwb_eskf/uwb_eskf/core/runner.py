@@ -24,16 +24,15 @@ than the output); the samples behind the backlog are forecast like the held ones
 worked off a few measurements at a time between the IMU's outputs; what is left when the IMU
 stops is worked off at once (`work_off_whole_backlog`; `flush` at a recording's end).
 
-The forecast starts again from the estimator after every update while it reaches no more
-than `FORECAST_EXACT_HORIZON_S` ahead (a TDOA stream on time: the held samples are the few
-before the next TDOA). Further ahead, each restart propagates every held sample (measured: a
-1 s TDOA lag at 420 Hz IMU cost 0.16 CPU s per s restarting after each update, against 0.02
-on time), so it restarts only once its last start is `FORECAST_RESTART_SHARE` of the horizon
-old: ten samples propagated per sample on average whatever the lag. A restart is built
-`FORECAST_STEPS_PER_SAMPLE` samples per arriving sample while the old forecast serves
-(measured: a whole second of 1 kHz samples at once held one callback 8 ms), so a forecast 1 s
-ahead misses at most ~0.13 s of corrections; like the backlog's share, those steps are taken in
-`work_off_backlog`, once the sample's output is out. The estimator's state never depends on it.
+The forecast follows every correction at once: it is the estimator's state now, carried over
+the samples it has not taken by their integrated motion (`Forecast`). It starts again only for
+the biases it integrated with: once updates have changed the estimator and its start is as old
+as it reaches ahead, so about one step per sample whatever the lag (restarting it after every
+update, as it was until 2026-12-22, propagated ten held samples per sample with TDOA 1 s late:
+two thirds of the node's own work). A restart is built `FORECAST_STEPS_PER_SAMPLE` samples per
+arriving sample while the old forecast serves (measured: a whole second of 1 kHz samples at once
+held one callback 8 ms); like the backlog's share, those steps are taken in `work_off_backlog`,
+once the sample's output is out. The estimator's state never depends on it.
 
 Outputs are due on a fixed grid of 1/rate from the first tracked sample, taking the sample
 nearest each due time (up to half an IMU interval early): a 420 Hz IMU gives an output after
@@ -59,10 +58,8 @@ from uwb_eskf.core.measurements import ImuSample, Measurement
 from uwb_eskf.core.stamp_order import StampOrder
 
 Vector = tuple[float, float, float]
-FORECAST_EXACT_HORIZON_S = 0.02
 BACKLOG_PER_SAMPLE = 8  # a 1 kHz IMU with 400 TDOA/s: a backlog of 1,400 worked off in 0.25 s
-FORECAST_RESTART_SHARE = 0.1
-FORECAST_STEPS_PER_SAMPLE = 24  # ~0.1 ms of nominal steps; covers FORECAST_EXACT_HORIZON_S of a 1 kHz IMU
+FORECAST_STEPS_PER_SAMPLE = 24  # ~0.2 ms of steps; a restart 1 s ahead of a 1 kHz IMU built in 42 samples
 
 
 class EstimateOutput(NamedTuple):
@@ -93,11 +90,13 @@ class MeasurementRunner:
         self.estimator = estimator
         config = estimator.config
         self._order = StampOrder(config.history_length_s, estimator.counters)
-        self._forecast = Forecast(config.imu_max_gap_s) if forecast and config.history_length_s > 0 else None
+        self._forecasts = forecast and config.history_length_s > 0
+        self._forecast: Forecast | None = None  # the one serving
         self._rebuild: ForecastRebuild | None = None  # the next forecast, being built
         self._rebuild_due_after: ImuSample | None = None  # forecast, its output out: work_off_backlog builds on
-        self._forecast_from: tuple | None = None  # the estimator's `_updates_key` the forecast started from
-        self._forecast_started_s = -math.inf  # the sample stamp it last started from the estimator at
+        # The estimator's `_updates_key` when the serving forecast, and the one being built, started.
+        self._forecast_from: tuple = ()
+        self._rebuild_from: tuple = ()
         self._forecast_samples: deque[ImuSample] = deque()  # held samples whose output was forecast, oldest first
         self._backlog: deque[Measurement] = deque()  # released, not yet processed (forecast only)
         self._shares_due = 0  # IMU samples forecast since work_off_backlog last ran: a share of its work each
@@ -109,7 +108,7 @@ class MeasurementRunner:
         """Take one measurement as it arrives; the outputs due after the samples it released
         (usually none or one; more after the other stream stalled, unless forecast)."""
         released = self._order.push(measurement)
-        if self._forecast is None:
+        if not self._forecasts:
             return self._process(released)
         backlog = self._backlog
         backlog.extend(released)
@@ -124,7 +123,7 @@ class MeasurementRunner:
     @property
     def forecasts(self) -> bool:
         """Whether the outputs of held IMU samples are forecast (else they wait for the TDOA)."""
-        return self._forecast is not None
+        return self._forecasts
 
     def may_add_imu_ahead(self) -> bool:
         """Whether an IMU sample may be added before TDOA that have already reached a live node
@@ -187,59 +186,60 @@ class MeasurementRunner:
         return outputs
 
     def _forecast_output(self, sample: ImuSample) -> EstimateOutput | None:
-        """The output due after a sample the estimator has not taken, from the state carried over
-        those it has not."""
+        """The output due after a sample the estimator has not taken: the estimator's state now,
+        carried over those it has not."""
         self._forecast_samples.append(sample)
         estimator = self.estimator
         if estimator.phase is not Phase.TRACKING:
-            self._rebuild = None
+            self._forecast = self._rebuild = None
             return self._output_if_due(sample, None)
-        if self._updates_key()[:2] != (self._forecast_from or ())[:2]:
-            self._forecast.clear()  # a reset, a set pose or a recovery: not a correction to follow slowly
-            self._rebuild = None
-        self._forecast.advance(sample)
+        if self._forecast is not None and self._updates_key()[:2] != self._forecast_from[:2]:
+            self._forecast = self._rebuild = None  # a reset, a set pose or a recovery: start afresh
         if self._rebuild is not None:
             self._rebuild.add(sample)
-        if self._forecast.time_s != sample.time_s:  # none yet, or it could not follow (a time jump): now
-            if self._rebuild is None:
-                self._rebuild = self._start_rebuild(sample)
+        state = self._forecast_state(sample)
+        if state is None:  # none yet, or it could not follow (a time jump): a new one, now
+            self._rebuild = self._start_rebuild()
             self._finish_rebuild(math.inf)
-        elif sample.time_s - self._state_time_s() <= FORECAST_EXACT_HORIZON_S:
-            # The estimator a few samples behind: a forecast from its state now is exact and cheap.
-            if self._rebuild is not None or self._updates_key() != self._forecast_from:
-                self._rebuild = self._start_rebuild(sample)
-                self._finish_rebuild(math.inf)
-        else:  # further behind: the new forecast is built once this output is out (work_off_backlog)
+            state = self._forecast_state(sample)
+        else:  # a new start, if one is due, once this output is out (work_off_backlog)
             self._rebuild_due_after = sample
-        forecast = self._forecast
-        if forecast.time_s != sample.time_s:
+        if state is None:
             return self._output_if_due(sample, None)
-        return self._output_if_due(sample, forecast, sample.time_s - self._state_time_s())
+        return self._output_if_due(sample, state, sample.time_s - self._state_time_s())
+
+    def _forecast_state(self, sample: ImuSample):
+        """The serving forecast carried over `sample`, at it (None: it cannot be)."""
+        forecast = self._forecast
+        if forecast is None or not forecast.advance(sample) or forecast.time_s != sample.time_s:
+            return None
+        return forecast.state_from(self.estimator.filter, self._state_time_s())
 
     def _advance_rebuild(self, sample: ImuSample, budget: int) -> None:
-        """Start a new forecast when its last start is `FORECAST_RESTART_SHARE` of the horizon
-        old and updates have changed the estimator since; carry the one being built `budget`
+        """Start a new forecast, for the biases, once updates have changed the estimator since the
+        serving one started and that start is as old as the forecast reaches ahead (so that at
+        any lag the restarts cost about one step per sample); carry the one being built `budget`
         samples further."""
-        if self.estimator.phase is not Phase.TRACKING:  # a recovery since the sample's output
+        if self.estimator.phase is not Phase.TRACKING or self._forecast is None:  # a recovery since the output
             return
         if self._rebuild is None:
-            horizon_s = sample.time_s - self._state_time_s()
+            state_time_s = self._state_time_s()
             if (self._updates_key() == self._forecast_from
-                    or sample.time_s - self._forecast_started_s < FORECAST_RESTART_SHARE * horizon_s):
+                    or state_time_s - self._forecast.started_s < sample.time_s - state_time_s):
                 return
-            self._rebuild = self._start_rebuild(sample)
+            self._rebuild = self._start_rebuild()
         self._finish_rebuild(budget)
 
     def _finish_rebuild(self, budget: float) -> None:
         """Carry the new forecast `budget` more samples; it serves once it has them all."""
         if self._rebuild.step(budget):
             self._forecast, self._rebuild = self._rebuild.forecast, None
+            self._forecast_from = self._rebuild_from
 
-    def _start_rebuild(self, sample: ImuSample) -> ForecastRebuild:
-        """A forecast from the estimator's state now, over every sample it has not taken (this one's included)."""
-        self._forecast_from, self._forecast_started_s = self._updates_key(), sample.time_s
-        forecast = Forecast(self.estimator.config.imu_max_gap_s)
-        forecast.start(self.estimator.filter, self._state_time_s())
+    def _start_rebuild(self) -> ForecastRebuild:
+        """A forecast from the estimator's state now, over every sample it has not taken."""
+        self._rebuild_from = self._updates_key()
+        forecast = Forecast(self.estimator.filter, self._state_time_s(), self.estimator.config.imu_max_gap_s)
         return ForecastRebuild(forecast, [m for m in self._not_taken() if type(m) is ImuSample])
 
     def _state_time_s(self) -> float:
