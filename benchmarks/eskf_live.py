@@ -17,11 +17,13 @@ to its receipt in the receiver (p50/p99/max), CPU of the node process and of its
 (main) thread as shares of one core, and RSS after warm-up and at the end. The 1 kHz run
 loops the flight for `--soak-s` seconds (stamps keep increasing) to show that memory stays flat.
 
-Two more 1 kHz runs, over `--duration-s`, with reliable inputs:
+Two more 1 kHz runs, over `--duration-s`:
 - `tdoa_late`: every TDOA published 0–1 s after its stamp (a random delay, the stream's order
-  kept: a driver served late): the latency of the odometry, and the node's innovations against
-  those of the same stamped streams replayed in stamp order (`live = replay`, m);
-- `busy`: `--busy` processes keep the cores busy beside the node (no core of its own), and
+  kept: a driver served late), best effort as the driver publishes and as the on-time runs:
+  the latency of the odometry, and the node's innovations against those of the same stamped
+  streams replayed in stamp order (`live = replay`, m; a message dropped would show there);
+- `busy`, with reliable inputs (a node stopped for seconds would lose best-effort input):
+  `--busy` processes keep the cores busy beside the node (no core of its own), and
   half-way the node is stopped for `--stall-s` (SIGSTOP: a CPU hiccup), so that it falls behind
   real time: the odometry's lag behind it, the periods whose `/diagnostics` said "behind real
   time: outputs thinned", and whether that ended once the node caught up.
@@ -293,7 +295,9 @@ def behind_periods(output_reports: list[dict]) -> dict:
 
 def run(name: str, imu: np.ndarray, tdoa: np.ndarray, duration_s: float, work_dir: pathlib.Path,
         node_cores, other_cores, tdoa_max_delay_s: float = 0.0, busy: int = 0, stall_s: float = 0.0) -> dict:
-    reliable = bool(tdoa_max_delay_s or busy or stall_s)
+    # Reliable costs the node's DDS acknowledgements: until 2026-12-22 the late-TDOA run was
+    # reliable too, and 4-5% of its odometry came later than 1 ms against 1.5-2.9% best effort.
+    reliable = bool(busy or stall_s)
     lossless = {"subscription": {"reliability": "reliable", "history": "keep_all"}}
     node_parameters = {
         "anchors_file": str(REPO_ROOT.parent / "shared" / "data" / "util" / "anchors_0426.yaml"),

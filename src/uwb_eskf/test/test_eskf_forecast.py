@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from uwb_eskf.core.eskf import ErrorStateKalmanFilter, ImuNoise
-from uwb_eskf.core.forecast import Forecast
+from uwb_eskf.core.forecast import DeadReckoning, Forecast
 from uwb_eskf.core.measurements import ImuSample
 
 IMU_MAX_GAP_S = 0.1
@@ -105,3 +105,25 @@ def test_a_forecast_skips_the_samples_the_estimator_would_skip():
     assert forecast.advance(ImuSample(10.001, (math.nan, 0.0, 9.81), (0.0, 0.0, 0.0)))
     assert forecast.advance(ImuSample(10.0, (0.0, 0.0, 9.81), (0.0, 0.0, 0.0)))
     assert forecast.time_s == 10.0
+
+
+def test_dead_reckoning_carries_a_forecast_state_by_the_filters_own_steps_with_its_biases_now():
+    filt, samples = moving_filter(), flight_samples(10.0, 200)
+    forecast = Forecast(filt, 10.0, IMU_MAX_GAP_S)
+    for sample in samples[:50]:
+        forecast.advance(sample)
+    dead_reckoning = DeadReckoning(forecast.state_from(filt, 10.0), forecast.time_s, IMU_MAX_GAP_S)
+    later = propagated(filt, 10.0, samples[:50])
+    filt.accel_bias_m_s2 = later.accel_bias_m_s2 = [0.1, 0.0, -0.2]
+    filt.gyro_bias_rad_s = later.gyro_bias_rad_s = [0.0, 0.02, 0.01]
+    for sample in samples[50:]:
+        assert dead_reckoning.advance(sample, filt)
+    assert_same_state(dead_reckoning, propagated(later, samples[49].time_s, samples[50:]))
+
+
+def test_dead_reckoning_cannot_carry_a_state_over_a_time_jump():
+    filt = moving_filter()
+    forecast = Forecast(filt, 10.0, IMU_MAX_GAP_S)
+    dead_reckoning = DeadReckoning(forecast.state_from(filt, 10.0), 10.0, IMU_MAX_GAP_S)
+    assert not dead_reckoning.advance(ImuSample(10.5, (0.0, 0.0, 9.81), (0.0, 0.0, 0.0)), filt)
+    assert dead_reckoning.time_s == 10.0

@@ -274,8 +274,9 @@ def test_with_a_forecast_the_backlogs_updates_wait_until_the_samples_output_is_r
 
 def test_with_a_forecast_a_lagging_streams_new_forecast_is_built_after_the_samples_output(
         config, anchors, simulate, monkeypatch):
-    """TDOA 0.3 s late: `add` carries the serving forecast one step to the sample's output; the
-    new forecast's steps wait for `work_off_backlog` (bar the first forecast, built at once)."""
+    """TDOA 0.3 s late: `add` takes one step to the sample's output; the serving forecast's step
+    over it and the new forecast's steps wait for `work_off_backlog` (bar the first forecast,
+    built at once)."""
     steps = []
     monkeypatch.setattr(forecast, "propagate_nominal", lambda *args: steps.append(1) or propagate_nominal(*args))
     flight = simulate(55, plan=PLAN)
@@ -289,20 +290,21 @@ def test_with_a_forecast_a_lagging_streams_new_forecast_is_built_after_the_sampl
         runner.work_off_backlog()
         in_work_off.append(len(steps))
     assert sum(count > 1 for count in in_add) <= 2
-    assert max(in_work_off) == FORECAST_STEPS_PER_SAMPLE
+    assert max(in_work_off) == 1 + FORECAST_STEPS_PER_SAMPLE
 
 
-def test_with_a_forecast_a_lagging_stream_costs_about_two_steps_per_sample_whatever_its_lag(
+def test_with_a_forecast_a_lagging_stream_costs_about_three_steps_per_sample_whatever_its_lag(
         config, anchors, simulate, monkeypatch):
-    """TDOA 0.3 s late (60 held samples of the 200 Hz IMU): the forecast carries each arriving
-    sample once and restarts about once per 0.3 s, not after every update."""
+    """TDOA 0.3 s late (60 held samples of the 200 Hz IMU): one step to each output, one to carry
+    the forecast over the sample, and restarts about once per 0.3 s (not after every update:
+    until 2026-12-22, nine steps per sample here)."""
     steps = []
     monkeypatch.setattr(forecast, "propagate_nominal", lambda *args: steps.append(1) or propagate_nominal(*args))
     flight = simulate(55, plan=PLAN)
     outputs, _ = forecast_run(config, anchors, delivered_late(in_arrival_order(flight.imu, flight.tdoa),
                                                               TdoaMeasurement, 0.3))
     assert len(outputs) > 900
-    assert len(steps) < 2.5 * len(flight.imu)
+    assert len(steps) < 3.5 * len(flight.imu)
 
 
 def test_with_a_forecast_each_output_is_the_estimators_state_now_carried_over_the_held_samples(

@@ -9,17 +9,22 @@ estimator's state, as it is now, over the samples it has not taken.
 
 It does so without re-propagating them after every correction (robot_localization's rollback,
 `smooth_lagged_data`, re-propagates; measured here, that cost two thirds of the node's own work
-with TDOA 1 s late): the held samples are integrated once, relative to a starting state and
-without gravity (IMU preintegration, Forster et al., "On-Manifold Preintegration for Real-Time
-Visual-Inertial Odometry", 2017), each sample's cumulative rotation, velocity and position
-change in the starting body frame. The change between any two samples follows from their two
-cumulatives, and so the state at the newest sample from the estimator's state at whichever
-sample it has reached: a few dozen multiplications per output, whatever the lag. The same
-steps as the filter's (`propagate_nominal`), so the forecast equals the filter's propagation
-to rounding, but with the biases of its start: the runner starts a new one (`ForecastRebuild`,
-a few samples per arriving sample, while the old one serves) once updates have changed the
-estimator and the start is as old as the forecast is long. A forecast output carries the
-covariance as the estimator last propagated it.
+with TDOA 1 s late): `Forecast` integrates the held samples once, relative to a starting state
+and without gravity (IMU preintegration, Forster et al., "On-Manifold Preintegration for
+Real-Time Visual-Inertial Odometry", 2017), each sample's cumulative rotation, velocity and
+position change in the starting body frame, and how the latter two change with the
+accelerometer bias (exactly: linearly). The motion between any two samples follows from their
+two cumulatives, and so the state at the newest sample from the estimator's state at whichever
+sample it has reached, with its accelerometer bias: a few dozen multiplications, whatever the
+lag. The same steps as the filter's (`propagate_nominal`), so the forecast equals the filter's
+propagation to rounding, but for the gyro bias of its start: the runner starts a new one
+(`ForecastRebuild`, a few samples per arriving sample, while the old one serves) once updates
+have changed the estimator and the start is as old as the forecast reaches ahead.
+
+Between two corrections the outputs' state is carried one sample at a time (`DeadReckoning`,
+the filter's own step with its biases), so that an output costs what the filter's own does;
+the runner takes it from the estimator again (`Forecast.state_from`) once updates have changed
+the estimator. A forecast output carries the covariance as the estimator last propagated it.
 """
 
 from __future__ import annotations
@@ -79,20 +84,18 @@ class Forecast:
 
     def advance(self, sample: ImuSample) -> bool:
         """Carry the motion over one sample; False when it cannot be (a time jump: the estimator
-        judges it once released), after which the forecast is no longer `following`. Samples the
-        estimator's input gate would skip (not finite, not after the last) are skipped."""
+        judges it once released), after which the forecast is no longer `following`."""
         last = self._cumulatives[-1]
-        dt_s = sample.time_s - last.time_s
-        accel, gyro = sample.accel_m_s2, sample.gyro_rad_s
-        if not math.isfinite(dt_s + accel[0] + accel[1] + accel[2] + gyro[0] + gyro[1] + gyro[2]) or dt_s <= 0.0:
-            return self.following
-        if dt_s > self._imu_max_gap_s:
+        dt_s = step_s(last.time_s, sample, self._imu_max_gap_s) if self.following else None
+        if dt_s is None:
             self.following = False
-        if not self.following:
             return False
+        if dt_s == 0.0:
+            return True
         position, velocity = list(last.position_m), list(last.velocity_m_s)
         quaternion, rotation = propagate_nominal(position, velocity, last.quaternion, self._accel_bias_m_s2,
-                                                 self._gyro_bias_rad_s, accel, gyro, dt_s, 0.0)[:2]
+                                                 self._gyro_bias_rad_s, sample.accel_m_s2, sample.gyro_rad_s,
+                                                 dt_s, 0.0)[:2]
         half_dt2 = 0.5 * dt_s * dt_s
         velocity_per_bias, position_per_bias = last.velocity_per_accel_bias_s, last.position_per_accel_bias_s2
         self._cumulatives.append(Cumulative(
@@ -103,8 +106,10 @@ class Forecast:
 
     def state_from(self, filt: ErrorStateKalmanFilter, state_time_s: float) -> ForecastState | None:
         """The state at the last sample carried, from the filter's at `state_time_s` (a sample
-        the forecast has carried, or its start); None when it carried no sample of that stamp.
-        The samples before it are dropped: the filter never goes back."""
+        the forecast has carried, or its start); None when it carried no sample of that stamp or
+        stopped following. The samples before it are dropped: the filter never goes back."""
+        if not self.following:
+            return None
         cumulatives = self._cumulatives
         while len(cumulatives) > 1 and cumulatives[1].time_s <= state_time_s:
             cumulatives.popleft()
@@ -133,6 +138,41 @@ class Forecast:
                     v[1] + r10 * dv[0] + r11 * dv[1] + r12 * dv[2],
                     v[2] + r20 * dv[0] + r21 * dv[1] + r22 * dv[2] - GRAVITY_M_S2 * duration_s)
         return ForecastState(position, velocity, quaternion_multiply(filt.quaternion, relative))
+
+
+class DeadReckoning:
+    """The output's state between two forecasts from the estimator: a forecast's state carried on
+    one sample at a time by the filter's own step, with the filter's biases (one step per
+    output, so that an output costs what the filter's own does)."""
+
+    def __init__(self, state: ForecastState, time_s: float, imu_max_gap_s: float) -> None:
+        self.position_m = list(state.position_m)
+        self.velocity_m_s = list(state.velocity_m_s)
+        self.quaternion = state.quaternion
+        self.time_s = time_s
+        self._imu_max_gap_s = imu_max_gap_s
+
+    def advance(self, sample: ImuSample, filt: ErrorStateKalmanFilter) -> bool:
+        """Carry the state over one sample; False when it cannot be (a time jump)."""
+        dt_s = step_s(self.time_s, sample, self._imu_max_gap_s)
+        if dt_s is None:
+            return False
+        if dt_s > 0.0:
+            self.quaternion = propagate_nominal(self.position_m, self.velocity_m_s, self.quaternion,
+                                                filt.accel_bias_m_s2, filt.gyro_bias_rad_s, sample.accel_m_s2,
+                                                sample.gyro_rad_s, dt_s)[0]
+            self.time_s = sample.time_s
+        return True
+
+
+def step_s(last_time_s: float, sample: ImuSample, imu_max_gap_s: float) -> float | None:
+    """The step (s) over `sample` after `last_time_s`: 0 for a sample the estimator's input gate
+    would skip (not finite, not after the last), None past `imu_max_gap_s` (a time jump)."""
+    dt_s = sample.time_s - last_time_s
+    accel, gyro = sample.accel_m_s2, sample.gyro_rad_s
+    if not math.isfinite(dt_s + accel[0] + accel[1] + accel[2] + gyro[0] + gyro[1] + gyro[2]) or dt_s <= 0.0:
+        return 0.0
+    return None if dt_s > imu_max_gap_s else dt_s
 
 
 def _with_accel_bias(cumulative: Cumulative, bias_change: list[float]) -> tuple[list[float], list[float]]:

@@ -24,15 +24,17 @@ than the output); the samples behind the backlog are forecast like the held ones
 worked off a few measurements at a time between the IMU's outputs; what is left when the IMU
 stops is worked off at once (`work_off_whole_backlog`; `flush` at a recording's end).
 
-The forecast follows every correction at once: it is the estimator's state now, carried over
-the samples it has not taken by their integrated motion (`Forecast`). It starts again only for
-the biases it integrated with: once updates have changed the estimator and its start is as old
-as it reaches ahead, so about one step per sample whatever the lag (restarting it after every
-update, as it was until 2026-12-22, propagated ten held samples per sample with TDOA 1 s late:
-two thirds of the node's own work). A restart is built `FORECAST_STEPS_PER_SAMPLE` samples per
-arriving sample while the old forecast serves (measured: a whole second of 1 kHz samples at once
-held one callback 8 ms); like the backlog's share, those steps are taken in `work_off_backlog`,
-once the sample's output is out. The estimator's state never depends on it.
+The forecast follows the estimator's corrections: each output is the estimator's state, carried
+over the samples it has not taken by their integrated motion (`Forecast`), then from one
+sample to the next by the filter's step (`DeadReckoning`) until updates change the estimator
+again; that is taken after the sample's output is out (`work_off_backlog`), so an output costs
+one step. A forecast starts again only for the gyro bias it integrated with: once updates have
+changed the estimator and its start is as old as it reaches ahead, so about three steps per
+sample whatever the lag (restarting after every update, as until 2026-12-22, took ten with
+TDOA 1 s late: two thirds of the node's own work). A restart is built
+`FORECAST_STEPS_PER_SAMPLE` samples per arriving sample while the old forecast serves
+(measured: a whole second of 1 kHz samples at once held one callback 8 ms), in
+`work_off_backlog` too. The estimator's state never depends on it.
 
 Outputs are due on a fixed grid of 1/rate from the first tracked sample, taking the sample
 nearest each due time (up to half an IMU interval early): a 420 Hz IMU gives an output after
@@ -53,7 +55,7 @@ import numpy as np
 
 from uwb_eskf.core.eskf import STATE_SIZE
 from uwb_eskf.core.estimator import Phase, UwbImuEstimator
-from uwb_eskf.core.forecast import Forecast, ForecastRebuild
+from uwb_eskf.core.forecast import DeadReckoning, Forecast, ForecastRebuild
 from uwb_eskf.core.measurements import ImuSample, Measurement
 from uwb_eskf.core.stamp_order import StampOrder
 
@@ -97,6 +99,9 @@ class MeasurementRunner:
         # The estimator's `_updates_key` when the serving forecast, and the one being built, started.
         self._forecast_from: tuple = ()
         self._rebuild_from: tuple = ()
+        self._uncarried: list[ImuSample] = []  # forecast samples the forecasts have yet to carry
+        self._dead_reckoning: DeadReckoning | None = None  # the outputs' state, from the estimator's at
+        self._dead_reckoning_from: tuple = ()  # this `_updates_key`
         self._forecast_samples: deque[ImuSample] = deque()  # held samples whose output was forecast, oldest first
         self._backlog: deque[Measurement] = deque()  # released, not yet processed (forecast only)
         self._shares_due = 0  # IMU samples forecast since work_off_backlog last ran: a share of its work each
@@ -115,6 +120,7 @@ class MeasurementRunner:
         if type(measurement) is not ImuSample:
             return []
         if len(backlog) <= BACKLOG_PER_SAMPLE and released and released[-1] is measurement:
+            self._dead_reckoning = None  # it would skip the samples the estimator takes here
             return self._process(self._take_from_backlog())  # on time: the estimator's own output
         output = self._forecast_output(measurement)  # held for the TDOA stream, or behind the backlog
         self._shares_due += 1
@@ -140,10 +146,15 @@ class MeasurementRunner:
         shares, self._shares_due = self._shares_due, 0
         if not shares:
             return []
+        outputs = self._process(self._take_from_backlog(shares * BACKLOG_PER_SAMPLE))
         sample, self._rebuild_due_after = self._rebuild_due_after, None
-        if sample is not None:
-            self._advance_rebuild(sample, shares * FORECAST_STEPS_PER_SAMPLE)
-        return self._process(self._take_from_backlog(shares * BACKLOG_PER_SAMPLE))
+        if self._forecast is not None and self.estimator.phase is Phase.TRACKING:
+            self._carry_uncarried()
+            if self._updates_key() != self._dead_reckoning_from:
+                self._refresh_dead_reckoning()  # so that the next output costs one step
+            if sample is not None:
+                self._advance_rebuild(sample, shares * FORECAST_STEPS_PER_SAMPLE)
+        return outputs
 
     def _take_from_backlog(self, count: int = BACKLOG_PER_SAMPLE) -> list[Measurement]:
         backlog = self._backlog
@@ -186,34 +197,54 @@ class MeasurementRunner:
         return outputs
 
     def _forecast_output(self, sample: ImuSample) -> EstimateOutput | None:
-        """The output due after a sample the estimator has not taken: the estimator's state now,
+        """The output due after a sample the estimator has not taken: the estimator's state,
         carried over those it has not."""
         self._forecast_samples.append(sample)
         estimator = self.estimator
         if estimator.phase is not Phase.TRACKING:
-            self._forecast = self._rebuild = None
+            self._drop_forecasts()
             return self._output_if_due(sample, None)
         if self._forecast is not None and self._updates_key()[:2] != self._forecast_from[:2]:
-            self._forecast = self._rebuild = None  # a reset, a set pose or a recovery: start afresh
-        if self._rebuild is not None:
-            self._rebuild.add(sample)
-        state = self._forecast_state(sample)
-        if state is None:  # none yet, or it could not follow (a time jump): a new one, now
+            self._drop_forecasts()  # a reset, a set pose or a recovery: start afresh
+        self._uncarried.append(sample)
+        dead_reckoning = self._dead_reckoning
+        if not (dead_reckoning is not None and self._dead_reckoning_from == self._updates_key()
+                and dead_reckoning.advance(sample, estimator.filter) and dead_reckoning.time_s == sample.time_s):
+            self._refresh_dead_reckoning()  # none yet, or the estimator changed since (on time)
+            dead_reckoning = self._dead_reckoning
+            if dead_reckoning is None or dead_reckoning.time_s != sample.time_s:  # it cannot follow (a time jump)
+                return self._output_if_due(sample, None)
+        self._rebuild_due_after = sample  # a new start, if one is due, once this output is out
+        return self._output_if_due(sample, dead_reckoning, sample.time_s - self._state_time_s())
+
+    def _drop_forecasts(self) -> None:
+        self._forecast = self._rebuild = self._dead_reckoning = None
+        self._uncarried.clear()
+
+    def _carry_uncarried(self) -> None:
+        """The forecasts carried over the samples forecast since they last were."""
+        for sample in self._uncarried:
+            self._forecast.advance(sample)
+            if self._rebuild is not None:
+                self._rebuild.add(sample)
+        self._uncarried.clear()
+
+    def _refresh_dead_reckoning(self) -> None:
+        """The outputs' state from the estimator's now, carried by the serving forecast over the
+        samples it has not taken (a new forecast, at once, when it has none or cannot)."""
+        estimator = self.estimator
+        state = None
+        if self._forecast is not None:
+            self._carry_uncarried()
+            state = self._forecast.state_from(estimator.filter, self._state_time_s())
+        if state is None:  # none yet, a time jump, or the estimator at a sample it has not carried
+            self._uncarried.clear()  # the new forecast starts from what the estimator has not taken
             self._rebuild = self._start_rebuild()
             self._finish_rebuild(math.inf)
-            state = self._forecast_state(sample)
-        else:  # a new start, if one is due, once this output is out (work_off_backlog)
-            self._rebuild_due_after = sample
-        if state is None:
-            return self._output_if_due(sample, None)
-        return self._output_if_due(sample, state, sample.time_s - self._state_time_s())
-
-    def _forecast_state(self, sample: ImuSample):
-        """The serving forecast carried over `sample`, at it (None: it cannot be)."""
-        forecast = self._forecast
-        if forecast is None or not forecast.advance(sample) or forecast.time_s != sample.time_s:
-            return None
-        return forecast.state_from(self.estimator.filter, self._state_time_s())
+            state = self._forecast.state_from(estimator.filter, self._state_time_s())
+        self._dead_reckoning = (None if state is None else
+                                DeadReckoning(state, self._forecast.time_s, estimator.config.imu_max_gap_s))
+        self._dead_reckoning_from = self._updates_key()
 
     def _advance_rebuild(self, sample: ImuSample, budget: int) -> None:
         """Start a new forecast, for the biases, once updates have changed the estimator since the
