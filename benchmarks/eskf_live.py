@@ -295,7 +295,7 @@ def behind_periods(output_reports: list[dict]) -> dict:
 
 def run(name: str, imu: np.ndarray, tdoa: np.ndarray, duration_s: float, work_dir: pathlib.Path,
         node_cores, other_cores, tdoa_max_delay_s: float = 0.0, busy: int = 0, stall_s: float = 0.0) -> dict:
-    # Reliable costs the node's DDS acknowledgements: until 2026-12-22 the late-TDOA run was
+    # Reliable costs the node's DDS acknowledgements: until 2026-12-21 the late-TDOA run was
     # reliable too, and 4-5% of its odometry came later than 1 ms against 1.5-2.9% best effort.
     reliable = bool(busy or stall_s)
     lossless = {"subscription": {"reliability": "reliable", "history": "keep_all"}}

@@ -297,7 +297,7 @@ def test_with_a_forecast_a_lagging_stream_costs_about_three_steps_per_sample_wha
         config, anchors, simulate, monkeypatch):
     """TDOA 0.3 s late (60 held samples of the 200 Hz IMU): one step to each output, one to carry
     the forecast over the sample, and restarts about once per 0.3 s (not after every update:
-    until 2026-12-22, nine steps per sample here)."""
+    until 2026-12-21, nine steps per sample here)."""
     steps = []
     monkeypatch.setattr(forecast, "propagate_nominal", lambda *args: steps.append(1) or propagate_nominal(*args))
     flight = simulate(55, plan=PLAN)
@@ -312,7 +312,7 @@ def test_with_a_forecast_each_output_is_the_estimators_state_now_carried_over_th
     """TDOA 0.3 s late, tracking converged: every output is the estimator's state when it was
     made, propagated by the filter itself over the samples it had not taken, to 0.2 mm and
     2 mm/s: the gyro bias is that of the forecast's start, up to 0.6 s old (0.06 mm, 0.6 mm/s
-    here; until 2026-12-22 a forecast followed the updates once per 0.03 s: 2 cm off here)."""
+    here; until 2026-12-21 a forecast followed the updates once per 0.03 s: 2 cm off here)."""
     flight = simulate(57, plan=PLAN)
     runner = MeasurementRunner(UwbImuEstimator(config, anchors), 420.0, forecast=True)
     checked = 0

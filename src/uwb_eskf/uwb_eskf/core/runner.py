@@ -30,7 +30,7 @@ sample to the next by the filter's step (`DeadReckoning`) until updates change t
 again; that is taken after the sample's output is out (`work_off_backlog`), so an output costs
 one step. A forecast starts again only for the gyro bias it integrated with: once updates have
 changed the estimator and its start is as old as it reaches ahead, so about three steps per
-sample whatever the lag (restarting after every update, as until 2026-12-22, took ten with
+sample whatever the lag (restarting after every update, as until 2026-12-21, took ten with
 TDOA 1 s late: two thirds of the node's own work). A restart is built
 `FORECAST_STEPS_PER_SAMPLE` samples per arriving sample while the old forecast serves
 (measured: a whole second of 1 kHz samples at once held one callback 8 ms), in
