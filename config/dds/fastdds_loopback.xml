@@ -36,4 +36,19 @@
       </userTransports>
     </rtps>
   </participant>
+
+  <!-- Every service's (and action's) response writer: rmw_fastrtps reads this profile and waits up
+       to max_blocking_time for the client's response reader to be discovered before it answers.
+       At its default (100 ms) a server that has not yet discovered a client that already found it
+       drops the answer ("failed to send response (timeout): client will not receive response"):
+       an action goal lost so on the CI machine, its client waiting 15 s for the acceptance. -->
+  <data_writer profile_name="service">
+    <qos>
+      <reliability>
+        <max_blocking_time>
+          <sec>2</sec>
+        </max_blocking_time>
+      </reliability>
+    </qos>
+  </data_writer>
 </profiles>
