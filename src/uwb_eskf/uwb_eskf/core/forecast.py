@@ -68,6 +68,9 @@ class ForecastState(NamedTuple):
 
 
 class Forecast:
+    """The held samples' motion from a start (the estimator's state at its last sample), one
+    `Cumulative` per sample; `state_from` any later state of the estimator."""
+
     def __init__(self, filt: ErrorStateKalmanFilter, time_s: float, imu_max_gap_s: float) -> None:
         """Starting from the filter's state at `time_s` (its last sample), with its biases now."""
         self._imu_max_gap_s = imu_max_gap_s
