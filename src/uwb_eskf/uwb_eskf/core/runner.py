@@ -27,11 +27,12 @@ stops is worked off at once (`work_off_whole_backlog`; `flush` at a recording's 
 The forecast follows the estimator's corrections: each output is the estimator's state, carried
 over the samples it has not taken by their integrated motion (`Forecast`), then from one
 sample to the next by the filter's step (`DeadReckoning`) until updates change the estimator
-again; that is taken after the sample's output is out (`work_off_backlog`), so an output costs
-one step. A forecast starts again only for the gyro bias it integrated with: once updates have
-changed the estimator and its start is as old as it reaches ahead, so about three steps per
-sample whatever the lag (restarting after every update, as until 2026-12-21, took ten with
-TDOA 1 s late: two thirds of the node's own work). A restart is built
+again. The state is taken from the estimator again after the sample's output is out
+(`work_off_backlog`), so an output costs one step. A forecast starts again only for the gyro
+bias it integrated with: once updates have changed the estimator and its start is as old as it
+reaches ahead, so about three steps per sample whatever the lag (until 2026-12-21 it restarted,
+re-propagating every held sample, once a tenth of its horizon had passed: ten steps per sample
+with TDOA 1 s late, two thirds of the node's own work). A restart is built
 `FORECAST_STEPS_PER_SAMPLE` samples per arriving sample while the old forecast serves
 (measured: a whole second of 1 kHz samples at once held one callback 8 ms), in
 `work_off_backlog` too. The estimator's state never depends on it.
