@@ -73,3 +73,23 @@ def test_a_stalled_host_reading_a_backlog_does_not_bend_the_rate():
         read_s = arrival_s + 0.001 if arrival_s % 3.0 > 0.4 else arrival_s - arrival_s % 3.0 + 0.401
         clock.add(round(arrival_s * TICK_FREQUENCY_HZ * (1 + 20e-6)), 1000.0 + read_s)
     assert abs(clock.drift_ppm - 20.0) < 0.5
+
+
+def test_a_host_stalled_for_a_second_keeps_stamping_arrival_times():
+    clock = SnifferToHostClock()
+    feed_regular(clock, 10**12, 100.0, 2000)  # 5 s on time
+    stalled = [10**12 + round((5.0 + k / 400.0) * TICK_FREQUENCY_HZ) for k in range(400)]
+    for ticks in stalled:  # the next second's frames, all read once the host wakes at 106.0 s
+        clock.add(ticks, 106.0)
+    feed_regular(clock, stalled[-1] + round(TICK_FREQUENCY_HZ / 400.0), 106.0025, 400)
+    assert clock.restarts == 0
+    assert clock.delayed_readings > 0
+    assert abs(clock.host_time_s(stalled[0]) - 105.001) < 0.001  # when it reached the sniffer
+
+
+def test_a_sniffer_clock_that_goes_back_by_a_second_restarts_the_fit():
+    clock = SnifferToHostClock()
+    feed_regular(clock, 10**12, 100.0, 2000)  # 5 s
+    feed_regular(clock, 10**12 + round(4.0 * TICK_FREQUENCY_HZ), 105.0, 10)  # ticks a second behind
+    assert clock.restarts == 1
+    assert clock.delayed_readings == 0

@@ -13,7 +13,7 @@ NODE = "/agent_0/lps_driver_node"  # the reports' names start with the node's fu
 def health(frame_rate_hz=400.0, tdoa_rate_hz=390.0, anchors=None) -> PipelineHealth:
     return PipelineHealth(interval_s=1.0, frame_rate_hz=frame_rate_hz, tdoa_rate_hz=tdoa_rate_hz, frames=4000,
                           resyncs=3, bytes_skipped=120, malformed={}, rejections={}, sniffer_drift_ppm=12.0,
-                          clock_readings_ignored=0, clock_restarts=0,
+                          clock_readings_ignored=0, clock_readings_delayed=0, clock_restarts=0,
                           anchors=anchors or {})
 
 

@@ -193,3 +193,17 @@ def test_decimated_covariance_propagation_matches_per_sample_propagation():
     difference = np.abs(decimated.covariance - every_sample.covariance)
     assert difference.max() <= 0.005 * np.abs(every_sample.covariance).max()
     assert decimated.position_m == every_sample.position_m
+
+
+def test_covariance_propagates_every_whole_period_of_imu_stamps_at_unix_time():
+    """200 Hz stamps at 2026's Unix time, 10 ms period: every second sample, although the
+    intervals' float64 rounding leaves some pairs a fraction of a µs short of 10 ms."""
+    filt = make_filter()
+    filt.covariance_period_s = 0.01
+    stamps_s = 1797890639.1 + 0.005 * np.arange(401)
+    intervals_s = np.diff(stamps_s)
+    assert np.any(intervals_s[0::2] + intervals_s[1::2] < 0.01)  # the rounding this is about
+    for k, dt_s in enumerate(intervals_s.tolist()):
+        filt.predict((0.0, 0.0, GRAVITY_M_S2), (0.0, 0.0, 0.1), dt_s)
+        if k % 2:
+            assert np.array_equal(filt.propagated_covariance, filt.covariance), f"sample {k}"

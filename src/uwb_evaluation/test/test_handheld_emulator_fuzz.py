@@ -82,7 +82,7 @@ def test_malformed_arguments_exit_2_naming_the_problem_never_a_traceback(inputs,
                                           [resolve_culprit(c, outputs, inputs) for c in culprits])
         assert outcome.status != 0  # no driver came: no route was walked
         if outcome.status == 1:
-            assert "no driver in binary mode or no IMU subscriber after " in outcome.stderr
+            assert "no driver in binary mode, or no IMU or TDOA subscriber, after " in outcome.stderr
         assert not list(outputs.glob("lps_*"))  # the ports are gone again (or never came)
 
 

@@ -44,7 +44,11 @@ class SnifferToHostClock:
     and that of the newer half: late readings (a busy host, a backlog) never take part. A
     reading that disagrees with the fit by more than `max_jump_s` is ignored as a bogus
     timestamp, unless `jump_confirmations` in a row do: then the sniffer's clock really
-    jumped (it restarted) and the fit starts again.
+    jumped (it restarted) and the fit starts again. A reading that is late while its ticks
+    run on from the newest the fit has seen is the host's delay, never a jump: a host that
+    stalls for a second and then reads its backlog keeps the fit, so what arrived meanwhile is
+    still stamped when it reached the sniffer (counted in `delayed_readings`). Only early
+    readings, or late ones with ticks behind the newest (the clock went back), confirm a jump.
     """
 
     def __init__(self, bucket_s: float = 0.5, window_s: float = 30.0, max_offset_ppm: float = 200.0,
@@ -58,7 +62,9 @@ class SnifferToHostClock:
         self._rate_hz = TICK_FREQUENCY_HZ
         self._origin: tuple[int, float] | None = None  # the least delayed reading: a point on the line
         self._jumps_in_a_row = 0
+        self._newest_ticks: int | None = None  # of the readings that were the clock's own
         self.ignored_readings = 0
+        self.delayed_readings = 0
         self.restarts = 0
 
     @property
@@ -75,10 +81,16 @@ class SnifferToHostClock:
         self._rate_hz = TICK_FREQUENCY_HZ
         self._origin = None
         self._jumps_in_a_row = 0
+        self._newest_ticks = None
 
     def add(self, ticks: int, host_time_s: float) -> None:
         """One observation: the frame stamped `ticks` had arrived by `host_time_s`."""
-        if self._origin is not None and abs(host_time_s - self.host_time_s(ticks)) > self._max_jump_s:
+        lateness_s = 0.0 if self._origin is None else host_time_s - self.host_time_s(ticks)
+        if lateness_s > self._max_jump_s and ticks >= self._newest_ticks:
+            self.delayed_readings += 1  # read late, its ticks on time: the host's delay
+            self._newest_ticks = ticks
+            return
+        if abs(lateness_s) > self._max_jump_s:
             self._jumps_in_a_row += 1
             if self._jumps_in_a_row < self._jump_confirmations:
                 self.ignored_readings += 1
@@ -86,6 +98,7 @@ class SnifferToHostClock:
             self.reset()
             self.restarts += 1
         self._jumps_in_a_row = 0
+        self._newest_ticks = ticks if self._newest_ticks is None else max(ticks, self._newest_ticks)
         if self._minima and ticks // self._bucket_ticks == self._minima[-1][0] // self._bucket_ticks:
             if self._delay(ticks, host_time_s) >= self._delay(*self._minima[-1]):
                 return

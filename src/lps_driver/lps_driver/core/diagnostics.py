@@ -26,6 +26,7 @@ def sniffer_report(node: str, health: PipelineHealth, connected: bool) -> Status
         "frames": str(health.frames), "resyncs": str(health.resyncs), "bytes skipped": str(health.bytes_skipped),
         "sniffer clock drift vs host (ppm)": _ppm(health.sniffer_drift_ppm),
         "timestamps off the host-clock fit": str(health.clock_readings_ignored),
+        "frames read late (host stalled)": str(health.clock_readings_delayed),
         "sniffer clock restarts": str(health.clock_restarts),
         "last malformed packet": health.last_malformed,
     }

@@ -44,6 +44,7 @@ class PipelineHealth:
     rejections: dict[str, int]  # by Rejection, every reason present
     sniffer_drift_ppm: float | None
     clock_readings_ignored: int  # timestamps that disagreed with the host-clock fit by far
+    clock_readings_delayed: int  # frames the host read late (a stall): stamped by the fit all the same
     clock_restarts: int  # the sniffer's clock jumped for good (it restarted)
     last_malformed: str = ""  # the detail of the latest malformed packet
     anchors: dict[int, AnchorHealth] = field(default_factory=dict)
@@ -132,6 +133,7 @@ class SnifferPipeline:
                 rejections={reason: self._engine.rejections[reason] for reason in Rejection},
                 sniffer_drift_ppm=self._host_clock.drift_ppm if self._host_clock.ready else None,
                 clock_readings_ignored=self._host_clock.ignored_readings,
+                clock_readings_delayed=self._host_clock.delayed_readings,
                 clock_restarts=self._host_clock.restarts,
                 last_malformed=self._decoder.stats.last_malformed,
                 anchors=anchors,

@@ -13,7 +13,8 @@ clock, `time.time()`: the IMU stamps directly, the packets by arriving when the 
 ahead of the graph in CPU priority (nice WORLD_NICENESS, where the machine allows it).
 
 The walkers stand still until every driver has switched its sniffer to binary mode and every
-IMU topic has a subscriber (up to --wait-timeout-s), then stand --hold-s more and walk. The
+agent's IMU and TDOA topics have a subscriber (up to --wait-timeout-s), then stand --hold-s
+more and walk: each filter gets the whole hold, in a fleet as alone. The
 truth file of an agent (JSON lines): first the scenario (anchors, clocks, route, namespace,
 `walk_span_host_time_s`), then one line per IMU sample: {"kind": "truth", "host_time_s",
 "position_m"} of the IMU. Each agent's noise (IMU, ranges, NLOS) is drawn from --seed and its route's name,
@@ -107,7 +108,7 @@ def parse_arguments(argv: list[str] | None) -> argparse.Namespace:
     parser.add_argument("--range-noise-m", type=bounded(0.0, 10.0, "m"), default=DEFAULT_RANGE_NOISE_M,
                         help="DW1000 range noise std (LOS)")
     parser.add_argument("--wait-timeout-s", type=bounded(0.0, 3600.0, "s"), default=30.0,
-                        help="how long to wait for the drivers and IMU subscribers")
+                        help="how long to wait for the drivers and the IMU and TDOA subscribers")
     parser.add_argument("--max-late-s", type=bounded(0.0, 3600.0, "s"), default=DEFAULT_MAX_LATE_S,
                         help="a sample the machine could not play within this of its time is dropped, as a "
                              "device's link would lose it (the walk ends on schedule)")
@@ -195,19 +196,25 @@ def imu_message(frame_id: str, rate_hz: float) -> Imu:
     return message
 
 
-def wait_until_connected(agents: list[Agent], stop: SignalRequest, timeout_s: float) -> bool:
-    """Until every sniffer is in binary mode and every IMU topic has a subscriber."""
+def wait_until_connected(agents: list[Agent], node, stop: SignalRequest, timeout_s: float) -> bool:
+    """Until every sniffer is in binary mode and both of every agent's topics, its IMU and its
+    driver's TDOA, have a subscriber: the filter then takes the whole hold (it starts from
+    the TDOA, and when it starts shapes the whole walk's estimate)."""
     deadline = time.monotonic() + timeout_s
+
+    def connected(agent: Agent) -> bool:
+        return (agent.sniffer.binary_mode and agent.publisher.get_subscription_count() > 0
+                and node.count_subscribers(f"{namespace(agent.index)}/tdoa") > 0)
+
     while not stop.is_set():
         for agent in agents:
             agent.sniffer.read_host_commands()
-        if all(agent.sniffer.binary_mode and agent.publisher.get_subscription_count() > 0 for agent in agents):
+        if all(connected(agent) for agent in agents):
             return True
         if time.monotonic() > deadline:
-            waiting = [namespace(agent.index) for agent in agents
-                       if not (agent.sniffer.binary_mode and agent.publisher.get_subscription_count() > 0)]
-            print(f"handheld_emulator: no driver in binary mode or no IMU subscriber after {timeout_s:g} s for "
-                  f"{', '.join(waiting)}", file=sys.stderr)
+            waiting = [namespace(agent.index) for agent in agents if not connected(agent)]
+            print(f"handheld_emulator: no driver in binary mode, or no IMU or TDOA subscriber, after {timeout_s:g} s "
+                  f"for {', '.join(waiting)}", file=sys.stderr)
             return False
         stop.wait(POLL_PERIOD_S)
     return False
@@ -268,7 +275,7 @@ def main(argv: list[str] | None = None) -> int:
             agent.publisher = node.create_publisher(Imu, f"{namespace(agent.index)}/imu", qos_profile_sensor_data)
             agent.truth_file = open(truths[agent.index], "w") if truths else None  # noqa: SIM115 - closed below
             print(f"ready {namespace(agent.index)} {link}", flush=True)
-        if wait_until_connected(agents, stop, args.wait_timeout_s):
+        if wait_until_connected(agents, node, stop, args.wait_timeout_s):
             print(f"walking {len(agents)} route(s), the longest {max(a.route.duration_s for a in agents):.1f} s",
                   flush=True)
             lateness = Lateness()
