@@ -110,3 +110,14 @@ def test_on_every_real_flight_rest_is_found_on_the_ground_and_never_in_the_air(u
     assert len(heights) >= 12
     assert {name: bool(found) and max(found) < 0.06 for name, found in heights.items()} == dict.fromkeys(
         heights, True), heights
+
+
+def test_every_block_of_imu_stamps_at_unix_time_holds_the_same_samples(config):
+    """1 kHz, 0.2 s blocks: 200 samples in four parts of 50, although the intervals' float64
+    rounding leaves some sums a fraction of a µs short."""
+    stamps_s = 1797890639.1 + np.arange(801) / RATE_HZ
+    blocks = ImuBlocks(config.still_window_s)
+    summaries = [blocks.add((0.0, 0.0, GRAVITY_M_S2), (0.0, 0.0, 0.0), dt_s) for dt_s in np.diff(stamps_s).tolist()]
+    ends = [k for k, block in enumerate(summaries) if block is not None]
+    assert np.all(np.diff(ends) == round(config.still_window_s * RATE_HZ))
+    assert {block.samples_per_part for block in summaries if block is not None} == {RATE_HZ * config.still_window_s / 4}

@@ -1,4 +1,5 @@
-"""handheld_emulator as a user meets it: bad arguments refused in one line, Ctrl-C obeyed at once."""
+"""handheld_emulator as a user meets it: bad arguments refused in one line, Ctrl-C obeyed at once,
+the walk only once its graph listens."""
 
 from __future__ import annotations
 
@@ -7,8 +8,11 @@ import time
 
 import numpy as np
 import pytest
+from rclpy.qos import qos_profile_sensor_data
+from sensor_msgs.msg import Imu
 
 from uwb_evaluation.ros.handheld_emulator import build_agents, parse_arguments
+from uwb_tdoa_msgs.msg import Tdoa
 
 ENVIRONMENT = "environments/cafeteria_hallway.yaml"
 ANCHORS = "anchors/util_0426.yaml"
@@ -45,6 +49,21 @@ def test_sigint_stops_it_within_2_s_without_claiming_the_walk(launch_node, confi
     assert time.monotonic() - stopped_s < 2.0
     assert "interrupted before the routes were walked" in emulator.output()
     assert not (tmp_path / "lps_0").exists()  # the port is gone with the device
+
+
+def test_the_walk_waits_until_the_drivers_tdoa_has_a_subscriber(launch_node, ros_probe, config_dir, tmp_path):
+    """A filter subscribed to the IMU but not yet to the TDOA would start late in the hold."""
+    emulator = launch_node("uwb_evaluation", "handheld_emulator",
+                           arguments=emulator_arguments(config_dir, tmp_path, "--wait-timeout-s", "60"))
+    emulator.wait_for_output("ready agent_0", timeout_s=30)
+    launch_node("lps_driver", "lps_driver_node", ros_arguments=["-r", "__ns:=/agent_0"],
+                parameters={"port": str(tmp_path / "lps_0"), "imu_source": "none"})
+    ros_probe.node.create_subscription(Imu, "/agent_0/imu", lambda _: None, qos_profile_sensor_data)
+    ros_probe.spin_until(lambda: ros_probe.node.count_publishers("/agent_0/tdoa") > 0, 30.0, "the driver's tdoa")
+    ros_probe.spin_for(3.0)  # the driver long in binary mode (it switches on opening the port), the IMU subscribed
+    assert "walking" not in emulator.output()
+    ros_probe.node.create_subscription(Tdoa, "/agent_0/tdoa", lambda _: None, qos_profile_sensor_data)
+    ros_probe.spin_until(lambda: "walking" in emulator.output(), 15.0, "the walk to start")
 
 
 def test_a_route_draws_the_same_noise_alone_as_in_a_fleet(config_dir, tmp_path):

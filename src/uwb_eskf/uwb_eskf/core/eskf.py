@@ -28,6 +28,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from uwb_eskf.core.durations import STAMP_ROUNDING_S
+
 GRAVITY_M_S2 = 9.80665
 STATE_SIZE = 15  # the IMU error states; anchor biases follow them
 
@@ -120,13 +122,6 @@ def propagate_nominal(position_m: list[float], velocity_m_s: list[float], quater
             ax, ay, az, rx, ry, rz)
 
 
-# An accumulated interval this close below the covariance period reaches it. IMU stamps at Unix
-# time carry float64 rounding (0.24 µs at 2026's epoch seconds): two 5 ms intervals sum to 10 ms
-# less a rounding or more, and which sample propagated would be chance. It cascaded: on an
-# emulated walk the RMSE spread 0.49-0.68 m under 0.2 ms of TDOA stamp jitter, 0.56-0.57 m with this.
-PERIOD_ROUNDING_S = 1e-6
-
-
 class ErrorStateKalmanFilter:
     """IMU propagation and scalar TDOA updates with an IMU→antenna lever arm (body frame, m).
 
@@ -214,7 +209,7 @@ class ErrorStateKalmanFilter:
         pending[3] += rx
         pending[4] += ry
         pending[5] += rz
-        if self._pending_s >= self.covariance_period_s - PERIOD_ROUNDING_S:
+        if self._pending_s >= self.covariance_period_s - STAMP_ROUNDING_S:
             self._propagate_covariance()
 
     def _clear_pending(self) -> None:

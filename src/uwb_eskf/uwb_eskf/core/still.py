@@ -22,6 +22,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+from uwb_eskf.core.durations import STAMP_ROUNDING_S
 from uwb_eskf.core.eskf import GRAVITY_M_S2
 
 Vector = tuple[float, float, float]
@@ -74,8 +75,8 @@ class ImuBlocks:
     """Cuts the IMU stream into consecutive blocks of `window_s` and summarises each."""
 
     def __init__(self, window_s: float) -> None:
-        self._window_s = window_s
-        self._part_s = window_s / SUB_BLOCKS
+        self._window_end_s = window_s - STAMP_ROUNDING_S  # durations reaching these close a block, a part
+        self._part_end_s = window_s / SUB_BLOCKS - STAMP_ROUNDING_S
         self.clear()
 
     def clear(self) -> None:
@@ -110,10 +111,10 @@ class ImuBlocks:
         squares[3] += wx * wx
         squares[4] += wy * wy
         squares[5] += wz * wz
-        if self._part_duration_s >= self._part_s or self._duration_s >= self._window_s:
+        if self._part_duration_s >= self._part_end_s or self._duration_s >= self._window_end_s:
             self._parts.append((self._count, sums, squares))
             self._start_part()
-        if self._duration_s < self._window_s:
+        if self._duration_s < self._window_end_s:
             return None
         block = _summary(self._parts)
         self.clear()

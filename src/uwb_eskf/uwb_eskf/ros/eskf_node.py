@@ -186,10 +186,18 @@ class EskfNode(Node):
     def _work_off_while_imu_silent(self) -> None:
         """The backlog of a late TDOA stream is worked off a share per IMU sample, so that no
         output waits behind it; an IMU that has gone silent (stopped, a recording ended) leaves
-        no output to wait, and what it left is fused now rather than never."""
+        no output to wait, and what it left is fused now rather than never. So is what still
+        waits in the subscriptions: the executor can miss the wake-up for a stream's last
+        messages (seen once: 15 TDOA that the node's reader had acknowledged, untaken 60 s after
+        a recording's end), and no later message would bring them."""
         runner, last_imu_s, now_s = self._runner, self._health.last_imu_received_s, time.monotonic()
-        if runner is not None and last_imu_s is not None and now_s - last_imu_s >= IMU_SILENCE_S:
-            self._publish(runner.work_off_whole_backlog(), now_s)
+        if runner is None or last_imu_s is None or now_s - last_imu_s < IMU_SILENCE_S:
+            return
+        deadline_s = now_s + TAKE_WAITING_FOR_S
+        while time.monotonic() < deadline_s and (self._take(self._imu_subscription, Imu, self._output_imu)
+                                                  or self._take(self._tdoa_subscription, Tdoa, self._add_tdoa)):
+            pass
+        self._publish(runner.work_off_whole_backlog(), time.monotonic())
 
     def _output_waiting_imu(self) -> None:
         """The outputs of the IMU samples waiting in the subscription, then the work the runner
