@@ -1,36 +1,42 @@
-"""spin_node's stops: what a stop signal does while a node is being built."""
+"""spin_node's stops: the stop is the main thread's alone."""
 
 from __future__ import annotations
 
+import signal
 import subprocess
 import sys
 import textwrap
+import time
 
-# A stop that came while the node was built: rclpy's handler shut the context down (the next
-# rcl call raises RCLError), and the Python handler's KeyboardInterrupt is still pending; it is
-# raised at the next bytecode, here taken to be spin_node's `rclpy.ok()` check of that RCLError
-# (seen on the CI machine: lps_driver_node's lifecycle state machine, then a traceback).
-STOP_WHILE_BUILDING = textwrap.dedent("""
-    import rclpy
-    from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
+# A node whose context says which thread shut it down.
+NODE_TELLING_WHO_SHUT_IT_DOWN = textwrap.dedent("""
+    import threading
+    from rclpy.node import Node
     from uwb_common.ros import node_main
 
-    real_ok = rclpy.ok
     def make_node():
-        rclpy.shutdown()
-        calls = []
-        def ok_interrupted(*args, **kwargs):
-            if not calls:
-                calls.append(1)
-                raise KeyboardInterrupt
-            return real_ok(*args, **kwargs)
-        node_main.rclpy.ok = ok_interrupted
-        raise _rclpy.RCLError("Failed to create lifecycle state machine: rcl node's context is invalid")
+        node = Node("shutdown_witness")
+        node.context.on_shutdown(lambda: print("shut down by", threading.current_thread().name, flush=True))
+        print("spinning", flush=True)
+        return node
+
     raise SystemExit(node_main.spin_node(make_node, ["--ros-args"]))
 """)
 
 
-def test_a_stop_while_the_node_is_built_exits_0_without_a_traceback():
-    result = subprocess.run([sys.executable, "-c", STOP_WHILE_BUILDING], capture_output=True, text=True, timeout=60)
-    assert result.returncode == 0, result.stderr
-    assert "Traceback" not in result.stderr
+def test_a_ctrl_c_pressed_twice_shuts_the_context_down_in_the_main_thread_once():
+    # rclpy's own handlers would shut the context down from rclpy's thread, racing the clean-up,
+    # and the context's on-shutdown callbacks would never run.
+    node = subprocess.Popen([sys.executable, "-c", NODE_TELLING_WHO_SHUT_IT_DOWN], stdout=subprocess.PIPE,
+                            stderr=subprocess.STDOUT, text=True)
+    try:
+        assert node.stdout.readline().strip() == "spinning"
+        time.sleep(0.3)  # into the executor's wait
+        node.send_signal(signal.SIGINT)
+        time.sleep(0.05)
+        node.send_signal(signal.SIGINT)
+        output, _ = node.communicate(timeout=10)
+    finally:
+        node.kill()
+    assert node.returncode == 0, output
+    assert output.splitlines() == ["shut down by MainThread"], output

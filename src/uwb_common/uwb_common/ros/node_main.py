@@ -9,6 +9,7 @@ import rclpy
 from rclpy.executors import Executor, ExternalShutdownException, SingleThreadedExecutor
 from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 from rclpy.node import Node
+from rclpy.signals import SignalHandlerOptions
 
 from uwb_common.core.errors import ConfigurationError
 from uwb_common.core.signals import ignore_stop_signals, stop_on_first_signal, stop_signals_deferred
@@ -28,9 +29,17 @@ def spin_node(make_node: Callable[[], Node], args: list[str] | None = None,
     `make_node` only builds the node (no devices opened, nothing started); `start(node)`,
     when given, activates it (opens ports, starts threads) before spinning. A configuration
     error from either is printed as one line naming the problem, not a traceback.
+
+    The stop is this thread's alone: rclpy's signal handlers are not installed. Theirs shut the
+    context down from rclpy's own thread, racing this one's clean-up (rcl_shutdown from two
+    threads at once; in the clean-clone CI of 2ca0bd0 an anchor_publisher, Ctrl-C'd twice,
+    then ignored launch's SIGTERM until it was killed). The first stop signal raises
+    KeyboardInterrupt here once the executor's wait returns (within `_SPIN_TIMEOUT_S`); the
+    clean-up shuts the context down first, so that a worker thread's long callback (a
+    placement goal) sees it and ends, then the executor and the node.
     """
     try:
-        if not init_rclpy(args):
+        if not init_rclpy(args, SignalHandlerOptions.NO):
             return 0
     except _rclpy.RCLError as error:  # a params file missing or not valid YAML, an incomplete --ros-args option
         print(f"configuration error: cannot start: {_first_line(error)}", file=sys.stderr)
@@ -45,48 +54,42 @@ def spin_node(make_node: Callable[[], Node], args: list[str] | None = None,
             node = make_node()
             if start is not None:
                 start(node)
-            # A stop signal inside Executor.__init__, or one that shut the context down before it
-            # (an executor of a dead context fails half-built), leaves an executor whose __del__
-            # prints a traceback: none comes while it is built, and none is built after one came.
+            # A stop signal inside Executor.__init__ leaves an executor whose __del__ prints a
+            # traceback: none comes while it is built.
             with stop_signals_deferred():
-                if rclpy.ok():
-                    executor = make_executor()
-            if executor is not None:
-                executor.add_node(node)
+                executor = make_executor()
+            executor.add_node(node)
             while rclpy.ok():
                 executor.spin_once(timeout_sec=_SPIN_TIMEOUT_S)
         except ConfigurationError as error:
             print(f"configuration error: {error}", file=sys.stderr)
             return EXIT_CONFIGURATION_ERROR
-        except _rclpy.RCLError:
-            if rclpy.ok():
-                raise
-            # SIGINT/SIGTERM shut the context down under the node being built or a callback a
-            # worker thread was running.
     except (KeyboardInterrupt, ExternalShutdownException):
-        pass  # also the same stop's KeyboardInterrupt, raised while its RCLError was handled
+        pass
     finally:
         ignore_stop_signals()  # also a stop that came as an rclpy shutdown, not as a signal
+        shutdown_rclpy()
         if executor is not None:
             executor.shutdown()
         if node is not None:
             node.destroy_node()
-        shutdown_rclpy()
     return 0
 
 
-def init_rclpy(args: list[str] | None) -> bool:
+def init_rclpy(args: list[str] | None,
+               signal_handler_options: SignalHandlerOptions = SignalHandlerOptions.ALL) -> bool:
     """rclpy.init(args), False when a stop signal came during it (then shut down again).
 
     The stop signal often comes twice (a terminal's Ctrl-C and launch's SIGINT, systemd's
     SIGTERM and launch's): only the first interrupts, so the shutdown it starts runs to its
-    end. rclpy's handlers, installed by init, shut the context down and then call these. A
-    signal inside init waits for its end: interrupted, rcl's initialisation is left half done.
+    end. rclpy's handlers, where `signal_handler_options` installs them, shut the context down
+    and then call these. A signal inside init waits for its end: interrupted, rcl's
+    initialisation is left half done.
     """
     stop_on_first_signal()
     try:
         with stop_signals_deferred():
-            rclpy.init(args=args)
+            rclpy.init(args=args, signal_handler_options=signal_handler_options)
     except KeyboardInterrupt:
         shutdown_rclpy()
         return False
@@ -94,10 +97,11 @@ def init_rclpy(args: list[str] | None) -> bool:
 
 
 def shutdown_rclpy() -> None:
-    """rclpy.try_shutdown() after a node ran with rclpy's signal handlers, which shut the context
-    down from rclpy's own thread: when that thread does it between try_shutdown's check and its
-    shutdown, rcl says "already called" (a SIGTERM to a placement_node on the CI machine). Stop
-    signals stay ignored: try_shutdown restores the handlers rclpy found at init."""
+    """rclpy.try_shutdown(), also after a program ran with rclpy's signal handlers (play), which
+    shut the context down from rclpy's own thread: when that thread does it between
+    try_shutdown's check and its shutdown, rcl says "already called" (a SIGTERM to a
+    placement_node on the CI machine, when spin_node still installed them). Stop signals stay
+    ignored: try_shutdown restores the handlers rclpy found at init."""
     try:
         rclpy.try_shutdown()
     except _rclpy.RCLError:
