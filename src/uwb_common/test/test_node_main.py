@@ -8,6 +8,8 @@ import sys
 import textwrap
 import time
 
+from uwb_common.ros.node_main import CLEAN_UP_STUCK_AFTER_S
+
 # A node whose context says which thread shut it down.
 NODE_TELLING_WHO_SHUT_IT_DOWN = textwrap.dedent("""
     import threading
@@ -40,3 +42,40 @@ def test_a_ctrl_c_pressed_twice_shuts_the_context_down_in_the_main_thread_once()
         node.kill()
     assert node.returncode == 0, output
     assert output.splitlines() == ["shut down by MainThread"], output
+
+
+# A node whose clean-up never ends.
+NODE_STUCK_IN_ITS_CLEAN_UP = textwrap.dedent("""
+    import time
+    from rclpy.node import Node
+    from uwb_common.ros import node_main
+
+    class StuckNode(Node):
+        def destroy_node(self):
+            while True:
+                time.sleep(0.1)
+
+    def make_node():
+        node = StuckNode("stuck_witness")
+        print("spinning", flush=True)
+        return node
+
+    raise SystemExit(node_main.spin_node(make_node, ["--ros-args"]))
+""")
+
+
+def test_a_clean_up_that_hangs_ends_with_status_1_and_the_stack_where_it_hung():
+    node = subprocess.Popen([sys.executable, "-c", NODE_STUCK_IN_ITS_CLEAN_UP], stdout=subprocess.PIPE,
+                            stderr=subprocess.STDOUT, text=True)
+    try:
+        assert node.stdout.readline().strip() == "spinning"
+        time.sleep(0.3)  # into the executor's wait
+        node.send_signal(signal.SIGINT)
+        stopped_at_s = time.monotonic()
+        output, _ = node.communicate(timeout=CLEAN_UP_STUCK_AFTER_S + 10)
+        took_s = time.monotonic() - stopped_at_s
+    finally:
+        node.kill()
+    assert node.returncode == 1, output
+    assert "in destroy_node" in output, output
+    assert CLEAN_UP_STUCK_AFTER_S <= took_s < CLEAN_UP_STUCK_AFTER_S + 2.0, f"ended {took_s:.2f} s after the stop"

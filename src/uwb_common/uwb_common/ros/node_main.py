@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import faulthandler
 import sys
 from collections.abc import Callable
 
@@ -19,6 +20,9 @@ EXIT_CONFIGURATION_ERROR = 2
 # of a core and never sees Ctrl-C, its spin_once(timeout) sleeps; and the loop re-checks
 # the context at least this often (s) whatever the executor.
 _SPIN_TIMEOUT_S = 0.1
+# A clean-up that has not ended the process this long after the stop is stuck: a sound one
+# takes a fraction of a second, the stop tests allow 2 s.
+CLEAN_UP_STUCK_AFTER_S = 3.0
 
 
 def spin_node(make_node: Callable[[], Node], args: list[str] | None = None,
@@ -68,12 +72,21 @@ def spin_node(make_node: Callable[[], Node], args: list[str] | None = None,
         pass
     finally:
         ignore_stop_signals()  # also a stop that came as an rclpy shutdown, not as a signal
+        _end_a_stuck_clean_up()
         shutdown_rclpy()
         if executor is not None:
             executor.shutdown()
         if node is not None:
             node.destroy_node()
     return 0
+
+
+def _end_a_stuck_clean_up() -> None:
+    """Every thread's stack to stderr and exit status 1 if the process is still there
+    `CLEAN_UP_STUCK_AFTER_S` from now (until the interpreter finalises): a clean-up ignores
+    later stop signals, so one that hangs would wait for a supervisor's SIGKILL, saying
+    nothing of where it hung."""
+    faulthandler.dump_traceback_later(CLEAN_UP_STUCK_AFTER_S, exit=True)
 
 
 def init_rclpy(args: list[str] | None,
