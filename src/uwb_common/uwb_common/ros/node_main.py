@@ -69,7 +69,7 @@ def spin_node(make_node: Callable[[], Node], args: list[str] | None = None,
             print(f"configuration error: {error}", file=sys.stderr)
             return EXIT_CONFIGURATION_ERROR
     except (KeyboardInterrupt, ExternalShutdownException):
-        pass
+        pass  # also a stop that came while a configuration error was printed
     finally:
         ignore_stop_signals()  # also a stop that came as an rclpy shutdown, not as a signal
         _end_a_stuck_clean_up()
