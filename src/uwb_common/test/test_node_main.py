@@ -79,3 +79,35 @@ def test_a_clean_up_that_hangs_ends_with_status_1_and_the_stack_where_it_hung():
     assert node.returncode == 1, output
     assert "in destroy_node" in output, output
     assert CLEAN_UP_STUCK_AFTER_S <= took_s < CLEAN_UP_STUCK_AFTER_S + 2.0, f"ended {took_s:.2f} s after the stop"
+
+
+# A node whose timer callback takes most of the time, spun by the EventsExecutor (which logs a
+# callback's exception and goes on).
+NODE_BUSY_IN_ITS_CALLBACKS = textwrap.dedent("""
+    import time
+    from rclpy.experimental import EventsExecutor
+    from rclpy.node import Node
+    from uwb_common.ros import node_main
+
+    def make_node():
+        node = Node("busy_witness")
+        node.create_timer(0.01, lambda: time.sleep(0.009))
+        print("spinning", flush=True)
+        return node
+
+    raise SystemExit(node_main.spin_node(make_node, ["--ros-args"], make_executor=EventsExecutor))
+""")
+
+
+def test_a_stop_that_comes_inside_a_callback_ends_the_spin_after_it():
+    node = subprocess.Popen([sys.executable, "-c", NODE_BUSY_IN_ITS_CALLBACKS], stdout=subprocess.PIPE,
+                            stderr=subprocess.STDOUT, text=True)
+    try:
+        assert node.stdout.readline().strip() == "spinning"
+        time.sleep(0.3)  # into the callbacks
+        node.send_signal(signal.SIGINT)
+        output, _ = node.communicate(timeout=2.0)
+    finally:
+        node.kill()
+    assert node.returncode == 0, output
+    assert output == "", output

@@ -13,7 +13,7 @@ from rclpy.node import Node
 from rclpy.signals import SignalHandlerOptions
 
 from uwb_common.core.errors import ConfigurationError
-from uwb_common.core.signals import ignore_stop_signals, stop_on_first_signal, stop_signals_deferred
+from uwb_common.core.signals import SignalRequest, ignore_stop_signals, stop_on_first_signal, stop_signals_deferred
 
 EXIT_CONFIGURATION_ERROR = 2
 # spin_once in a loop instead of spin(): rclpy 7.1's EventsExecutor.spin() busy-waits at 100%
@@ -38,9 +38,10 @@ def spin_node(make_node: Callable[[], Node], args: list[str] | None = None,
     context down from rclpy's own thread, racing this one's clean-up (rcl_shutdown from two
     threads at once; in the clean-clone CI of 2ca0bd0 an anchor_publisher, Ctrl-C'd twice,
     then ignored launch's SIGTERM until it was killed). The first stop signal raises
-    KeyboardInterrupt here once the executor's wait returns (within `_SPIN_TIMEOUT_S`); the
-    clean-up shuts the context down first, so that a worker thread's long callback (a
-    placement goal) sees it and ends, then the executor and the node.
+    KeyboardInterrupt while the node is built, and ends the spin once the executor's wait or
+    callback returns (within `_SPIN_TIMEOUT_S` of an idle node); the clean-up shuts the context
+    down first, so that a worker thread's long callback (a placement goal) sees it and ends,
+    then the executor and the node.
     """
     try:
         if not init_rclpy(args, SignalHandlerOptions.NO):
@@ -59,11 +60,16 @@ def spin_node(make_node: Callable[[], Node], args: list[str] | None = None,
             if start is not None:
                 start(node)
             # A stop signal inside Executor.__init__ leaves an executor whose __del__ prints a
-            # traceback: none comes while it is built.
+            # traceback: none comes while it is built. From then on a stop ends the spin between
+            # two callbacks, never raised inside one: the EventsExecutor logs a callback's
+            # KeyboardInterrupt as FATAL and goes on spinning (eskf_node in the clean-clone CI
+            # of d35cd25).
+            stop = SignalRequest()
             with stop_signals_deferred():
                 executor = make_executor()
+                stop.listen()
             executor.add_node(node)
-            while rclpy.ok():
+            while rclpy.ok() and not stop.is_set():
                 executor.spin_once(timeout_sec=_SPIN_TIMEOUT_S)
         except ConfigurationError as error:
             print(f"configuration error: {error}", file=sys.stderr)
