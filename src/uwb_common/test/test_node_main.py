@@ -82,7 +82,7 @@ def test_a_clean_up_that_hangs_ends_with_status_1_and_the_stack_where_it_hung():
 
 
 # A node whose timer callback takes most of the time, spun by the EventsExecutor (which logs a
-# callback's exception and goes on).
+# callback's exception as FATAL, with where it was raised).
 NODE_BUSY_IN_ITS_CALLBACKS = textwrap.dedent("""
     import time
     from rclpy.experimental import EventsExecutor

@@ -62,8 +62,8 @@ def spin_node(make_node: Callable[[], Node], args: list[str] | None = None,
             # A stop signal inside Executor.__init__ leaves an executor whose __del__ prints a
             # traceback: none comes while it is built. From then on a stop ends the spin between
             # two callbacks, never raised inside one: the EventsExecutor logs a callback's
-            # KeyboardInterrupt as FATAL and goes on spinning (eskf_node in the clean-clone CI
-            # of d35cd25).
+            # KeyboardInterrupt as FATAL, with where it was raised, before the spin ends
+            # (eskf_node in the clean-clone CI of d35cd25).
             stop = SignalRequest()
             with stop_signals_deferred():
                 executor = make_executor()
