@@ -3,12 +3,15 @@
     source env.sh && python benchmarks/eskf_tuning.py [--json out/benchmarks/eskf_tuning.json]
 
 Replays every shipped UTIL flight (both days, each with its day's anchor survey) with each
-point of a grid over the IMU noise model (the shipped config/eskf.yaml with the grid's
-values set), and picks one parameter set for all flights: the lowest mean motion-span RMSE
-among the points that keep the most flights inside their targets (no divergence, motion
-RMSE ≤ 0.32 m, ≥ 85% of errors inside the 95% bound, mean NIS of full-weight updates in
-[0.7, 1.3]). Leave-one-day-out: the point one day's flights alone would have picked, and
-what it gives on the other day's, both ways. Prints and writes JSON.
+point of a grid over the IMU model (the shipped config/eskf.yaml with the grid's values
+set), and picks one parameter set for all flights: the lowest mean motion-span RMSE among
+the points under which no flight diverges or is re-initialised more than once (when none
+keeps every flight so: the fewest such flights). How many flights each point keeps inside
+all their targets (also motion RMSE ≤ 0.32 m, ≥ 85% of errors inside the 95% bound, mean NIS
+of full-weight updates in [0.7, 1.3]) is printed, not ranked: counted, a flight at 1.9 m
+weighs as little as one at 0.33 m, and that rule picked a point that made 0425 diverge.
+Leave-one-day-out: the point one day's flights alone would have picked, and what it gives
+on the other day's, both ways. Prints and writes JSON.
 """
 
 from __future__ import annotations
@@ -28,9 +31,10 @@ from uwb_eskf.bag_io import UTIL_LAYOUT
 from uwb_eskf.replay import load_config, replay
 
 # The TDOA model (tdoa_std_m, anchor biases, robust thresholds) was chosen on the 0426 flights
-# by an earlier grid and left alone; this one is over what differs between the two days' vehicles.
+# by an earlier grid and left alone; this one is over what differs between the two days' vehicles
+# (0 rectification: without the rectification states).
 GRID = {
-    "accel_bias_walk_per_vibration": (0.0, 0.06, 0.1, 0.15, 0.2),
+    "accel_rectification_std": (0.0, 0.5, 1.0, 2.0),
     "initial_accel_bias_std_m_s2": (0.2, 0.5),
     "accel_noise_density": (0.06, 0.1),
 }
@@ -54,12 +58,17 @@ def within_targets(figures: dict) -> bool:
             and NIS_BAND[0] <= figures["nis_full_weight"] <= NIS_BAND[1])
 
 
+def held(figures: dict) -> bool:
+    """Neither diverged nor re-initialised more than once (the hard requirements)."""
+    return not figures["diverged"] and figures["recoveries"] <= 1
+
+
 def pick(results: dict[str, dict[str, dict]], flights) -> str:
-    """The point with the lowest mean motion RMSE over `flights` among those keeping every one
-    of them within its targets (when none does: the one keeping the most, then the lowest RMSE)."""
+    """The point with the lowest mean motion RMSE over `flights` among those under which every
+    one of them held (when none: the fewest that did not, then the lowest RMSE)."""
     def key(point: str):
         figures = [results[point][flight] for flight in flights]
-        return (-sum(map(within_targets, figures)), sum(f["rmse_motion_m"] for f in figures) / len(figures))
+        return (-sum(map(held, figures)), sum(f["rmse_motion_m"] for f in figures) / len(figures))
 
     return min(results, key=key)
 

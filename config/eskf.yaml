@@ -33,15 +33,19 @@
     # landing drag the estimate away.
     accel_noise_density: 0.06         # m/s^2/sqrt(Hz)
     gyro_noise_density: 0.005         # rad/s/sqrt(Hz)
-    accel_bias_random_walk: 0.01      # m/s^3/sqrt(Hz): the floor; a vibrating airframe's is faster:
-    # in flight a MEMS accelerometer's offset moves with the vibration (rectification): on the
-    # 2021-04-25 Crazyflie (0.3-0.4 g of vibration) by 1-4 m/s^2 within seconds, on the quieter
-    # 2021-04-26 one (0.05 g) by 0.1. Per body axis, the walk is this times the vibration std
-    # measured on each IMU block (1/sqrt(s)), at least accel_bias_random_walk.
-    accel_bias_walk_per_vibration: 0.1
-    # A Crazyflie's accelerometer offset reaches 0.1-0.2 g before take-off (0425), beyond
-    # a quiet IMU's datasheet (BMI088 +-20 mg, the handheld's LSM9DS1 +-90 mg).
-    initial_accel_bias_std_m_s2: 0.5
+    accel_bias_random_walk: 0.01      # m/s^3/sqrt(Hz)
+    # In flight a MEMS accelerometer's offset moves with the vibration (rectification): against
+    # the truth, per 0.5 s, the UTIL Crazyflies' x and y offsets follow the vibration std s
+    # measured on the same block (R^2 0.8-0.95 on 2021-04-25, where they reach -6 m/s^2 within a
+    # second; slope -0.9 to -1.4 that day, -0.4 to -0.6 in x on 2021-04-26), z not at all. The
+    # offset read is b_a + k * s per body axis, k a state per axis learnt in flight (the figures
+    # barely change for a prior std of 0.5 to 2); 0 removes the three states.
+    accel_rectification_std: 0.5
+    accel_rectification_random_walk: 0.0   # 1/sqrt(s): k is the airframe's; a walk of 0.02 cost 0425 0.015 m
+    # The offset without vibration. The 0.1-0.2 g a 2021-04-25 Crazyflie reads before take-off is
+    # the rectification of its idling motors' vibration (k * s); 0.2 m/s^2 is the BMI088's
+    # +-20 mg, the handheld's LSM9DS1 (+-90 mg) at 4.5 std (0.5: 0.001-0.004 m more RMSE per day).
+    initial_accel_bias_std_m_s2: 0.2
     gyro_bias_random_walk: 0.0005     # rad/s^2/sqrt(Hz)
     # TDOA error model: white noise plus one NLOS range bias per anchor (a Gauss-Markov
     # state each; a TDOA carries beta_b - beta_a). On the UTIL flights per-anchor biases

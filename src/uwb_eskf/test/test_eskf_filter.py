@@ -10,6 +10,7 @@ from uwb_eskf.core.eskf import (
     GRAVITY_M_S2,
     ErrorStateKalmanFilter,
     ImuNoise,
+    Rectification,
     quaternion_multiply,
     quaternion_to_matrix,
     rotation_vector_to_quaternion,
@@ -61,21 +62,12 @@ def test_constant_rate_rotates_by_rate_times_time():
     assert 2 * math.atan2(z, w) == pytest.approx(0.5, abs=1e-9)
 
 
-def test_propagated_covariance_matches_the_linearised_transition():
-    """One step against an explicitly built F (Solà §7.2, with the ½Δt² position terms) and Q."""
-    filt = make_filter(attitude(0.1, -0.2, 0.7))
-    rng = np.random.default_rng(1)
-    start = rng.normal(size=(15, 15))
-    filt.covariance = start @ start.T
-    before = filt.covariance.copy()
-    rotation = np.array(quaternion_to_matrix(*filt.quaternion)).reshape(3, 3)
-    accel, gyro, dt = np.array([0.3, -0.2, 9.7]), np.array([0.2, 0.1, -0.3]), 0.002
-    filt.predict(tuple(accel), tuple(gyro), dt)
-
+def linearised_transition(rotation, accel, gyro, dt, size=15):
+    """F over one IMU step as Solà §7.2 builds it, with the ½Δt² position terms."""
     def skew(v):
         return np.array([[0, -v[2], v[1]], [v[2], 0, -v[0]], [-v[1], v[0], 0]])
 
-    transition = np.eye(15)
+    transition = np.eye(size)
     transition[0:3, 3:6] = np.eye(3) * dt
     transition[0:3, 6:9] = -rotation @ skew(accel) * dt * dt / 2
     transition[0:3, 9:12] = -rotation * dt * dt / 2
@@ -85,7 +77,63 @@ def test_propagated_covariance_matches_the_linearised_transition():
     increment = np.array(quaternion_to_matrix(*rotation_vector_to_quaternion(*(gyro * dt)))).reshape(3, 3)
     transition[6:9, 6:9] = increment.T
     transition[6:9, 12:15] = -np.eye(3) * dt
-    noise = np.repeat(np.square([0.0, 0.05, 0.005, 0.01, 0.0005]), 3) * dt
+    return transition
+
+
+def propagated_once(filt, accel, gyro, dt):
+    """The filter's covariance before one step from a random start, and its rotation then."""
+    start = np.random.default_rng(1).normal(size=(filt.size, filt.size))
+    filt.covariance = start @ start.T
+    before = filt.covariance.copy()
+    rotation = np.array(quaternion_to_matrix(*filt.quaternion)).reshape(3, 3)
+    filt.predict(tuple(accel), tuple(gyro), dt)
+    return before, rotation
+
+
+ACCEL, GYRO, DT = np.array([0.3, -0.2, 9.7]), np.array([0.2, 0.1, -0.3]), 0.002
+IMU_NOISE_PER_SECOND = np.repeat(np.square([0.0, 0.05, 0.005, 0.01, 0.0005]), 3)
+
+
+def test_propagated_covariance_matches_the_linearised_transition():
+    """One step against an explicitly built F and Q."""
+    filt = make_filter(attitude(0.1, -0.2, 0.7))
+    before, rotation = propagated_once(filt, ACCEL, GYRO, DT)
+    transition = linearised_transition(rotation, ACCEL, GYRO, DT)
+    assert np.allclose(filt.covariance, transition @ before @ transition.T + np.diag(IMU_NOISE_PER_SECOND * DT),
+                       atol=1e-12)
+
+
+def rectified_filter(rectification, vibration, accel_bias=(0.1, -0.05, 0.02)):
+    filt = ErrorStateKalmanFilter(ImuNoise(0.05, 0.005, 0.01, 0.0005), LEVER_ARM_M,
+                                  rectification=Rectification(std=1.0, random_walk=0.03))
+    filt.reset((0.5, -0.2, 1.2), (0.0, 0.0, 0.0), attitude(0.1, -0.2, 0.7), accel_bias, (0, 0, 0), np.eye(18) * 0.01)
+    filt.rectification = list(rectification)
+    filt.set_vibration(vibration)
+    return filt
+
+
+def test_the_accelerometer_offset_is_the_bias_plus_the_rectification_times_the_vibration():
+    rectification, vibration, bias = (-1.0, -0.5, 0.2), (2.0, 1.0, 0.5), (0.1, -0.05, 0.02)
+    rectified = rectified_filter(rectification, vibration, bias)
+    plain = make_filter(attitude(0.1, -0.2, 0.7))
+    plain.reset(plain.position_m, plain.velocity_m_s, plain.quaternion,
+                [b + k * s for b, k, s in zip(bias, rectification, vibration)], (0, 0, 0), np.eye(15) * 0.01)
+    for _ in range(100):
+        rectified.predict(tuple(ACCEL), tuple(GYRO), 0.001)
+        plain.predict(tuple(ACCEL), tuple(GYRO), 0.001)
+    assert np.allclose(rectified.position_m, plain.position_m, atol=1e-12)
+    assert np.allclose(rectified.velocity_m_s, plain.velocity_m_s, atol=1e-12)
+
+
+def test_the_rectification_states_enter_the_covariance_as_the_bias_does_scaled_by_the_vibration():
+    vibration = np.array([2.0, 1.0, 0.5])
+    filt = rectified_filter((-1.0, -0.5, 0.0), tuple(vibration))
+    before, rotation = propagated_once(filt, ACCEL, GYRO, DT)
+    offset = np.array(filt.accel_bias_m_s2) + np.array(filt.rectification) * vibration
+    transition = linearised_transition(rotation, ACCEL - offset, GYRO, DT, size=18)
+    transition[0:3, 15:18] = -rotation * vibration * DT * DT / 2
+    transition[3:6, 15:18] = -rotation * vibration * DT
+    noise = np.concatenate([IMU_NOISE_PER_SECOND, np.full(3, 0.03 ** 2)]) * DT
     assert np.allclose(filt.covariance, transition @ before @ transition.T + np.diag(noise), atol=1e-12)
 
 

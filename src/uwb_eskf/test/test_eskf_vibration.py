@@ -1,55 +1,77 @@
-"""A vibrating airframe: its accelerometer offset grows with the motors and moves in flight."""
+"""A vibrating airframe: its accelerometer offset follows the vibration (rectification)."""
 
 import dataclasses
 
 import numpy as np
 import pytest
+from scipy.spatial.transform import Rotation
 
+from uwb_eskf.core.config import EskfConfig
 from uwb_eskf.core.estimator import UwbImuEstimator
-from uwb_eskf.core.simulator import FlightPlan
+from uwb_eskf.core.measurements import in_arrival_order
+from uwb_eskf.core.runner import MeasurementRunner
+from uwb_eskf.core.simulator import FlightPlan, TdoaSpec, simulate_flight
 
 PLAN = FlightPlan(duration_s=25.0, hold_s=2.0)
+RECTIFICATION = (-1.0, -0.8, 0.0)  # offset per m/s² of vibration std, per body axis: the 2021-04-25 Crazyflie's
 
 
 @pytest.fixture
 def vibrating_config(config):
-    """2.8 m/s² of vibration per sample at 200 Hz (the 2021-04-25 Crazyflie's), the shipped
-    walk per vibration and bias prior."""
-    return dataclasses.replace(config, accel_noise_density=0.2, anchor_bias_std_m=0.0,
-                               accel_bias_walk_per_vibration=0.1, initial_accel_bias_std_m_s2=0.5)
+    """A filter whose accelerometer noise covers 1–4 m/s² of vibration per sample at 200 Hz,
+    with the shipped rectification prior."""
+    return dataclasses.replace(config, accel_noise_density=0.2, anchor_bias_std_m=0.0, accel_rectification_std=0.5,
+                               initial_accel_bias_std_m_s2=0.2)
 
 
-def with_rectified_offset(flight):
-    """−3 m/s² (x) and −1.5 m/s² (y) reached within 1 s of take-off, the x part swinging by
-    ±30% over 8 s: what the 2021-04-25 flights show against their truth."""
+@pytest.fixture(scope="module")
+def rectified_flight(anchor_positions):
+    """A quiet IMU, then from take-off 1–4 m/s² of vibration per sample swinging over 5 s, and
+    an offset of RECTIFICATION times it: −4 m/s² in x at the peaks, as the 2021-04-25 flights
+    show against their truth (their z offset does not move)."""
+    quiet = dataclasses.replace(EskfConfig(), accel_noise_density=0.02)
+    rng = np.random.default_rng(2)
+    flight = simulate_flight(anchor_positions, PLAN, TdoaSpec(), quiet.imu_noise(), quiet.lever_arm_m, rng)
     t = flight.imu[:, 0]
-    ramp = np.clip(t - PLAN.hold_s, 0.0, 1.0)
-    flight.imu[:, 1] -= 3.0 * ramp * (1.0 + 0.3 * np.sin(2 * np.pi * t / 8.0))
-    flight.imu[:, 2] -= 1.5 * ramp
+    in_flight = np.clip(t - PLAN.hold_s, 0.0, 1.0)
+    vibration = in_flight * (1.0 + 1.5 * (1.0 + np.sin(2 * np.pi * t / 5.0)))
+    flight.imu[:, 1:4] += rng.normal(size=(len(t), 3)) * vibration[:, None]
+    flight.imu[:, 1:4] += np.outer(vibration, RECTIFICATION)
     return flight
 
 
-def flown(config, anchors, flight, feed):
+def fly(config, anchors, flight):
+    """The estimator after the flight, and each IMU sample's position error (m) and tilt error
+    (rad, the angle between the true and estimated body z axes) from 3 s after take-off."""
     estimator = UwbImuEstimator(config, anchors)
-    positions = feed(estimator, flight)
-    after_take_off = flight.imu[:, 0] > PLAN.hold_s + 3.0
-    error = np.linalg.norm(positions[after_take_off] - flight.truth_position_m[after_take_off], axis=1)
-    return estimator, float(np.sqrt(np.mean(error ** 2)))
+    runner = MeasurementRunner(estimator, output_rate_hz=1e9)
+    times, positions, quaternions = [], [], []
+    for output in runner.run(in_arrival_order(flight.imu, flight.tdoa)):
+        times.append(output.time_s)
+        positions.append(output.position_m)
+        quaternions.append(output.quaternion)
+    index = np.searchsorted(flight.truth_time_s, times)
+    scored = np.asarray(times) > PLAN.hold_s + 3.0
+    position_error = np.linalg.norm(np.asarray(positions) - flight.truth_position_m[index], axis=1)[scored]
+    up = np.array([0.0, 0.0, 1.0])
+    estimated_up = Rotation.from_quat(np.asarray(quaternions), scalar_first=True).apply(up)
+    true_up = Rotation.from_quat(flight.truth_quaternion[index], scalar_first=True).apply(up)
+    tilt_error = np.arccos(np.clip(np.sum(estimated_up * true_up, axis=1), -1.0, 1.0))[scored]
+    return estimator, position_error, tilt_error
 
 
-def test_an_offset_that_moves_with_the_vibration_is_followed_without_a_re_initialisation(
-        vibrating_config, anchors, simulate_with, feed):
-    flight = with_rectified_offset(simulate_with(vibrating_config, 2, plan=PLAN))
-    estimator, rmse_m = flown(vibrating_config, anchors, flight, feed)
-    assert estimator.recoveries == [] and rmse_m < 0.1
+def test_the_rectification_of_each_axis_is_learnt_in_flight(vibrating_config, anchors, rectified_flight):
+    estimator, position_error, _ = fly(vibrating_config, anchors, rectified_flight)
+    assert estimator.recoveries == []
+    assert np.allclose(estimator.filter.rectification, RECTIFICATION, atol=0.15)
+    assert np.sqrt(np.mean(position_error ** 2)) < 0.1
 
 
-def test_the_bias_walks_faster_the_more_the_airframe_vibrates(vibrating_config, anchors, simulate_with, feed):
-    quiet = dataclasses.replace(vibrating_config, accel_noise_density=0.02)
-    walks = []
-    for config in (quiet, vibrating_config):
-        estimator = UwbImuEstimator(config, anchors)
-        feed(estimator, simulate_with(config, 3, plan=PLAN))
-        walks.append(estimator.filter.accel_bias_walk_m_s3)
-    quiet_walk, vibrating_walk = (np.array(walk) for walk in walks)
-    assert np.all(vibrating_walk > 5.0 * quiet_walk)
+def test_an_offset_that_follows_the_vibration_is_not_taken_for_a_tilt(vibrating_config, anchors, rectified_flight):
+    """Without the rectification states the same filter explains the moving offset by tilting
+    (measured: 1.5° median tilt error with them, 9.4° without)."""
+    _, _, tilt_error = fly(vibrating_config, anchors, rectified_flight)
+    _, _, tilt_error_without = fly(dataclasses.replace(vibrating_config, accel_rectification_std=0.0), anchors,
+                                   rectified_flight)
+    assert np.degrees(np.percentile(tilt_error, 95)) < 4.0
+    assert np.degrees(np.percentile(tilt_error_without, 95)) > 8.0

@@ -15,7 +15,7 @@ from dataclasses import dataclass, field
 
 from uwb_common.core.anchors import MAX_ANCHOR_ID
 from uwb_common.core.errors import ConfigurationError
-from uwb_eskf.core.eskf import ImuNoise
+from uwb_eskf.core.eskf import ImuNoise, Rectification
 from uwb_eskf.core.noise import TdoaNoiseModel
 from uwb_eskf.core.still import RestLimits
 
@@ -43,10 +43,12 @@ class EskfConfig:
                                            **_POSITIVE)
     accel_bias_random_walk: float = _parameter(0.005, "Accelerometer bias random walk (m/s³/√Hz).", high=100.0,
                                                **_POSITIVE)
-    accel_bias_walk_per_vibration: float = _parameter(
-        0.0, "Accelerometer bias random walk per m/s² of the vibration measured on each IMU block (1/√s; "
-        "0: none): vibration rectification moves a MEMS accelerometer's offset in flight, more the more it "
-        "shakes. The walk used is the larger of this and accel_bias_random_walk, per axis.", 0.0, 100.0)
+    accel_rectification_std: float = _parameter(
+        0.0, "Prior std of the accelerometer's vibration rectification coefficients (m/s² of offset per m/s² "
+        "of the vibration std measured on each IMU block, per body axis; 0: no rectification states): the "
+        "offset read is b_a + k ⊙ vibration, k learnt in flight.", 0.0, 100.0)
+    accel_rectification_random_walk: float = _parameter(
+        0.0, "Random walk of the rectification coefficients (1/√s).", 0.0, 100.0)
     gyro_bias_random_walk: float = _parameter(0.0002, "Gyroscope bias random walk (rad/s²/√Hz).", high=100.0,
                                               **_POSITIVE)
     covariance_period_s: float = _parameter(
@@ -199,6 +201,12 @@ class EskfConfig:
     def imu_noise(self) -> ImuNoise:
         return ImuNoise(self.accel_noise_density, self.gyro_noise_density,
                         self.accel_bias_random_walk, self.gyro_bias_random_walk)
+
+    def rectification(self) -> Rectification | None:
+        """The vibration rectification states' prior, None without them."""
+        if self.accel_rectification_std <= 0:
+            return None
+        return Rectification(self.accel_rectification_std, self.accel_rectification_random_walk)
 
     def noise_model(self) -> TdoaNoiseModel:
         overrides = dict(zip(_pairs(self.tdoa_std_override_pairs), self.tdoa_std_override_m, strict=True))

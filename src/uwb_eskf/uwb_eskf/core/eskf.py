@@ -1,10 +1,21 @@
 """16-state nominal / 15-state error ESKF for IMU + UWB TDOA (Solà 2017, §5–7), with optional
-per-anchor NLOS bias states.
+per-anchor NLOS bias states and vibration rectification states.
 
 Nominal state: position p and velocity v in the world frame (z up, m, m/s), orientation q
-(Hamilton, body→world, w-first), accelerometer bias b_a (m/s²), gyro bias b_ω (rad/s), and
-one range bias β_i (m) per anchor when `AnchorBiases` are given.
-Error state (15 + anchors): δp, δv, δθ (local: q_true = q ⊗ Exp(δθ)), δb_a, δb_ω, δβ.
+(Hamilton, body→world, w-first), accelerometer bias b_a (m/s²), gyro bias b_ω (rad/s), one
+range bias β_i (m) per anchor when `AnchorBiases` are given, and, with `rectification`, the
+accelerometer's offset per m/s² of vibration k (per body axis, dimensionless).
+Error state (15 + anchors + 3): δp, δv, δθ (local: q_true = q ⊗ Exp(δθ)), δb_a, δb_ω, δβ, δk.
+
+Why rectification states: a MEMS accelerometer on a vibrating airframe reads an offset that
+follows the vibration (vibration rectification). Against the truth, per 0.5 s block of the
+UTIL flights, the offset in body x and y is a linear function of that block's vibration std
+s: R² 0.8–0.95 on the 2021-04-25 Crazyflie (slope −0.9 to −1.4, offsets to −6 m/s² within
+a second), slope −0.4 to −0.6 in x on the quieter 2021-04-26 one; nothing in z. The filter
+reads the offset as b_a + k ⊙ s with s measured on every IMU block (`set_vibration`): the
+offset then moves with the vibration at once, and its changes, which a tilt cannot make,
+tell it apart from a tilt error. Explained by b_a alone, the gyro bias and attitude took it
+up instead (15–20° of false roll and pitch on 0425-traj6) and b_a z the tilt's cosine.
 
 Why anchor biases: on the UTIL flights each anchor's range is late by a bias that changes
 with where the tag is (NLOS, antenna pattern): a TDOA then carries β_b − β_a. Fitted per
@@ -48,6 +59,15 @@ class ImuNoise:
         blocks = (0.0, self.accel_noise_density, self.gyro_noise_density,
                   self.accel_bias_random_walk, self.gyro_bias_random_walk)
         return np.repeat(np.square(blocks), 3)
+
+
+@dataclass(frozen=True)
+class Rectification:
+    """The prior std of the vibration rectification coefficients k (per axis, dimensionless:
+    m/s² of offset per m/s² of vibration std) and their random walk (1/√s)."""
+
+    std: float
+    random_walk: float
 
 
 @dataclass(frozen=True)
@@ -136,13 +156,18 @@ class ErrorStateKalmanFilter:
     """
 
     def __init__(self, imu_noise: ImuNoise, lever_arm_m: tuple[float, float, float],
-                 covariance_period_s: float = 0.0, anchor_biases: AnchorBiases | None = None) -> None:
+                 covariance_period_s: float = 0.0, anchor_biases: AnchorBiases | None = None,
+                 rectification: Rectification | None = None) -> None:
         self.lever_arm_m = tuple(float(value) for value in lever_arm_m)
         self.covariance_period_s = covariance_period_s
         biases = anchor_biases or AnchorBiases(0, 1.0, 1.0)
         self._biases = biases
-        self.size = size = STATE_SIZE + biases.count
-        self._noise_per_second = np.concatenate([imu_noise.diagonal_per_second(), np.zeros(biases.count)])
+        # Index of the first rectification state (None: none).
+        self.rectification_index = None if rectification is None else STATE_SIZE + biases.count
+        self.size = size = STATE_SIZE + biases.count + (0 if rectification is None else 3)
+        self._noise_per_second = np.concatenate([imu_noise.diagonal_per_second(), np.zeros(size - STATE_SIZE)])
+        if rectification is not None:
+            self._noise_per_second[self.rectification_index:] = rectification.random_walk ** 2
         self._diagonal = slice(None, None, size + 1)
         self.position_m = [0.0, 0.0, 0.0]
         self.velocity_m_s = [0.0, 0.0, 0.0]
@@ -150,11 +175,13 @@ class ErrorStateKalmanFilter:
         self.accel_bias_m_s2 = [0.0, 0.0, 0.0]
         self.gyro_bias_rad_s = [0.0, 0.0, 0.0]
         self.anchor_bias_m = [0.0] * biases.count
+        self.rectification = [0.0, 0.0, 0.0]  # k per body axis
+        self.vibration_m_s2 = (0.0, 0.0, 0.0)  # s: the vibration std per sample, per body axis
         self._covariance = np.eye(size)
         self._transition = np.eye(size)
         self._transition_flat = self._transition.reshape(-1)
         self._scratch = np.empty((size, size))
-        self._transition_entries = _changing_transition_entries(size)
+        self._transition_entries = _changing_transition_entries(size, self.rectification_index)
         self._bias_diagonal = [(STATE_SIZE + k) * (size + 1) for k in range(biases.count)]
         self._jacobian = np.zeros(size)
         self._clear_pending()
@@ -180,7 +207,7 @@ class ErrorStateKalmanFilter:
     def reset(self, position_m, velocity_m_s, quaternion, accel_bias_m_s2, gyro_bias_rad_s,
               covariance: np.ndarray) -> None:
         """Set the IMU part of the state and the whole error covariance (size × size); the
-        anchor biases keep their values."""
+        anchor biases and rectification coefficients keep their values."""
         covariance = np.array(covariance, dtype=float)
         if covariance.shape != (self.size, self.size) or not np.all(np.isfinite(covariance)):
             raise ValueError(f"covariance must be a finite {self.size}×{self.size} matrix")
@@ -197,7 +224,7 @@ class ErrorStateKalmanFilter:
                 dt_s: float) -> None:
         """Propagate over `dt_s` with one IMU sample (specific force m/s², rate rad/s, body)."""
         self.quaternion, rotation, ax, ay, az, rx, ry, rz = propagate_nominal(
-            self.position_m, self.velocity_m_s, self.quaternion, self.accel_bias_m_s2, self.gyro_bias_rad_s,
+            self.position_m, self.velocity_m_s, self.quaternion, self.accel_offset_m_s2, self.gyro_bias_rad_s,
             accel_m_s2, gyro_rad_s, dt_s)
         if self._pending_s == 0.0:
             self._pending_rotation_matrix = rotation
@@ -212,9 +239,21 @@ class ErrorStateKalmanFilter:
         if self._pending_s >= self.covariance_period_s - STAMP_ROUNDING_S:
             self._propagate_covariance()
 
+    @property
+    def accel_offset_m_s2(self) -> tuple[float, float, float] | list[float]:
+        """What the accelerometer reads besides the specific force (m/s², body): b_a + k ⊙ s."""
+        if self.rectification_index is None:
+            return self.accel_bias_m_s2
+        b, k, s = self.accel_bias_m_s2, self.rectification, self.vibration_m_s2
+        return (b[0] + k[0] * s[0], b[1] + k[1] * s[1], b[2] + k[2] * s[2])
+
+    def set_vibration(self, vibration_m_s2: tuple[float, float, float]) -> None:
+        """From now on the accelerometer vibrates this much (std per sample, m/s², per body axis)."""
+        self.vibration_m_s2 = tuple(float(value) for value in vibration_m_s2)
+
     def _clear_pending(self) -> None:
         self._pending_s = 0.0
-        self._pending_sums = [0.0] * 6  # ∫(a_m − b_a)dt (3), ∫(ω_m − b_ω)dt (3) over the interval
+        self._pending_sums = [0.0] * 6  # ∫(a_m − offset)dt (3), ∫(ω_m − b_ω)dt (3) over the interval
         self._pending_rotation_matrix = None
 
     def _propagate_covariance(self) -> None:
@@ -232,7 +271,7 @@ class ErrorStateKalmanFilter:
                 (r22 * ay - r21 * az), (r20 * az - r22 * ax), (r21 * ax - r20 * ay))
         rotation = (-r00, -r01, -r02, -r10, -r11, -r12, -r20, -r21, -r22)
         half_dt2 = 0.5 * dt_s * dt_s
-        self._transition_flat[self._transition_entries] = (
+        entries = (
             dt_s, dt_s, dt_s,
             *[value * half_dt2 for value in skew], *[value * half_dt2 for value in rotation],
             *[value * dt_s for value in skew], *[value * dt_s for value in rotation],
@@ -240,13 +279,21 @@ class ErrorStateKalmanFilter:
             e00, e10, e20, e01, e11, e21, e02, e12, e22,
             -dt_s, -dt_s, -dt_s,
         )
+        if self.rectification_index is not None:
+            # δk acts as δb_a scaled per axis by the vibration: its columns are -R diag(s).
+            sx, sy, sz = self.vibration_m_s2
+            scaled = (rotation[0] * sx, rotation[1] * sy, rotation[2] * sz, rotation[3] * sx, rotation[4] * sy,
+                      rotation[5] * sz, rotation[6] * sx, rotation[7] * sy, rotation[8] * sz)
+            entries += (*[value * half_dt2 for value in scaled], *[value * dt_s for value in scaled])
+        self._transition_flat[self._transition_entries] = entries
         biases = self._biases
         if biases.count:
             # Gauss–Markov: β ← φβ with φ = exp(−T/τ), variance σ²(1 − φ²) added per interval.
             decay = math.exp(-dt_s / biases.time_constant_s)
             self.anchor_bias_m = [value * decay for value in self.anchor_bias_m]
             self._transition_flat[self._bias_diagonal] = decay
-            self._noise_per_second[STATE_SIZE:] = biases.std_m ** 2 * (1.0 - decay * decay) / dt_s
+            self._noise_per_second[STATE_SIZE:STATE_SIZE + biases.count] = (
+                biases.std_m ** 2 * (1.0 - decay * decay) / dt_s)
         covariance = self._covariance
         np.matmul(self._transition, covariance, out=self._scratch)
         np.matmul(self._scratch, self._transition.T, out=covariance)
@@ -254,15 +301,6 @@ class ErrorStateKalmanFilter:
         covariance += covariance.T  # F P Fᵀ in floating point is only nearly symmetric
         covariance *= 0.5
         self._clear_pending()
-
-    @property
-    def accel_bias_walk_m_s3(self) -> tuple[float, ...]:
-        """The accelerometer bias random walk in use (m/s³/√Hz, per body axis)."""
-        return tuple(float(value) ** 0.5 for value in self._noise_per_second[9:12])
-
-    def set_accel_bias_walk(self, random_walk: tuple[float, float, float]) -> None:
-        """From now on the accelerometer bias walks at these densities (m/s³/√Hz, per body axis)."""
-        self._noise_per_second[9:12] = [walk * walk for walk in random_walk]
 
     def update_tdoa(self, anchor_a_m, anchor_b_m, distance_diff_m: float, variance_m2: float,
                     rejection_threshold: float, full_weight_threshold: float = math.inf, lag_s: float = 0.0,
@@ -368,17 +406,24 @@ class ErrorStateKalmanFilter:
             self.accel_bias_m_s2[axis] += dx[9 + axis]
             self.gyro_bias_rad_s[axis] += dx[12 + axis]
         self.quaternion = quaternion_multiply(self.quaternion, rotation_vector_to_quaternion(*dx[6:9]))
-        if self._biases.count:
-            self.anchor_bias_m = list(map(operator.add, self.anchor_bias_m, dx[STATE_SIZE:]))
+        count = self._biases.count
+        if count:
+            self.anchor_bias_m = list(map(operator.add, self.anchor_bias_m, dx[STATE_SIZE:STATE_SIZE + count]))
+        index = self.rectification_index
+        if index is not None:
+            self.rectification = list(map(operator.add, self.rectification, dx[index:index + 3]))
 
 
-def _changing_transition_entries(size: int) -> np.ndarray:
+def _changing_transition_entries(size: int, rectification_index: int | None) -> np.ndarray:
     """Flat indices into F (size × size) written by `_propagate_covariance` for the IMU error
-    states, in the order it writes them (the bias decay is written separately)."""
+    states and the rectification coefficients, in the order it writes them (the bias decay is
+    written separately)."""
     def block(row: int, col: int) -> list[int]:
         return [(row + i) * size + col + j for i in range(3) for j in range(3)]
 
     identity_dt = [i * size + 3 + i for i in range(3)]
     gyro_bias = [(6 + i) * size + 12 + i for i in range(3)]
+    rectification = ([] if rectification_index is None
+                     else block(0, rectification_index) + block(3, rectification_index))
     return np.array(identity_dt + block(0, 6) + block(0, 9) + block(3, 6) + block(3, 9) + block(3, 12)
-                    + block(6, 6) + gyro_bias)
+                    + block(6, 6) + gyro_bias + rectification)

@@ -74,7 +74,7 @@ class UwbImuEstimator:
         """Everything the data taught forgotten (counters and the event log are kept)."""
         config = self.config
         self.filter = ErrorStateKalmanFilter(config.imu_noise(), config.lever_arm_m, config.covariance_period_s,
-                                             self._anchor_biases)
+                                             self._anchor_biases, config.rectification())
         self.phase = Phase.LEVELLING
         self._bootstrap = AttitudeBootstrap(config)
         self._fixes.clear()
@@ -167,12 +167,10 @@ class UwbImuEstimator:
             self._fixes.clear()
 
     def _measured_imu_block(self, block: ImuBlock) -> None:
-        """The accelerometer bias walks as fast as the vibration measured on the block says;
-        a block at rest pins velocity and rate."""
+        """The vibration measured on the block scales the rectified accelerometer offset from
+        now on; a block at rest pins velocity and rate."""
         config = self.config
-        self.filter.set_accel_bias_walk(tuple(
-            max(config.accel_bias_random_walk, config.accel_bias_walk_per_vibration * vibration_m_s2)
-            for vibration_m_s2 in block.noise_std[:3]))
+        self.filter.set_vibration(block.noise_std[:3])
         if config.zero_velocity_updates and block.at_rest(self._rest_limits):
             self._rest_update(block.mean_gyro_rad_s)
 
@@ -291,12 +289,15 @@ class UwbImuEstimator:
 
     def _initial_covariance(self) -> np.ndarray:
         """Diagonal: position 0 (the caller sets it), the configured initial velocity,
-        attitude and IMU bias uncertainties, and the anchor biases at their stationary std."""
+        attitude and IMU bias uncertainties, the anchor biases at their stationary std and the
+        rectification coefficients at their prior's."""
         config = self.config
         return np.diag(np.concatenate([
             np.zeros(3), np.full(3, config.initial_velocity_std_m_s ** 2), self._initial_attitude_variances(),
             np.full(3, config.initial_accel_bias_std_m_s2 ** 2), np.full(3, config.initial_gyro_bias_std_rad_s ** 2),
-            np.full(self.filter.size - STATE_SIZE, config.anchor_bias_std_m ** 2),
+            np.full(len(self.filter.anchor_bias_m), config.anchor_bias_std_m ** 2),
+            np.full(self.filter.size - STATE_SIZE - len(self.filter.anchor_bias_m),
+                    config.accel_rectification_std ** 2),
         ]))
 
     def _bias_estimates(self) -> tuple[tuple[float, ...], tuple[float, ...]]:

@@ -74,7 +74,7 @@ class Forecast:
     def __init__(self, filt: ErrorStateKalmanFilter, time_s: float, imu_max_gap_s: float) -> None:
         """Starting from the filter's state at `time_s` (its last sample), with its biases now."""
         self._imu_max_gap_s = imu_max_gap_s
-        self._accel_bias_m_s2 = tuple(filt.accel_bias_m_s2)
+        self._accel_bias_m_s2 = tuple(filt.accel_offset_m_s2)
         self._gyro_bias_rad_s = tuple(filt.gyro_bias_rad_s)
         self._cumulatives = deque([Cumulative(time_s, *NO_MOTION)])
         self.started_s = time_s
@@ -121,7 +121,7 @@ class Forecast:
             return None
         # The motion from `here` to `last` with the filter's accelerometer bias now, in the
         # start's body frame, then in the world's.
-        bias = filt.accel_bias_m_s2
+        bias = filt.accel_offset_m_s2
         bias_change = [bias[k] - self._accel_bias_m_s2[k] for k in range(3)]
         here_v, here_p = _with_accel_bias(here, bias_change)
         last_v, last_p = _with_accel_bias(last, bias_change)
@@ -162,7 +162,7 @@ class DeadReckoning:
             return False
         if dt_s > 0.0:
             self.quaternion = propagate_nominal(self.position_m, self.velocity_m_s, self.quaternion,
-                                                filt.accel_bias_m_s2, filt.gyro_bias_rad_s, sample.accel_m_s2,
+                                                filt.accel_offset_m_s2, filt.gyro_bias_rad_s, sample.accel_m_s2,
                                                 sample.gyro_rad_s, dt_s)[0]
             self.time_s = sample.time_s
         return True
