@@ -116,8 +116,8 @@ def test_the_accelerometer_offset_is_the_bias_plus_the_rectification_times_the_v
     rectification, vibration, bias = (-1.0, -0.5, 0.2), (2.0, 1.0, 0.5), (0.1, -0.05, 0.02)
     rectified = rectified_filter(rectification, vibration, bias)
     plain = make_filter(attitude(0.1, -0.2, 0.7))
-    plain.reset(plain.position_m, plain.velocity_m_s, plain.quaternion,
-                [b + k * s for b, k, s in zip(bias, rectification, vibration, strict=True)], (0, 0, 0), np.eye(15) * 0.01)
+    offset = [b + k * s for b, k, s in zip(bias, rectification, vibration, strict=True)]
+    plain.reset(plain.position_m, plain.velocity_m_s, plain.quaternion, offset, (0, 0, 0), np.eye(15) * 0.01)
     for _ in range(100):
         rectified.predict(tuple(ACCEL), tuple(GYRO), 0.001)
         plain.predict(tuple(ACCEL), tuple(GYRO), 0.001)
