@@ -80,9 +80,11 @@ def test_a_route_draws_the_same_noise_alone_as_in_a_fleet(config_dir, tmp_path):
 def test_sigint_while_it_computes_the_receptions_stops_it_within_2_s_without_a_traceback(launch_node, config_dir,
                                                                                         tmp_path):
     routes = ("trajectory", "cafeteria_loop", "hallway_out_and_back", "counter_to_hallway", "cafeteria_west")
+    # Five routes with a 2-minute hold each: their receptions take 6.5 s on a fast machine (the
+    # default hold's 1.7 s were over before the signal came, 2026-12-24), longer on a slow one.
     emulator = launch_node("uwb_evaluation", "handheld_emulator", arguments=emulator_arguments(
-        config_dir, tmp_path, *(argument for route in routes for argument in ("--route", route))))
-    time.sleep(2.0)  # five routes' receptions take several seconds
+        config_dir, tmp_path, "--hold-s", "120", *(argument for route in routes for argument in ("--route", route))))
+    time.sleep(2.0)
     assert "ready" not in emulator.output()
     stopped_s = time.monotonic()
     emulator.send_signal(signal.SIGINT)
