@@ -15,9 +15,10 @@ Real-Time Visual-Inertial Odometry", 2017), each sample's cumulative rotation, v
 position change in the starting body frame, and how the latter two change with the
 accelerometer bias (exactly: linearly). The motion between any two samples follows from their
 two cumulatives, and so the state at the newest sample from the estimator's state at whichever
-sample it has reached, with its accelerometer bias: a few dozen multiplications, whatever the
-lag. The same steps as the filter's (`propagate_nominal`), so the forecast equals the filter's
-propagation to rounding, but for the gyro bias of its start: the runner starts a new one
+sample it has reached, with its accelerometer offset (bias and rectification) now: a few dozen
+multiplications, whatever the lag. The same steps as the filter's (`propagate_nominal`), so
+the forecast equals the filter's propagation to rounding, but for the gyro bias of its start
+(and the vibration: the one last measured): the runner starts a new one
 (`ForecastRebuild`, a few samples per arriving sample, while the old one serves) once updates
 have changed the estimator and the start is as old as the forecast reaches ahead.
 
@@ -74,7 +75,7 @@ class Forecast:
     def __init__(self, filt: ErrorStateKalmanFilter, time_s: float, imu_max_gap_s: float) -> None:
         """Starting from the filter's state at `time_s` (its last sample), with its biases now."""
         self._imu_max_gap_s = imu_max_gap_s
-        self._accel_bias_m_s2 = tuple(filt.accel_offset_m_s2)
+        self._accel_offset_m_s2 = tuple(filt.accel_offset_m_s2)
         self._gyro_bias_rad_s = tuple(filt.gyro_bias_rad_s)
         self._cumulatives = deque([Cumulative(time_s, *NO_MOTION)])
         self.started_s = time_s
@@ -96,7 +97,7 @@ class Forecast:
         if dt_s == 0.0:
             return True
         position, velocity = list(last.position_m), list(last.velocity_m_s)
-        quaternion, rotation = propagate_nominal(position, velocity, last.quaternion, self._accel_bias_m_s2,
+        quaternion, rotation = propagate_nominal(position, velocity, last.quaternion, self._accel_offset_m_s2,
                                                  self._gyro_bias_rad_s, sample.accel_m_s2, sample.gyro_rad_s,
                                                  dt_s, 0.0)[:2]
         half_dt2 = 0.5 * dt_s * dt_s
@@ -119,10 +120,10 @@ class Forecast:
         here, last = cumulatives[0], cumulatives[-1]
         if here.time_s != state_time_s:
             return None
-        # The motion from `here` to `last` with the filter's accelerometer bias now, in the
+        # The motion from `here` to `last` with the filter's accelerometer offset now, in the
         # start's body frame, then in the world's.
         bias = filt.accel_offset_m_s2
-        bias_change = [bias[k] - self._accel_bias_m_s2[k] for k in range(3)]
+        bias_change = [bias[k] - self._accel_offset_m_s2[k] for k in range(3)]
         here_v, here_p = _with_accel_bias(here, bias_change)
         last_v, last_p = _with_accel_bias(last, bias_change)
         hw, hx, hy, hz = here.quaternion
