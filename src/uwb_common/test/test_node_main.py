@@ -11,9 +11,10 @@ import time
 from uwb_common.ros.node_main import CLEAN_UP_STUCK_AFTER_S
 
 
-def start_node(node_lines: str, spin_arguments: str = "") -> subprocess.Popen:
+def start_node(node_lines: str, spin_arguments: str = "", wait_for: str = "spinning") -> subprocess.Popen:
     """A program that runs `spin_node(make_node, ...)`, where `node_lines` make `node` (with
-    time, threading, Node and EventsExecutor imported), once it is spinning."""
+    time, threading, Node and EventsExecutor imported), once it printed `wait_for` ("spinning":
+    once it is spinning)."""
     script = textwrap.dedent("""
         import threading
         import time
@@ -30,8 +31,9 @@ def start_node(node_lines: str, spin_arguments: str = "") -> subprocess.Popen:
     """).format(node_lines=textwrap.indent(textwrap.dedent(node_lines), "    "), spin_arguments=spin_arguments)
     node = subprocess.Popen([sys.executable, "-c", script], stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
                             text=True)
-    assert node.stdout.readline().strip() == "spinning", node.stdout.read()
-    time.sleep(0.3)  # into the executor
+    assert node.stdout.readline().strip() == wait_for, node.stdout.read()
+    if wait_for == "spinning":
+        time.sleep(0.3)  # into the executor
     return node
 
 
@@ -87,3 +89,31 @@ def test_a_stop_that_comes_inside_a_callback_ends_the_spin_after_it():
         node.kill()
     assert node.returncode == 0, output
     assert output == "", output
+
+
+def test_a_stop_while_the_node_is_built_waits_for_it_then_ends_the_node():
+    # Interrupted, a constructor leaves a half-built object whose __del__ prints a traceback (an
+    # rclpy RcutilsLogger did, in the clean-clone CI of 9c99919).
+    node = start_node("""
+        class Witness:
+            def __init__(self):
+                print("building", flush=True)
+                time.sleep(1.0)
+                self.built = True
+
+            def __del__(self):
+                assert self.built
+
+        witness = Witness()
+        node = Node("build_witness")
+    """, wait_for="building")
+    try:
+        node.send_signal(signal.SIGINT)
+        stopped_at_s = time.monotonic()
+        output, _ = node.communicate(timeout=5.0)
+        took_s = time.monotonic() - stopped_at_s
+    finally:
+        node.kill()
+    assert node.returncode == 0, output
+    assert output.splitlines() == ["spinning"], output
+    assert took_s < 2.0, f"ended {took_s:.2f} s after the stop"

@@ -37,9 +37,9 @@ def spin_node(make_node: Callable[[], Node], args: list[str] | None = None,
     The stop is this thread's alone: rclpy's signal handlers are not installed. Theirs shut the
     context down from rclpy's own thread, racing this one's clean-up (rcl_shutdown from two
     threads at once; in the clean-clone CI of 2ca0bd0 an anchor_publisher, Ctrl-C'd twice,
-    then ignored launch's SIGTERM until it was killed). The first stop signal raises
-    KeyboardInterrupt while the node is built, and ends the spin once the executor's wait or
-    callback returns (within `_SPIN_TIMEOUT_S` of an idle node); the clean-up shuts the context
+    then ignored launch's SIGTERM until it was killed). The first stop signal waits while the
+    node is built and started, and ends the spin once the executor's wait or callback returns
+    (within `_SPIN_TIMEOUT_S` of an idle node); the clean-up shuts the context
     down first, so that a worker thread's long callback (a placement goal) sees it and ends,
     then the executor and the node.
     """
@@ -56,16 +56,19 @@ def spin_node(make_node: Callable[[], Node], args: list[str] | None = None,
     executor = None
     try:
         try:
-            node = make_node()
-            if start is not None:
-                start(node)
-            # A stop signal inside Executor.__init__ leaves an executor whose __del__ prints a
-            # traceback: none comes while it is built. From then on a stop ends the spin between
-            # two callbacks, never raised inside one: the EventsExecutor logs a callback's
-            # KeyboardInterrupt as FATAL, with where it was raised, before the spin ends
-            # (eskf_node in the clean-clone CI of d35cd25).
+            # A stop signal inside a constructor leaves a half-built object whose __del__ prints
+            # a traceback (rclpy's Executor; an RcutilsLogger of a node being built, in the
+            # clean-clone CI of 9c99919): none comes while the node, its start and the executor
+            # are built (a fraction of a second). One that came meanwhile ends the spin before
+            # it begins; from then on a stop ends the spin between two callbacks, never raised
+            # inside one: the EventsExecutor logs a callback's KeyboardInterrupt as FATAL, with
+            # where it was raised, before the spin ends (eskf_node in the clean-clone CI of
+            # d35cd25).
             stop = SignalRequest()
             with stop_signals_deferred():
+                node = make_node()
+                if start is not None:
+                    start(node)
                 executor = make_executor()
                 stop.listen()
             executor.add_node(node)
