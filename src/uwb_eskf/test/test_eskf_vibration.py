@@ -69,7 +69,7 @@ def test_the_rectification_of_each_axis_is_learnt_in_flight(vibrating_config, an
 
 def test_an_offset_that_follows_the_vibration_is_not_taken_for_a_tilt(vibrating_config, anchors, rectified_flight):
     """Without the rectification states the same filter explains the moving offset by tilting
-    (measured: 1.5° median tilt error with them, 9.4° without)."""
+    (measured: 1.3° median tilt error with them, 13.6° and a re-initialisation without)."""
     _, _, tilt_error = fly(vibrating_config, anchors, rectified_flight)
     _, _, tilt_error_without = fly(dataclasses.replace(vibrating_config, accel_rectification_std=0.0), anchors,
                                    rectified_flight)
