@@ -94,3 +94,6 @@
     fix_disagreement_threshold: 4.0
     max_unfused_s: 0.5
     recovery_std_m: 1.0                 # widen position/velocity std to this when no fix passes
+    # Which is wrong when a fix disagrees with the state: a disagreement that grew since a fix
+    # 0.9 s earlier is the IMU's drift (its bias std widened to this), a steady one the position.
+    recovery_accel_bias_std_m_s2: 2.0

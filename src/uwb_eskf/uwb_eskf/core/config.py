@@ -165,6 +165,10 @@ class EskfConfig:
     recovery_std_m: float = _parameter(
         1.0, "Without a usable fix, position (m) and velocity (m/s) std are widened to at least this.", high=100.0,
         **_POSITIVE)
+    recovery_accel_bias_std_m_s2: float = _parameter(
+        2.0, "When a state that drifts away from the TDOA is re-initialised, the accelerometer bias std is widened "
+        "to at least this (m/s²): the 2021-04-25 Crazyflie's offsets reach 3.4 m/s², an LSM9DS1's datasheet "
+        "zero-g offset 0.9 m/s².", high=1000.0, **_POSITIVE)
 
     def __post_init__(self) -> None:
         for f in dataclasses.fields(self):

@@ -14,9 +14,11 @@ Feed IMU samples and TDOA measurements in arrival order (`process_imu`, `process
   and zero-velocity and zero-rate updates after every at-rest block. It never stops
   listening: a suspect block of updates (`LockoutMonitor`) makes it check the state against
   a multilateration fix, and only a fix that explains the data and disagrees with the state
-  (`fix_disagreement_threshold`) re-initialises the position; a stretch of `max_unfused_s`
-  without a fused TDOA while four or more pairs arrive (`FusionWatch`) re-initialises from a
-  passing fix, or widens the position/velocity covariance so that the data get in again.
+  (`fix_disagreement_threshold`) re-initialises it: the position alone when a fix 0.9 s
+  earlier disagreed by as much, the IMU's bias and velocity too when the disagreement grew
+  (`judge_drift`); a stretch of `max_unfused_s` without a fused TDOA while four or more
+  pairs arrive (`FusionWatch`) re-initialises from a passing fix, or widens the
+  position/velocity covariance so that the data get in again.
 
 Every recovery, reset and set pose is recorded with its cause in `recoveries`; bad input is
 counted in `counters` (`InputGate`) and never raises. `innovations` collects every update
@@ -27,11 +29,13 @@ from __future__ import annotations
 
 import enum
 import math
+from collections import deque
 
 import numpy as np
 
 from uwb_common.core.anchors import AnchorConstellation
 from uwb_eskf.core.config import EskfConfig
+from uwb_eskf.core.disagreement import Culprit, Sighting, judge_drift
 from uwb_eskf.core.eskf import STATE_SIZE, AnchorBiases, ErrorStateKalmanFilter, quaternion_to_matrix
 from uwb_eskf.core.fixes import FixScheduler
 from uwb_eskf.core.input_gate import ImuVerdict, InputGate
@@ -66,6 +70,9 @@ class UwbImuEstimator:
         self._bias_index = {anchor: index if with_biases else -1 for index, anchor in enumerate(anchors.ids)}
         self._anchor_biases = (AnchorBiases(len(anchors.ids), config.anchor_bias_std_m,
                                             config.anchor_bias_time_constant_s) if with_biases else None)
+        # The state's antenna position (time s, m) after each IMU block: what earlier fixes are compared with.
+        reach_s = (_EARLIER_WINDOWS + 2) * config.fix_window_s
+        self._track: deque[tuple[float, np.ndarray]] = deque(maxlen=math.ceil(reach_s / config.still_window_s) + 1)
         self._rest_limits = config.rest_limits()
         self._blocks = ImuBlocks(config.still_window_s)
         self._start_over()
@@ -171,6 +178,7 @@ class UwbImuEstimator:
         now on; a block at rest pins velocity and rate."""
         config = self.config
         self.filter.set_vibration(block.noise_std[:3])
+        self._track.append((self._gate.last_imu_s, self._antenna_position()))
         if config.zero_velocity_updates and block.at_rest(self._rest_limits):
             self._rest_update(block.mean_gyro_rad_s)
 
@@ -231,24 +239,56 @@ class UwbImuEstimator:
             self._check_against_a_fix(time_s, cause)
 
     def _check_against_a_fix(self, time_s: float, cause: str) -> None:
-        """A suspect block: re-initialise only if a fix explains the data and disagrees. When no
-        fix explains them, nothing proves the state wrong: the data are the suspects (on the
-        UTIL flights: the ground after landing, where TDOA are off by metres), the robust
-        weights keep them outweighed, and widening the covariance would let them in (tried:
-        it doubled the whole-flight RMSE)."""
+        """A suspect block: re-initialise only if a fix explains the data and disagrees, and
+        only what is wrong (`judge_drift`). When no fix explains them, nothing proves the state
+        wrong: the data are the suspects (on the UTIL flights: the ground after landing, where
+        TDOA are off by metres), the robust weights keep them outweighed, and widening the
+        covariance would let them in (tried: it doubled the whole-flight RMSE)."""
         fix = self._fixes.fix(time_s, self._antenna_position())[0]
         if fix is None:
             return
         distance = self._disagreement(fix)
-        if distance > self.config.fix_disagreement_threshold:
-            self._reset_position(fix)
-            self._record(cause, f"position re-initialised from a fix {distance:.1f} std from the state")
+        threshold = self.config.fix_disagreement_threshold
+        if distance <= threshold:
+            return
+        window_s = self.config.fix_window_s
+        newest = self._sighting(time_s, fix)
+        earlier = self._earlier_sighting(time_s - _EARLIER_WINDOWS * window_s)
+        verdict = judge_drift(earlier, newest)
+        action = f"position re-initialised from a fix {distance:.1f} std from the state"
+        if verdict.culprit is Culprit.IMU:
+            # The disagreement grows at the velocity error's mean over the two windows.
+            drift_m_s = (newest.disagreement_m - earlier.disagreement_m) / (newest.time_s - earlier.time_s)
+            self._reset_position(fix, np.array(self.filter.velocity_m_s) + drift_m_s)
+            bias_std = self.config.recovery_accel_bias_std_m_s2
+            self.filter.widen(slice(9, 12), bias_std * bias_std)
+            action += f", velocity from the drift, accelerometer bias std widened to {bias_std:g} m/s²"
+        else:
+            self._reset_position(fix, self.filter.velocity_m_s)
+            action += ", velocity kept"
+        self._record(cause, f"{verdict.evidence}; {action}")
+
+    def _sighting(self, time_s: float, fix: PositionFix) -> Sighting:
+        """The fix of the window up to `time_s` and the state's antenna position at its middle."""
+        middle_s = time_s - 0.5 * self.config.fix_window_s
+        times = [stamp for stamp, _ in self._track] + [self._gate.last_imu_s]
+        positions = np.array([position for _, position in self._track] + [self._antenna_position()])
+        state_m = np.array([np.interp(middle_s, times, positions[:, axis]) for axis in range(3)])
+        return Sighting(middle_s, fix.position_m, self._position_covariance_of(fix), state_m)
+
+    def _earlier_sighting(self, time_s: float) -> Sighting | None:
+        """The sighting of the window up to `time_s` when the track reaches back to it and its
+        fix passes, else None."""
+        if not self._track or self._track[0][0] > time_s - self.config.fix_window_s:
+            return None
+        fix = self._fixes.fix(time_s, self._antenna_position())[0]
+        return None if fix is None else self._sighting(time_s, fix)
 
     def _recover_unfused(self, time_s: float) -> None:
         fix = self._fixes.fix(time_s, self._antenna_position())[0]
         cause = f"no TDOA fused for {self.config.max_unfused_s:g} s"
         if fix is not None:
-            self._reset_position(fix)
+            self._reset_position(fix, (0.0, 0.0, 0.0))
             self._record(cause, "position re-initialised from multilateration")
         else:
             self.filter.widen(slice(0, 6), self.config.recovery_std_m ** 2)
@@ -278,6 +318,7 @@ class UwbImuEstimator:
     def _enter_tracking(self) -> None:
         self.phase = Phase.TRACKING
         self._lockout.clear()
+        self._track.clear()
         self._unfused.restart(self._gate.last_imu_s)
         self._blocks.clear()
         if self.initialised_at_s is None:
@@ -305,8 +346,9 @@ class UwbImuEstimator:
             return tuple(self.filter.accel_bias_m_s2), tuple(self.filter.gyro_bias_rad_s)
         return (0.0, 0.0, 0.0), self._bootstrap.gyro_bias_rad_s
 
-    def _reset_position(self, fix: PositionFix) -> None:
-        """Re-initialise position and velocity; attitude and biases keep their estimates."""
+    def _reset_position(self, fix: PositionFix, velocity_m_s) -> None:
+        """Re-initialise position and velocity (to `velocity_m_s`, with the initial velocity
+        std); attitude and biases keep their estimates."""
         filt = self.filter
         covariance = filt.covariance
         kept = covariance[6:, 6:].copy()
@@ -314,8 +356,13 @@ class UwbImuEstimator:
         covariance[6:, 6:] = kept
         covariance[:3, :3] = self._position_covariance_of(fix)
         covariance[3:6, 3:6] = np.eye(3) * self.config.initial_velocity_std_m_s ** 2
+        before_m = self._antenna_position()
         filt.position_m = list(self._position_of_imu(fix, filt.quaternion))
-        filt.velocity_m_s = [0.0, 0.0, 0.0]
+        filt.velocity_m_s = [float(value) for value in velocity_m_s]
+        # The track as the state after the jump would have run it: a drift that goes on after a
+        # re-initialisation still shows as a growing disagreement against an earlier fix.
+        jump_m = self._antenna_position() - before_m
+        self._track = deque(((stamp, position + jump_m) for stamp, position in self._track), self._track.maxlen)
 
     def _restart_positioning(self) -> None:
         self.phase = Phase.POSITIONING
@@ -337,3 +384,6 @@ class UwbImuEstimator:
         lx, ly, lz = self.config.lever_arm_m
         return tuple(float(fix.position_m[i] - (r[3 * i] * lx + r[3 * i + 1] * ly + r[3 * i + 2] * lz))
                      for i in range(3))
+
+
+_EARLIER_WINDOWS = 3  # the earlier fix's window ends this many fix windows before the newest's
