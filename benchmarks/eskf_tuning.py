@@ -3,13 +3,14 @@
     source env.sh && python benchmarks/eskf_tuning.py [--json out/benchmarks/eskf_tuning.json]
 
 Replays every shipped UTIL flight (both days, each with its day's anchor survey) with each
-point of a grid over the IMU model (the shipped config/eskf.yaml with the grid's values
-set), and picks one parameter set for all flights: the lowest mean motion-span RMSE among
-the points under which no flight diverges or is re-initialised more than once (when none
-keeps every flight so: the fewest such flights). How many flights each point keeps inside
-all their targets (also motion RMSE ≤ 0.32 m, ≥ 85% of errors inside the 95% bound, mean NIS
-of full-weight updates in [0.7, 1.3]) is printed, not ranked: counted, a flight at 1.9 m
-weighs as little as one at 0.33 m, and that rule picked a point that made 0425 diverge.
+point of a grid over the vehicle's and the TDOA's error models (the shipped config/eskf.yaml
+with the grid's values set), and picks one parameter set for all flights. Among the points
+under which no flight diverges or is re-initialised more than once (when none: those with the
+fewest such flights), the one that keeps the most flights inside all their targets (motion
+RMSE ≤ 0.32 m, ≥ 85% of motion-span errors inside the 95% bound, mean NIS of full-weight
+updates in [0.7, 1.3]), then the lowest mean motion-span RMSE. The hard requirements come
+first: counted alone, a flight at 1.9 m weighs as little as one at 0.33 m, and that rule once
+picked a point that made 0425 diverge.
 Leave-one-day-out: the point one day's flights alone would have picked, and what it gives
 on the other day's, both ways. Prints and writes JSON.
 """
@@ -30,13 +31,17 @@ from uwb_common.core.anchors import load_anchors
 from uwb_eskf.bag_io import UTIL_LAYOUT
 from uwb_eskf.replay import load_config, replay
 
-# The TDOA model (tdoa_std_m, anchor biases, robust thresholds) was chosen on the 0426 flights
-# by an earlier grid and left alone; this one is over what differs between the two days' vehicles
-# (0 rectification: without the rectification states).
+# Over the rectification states (0: none) and the TDOA error model: its white noise and its
+# per-anchor NLOS biases (stationary std, time constant). The IMU noise, the accelerometer bias
+# prior and the robust thresholds were chosen by earlier grids (2026-12-24, rectification 0.5:
+# a prior std of 0.5 instead of 0.2, or a noise density of 0.1 instead of 0.06, raised a day's
+# mean motion RMSE by at most 0.005 m, both together by 0.019 m; rectification priors of 1 and
+# 2 changed it by at most 0.011 m) and are left at the file's.
 GRID = {
-    "accel_rectification_std": (0.0, 0.5, 1.0, 2.0),
-    "initial_accel_bias_std_m_s2": (0.2, 0.5),
-    "accel_noise_density": (0.06, 0.1),
+    "accel_rectification_std": (0.0, 0.5),
+    "anchor_bias_std_m": (0.2, 0.22, 0.25),
+    "anchor_bias_time_constant_s": (2.0, 3.0, 5.0),
+    "tdoa_std_m": (0.06, 0.08),
 }
 NIS_BAND = (0.7, 1.3)
 
@@ -53,22 +58,23 @@ def score(task: tuple[pathlib.Path, pathlib.Path, dict, str]) -> tuple[str, str,
         "nis_full_weight": report["nis"]["mean_full_weight"]}
 
 
-def within_targets(figures: dict) -> bool:
-    return (not figures["diverged"] and figures["rmse_motion_m"] <= 0.32 and figures["share_inside_95"] >= 0.85
-            and NIS_BAND[0] <= figures["nis_full_weight"] <= NIS_BAND[1])
-
-
 def held(figures: dict) -> bool:
     """Neither diverged nor re-initialised more than once (the hard requirements)."""
     return not figures["diverged"] and figures["recoveries"] <= 1
 
 
+def within_targets(figures: dict) -> bool:
+    return (held(figures) and figures["rmse_motion_m"] <= 0.32 and figures["share_inside_95"] >= 0.85
+            and NIS_BAND[0] <= figures["nis_full_weight"] <= NIS_BAND[1])
+
+
 def pick(results: dict[str, dict[str, dict]], flights) -> str:
-    """The point with the lowest mean motion RMSE over `flights` among those under which every
-    one of them held (when none: the fewest that did not, then the lowest RMSE)."""
+    """The point under which the most of `flights` held, then the most were within their
+    targets, then the lowest mean motion RMSE."""
     def key(point: str):
         figures = [results[point][flight] for flight in flights]
-        return (-sum(map(held, figures)), sum(f["rmse_motion_m"] for f in figures) / len(figures))
+        return (-sum(map(held, figures)), -sum(map(within_targets, figures)),
+                sum(f["rmse_motion_m"] for f in figures) / len(figures))
 
     return min(results, key=key)
 

@@ -25,8 +25,9 @@
     reset_on_time_jump_back: true     # an IMU time jump back (looped bag, reset clock) restarts the whole estimator
 
     # ---- the estimator -----------------------------------------------------------------------
-    # One set for every shipped UTIL flight, chosen by benchmarks/eskf_tuning.py (grid over the
-    # noise model, leave-one-out checked); the reasons for each mechanism are in the README.
+    # One set for every shipped UTIL flight of both days, chosen by benchmarks/eskf_tuning.py
+    # (grid over the rectification states and the TDOA error model, leave-one-day-out checked);
+    # the reasons for each mechanism are in the README.
     lever_arm_m: [-0.01245, 0.00127, 0.0908]   # IMU -> UWB antenna, body frame (Crazyflie + LPS deck)
     # IMU noise densities. The accelerometer's covers a flying Crazyflie's vibration (its
     # datasheet density is ~0.002 m/s^2/sqrt(Hz)); larger values let the ground's TDOA after
@@ -50,9 +51,9 @@
     # TDOA error model: white noise plus one NLOS range bias per anchor (a Gauss-Markov
     # state each; a TDOA carries beta_b - beta_a). On the UTIL flights per-anchor biases
     # fitted per 0.5 s explain the residuals from 0.30 m down to 0.17 m RMS.
-    tdoa_std_m: 0.08
-    anchor_bias_std_m: 0.25           # stationary std of each anchor's bias
-    anchor_bias_time_constant_s: 5.0
+    tdoa_std_m: 0.06
+    anchor_bias_std_m: 0.22           # stationary std of each anchor's bias
+    anchor_bias_time_constant_s: 2.0  # one anchor's bias moves by +-0.4 m within seconds
     # Robust fusion: full weight up to 2.5 sigma, a weight falling as (2.5/d)^2 beyond,
     # rejection past 4 sigma (Mahalanobis distance |r|/sqrt(S), compared as r^2/S > t^2).
     tdoa_full_weight_threshold: 2.5
