@@ -6,8 +6,8 @@ the state with a fix of an earlier window too: a position knocked off (an outage
 kidnapping, a bad start) disagrees by the same offset in both windows; an accelerometer bias
 the filter has not learnt makes the dead-reckoned state run away from the TDOA, so the
 disagreement grows between them. Re-initialising the position alone in that case starts the
-same drift again (a 3 m/s² bias appearing in flight took six to eight re-initialisations in
-simulation before it was learnt); the IMU's bias and velocity have to be opened to the data.
+same drift again (a 3 m/s² bias appearing in simulated flight took 4–6 re-initialisations in
+14 s and was never learnt); the IMU's bias and velocity have to be opened to the data.
 
 One anchor's TDOA off (an obstacle in front of it) is no such case: its share of the updates
 is too small to make a block suspect, the robust weights outweigh them and its NLOS bias
