@@ -281,7 +281,7 @@ class UwbImuEstimator:
         fix passes, else None."""
         if not self._track or self._track[0][0] > time_s - self.config.fix_window_s:
             return None
-        fix = self._fixes.fix(time_s, self._antenna_position())[0]
+        fix = self._fixes.fix(time_s, self._antenna_position(), until_s=time_s)[0]
         return None if fix is None else self._sighting(time_s, fix)
 
     def _recover_unfused(self, time_s: float) -> None:

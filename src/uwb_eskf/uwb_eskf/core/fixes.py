@@ -21,7 +21,7 @@ from uwb_eskf.core.measurements import TdoaMeasurement
 from uwb_eskf.core.multilateration import PositionFix, multilaterate
 
 # Enough for three `fix_window_s` at any real TDOA rate (the disagreement test fixes a window
-# 0.6 s back too); a fix keeps only its window's share.
+# 0.9 s back too); a fix keeps only its window's share.
 _RECENT_TDOA_CAPACITY = 2048
 
 
@@ -77,14 +77,15 @@ class FixScheduler:
             return candidate
         return None
 
-    def fix(self, time_s: float, near_m: np.ndarray | None = None) -> tuple[PositionFix | None, PositionFix | None]:
-        """(fix, candidate): the fix of the TDOA of the `fix_window_s` up to `time_s` when it
-        passes, and the best candidate whether or not it passed (None when the window held too
-        few measurements to solve). `near_m` (the tracked antenna position) is tried first and
-        kept when it passes."""
+    def fix(self, time_s: float, near_m: np.ndarray | None = None,
+            until_s: float = math.inf) -> tuple[PositionFix | None, PositionFix | None]:
+        """(fix, candidate): the fix of the TDOA stamped from `fix_window_s` before `time_s`
+        (up to `until_s`: an earlier window) when it passes, and the best candidate whether or
+        not it passed (None when the window held too few measurements to solve). `near_m` (the
+        tracked antenna position) is tried first and kept when it passes."""
         config = self._config
         horizon = time_s - config.fix_window_s
-        window = [m for m in self._recent if horizon <= m.time_s <= time_s]
+        window = [m for m in self._recent if horizon <= m.time_s <= until_s]
         if len({(m.anchor_a, m.anchor_b) for m in window}) < config.fix_min_pairs:
             return None, None  # no solve can pass with fewer distinct pairs
         anchor_a = np.array([self._anchor_position[m.anchor_a] for m in window])
