@@ -96,7 +96,8 @@ def parse_arguments(argv: list[str] | None) -> argparse.Namespace:
     parser = argparse.ArgumentParser(prog=PROG, description=__doc__.split("\n\n")[0])
     parser.add_argument("--data-dir", type=path_argument, default=ROOT.parent / "shared" / "data" / "util")
     parser.add_argument("--output-dir", type=path_argument, default=ROOT / "out" / "system")
-    parser.add_argument("--params", type=path_argument, default=ROOT / "config" / "eskf.yaml")
+    parser.add_argument("--params", type=path_argument, default=ROOT / "config" / "eskf.yaml",
+                        help="eskf_node's params file, for the UTIL flights and every emulated agent alike")
     parser.add_argument("--environment", type=path_argument,
                         default=ROOT / "config" / "environments" / "util_arena.yaml",
                         help="the UTIL flights' building model")
@@ -274,8 +275,9 @@ def _deploy(job: Job, routes: list[str], imu_rate_hz: float, name: str) -> Deplo
     work_dir.mkdir(parents=True, exist_ok=True)
     launcher = ProcessLauncher(work_dir)
     try:
-        return run_emulated_deployment(job.arguments.deployment_environment, design, routes, ROOT / "config",
-                                       work_dir, launcher, imu_rate_hz=imu_rate_hz)
+        return run_emulated_deployment(job.arguments.deployment_environment, design, routes, work_dir, launcher,
+                                       eskf_params=job.arguments.params,
+                                       driver_params=ROOT / "config" / "lps_driver.yaml", imu_rate_hz=imu_rate_hz)
     finally:
         launcher.stop_all()
 

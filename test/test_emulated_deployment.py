@@ -27,6 +27,11 @@ AGENTS_IMU_RATE_HZ = 200.0
 LOST_TRACK_M = 3.0
 
 
+def params_files(config_dir) -> dict:
+    """The nodes' params files as shipped."""
+    return {"eskf_params": config_dir / "eskf.yaml", "driver_params": config_dir / "lps_driver.yaml"}
+
+
 def make_design(directory, config_dir, *arguments) -> Design:
     anchors_file, report_file = directory / "design.yaml", directory / "design.json"
     subprocess.run([str(executable_path("uwb_placement", "placement")), "optimize", "--environment",
@@ -53,7 +58,7 @@ def fleet_design(tmp_path, config_dir) -> Design:
 def test_live_rmse_along_the_walked_route_is_within_twice_the_designs_bound(tmp_path, config_dir, launch_node,
                                                                            design):
     result = run_emulated_deployment(config_dir / "environments" / f"{ENVIRONMENT}.yaml", design, ["trajectory"],
-                                     config_dir, tmp_path, launch_node, imu_rate_hz=IMU_RATE_HZ)
+                                     tmp_path, launch_node, **params_files(config_dir), imu_rate_hz=IMU_RATE_HZ)
     judgement = result.agents[0].judgement
     summary = judgement.summary()
     walk_s = summary["span_s"][1] - summary["span_s"][0]
@@ -86,8 +91,8 @@ def test_five_agents_at_once_are_each_tracked_in_their_own_namespace(tmp_path, c
     environment_file = config_dir / "environments" / f"{ENVIRONMENT}.yaml"
     routes = route_names(load_environment(environment_file))
     assert len(routes) == 5
-    result = run_emulated_deployment(environment_file, fleet_design, routes, config_dir, tmp_path, launch_node,
-                                     imu_rate_hz=AGENTS_IMU_RATE_HZ)
+    result = run_emulated_deployment(environment_file, fleet_design, routes, tmp_path, launch_node,
+                                     **params_files(config_dir), imu_rate_hz=AGENTS_IMU_RATE_HZ)
     assert [agent.namespace for agent in result.agents] == [f"agent_{index}" for index in range(5)]
     assert [agent.route for agent in result.agents] == routes
     for agent in result.agents:

@@ -228,12 +228,14 @@ class DeploymentResult:
 
 
 def run_emulated_deployment(environment_file: pathlib.Path, design: Design, routes: Sequence[str],
-                            config_dir: pathlib.Path, work_dir: pathlib.Path, launch: Launch,
-                            imu_rate_hz: float = 420.0, hold_s: float = 5.0, seed: int = 0) -> DeploymentResult:
-    """Walk `routes` (one agent each) through the live graph; every agent judged. The caller
-    stops what `launch` started (the fixture does; `ProcessLauncher.stop_all` for a script)."""
+                            work_dir: pathlib.Path, launch: Launch, *, eskf_params: pathlib.Path,
+                            driver_params: pathlib.Path, imu_rate_hz: float = 420.0, hold_s: float = 5.0,
+                            seed: int = 0) -> DeploymentResult:
+    """Walk `routes` (one agent each) through the live graph, each agent's nodes on these params
+    files (`eskf_node`, `lps_driver_node`); every agent judged. The caller stops what `launch`
+    started (the fixture does; `ProcessLauncher.stop_all` for a script)."""
     environment = load_environment(environment_file)
-    lever_arm_m = _eskf_parameters(config_dir / "eskf.yaml")["lever_arm_m"]
+    lever_arm_m = _eskf_parameters(eskf_params)["lever_arm_m"]
     with ExitStack() as watching:
         # Before the emulator: its wait for the graph starts at its "ready", and a context each
         # takes this (maybe loaded) process a while.
@@ -246,16 +248,16 @@ def run_emulated_deployment(environment_file: pathlib.Path, design: Design, rout
             "--imu-rate-hz", str(imu_rate_hz), "--hold-s", str(hold_s), "--lever-arm-m", *map(str, lever_arm_m),
             "--wait-timeout-s", str(START_TIMEOUT_S), "--seed", str(seed)])
         emulator.wait_for_output(f"ready {namespace(len(routes) - 1)}", READY_TIMEOUT_S)
-        return _walk(environment, design, routes, config_dir, work_dir, launch, imu_rate_hz, hold_s, emulator,
-                     watches)
+        return _walk(environment, design, routes, (eskf_params, driver_params), work_dir, launch, imu_rate_hz,
+                     hold_s, emulator, watches)
 
 
-def _walk(environment, design: Design, routes: Sequence[str], config_dir: pathlib.Path, work_dir: pathlib.Path,
-          launch: Launch, imu_rate_hz: float, hold_s: float, emulator: NodeProcess,
+def _walk(environment, design: Design, routes: Sequence[str], params_files: tuple[pathlib.Path, pathlib.Path],
+          work_dir: pathlib.Path, launch: Launch, imu_rate_hz: float, hold_s: float, emulator: NodeProcess,
           watches: list[DiagnosticsWatch]) -> DeploymentResult:
     """The graph of every agent, the walk, each filter's counters once it has settled, the judgement."""
     started_s, cpu_before_s = time.monotonic(), _cpu_seconds_by_group()  # the emulator's reception work
-    eskf_file, driver_file = config_dir / "eskf.yaml", config_dir / "lps_driver.yaml"
+    eskf_file, driver_file = params_files
     recorders, processes = [], {"handheld_emulator": [emulator]}
     for index, route in enumerate(routes):
         in_namespace = ["-r", f"__ns:=/{namespace(index)}"]
