@@ -248,25 +248,27 @@ class UwbImuEstimator:
         if fix is None:
             return
         distance = self._disagreement(fix)
-        threshold = self.config.fix_disagreement_threshold
-        if distance <= threshold:
+        if distance <= self.config.fix_disagreement_threshold:
             return
-        window_s = self.config.fix_window_s
         newest = self._sighting(time_s, fix)
-        earlier = self._earlier_sighting(time_s - _EARLIER_WINDOWS * window_s)
+        earlier = self._earlier_sighting(time_s - _EARLIER_WINDOWS * self.config.fix_window_s)
         verdict = judge_drift(earlier, newest)
-        action = f"position re-initialised from a fix {distance:.1f} std from the state"
-        if verdict.culprit is Culprit.IMU:
-            # The disagreement grows at the velocity error's mean over the two windows.
-            drift_m_s = (newest.disagreement_m - earlier.disagreement_m) / (newest.time_s - earlier.time_s)
-            self._reset_position(fix, np.array(self.filter.velocity_m_s) + drift_m_s)
-            bias_std = self.config.recovery_accel_bias_std_m_s2
-            self.filter.widen(slice(9, 12), bias_std * bias_std)
-            action += f", velocity from the drift, accelerometer bias std widened to {bias_std:g} m/s²"
-        else:
+        action = self._re_initialise(fix, verdict.culprit, earlier, newest)
+        self._record(cause, f"{verdict.evidence}; position re-initialised from a fix {distance:.1f} std from "
+                            f"the state, {action}")
+
+    def _re_initialise(self, fix: PositionFix, culprit: Culprit, earlier: Sighting | None, newest: Sighting) -> str:
+        """The position from the fix; for the IMU's drift the velocity corrected by it and the
+        accelerometer bias opened to the data too. Returns what else was done, in words."""
+        if culprit is Culprit.POSITION:
             self._reset_position(fix, self.filter.velocity_m_s)
-            action += ", velocity kept"
-        self._record(cause, f"{verdict.evidence}; {action}")
+            return "velocity kept"
+        # The disagreement grows at the velocity error's mean over the two windows.
+        drift_m_s = (newest.disagreement_m - earlier.disagreement_m) / (newest.time_s - earlier.time_s)
+        self._reset_position(fix, np.array(self.filter.velocity_m_s) + drift_m_s)
+        bias_std = self.config.recovery_accel_bias_std_m_s2
+        self.filter.widen(slice(9, 12), bias_std * bias_std)
+        return f"velocity from the drift, accelerometer bias std widened to {bias_std:g} m/s²"
 
     def _sighting(self, time_s: float, fix: PositionFix) -> Sighting:
         """The fix of the window up to `time_s` and the state's antenna position at its middle."""
