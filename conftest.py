@@ -11,7 +11,7 @@ import pathlib
 import pytest
 from hypothesis import settings
 
-pytest_plugins = ["uwb_common.testing.plugin"]
+pytest_plugins = ["uwb_common.testing.plugin", "uwb_bag.testing"]
 
 settings.register_profile("repeatable", derandomize=True)
 settings.register_profile("explore", derandomize=False, max_examples=500)

@@ -45,9 +45,9 @@ import time
 
 import numpy as np
 
+from uwb_bag.reader import UTIL_LAYOUT, read_flight
 from uwb_common.core.ros_environment import enforce_loopback_environment
 from uwb_common.processes import BusyProcesses, NodeProcess, write_params_file
-from uwb_eskf.bag_io import UTIL_LAYOUT, read_flight
 
 REPO_ROOT = pathlib.Path(__file__).resolve().parents[1]
 FLIGHT = "0426-traj2.bag"
@@ -145,7 +145,7 @@ def publish(imu: np.ndarray, tdoa: np.ndarray, duration_s: float, on_second=None
     from rclpy.qos import QoSProfile, ReliabilityPolicy
     from sensor_msgs.msg import Imu
 
-    from uwb_eskf.ros.messages import to_stamp
+    from uwb_common.ros.stamps import to_stamp
     from uwb_tdoa_msgs.msg import Tdoa
 
     rclpy.init()
@@ -246,11 +246,11 @@ def replay_innovations(imu: np.ndarray, tdoa: np.ndarray, published: dict, node_
     configuration: rows (stamp sec, nanosec as the node's innovations carry it, anchor a, anchor b,
     innovation m)."""
     from uwb_common.core.anchors import load_anchors
+    from uwb_common.ros.stamps import to_stamp
     from uwb_eskf.core.estimator import UwbImuEstimator
     from uwb_eskf.core.measurements import ImuSample, TdoaMeasurement
     from uwb_eskf.core.runner import MeasurementRunner
-    from uwb_eskf.replay import load_config
-    from uwb_eskf.ros.messages import to_stamp
+    from uwb_eskf.offline import load_config
 
     config = dataclasses.replace(load_config(REPO_ROOT / "config" / "eskf.yaml"),
                                  history_length_s=node_parameters["history_length_s"])

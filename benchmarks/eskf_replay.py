@@ -28,11 +28,11 @@ import time
 
 from util_flights import DATA_DIR, FLIGHTS, FLIGHTS_BY_DAY, REPO_ROOT, anchors_path
 
+from uwb_bag.reader import UTIL_LAYOUT, read_flight
 from uwb_common.core.anchors import load_anchors
 from uwb_common.testing import executable_path
-from uwb_eskf.bag_io import UTIL_LAYOUT, read_flight
 from uwb_eskf.core.estimator import UwbImuEstimator
-from uwb_eskf.replay import load_config, replay, run_estimator
+from uwb_eskf.offline import load_config, replay, run_estimator
 
 TARGETS = {"rmse_motion_m_max": 0.32, "rmse_motion_m_mean_per_day": 0.25, "rmse_whole_m_mean": 0.32,
            "share_inside_95_min": 0.85, "nis_full_weight_band": (0.7, 1.3), "longest_unfused_s_max": 0.5,

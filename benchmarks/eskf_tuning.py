@@ -27,9 +27,9 @@ import sys
 
 from util_flights import DATA_DIR, FLIGHTS, FLIGHTS_BY_DAY, REPO_ROOT, anchors_path
 
+from uwb_bag.reader import UTIL_LAYOUT
 from uwb_common.core.anchors import load_anchors
-from uwb_eskf.bag_io import UTIL_LAYOUT
-from uwb_eskf.replay import load_config, replay
+from uwb_eskf.offline import load_config, replay
 
 # Over the rectification states (0: none) and the TDOA error model: its white noise and its
 # per-anchor NLOS biases (stationary std, time constant). The IMU noise, the accelerometer bias

@@ -32,10 +32,10 @@ import numpy as np
 from eskf_live import cpu_seconds, percentiles_ms, publish, rss_mib
 from rosbags.highlevel import AnyReader
 
+from uwb_bag.reader import UTIL_LAYOUT, read_flight
+from uwb_bag.typestore import project_typestore
 from uwb_common.core.ros_environment import enforce_loopback_environment
 from uwb_common.processes import NodeProcess
-from uwb_eskf.bag_io import UTIL_LAYOUT, read_flight
-from uwb_eskf.typestore import project_typestore
 
 REPO_ROOT = pathlib.Path(__file__).resolve().parents[1]
 FLIGHT = "0426-traj2.bag"
@@ -59,7 +59,7 @@ def run(name: str, imu: np.ndarray, tdoa: np.ndarray, duration_s: float, reliabl
         recorder_cores, other_cores) -> dict:
     bag = work_dir / f"{name}_bag"
     shutil.rmtree(bag, ignore_errors=True)
-    recorder = NodeProcess("uwb_eskf", "record", work_dir / f"{name}.log", arguments=[str(bag), "/imu", "/tdoa"])
+    recorder = NodeProcess("uwb_bag", "record", work_dir / f"{name}.log", arguments=[str(bag), "/imu", "/tdoa"])
     pid = recorder.pid
     if recorder_cores:
         os.sched_setaffinity(pid, recorder_cores)

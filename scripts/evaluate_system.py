@@ -32,6 +32,7 @@ from functools import cached_property
 
 import numpy as np
 
+from uwb_bag.reader import UTIL_LAYOUT, BagError
 from uwb_common.core.anchors import load_anchors
 from uwb_common.core.arguments import path_argument
 from uwb_common.core.errors import ConfigurationError
@@ -39,9 +40,8 @@ from uwb_common.core.output_files import check_writable, write_text_atomically
 from uwb_common.core.ros_environment import enforce_loopback_environment
 from uwb_common.core.yaml_files import read_node_parameters
 from uwb_common.processes import ProcessLauncher, executable_path
-from uwb_eskf.bag_io import UTIL_LAYOUT, BagError
 from uwb_eskf.core.config import PARAMS_FILE_NODE
-from uwb_eskf.replay import load_config, replay
+from uwb_eskf.offline import load_config, replay
 from uwb_evaluation.core.judgement import RunJudgement, Track, group_summary
 from uwb_evaluation.core.report import Layout, check_report_directory, write_report
 from uwb_evaluation.core.routes import route_names
@@ -52,7 +52,7 @@ from uwb_evaluation.emulated_deployment import (
     run_emulated_deployment,
 )
 from uwb_evaluation.live_flight import PLAYBACK_HISTORY_S, FlightOutcome, LiveRecording, run_live_flights
-from uwb_placement.cli import sigma_argument
+from uwb_placement.arguments import sigma_argument
 from uwb_placement.core.environment import load_environment
 from uwb_placement.core.pairs import pairs_for
 

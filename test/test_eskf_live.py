@@ -12,10 +12,10 @@ import pytest
 from nav_msgs.msg import Odometry
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 
+from uwb_bag.reader import UTIL_LAYOUT
 from uwb_common.core.anchors import load_anchors
 from uwb_common.testing import executable_path
-from uwb_eskf.bag_io import UTIL_LAYOUT
-from uwb_eskf.replay import load_config, replay
+from uwb_eskf.offline import load_config, replay
 from uwb_evaluation import live_flight
 
 PUBLISH_RATE_HZ = 420.0
@@ -25,7 +25,7 @@ SAME_STAMP_S = 1e-6
 
 
 def play(bag, *arguments: str, timeout_s: float = 120.0) -> subprocess.CompletedProcess:
-    command = [str(executable_path("uwb_eskf", "play")), str(bag), "--profile", "util", *arguments]
+    command = [str(executable_path("uwb_bag", "play")), str(bag), "--profile", "util", *arguments]
     return subprocess.run(command, capture_output=True, text=True, timeout=timeout_s)
 
 
@@ -99,7 +99,7 @@ def test_a_flight_played_into_the_node_matches_its_replay(launch_node, ros_probe
     busy_processes(busy)
     launch_node("uwb_eskf", "eskf_node", node_parameters(util_data_dir), params_files=[config_dir / "eskf.yaml"])
     recorder = OdometryRecorder(ros_probe, "/odometry")
-    player = subprocess.Popen([str(executable_path("uwb_eskf", "play")), str(bag), "--profile", "util",
+    player = subprocess.Popen([str(executable_path("uwb_bag", "play")), str(bag), "--profile", "util",
                                "--duration", str(PLAYED_S), "--wait-for", "imu", "--wait-for", "tdoa"],
                               stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
     try:
@@ -133,7 +133,7 @@ def test_five_agents_in_their_namespaces_each_match_their_replay(launch_node, ro
         recorders.append(OdometryRecorder(ros_probe, f"/{namespace}/odometry"))
     for number, flight in enumerate(FIVE_FLIGHTS):
         players.append(subprocess.Popen(
-            [str(executable_path("uwb_eskf", "play")), str(util_data_dir / flight), "--profile", "util",
+            [str(executable_path("uwb_bag", "play")), str(util_data_dir / flight), "--profile", "util",
              "--namespace", f"agent{number}", "--rate", str(FIVE_AGENT_RATE), "--duration", str(FIVE_AGENT_PLAYED_S),
              "--wait-for", "imu", "--wait-for", "tdoa"], stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True))
     ros_probe.spin_until(lambda: all(player.poll() is not None for player in players), 90.0, "the players to finish")

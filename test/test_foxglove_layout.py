@@ -13,8 +13,8 @@ import yaml
 from rosbags.highlevel import AnyReader
 from rosbags.interfaces import Nodetype
 
+from uwb_bag.typestore import project_typestore
 from uwb_eskf.replay import main as replay_main
-from uwb_eskf.typestore import project_typestore
 
 LAYOUT_DIR = pathlib.Path(__file__).resolve().parent.parent / "config" / "foxglove"
 ESTIMATE_LAYOUT = LAYOUT_DIR / "uwb_tdoa_estimate_bag.json"

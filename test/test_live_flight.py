@@ -8,10 +8,10 @@ import dataclasses
 import numpy as np
 import pytest
 
+from uwb_bag.reader import UTIL_LAYOUT, Flight, read_flight
 from uwb_common.core.anchors import load_anchors
-from uwb_eskf.bag_io import UTIL_LAYOUT, Flight, read_flight
 from uwb_eskf.core.estimator import UwbImuEstimator
-from uwb_eskf.replay import load_config, run_estimator
+from uwb_eskf.offline import load_config, run_estimator
 from uwb_evaluation.core.judgement import BoundSetup, Track, judge_run, measured_pairs
 from uwb_evaluation.live_flight import (
     BOUND_LABEL,

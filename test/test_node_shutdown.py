@@ -48,7 +48,7 @@ def node_commands(config_dir, util_data_dir, serial_link):
         "lps_driver_node": ("lps_driver", "lps_driver_node", [],
                             ["--params-file", str(config_dir / "lps_driver.yaml"),
                              "-p", f"port:={serial_link}", "-p", "imu_source:=none"]),
-        "play": ("uwb_eskf", "play", [str(util_data_dir / "0426-traj1.bag"), "--profile", "util", "--loop"], []),
+        "play": ("uwb_bag", "play", [str(util_data_dir / "0426-traj1.bag"), "--profile", "util", "--loop"], []),
     }
 
 
@@ -141,7 +141,7 @@ def _wait_until_importing(process, timeout_s: float = 10.0) -> None:
 def test_play_signalled_while_opening_its_bags_exits_0_without_a_traceback(launch_node, util_data_dir):
     """Reading a bag's index takes a while (0.2–0.5 s here): SIGINT as soon as the bag is open."""
     bag = util_data_dir / "0426-traj1.bag"
-    process = launch_node("uwb_eskf", "play", arguments=[str(bag), "--profile", "util"])
+    process = launch_node("uwb_bag", "play", arguments=[str(bag), "--profile", "util"])
     deadline_s = time.monotonic() + 10.0
     while not _has_open(process.pid, bag):
         assert time.monotonic() < deadline_s, f"play did not open {bag} in 10 s:\n{process.output()}"

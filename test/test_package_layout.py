@@ -1,7 +1,10 @@
-"""Every package follows the project's layout: valid manifests, ROS-free cores."""
+"""Every package follows the project's layout: valid manifests, ROS-free cores, and imports that
+keep to the package boundaries (docs/architecture.md)."""
 
+import ast
 import json
 import pathlib
+import re
 import subprocess
 import sys
 
@@ -54,3 +57,67 @@ def test_core_module_loads_nothing_from_ros(module):
                                        text=True, check=True).stdout)
     assert module in loaded
     assert not [name for name in loaded if is_ros_module(name)], f"{module} loads ROS modules"
+
+
+def library_sources(package: pathlib.Path) -> list[pathlib.Path]:
+    """The package's Python modules (its tests excluded)."""
+    return sorted((package / package.name).rglob("*.py"))
+
+
+def imported_modules(source: pathlib.Path) -> set[str]:
+    """Every module `source` imports, at its top or inside a function."""
+    modules = set()
+    for node in ast.walk(ast.parse(source.read_text())):
+        if isinstance(node, ast.Import):
+            modules.update(alias.name for alias in node.names)
+        elif isinstance(node, ast.ImportFrom) and node.level == 0 and node.module:
+            modules.add(node.module)
+            modules.update(f"{node.module}.{alias.name}" for alias in node.names)
+    return modules
+
+
+def command_line_modules(package: pathlib.Path) -> set[str]:
+    """The modules whose `main` a console script of the package runs (its executables.py)."""
+    executables = package / package.name / "executables.py"
+    return set(re.findall(r'Program\("([\w.]+):\w+"\)', executables.read_text())) if executables.exists() else set()
+
+
+PROJECT_PACKAGES = {package.name for package in PACKAGES}
+
+
+@pytest.mark.parametrize("package", PYTHON_PACKAGES, ids=lambda path: path.name)
+def test_a_package_imports_only_the_project_packages_its_manifest_names(package):
+    declared = {dependency.name for dependency in parse_package(package / "package.xml").exec_depends}
+    undeclared = {
+        f"{source.relative_to(SRC)} imports {module}"
+        for source in library_sources(package) for module in imported_modules(source)
+        if (top := module.split(".")[0]) in PROJECT_PACKAGES and top != package.name and top not in declared
+    }
+    assert not undeclared
+
+
+@pytest.mark.parametrize("package", PYTHON_PACKAGES, ids=lambda path: path.name)
+def test_no_package_imports_a_command_line_module_of_another(package):
+    """What a second program needs from a command line lives in a library module of its package."""
+    others = set().union(*(command_line_modules(other) for other in PYTHON_PACKAGES if other != package))
+    importing = {f"{source.relative_to(SRC)} imports {module}"
+                 for source in library_sources(package) for module in imported_modules(source) & others}
+    assert not importing
+
+
+def test_the_bag_package_stands_below_the_filter_and_the_evaluation():
+    """uwb_bag reads and writes bags for every package; it knows nothing of what they estimate."""
+    bag_package = SRC / "uwb_bag"
+    above = {"uwb_eskf", "uwb_evaluation", "uwb_placement", "lps_driver", "uwb_bringup"}
+    reaching_up = {f"{source.relative_to(SRC)} imports {module}" for source in library_sources(bag_package)
+                   for module in imported_modules(source) if module.split(".")[0] in above}
+    assert not reaching_up
+
+
+def test_only_the_bag_package_opens_bags_with_rosbags_or_mcap():
+    """Other packages read and write bags through uwb_bag (one reader, one typestore, one recovery)."""
+    opening = {f"{source.relative_to(SRC)} imports {module}"
+               for package in PYTHON_PACKAGES if package.name != "uwb_bag"
+               for source in library_sources(package) for module in imported_modules(source)
+               if module.split(".")[0] in ("rosbags", "mcap")}
+    assert not opening

@@ -39,7 +39,7 @@ def eskf_node(launch_node, config_dir, util_data_dir):
 
 def test_ros2_topic_hz_shows_the_odometry_at_its_rate_on_a_real_flight(eskf_node, util_data_dir):
     eskf_node.wait_for_output("odometry at")
-    player = subprocess.Popen([str(executable_path("uwb_eskf", "play")), str(util_data_dir / "0426-traj1.bag"),
+    player = subprocess.Popen([str(executable_path("uwb_bag", "play")), str(util_data_dir / "0426-traj1.bag"),
                                "--profile", "util", "--wait-for", "imu", "--wait-for", "tdoa", "--start-offset", "2"],
                               stdout=subprocess.DEVNULL, stderr=subprocess.STDOUT)
     try:
@@ -185,8 +185,8 @@ def test_ros2_param_set_of_placement_nodes_sigma_applies_to_the_next_request(pla
         param("set", "/placement_node", "sigma_m", "0.1")
 
 
-COMMAND_LINE_TOOLS = [("lps_driver", "lps_emulator"), ("uwb_eskf", "replay"), ("uwb_eskf", "play"),
-                      ("uwb_eskf", "record"), ("uwb_evaluation", "uwb-evaluate"),
+COMMAND_LINE_TOOLS = [("lps_driver", "lps_emulator"), ("uwb_eskf", "replay"), ("uwb_bag", "play"),
+                      ("uwb_bag", "record"), ("uwb_evaluation", "uwb-evaluate"),
                       ("uwb_evaluation", "handheld_emulator"), ("uwb_placement", "placement"),
                       ("uwb_placement", "placement_client")]
 NODE_EXECUTABLES = [("lps_driver", "lps_driver_node"), ("uwb_common", "anchor_publisher"),

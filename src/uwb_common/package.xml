@@ -3,7 +3,7 @@
 <package format="3">
   <name>uwb_common</name>
   <version>0.1.0</version>
-  <description>What every package of the UWB TDOA stack shares: the anchor constellation file format, parameter declaration with validation, node start-up, the anchor publisher node, and the ROS test harness.</description>
+  <description>What every package of the UWB TDOA stack shares: the anchor constellation file format, parameter declaration with validation, node start-up, the anchor publisher node, the simulated flights that tests and emulated agents take as truth, and the ROS test harness.</description>
   <maintainer email="maintainers@uwb-tdoa.org">UWB TDOA maintainers</maintainer>
   <license>BSD-3-Clause</license>
 
@@ -17,6 +17,7 @@
   <exec_depend>rcl_interfaces</exec_depend>
   <exec_depend>uwb_tdoa_msgs</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
+  <exec_depend>python3-scipy</exec_depend>
   <exec_depend>python3-yaml</exec_depend>
   <exec_depend>domain_coordinator</exec_depend>
 

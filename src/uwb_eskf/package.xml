@@ -3,7 +3,7 @@
 <package format="3">
   <name>uwb_eskf</name>
   <version>0.1.0</version>
-  <description>Error-state Kalman filter fusing UWB TDOA and IMU: the live node, a bag player and offline replay.</description>
+  <description>Error-state Kalman filter fusing UWB TDOA and IMU: the live node and offline replay.</description>
   <maintainer email="maintainers@uwb-tdoa.org">UWB TDOA maintainers</maintainer>
   <license>BSD-3-Clause</license>
 
@@ -18,6 +18,7 @@
   <exec_depend>rosgraph_msgs</exec_depend>
   <exec_depend>tf2_msgs</exec_depend>
   <exec_depend>uwb_common</exec_depend>
+  <exec_depend>uwb_bag</exec_depend>
   <exec_depend>uwb_tdoa_msgs</exec_depend>
   <exec_depend>ament_index_python</exec_depend>
   <exec_depend>python3-numpy</exec_depend>

@@ -16,14 +16,12 @@ setup(
     zip_safe=True,
     maintainer="UWB TDOA maintainers",
     maintainer_email="maintainers@uwb-tdoa.org",
-    description="Error-state Kalman filter fusing UWB TDOA and IMU: the live node, a bag player and offline replay.",
+    description="Error-state Kalman filter fusing UWB TDOA and IMU: the live node and offline replay.",
     license="BSD-3-Clause",
     entry_points={
         "console_scripts": [
             "replay = uwb_eskf.executables:replay",
             "eskf_node = uwb_eskf.executables:eskf_node",
-            "play = uwb_eskf.executables:play",
-            "record = uwb_eskf.executables:record",
         ],
     },
 )

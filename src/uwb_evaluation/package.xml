@@ -11,6 +11,7 @@
   <exec_depend>diagnostic_msgs</exec_depend>
   <exec_depend>sensor_msgs</exec_depend>
   <exec_depend>uwb_common</exec_depend>
+  <exec_depend>uwb_bag</exec_depend>
   <exec_depend>uwb_tdoa_msgs</exec_depend>
   <exec_depend>uwb_eskf</exec_depend>
   <exec_depend>uwb_placement</exec_depend>

@@ -9,9 +9,10 @@ import pytest
 
 from lps_driver.core.frames import FRAME_OVERHEAD, MAX_PAYLOAD_SIZE, FrameReader
 from lps_driver.core.packets import PacketDecoder
-from lps_driver.emulator.main import Lateness, paced, parse_arguments
+from lps_driver.emulator.main import parse_arguments
 from lps_driver.emulator.radio import DeviceClock
 from lps_driver.emulator.sniffer_node import BOOT_BANNER, SnifferNodeEmulator
+from lps_driver.emulator.timeline import Lateness, paced
 from uwb_common.core.signals import SignalRequest
 
 

@@ -5,12 +5,12 @@ import dataclasses
 import numpy as np
 import pytest
 
+from uwb_common.simulation.flight import FlightPlan, TdoaSpec
 from uwb_eskf.core.config import EskfConfig
 from uwb_eskf.core.estimator import UwbImuEstimator
 from uwb_eskf.core.measurements import in_arrival_order
 from uwb_eskf.core.metrics import CHI2_3DOF_95
 from uwb_eskf.core.runner import MeasurementRunner
-from uwb_eskf.core.simulator import FlightPlan, TdoaSpec
 
 PLAN = FlightPlan(duration_s=30.0, hold_s=1.0)
 BIASED = TdoaSpec(std_m=0.08, anchor_bias_std_m=0.2, anchor_bias_time_constant_s=5.0)

@@ -10,7 +10,7 @@ from uwb_common.core.yaml_files import read_node_parameters
 from uwb_common.ros.paths import resolve_path
 from uwb_eskf.core.config import EskfConfig
 from uwb_eskf.node_settings import SHELL_PARAMETER_NAMES
-from uwb_eskf.replay import INSTALLED_PARAMS, load_config
+from uwb_eskf.offline import INSTALLED_PARAMS, load_config
 
 
 def test_shipped_params_file_sets_every_estimator_parameter_it_lists(config_dir):

@@ -7,17 +7,32 @@ random-walk biases drawn from their priors, so that the filter's model is the tr
 
 import numpy as np
 import pytest
+from scipy.spatial.transform import Rotation
 from scipy.stats import chi2
 
+from uwb_common.simulation.flight import FlightPlan, SimulatedFlight, TdoaSpec, simulate_flight
 from uwb_eskf.core.config import EskfConfig
 from uwb_eskf.core.eskf import STATE_SIZE, ErrorStateKalmanFilter, quaternion_multiply, rotation_vector_to_quaternion
-from uwb_eskf.core.simulator import FlightPlan, TdoaSpec, simulate_flight, state_error
 
 RUNS = 30
 PLAN = FlightPlan(duration_s=12.0, hold_s=0.5, ramp_s=1.5)
 TDOA = TdoaSpec(rate_hz=50.0, std_m=0.1)
 INITIAL_STD = np.array([0.1] * 3 + [0.1] * 3 + [0.02, 0.02, 0.1] + [0.05] * 3 + [0.005] * 3)
 CHECK_EVERY = 200  # IMU samples (1 s)
+
+
+def state_error(flight: SimulatedFlight, index: int, filt) -> np.ndarray:
+    """15-dof error truth ⊖ estimate at truth sample `index` (δθ local: q_true = q ⊗ Exp(δθ))."""
+    estimate = Rotation.from_quat(filt.quaternion, scalar_first=True)
+    truth = Rotation.from_quat(flight.truth_quaternion[index], scalar_first=True)
+    attitude_error = (estimate.inv() * truth).as_rotvec()
+    return np.concatenate([
+        flight.truth_position_m[index] - filt.position_m,
+        flight.truth_velocity_m_s[index] - filt.velocity_m_s,
+        attitude_error,
+        flight.truth_accel_bias_m_s2[index] - filt.accel_bias_m_s2,
+        flight.truth_gyro_bias_rad_s[index] - filt.gyro_bias_rad_s,
+    ])
 
 
 def monte_carlo(config: EskfConfig, anchors: dict):

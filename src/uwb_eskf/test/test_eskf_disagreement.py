@@ -3,9 +3,9 @@
 import numpy as np
 import pytest
 
+from uwb_common.simulation.flight import FlightPlan
 from uwb_eskf.core.disagreement import Culprit, Sighting, judge_drift
 from uwb_eskf.core.estimator import UwbImuEstimator
-from uwb_eskf.core.simulator import FlightPlan
 
 FIX_COVARIANCE = np.eye(3) * 0.1 ** 2
 

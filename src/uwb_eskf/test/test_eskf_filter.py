@@ -6,10 +6,9 @@ import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
 
+from uwb_common.core.imu import GRAVITY_M_S2, ImuNoise
 from uwb_eskf.core.eskf import (
-    GRAVITY_M_S2,
     ErrorStateKalmanFilter,
-    ImuNoise,
     Rectification,
     quaternion_multiply,
     quaternion_to_matrix,

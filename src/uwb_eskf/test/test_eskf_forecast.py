@@ -7,7 +7,8 @@ import math
 import numpy as np
 import pytest
 
-from uwb_eskf.core.eskf import ErrorStateKalmanFilter, ImuNoise
+from uwb_common.core.imu import ImuNoise
+from uwb_eskf.core.eskf import ErrorStateKalmanFilter
 from uwb_eskf.core.forecast import DeadReckoning, Forecast
 from uwb_eskf.core.measurements import ImuSample
 

@@ -5,9 +5,9 @@ import math
 import pytest
 
 from uwb_common.core.status import ERROR, OK, WARN
+from uwb_common.simulation.flight import FlightPlan
 from uwb_eskf.core.estimator import Phase, UwbImuEstimator
 from uwb_eskf.core.health import HealthLimits, HealthMonitor
-from uwb_eskf.core.simulator import FlightPlan
 
 LIMITS = HealthLimits(expected_imu_rate_hz=420.0, expected_tdoa_rate_hz=100.0, output_rate_hz=420.0,
                       sensor_timeout_s=2.0, max_output_lag_s=0.25, behind_output_rate_hz=10.0)

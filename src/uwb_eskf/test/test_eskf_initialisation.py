@@ -7,8 +7,8 @@ import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
 
+from uwb_common.simulation.flight import FlightPlan, TdoaSpec
 from uwb_eskf.core.estimator import Phase, UwbImuEstimator
-from uwb_eskf.core.simulator import FlightPlan, TdoaSpec
 
 GROUND_CORRUPTED = TdoaSpec(ground_error_std_m=2.0)
 

@@ -6,8 +6,8 @@ import math
 import numpy as np
 import pytest
 
+from uwb_common.simulation.flight import FlightPlan
 from uwb_eskf.core.estimator import Phase, UwbImuEstimator
-from uwb_eskf.core.simulator import FlightPlan
 
 PLAN = FlightPlan(duration_s=6.0, hold_s=1.0)
 

@@ -16,16 +16,16 @@ from rclpy.qos import QoSProfile, ReliabilityPolicy
 from std_srvs.srv import Trigger
 from tf2_msgs.msg import TFMessage
 
+from uwb_bag.reader import project_layout, read_flight
 from uwb_common.core.anchors import load_anchors
+from uwb_common.core.imu import GRAVITY_M_S2
+from uwb_common.simulation.flight import FlightPlan
 from uwb_common.testing import executable_path
-from uwb_eskf.bag_io import project_layout, read_flight
 from uwb_eskf.core.config import EskfConfig
-from uwb_eskf.core.eskf import GRAVITY_M_S2
 from uwb_eskf.core.estimator import UwbImuEstimator
 from uwb_eskf.core.measurements import in_arrival_order
 from uwb_eskf.core.runner import MeasurementRunner
-from uwb_eskf.core.simulator import FlightPlan
-from uwb_eskf.replay import load_config
+from uwb_eskf.offline import load_config
 from uwb_eskf.ros.eskf_node import input_qos
 from uwb_tdoa_msgs.msg import TdoaInnovation
 from uwb_tdoa_msgs.srv import SetPose
@@ -69,7 +69,7 @@ class Probe:
         """Play `bag` into the node (once the node's odometry reaches this probe and its inputs have
         subscribers) and spin until it is over."""
         self.ros.spin_until(lambda: self._odometry.get_publisher_count() > 0, 10.0, "the node's odometry")
-        player = subprocess.Popen([str(executable_path("uwb_eskf", "play")), str(bag), "--wait-for", "imu",
+        player = subprocess.Popen([str(executable_path("uwb_bag", "play")), str(bag), "--wait-for", "imu",
                                    "--wait-for", "tdoa", "--rate", str(PLAY_RATE), *arguments],
                                   stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
         self.ros.spin_until(lambda: player.poll() is not None, 60.0, "the player to finish")
@@ -256,7 +256,7 @@ def test_reset_restarts_the_estimator_from_levelling(launch_node, probe, flight_
 def test_a_looping_bag_restarts_the_estimator_instead_of_corrupting_it(launch_node, probe, flight_bag, config_dir):
     bag, flight = flight_bag
     node = start_node(launch_node, config_dir)
-    player = subprocess.Popen([str(executable_path("uwb_eskf", "play")), str(bag), "--loop", "--wait-for", "imu",
+    player = subprocess.Popen([str(executable_path("uwb_bag", "play")), str(bag), "--loop", "--wait-for", "imu",
                                "--wait-for", "tdoa", "--rate", str(PLAY_RATE)], stdout=subprocess.PIPE,
                               stderr=subprocess.STDOUT, text=True)
     try:

@@ -2,8 +2,8 @@
 
 import numpy as np
 
+from uwb_common.simulation.flight import FlightPlan, TdoaSpec
 from uwb_eskf.core.estimator import UwbImuEstimator
-from uwb_eskf.core.simulator import FlightPlan, TdoaSpec
 
 PLAN = FlightPlan(duration_s=12.0, hold_s=1.0)
 

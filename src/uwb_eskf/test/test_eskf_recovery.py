@@ -4,8 +4,8 @@ import dataclasses
 
 import numpy as np
 
+from uwb_common.simulation.flight import FlightPlan
 from uwb_eskf.core.estimator import Phase, UwbImuEstimator
-from uwb_eskf.core.simulator import FlightPlan
 
 PLAN = FlightPlan(duration_s=12.0, hold_s=1.0)
 LOCK_OUT_AT_S = 6.0

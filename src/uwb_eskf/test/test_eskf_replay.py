@@ -11,13 +11,14 @@ import yaml
 from mcap.reader import make_reader
 from rosbags.highlevel import AnyReader
 
+from uwb_bag.typestore import project_typestore
 from uwb_common.core.anchors import load_anchors, parse_anchors
 from uwb_common.ros.paths import resolve_path
+from uwb_common.simulation.flight import FlightPlan
 from uwb_common.testing import executable_path
 from uwb_eskf.core.config import EskfConfig
-from uwb_eskf.core.simulator import FlightPlan
-from uwb_eskf.replay import INSTALLED_PARAMS, load_config, main
-from uwb_eskf.typestore import project_typestore
+from uwb_eskf.offline import INSTALLED_PARAMS, load_config
+from uwb_eskf.replay import main
 
 PLAN = FlightPlan(duration_s=8.0, hold_s=1.0)
 

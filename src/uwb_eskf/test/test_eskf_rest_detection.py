@@ -6,8 +6,8 @@ import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
 
-from uwb_eskf.bag_io import UTIL_LAYOUT, read_topic_rows
-from uwb_eskf.core.eskf import GRAVITY_M_S2
+from uwb_bag.reader import UTIL_LAYOUT, read_topic_rows
+from uwb_common.core.imu import GRAVITY_M_S2
 from uwb_eskf.core.levelling import AttitudeBootstrap
 from uwb_eskf.core.still import ImuBlocks
 

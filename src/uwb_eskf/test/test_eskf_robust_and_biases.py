@@ -5,7 +5,8 @@ import math
 import numpy as np
 import pytest
 
-from uwb_eskf.core.eskf import STATE_SIZE, AnchorBiases, ErrorStateKalmanFilter, ImuNoise, quaternion_to_matrix
+from uwb_common.core.imu import ImuNoise
+from uwb_eskf.core.eskf import STATE_SIZE, AnchorBiases, ErrorStateKalmanFilter, quaternion_to_matrix
 
 LEVER_ARM_M = (-0.01245, 0.00127, 0.0908)
 ANCHOR_A, ANCHOR_B = (-3.1, -4.0, 0.2), (4.0, 3.7, 3.1)

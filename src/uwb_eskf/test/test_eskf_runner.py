@@ -8,12 +8,12 @@ from collections import deque
 import numpy as np
 import pytest
 
+from uwb_common.simulation.flight import FlightPlan
 from uwb_eskf.core import forecast
 from uwb_eskf.core.eskf import propagate_nominal
 from uwb_eskf.core.estimator import Phase, UwbImuEstimator
 from uwb_eskf.core.measurements import ImuSample, TdoaMeasurement, in_arrival_order
 from uwb_eskf.core.runner import BACKLOG_PER_SAMPLE, FORECAST_STEPS_PER_SAMPLE, MeasurementRunner
-from uwb_eskf.core.simulator import FlightPlan
 
 PLAN = FlightPlan(duration_s=6.0, hold_s=1.0)
 

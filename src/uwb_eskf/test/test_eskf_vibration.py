@@ -6,11 +6,11 @@ import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
 
+from uwb_common.simulation.flight import FlightPlan, TdoaSpec, simulate_flight
 from uwb_eskf.core.config import EskfConfig
 from uwb_eskf.core.estimator import UwbImuEstimator
 from uwb_eskf.core.measurements import in_arrival_order
 from uwb_eskf.core.runner import MeasurementRunner
-from uwb_eskf.core.simulator import FlightPlan, TdoaSpec, simulate_flight
 
 PLAN = FlightPlan(duration_s=25.0, hold_s=2.0)
 RECTIFICATION = (-1.0, -0.8, 0.0)  # offset per m/s² of vibration std, per body axis: the 2021-04-25 Crazyflie's

@@ -5,8 +5,8 @@ import dataclasses
 import numpy as np
 import pytest
 
+from uwb_common.simulation.flight import FlightPlan
 from uwb_eskf.core.estimator import Phase, UwbImuEstimator
-from uwb_eskf.core.simulator import FlightPlan
 
 RESTING = FlightPlan(duration_s=6.0, hold_s=10.0)
 

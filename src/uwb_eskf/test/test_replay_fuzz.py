@@ -9,6 +9,7 @@ import pytest
 from hypothesis import example, given, settings
 from hypothesis import strategies as st
 
+from uwb_common.simulation.flight import FlightPlan
 from uwb_common.testing.cli_fuzz import (
     BROKEN_INPUTS,
     InputPath,
@@ -26,7 +27,6 @@ from uwb_common.testing.cli_fuzz import (
     run_main,
 )
 from uwb_eskf.core.config import EskfConfig
-from uwb_eskf.core.simulator import FlightPlan
 from uwb_eskf.replay import main
 
 PLAN = FlightPlan(duration_s=3.0, hold_s=1.0)

@@ -4,5 +4,3 @@ from uwb_common.executable import Program
 
 replay = Program("uwb_eskf.replay:main")
 eskf_node = Program("uwb_eskf.ros.eskf_node:main")
-play = Program("uwb_eskf.ros.play:main")
-record = Program("uwb_eskf.ros.record:main")

@@ -8,9 +8,9 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+from uwb_common.core.imu import ACCEL_UNITS_TO_M_S2, GYRO_UNITS_TO_RAD_S
 from uwb_common.core.parameter_spec import ParameterSpec
 from uwb_eskf.core.config import PARAMETER_RULES, EskfConfig, ParameterRule
-from uwb_eskf.core.measurements import ACCEL_UNITS_TO_M_S2, GYRO_UNITS_TO_RAD_S
 
 
 def _not_empty(value: str) -> str | None:

@@ -11,11 +11,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from uwb_common.core.time_stamps import split_seconds
-from uwb_eskf.annotated_bag import AnnotatedBagWriter
+from uwb_bag.annotated_writer import AnnotatedBagWriter
+from uwb_bag.typestore import INNOVATION_TYPE, project_typestore, stamped_header
 from uwb_eskf.core.odometry import odometry_covariances
 from uwb_eskf.core.records import Innovation
-from uwb_eskf.typestore import INNOVATION_TYPE, project_typestore
 
 ODOMETRY_TYPE = "nav_msgs/msg/Odometry"
 
@@ -56,13 +55,6 @@ def write_estimate_bag(path: pathlib.Path, trajectory, innovations: Sequence[Inn
                 writer.storage.add_metadata(name, values)
             for name, media_type, data in description.attachments:
                 writer.storage.add_attachment(name, media_type, data)
-
-
-def stamped_header(types, time_s: float, frame_id: str):
-    """A std_msgs/Header (rosbags message of `types`) stamped `time_s` seconds."""
-    seconds, nanoseconds = split_seconds(time_s)
-    stamp = types["builtin_interfaces/msg/Time"](sec=seconds, nanosec=nanoseconds)
-    return types["std_msgs/msg/Header"](stamp=stamp, frame_id=frame_id)
 
 
 class _MessageBuilder:

@@ -6,10 +6,10 @@ import pathlib
 
 import pytest
 
+from uwb_bag.reader import UTIL_LAYOUT
 from uwb_common.core.anchors import load_anchors
-from uwb_eskf.bag_io import UTIL_LAYOUT
 from uwb_eskf.node_settings import DEFAULT_PUBLISH_RATE_HZ
-from uwb_eskf.replay import load_config
+from uwb_eskf.offline import load_config
 from uwb_evaluation.core.judgement import RunJudgement
 from uwb_evaluation.core.report import Layout, write_report
 from uwb_evaluation.evaluate_cli import EvaluationSetup, evaluate_bag

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
 
-from uwb_eskf.core.eskf import GRAVITY_M_S2, ImuNoise
+from uwb_common.core.imu import GRAVITY_M_S2, ImuNoise
 from uwb_evaluation.core.routes import Gait, PedestrianRoute, route_from_environment, route_names
 from uwb_placement.core.environment import EnvironmentFileError, load_environment, parse_environment
 

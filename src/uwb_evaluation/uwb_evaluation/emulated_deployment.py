@@ -41,10 +41,10 @@ from dataclasses import dataclass, field
 import numpy as np
 import yaml
 
+from uwb_bag.reader import read_topic_rows_and_log_times
 from uwb_common.core.anchors import AnchorConstellation, load_anchors
 from uwb_common.core.output_files import remove_previous_recording
 from uwb_common.processes import NodeProcess
-from uwb_eskf.bag_io import read_topic_rows_and_log_times
 from uwb_evaluation.core.judgement import BoundSetup, RunJudgement, Track, judge_run
 from uwb_evaluation.core.routes import route_from_environment
 from uwb_evaluation.ros.diagnostics_watch import DiagnosticsWatch
@@ -271,7 +271,7 @@ def _walk(environment, design: Design, routes: Sequence[str], params_files: tupl
             parameters={"anchors_file": str(design.anchors_file), "initial_yaw_rad": heading_rad,
                         "expected_imu_rate_hz": imu_rate_hz}))
         remove_previous_recording(work_dir / f"recording_{index}")  # a rerun of the job into the same folder
-        recorders.append(launch("uwb_eskf", "record", ros_arguments=in_namespace, arguments=[
+        recorders.append(launch("uwb_bag", "record", ros_arguments=in_namespace, arguments=[
             str(work_dir / f"recording_{index}"), "odometry", "tdoa", "--wait-timeout", str(START_TIMEOUT_S)]))
     processes["record"] = recorders
     walk_s = max(route_from_environment(environment, route, hold_s).duration_s for route in routes)

@@ -34,21 +34,21 @@ from dataclasses import dataclass
 import numpy as np
 import yaml
 
+from uwb_bag.reader import BagError, TopicLayout
 from uwb_common.core.anchors import AnchorConstellation, load_anchors
 from uwb_common.core.arguments import path_argument
 from uwb_common.core.errors import ConfigurationError
 from uwb_common.core.output_files import check_writable
 from uwb_common.core.yaml_files import read_node_parameters
 from uwb_common.ros.paths import resolve_path
-from uwb_eskf.bag_io import BagError, TopicLayout
 from uwb_eskf.core.config import PARAMS_FILE_NODE, EskfConfig
 from uwb_eskf.core.metrics import motion_span_s
 from uwb_eskf.node_settings import DEFAULT_PUBLISH_RATE_HZ, SHELL_PARAMETER_NAMES
-from uwb_eskf.replay import add_recording_arguments, load_config, recording_layout, replay
+from uwb_eskf.offline import add_recording_arguments, load_config, recording_layout, replay
 from uwb_evaluation.core.free_space import free_space_around
 from uwb_evaluation.core.judgement import BoundSetup, RunJudgement, Track, judge_run, measured_pairs
 from uwb_evaluation.core.report import REPORT_JSON, check_report_directory, write_report
-from uwb_placement.cli import sigma_argument
+from uwb_placement.arguments import sigma_argument
 from uwb_placement.core.environment import Environment, load_environment
 
 PROG = "uwb-evaluate"

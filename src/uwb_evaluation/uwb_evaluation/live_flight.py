@@ -22,14 +22,13 @@ from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, replace
 
 import numpy as np
-from rosbags.highlevel import AnyReader
 
+from uwb_bag.play_summary import PlaySummary, read_summary
+from uwb_bag.reader import BagError, check_readable, read_messages, read_topic_rows
 from uwb_common.core.anchors import AnchorConstellation, load_anchors
 from uwb_common.core.output_files import remove_previous_recording
 from uwb_common.processes import NodeProcess, write_params_file
-from uwb_eskf.bag_io import BagError, check_readable, read_topic_rows
 from uwb_eskf.core.metrics import motion_span_s
-from uwb_eskf.ros.play import PlaySummary, read_summary
 from uwb_evaluation.core.judgement import BoundSetup, RunJudgement, Track, judge_run, measured_pairs
 from uwb_evaluation.core.node_counters import counters_of, node_reports
 from uwb_evaluation.ros.diagnostics_watch import DIAGNOSTICS_TOPIC, DiagnosticsWatch
@@ -107,12 +106,12 @@ def run_live_flight(bag: pathlib.Path, anchors_file: pathlib.Path, params_file: 
             duration = ["--duration", str(duration_s)] if duration_s is not None else []
             # The player waits for the node and for the recorder, which subscribes to `truth` last
             # once it has found the player's publishers.
-            player = NodeProcess("uwb_eskf", "play", work_dir / "play.log",
+            player = NodeProcess("uwb_bag", "play", work_dir / "play.log",
                                  arguments=[str(bag), "--profile", "util", "--namespace", namespace, "--rate",
                                             str(rate), *duration, "--wait-for", "imu", "--wait-for", "tdoa",
                                             "--wait-for", "truth", "--wait-timeout", str(START_TIMEOUT_S)])
             processes.append(player)
-            recorder = NodeProcess("uwb_eskf", "record", work_dir / "record.log", ros_arguments=in_namespace,
+            recorder = NodeProcess("uwb_bag", "record", work_dir / "record.log", ros_arguments=in_namespace,
                                    arguments=[str(recording), "odometry", "innovations", DIAGNOSTICS_TOPIC, "tdoa",
                                               "truth", "--wait-timeout", str(START_TIMEOUT_S)])
             processes.append(recorder)
@@ -170,18 +169,16 @@ def _diagnostics_and_innovations(recording: pathlib.Path, prefix: str) -> tuple[
     node_name = f"{prefix}/eskf_node"
     latest: dict[str, dict[str, str]] = {}
     recoveries: dict[tuple, dict] = {}
-    with AnyReader([recording]) as reader:
-        innovations = [c for c in reader.connections if c.topic == f"{prefix}/innovations"]
-        diagnostics = [c for c in reader.connections if c.topic == DIAGNOSTICS_TOPIC]
-        for connection, _, raw in reader.messages(connections=diagnostics):
-            reports = node_reports(reader.deserialize(raw, connection.msgtype).status, node_name)
-            latest.update(reports)
-            for values in reports.values():
-                if "last recovery at (s)" in values:
-                    event = {"time_s": float(values["last recovery at (s)"]),
-                             "cause": values["last recovery cause"], "action": values["last recovery action"]}
-                    recoveries[tuple(event.values())] = event
-        n_innovations = sum(connection.msgcount for connection in innovations)
+    diagnostics, counts = read_messages(recording, [DIAGNOSTICS_TOPIC])
+    for _, _, message in diagnostics:
+        reports = node_reports(message.status, node_name)
+        latest.update(reports)
+        for values in reports.values():
+            if "last recovery at (s)" in values:
+                event = {"time_s": float(values["last recovery at (s)"]),
+                         "cause": values["last recovery cause"], "action": values["last recovery action"]}
+                recoveries[tuple(event.values())] = event
+    n_innovations = counts.get(f"{prefix}/innovations", 0)
     counters = counters_of(latest)
     if counters is None:
         raise LiveFlightError(f"no diagnostics from {node_name} with its counters were recorded")

@@ -38,7 +38,8 @@ from uwb_common.core.anchors import AnchorConstellation, anchors_yaml, load_anch
 from uwb_common.core.arguments import path_argument
 from uwb_common.core.output_files import check_writable, write_text_atomically, written_atomically
 from uwb_common.core.signals import stop_on_first_signal
-from uwb_placement.core.bound import check_sigma, evaluate_bound, summarise
+from uwb_placement.arguments import sigma_argument
+from uwb_placement.core.bound import evaluate_bound, summarise
 from uwb_placement.core.environment import load_environment
 from uwb_placement.core.heatmap import Heatmap, compute_heatmap, render_heatmap_png
 from uwb_placement.core.optimizer import OptimizerProgress, OptimizerSettings, PlacementResult, optimize_placement
@@ -65,14 +66,6 @@ def _finite(text: str) -> float:
     if not math.isfinite(value):
         raise argparse.ArgumentTypeError(f"must be a finite number, got {text}")
     return value
-
-
-def sigma_argument(text: str) -> float:
-    """argparse type: a LOS TDOA noise std in metres within the bound's range."""
-    try:
-        return check_sigma(float(text))
-    except ValueError as error:  # not a number, or out of range
-        raise argparse.ArgumentTypeError(f"{error}" if "sigma" in str(error) else f"not a number: {text}") from None
 
 
 def _positive(text: str) -> float:

@@ -12,6 +12,7 @@ from dataclasses import dataclass
 from typing import Protocol
 
 from uwb_common.core.errors import ConfigurationError
+from uwb_common.core.imu import GRAVITY_M_S2
 
 WHO_AM_I = 0x0F
 WHO_AM_I_ACCEL_GYRO = 0x68
@@ -29,8 +30,6 @@ GYRO_AXES_ENABLED = 0x38  # CTRL_REG4: Zen_G, Yen_G, Xen_G
 ACCEL_AXES_ENABLED = 0x38  # CTRL_REG5_XL: Zen_XL, Yen_XL, Xen_XL
 STATUS_GYRO_READY = 0x02
 STATUS_ACCEL_READY = 0x01
-
-STANDARD_GRAVITY_M_S2 = 9.80665
 
 # Gyro ODR code (CTRL_REG1_G[7:5]) by rate; the accelerometer shares the gyro's rate when both run.
 ODR_CODES_HZ = {14.9: 1, 59.5: 2, 119.0: 3, 238.0: 4, 476.0: 5, 952.0: 6}
@@ -69,7 +68,7 @@ class ImuConfig:
 
     @property
     def accel_m_s2_per_lsb(self) -> float:
-        return ACCEL_SCALES_G[self.accel_range_g][1] * STANDARD_GRAVITY_M_S2
+        return ACCEL_SCALES_G[self.accel_range_g][1] * GRAVITY_M_S2
 
     @property
     def gyro_rad_s_per_lsb(self) -> float:

@@ -9,13 +9,14 @@ from __future__ import annotations
 import math
 import struct
 
+from uwb_common.core.imu import GRAVITY_M_S2
+
 _WHO_AM_I, _CTRL_REG1_G, _OUT_X_L_G, _STATUS_REG, _CTRL_REG6_XL, _CTRL_REG8, _OUT_X_L_XL = (
     0x0F, 0x10, 0x18, 0x27, 0x20, 0x22, 0x28)
 _ACCEL_G_BY_BITS = {0b00: 2, 0b01: 16, 0b10: 4, 0b11: 8}
 _ACCEL_MG_PER_LSB = {2: 0.061, 4: 0.122, 8: 0.244, 16: 0.732}
 _GYRO_DPS_BY_BITS = {0b00: 245, 0b01: 500, 0b11: 2000}
 _GYRO_MDPS_PER_LSB = {245: 8.75, 500: 17.5, 2000: 70.0}
-_GRAVITY = 9.80665
 
 
 class Lsm9ds1RegisterModel:
@@ -24,7 +25,7 @@ class Lsm9ds1RegisterModel:
         self._who_am_i = who_am_i
         self.registers = bytearray(256)
         self.writes: list[tuple[int, int]] = []
-        self._motion = ((0.0, 0.0, _GRAVITY), (0.0, 0.0, 0.0))
+        self._motion = ((0.0, 0.0, GRAVITY_M_S2), (0.0, 0.0, 0.0))
         self.closed = False
         self._reset()
 
@@ -70,7 +71,7 @@ class Lsm9ds1RegisterModel:
         acceleration, rate = self._motion
         accel_range = _ACCEL_G_BY_BITS[(self.registers[_CTRL_REG6_XL] >> 3) & 0b11]
         gyro_range = _GYRO_DPS_BY_BITS[(self.registers[_CTRL_REG1_G] >> 3) & 0b11]
-        accel_lsb = _ACCEL_MG_PER_LSB[accel_range] * 1e-3 * _GRAVITY
+        accel_lsb = _ACCEL_MG_PER_LSB[accel_range] * 1e-3 * GRAVITY_M_S2
         gyro_lsb = math.radians(_GYRO_MDPS_PER_LSB[gyro_range] * 1e-3)
         self.registers[_OUT_X_L_XL:_OUT_X_L_XL + 6] = _raw_vector(acceleration, accel_lsb)
         self.registers[_OUT_X_L_G:_OUT_X_L_G + 6] = _raw_vector(rate, gyro_lsb)

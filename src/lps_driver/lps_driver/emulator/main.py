@@ -12,18 +12,16 @@ from __future__ import annotations
 
 import argparse
 import json
-import math
 import signal
 import sys
 import time
-from collections.abc import Callable, Iterable, Iterator
-from typing import TypeVar
 
 from lps_driver.emulator.pty_device import PtyDevice
-from lps_driver.emulator.radio import CircleTrajectory, RadioScenario, RadioWorld, Reception, positions_by_id
+from lps_driver.emulator.radio import CircleTrajectory, RadioScenario, RadioWorld, positions_by_id
 from lps_driver.emulator.sniffer_node import SnifferNodeEmulator
+from lps_driver.emulator.timeline import paced, reception_record, scenario_record
 from uwb_common.core.anchors import load_anchors
-from uwb_common.core.arguments import path_argument
+from uwb_common.core.arguments import bounded, path_argument
 from uwb_common.core.errors import ConfigurationError
 from uwb_common.core.output_files import check_writable
 from uwb_common.core.signals import SignalRequest
@@ -33,17 +31,6 @@ from uwb_common.core.signals import SignalRequest
 # 1e16 m out is heard a year later: the emulator just waits).
 MAX_PPM = 1000.0
 MAX_DISTANCE_M = 1000.0
-T = TypeVar("T")
-
-
-def bounded(low: float, high: float, unit: str):
-    """argparse type: a number within [low, high] (NaN is not)."""
-    def parse(text: str) -> float:
-        value = float(text)  # a ValueError: argparse names the option and the text
-        if not low <= value <= high:
-            raise argparse.ArgumentTypeError(f"must be within {low:g}..{high:g} {unit}, got {text!r}")
-        return value
-    return parse
 
 
 def duration(text: str) -> float:
@@ -113,69 +100,6 @@ def build_world(args: argparse.Namespace) -> RadioWorld:
         anchor_drift_ppm_per_s_limit=args.anchor_drift_ppm_per_s, sniffer_clock_ppm=args.sniffer_ppm,
         noise_stddev_m=args.noise_m, nlos_bias_m=dict(args.nlos), tag_packet_loss=args.packet_loss, seed=args.seed,
     ))
-
-
-def scenario_record(world: RadioWorld) -> dict:
-    return {
-        "kind": "scenario",
-        "protocol": world.scenario.protocol,
-        "anchors": {str(a.anchor_id): list(a.position_m) for a in world.anchors.values()},
-        "anchor_clock_ppm": {str(a.anchor_id): a.clock.offset_ppm for a in world.anchors.values()},
-        "anchor_drift_ppm_per_s": {str(a.anchor_id): a.clock.drift_ppm_per_s for a in world.anchors.values()},
-        "sniffer_clock_ppm": world.sniffer_clock.offset_ppm,
-    }
-
-
-class Lateness:
-    """How late `paced` yielded its items behind their times (s): the largest lag and the mean;
-    and how many it dropped for being later than its limit, of how many it was given."""
-
-    def __init__(self) -> None:
-        self.largest_s = 0.0
-        self._total_s = 0.0
-        self._count = 0
-        self.dropped = 0
-
-    def add(self, late_s: float) -> None:
-        self.largest_s = max(self.largest_s, late_s)
-        self._total_s += late_s
-        self._count += 1
-
-    @property
-    def mean_s(self) -> float:
-        return self._total_s / self._count if self._count else 0.0
-
-    @property
-    def given(self) -> int:
-        return self._count + self.dropped
-
-
-def paced(timeline: Iterable[T], time_of: Callable[[T], float], start_s: float, stop: SignalRequest,
-          lateness: Lateness | None = None, max_late_s: float = math.inf) -> Iterator[T]:
-    """Yield each item at start_s + time_of(item) on the host clock (`time.time()`, what the
-    driver stamps with) until `stop` is set; `lateness` learns how far behind that it ran (a
-    machine short of CPU). An item already more than `max_late_s` late is dropped, as a
-    device's sample is that its link could not carry in time: real time goes on, and the
-    walk ends on schedule however short of CPU the machine is."""
-    for item in timeline:
-        delay_s = start_s + time_of(item) - time.time()
-        if delay_s > 0 and stop.wait(delay_s):
-            return
-        if stop.is_set():
-            return
-        if -delay_s > max_late_s:
-            if lateness is not None:
-                lateness.dropped += 1
-            continue
-        if lateness is not None:
-            lateness.add(max(-delay_s, 0.0))
-        yield item
-
-
-def reception_record(start_s: float, reception: Reception) -> dict:
-    """The truth line of a frame delivered complete."""
-    return {"kind": "rx", "host_time_s": start_s + reception.time_s, "anchor": reception.anchor_id,
-            "position_m": reception.tag_position_m}
 
 
 def run(world: RadioWorld, node: SnifferNodeEmulator, duration_s: float, truth, stop: SignalRequest,

@@ -10,7 +10,6 @@ from __future__ import annotations
 
 import time
 
-from builtin_interfaces.msg import Time
 from diagnostic_msgs.msg import DiagnosticArray
 from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 from rclpy.lifecycle import Node as LifecycleNode
@@ -30,13 +29,13 @@ from lps_driver.core.tdoa_engine import TdoaEngine
 from uwb_common.core.anchors import AnchorConstellation, load_anchors
 from uwb_common.core.errors import ConfigurationError
 from uwb_common.core.parameter_spec import ParameterSpec
-from uwb_common.core.time_stamps import split_seconds
 from uwb_common.ros.anchor_msgs import to_anchor_array
 from uwb_common.ros.diagnostics import to_diagnostic_array
 from uwb_common.ros.node_main import spin_node
 from uwb_common.ros.parameters import declare_parameters
 from uwb_common.ros.paths import resolve_path
 from uwb_common.ros.qos import LATCHED
+from uwb_common.ros.stamps import to_stamp
 from uwb_tdoa_msgs.msg import AnchorArray, Tdoa
 
 IMU_SOURCES = ("lsm9ds1", "none")
@@ -100,11 +99,6 @@ PARAMETERS = (
     ParameterSpec("imu_gyro_noise_stddev_rad_s", 0.002, "Gyroscope white noise per sample (rad/s).",
                   float_range=(0.0, 10.0), read_only=True),
 )
-
-
-def to_time(host_time_s: float) -> Time:
-    seconds, nanoseconds = split_seconds(host_time_s)
-    return Time(sec=seconds, nanosec=nanoseconds)
 
 
 class LpsDriverNode(LifecycleNode):
@@ -250,7 +244,7 @@ class LpsDriverNode(LifecycleNode):
         frame_id, variance_m2 = self._tdoa_frame_id, self._tdoa_variance_m2
         for measurement in measurements:
             self._publish_from_thread(self._tdoa_publisher, Tdoa(
-                header=Header(stamp=to_time(measurement.host_time_s), frame_id=frame_id),
+                header=Header(stamp=to_stamp(measurement.host_time_s), frame_id=frame_id),
                 anchor_a=measurement.reference_id, anchor_b=measurement.sender_id,
                 distance_diff=measurement.distance_diff_m, variance=variance_m2))
 
@@ -282,7 +276,7 @@ class LpsDriverNode(LifecycleNode):
         if not self._streaming:
             return
         message = self._imu_message
-        message.header.stamp = to_time(host_time_s)
+        message.header.stamp = to_stamp(host_time_s)
         acceleration, rate = message.linear_acceleration, message.angular_velocity
         acceleration.x, acceleration.y, acceleration.z = sample.linear_acceleration_m_s2
         rate.x, rate.y, rate.z = sample.angular_velocity_rad_s
@@ -310,7 +304,7 @@ class LpsDriverNode(LifecycleNode):
         reports = [link_report(node, link.port, link.stats), sniffer_report(node, health, link.stats.connected),
                    *anchor_reports(node, health, self._settings["silent_anchor_timeout_s"]),
                    imu_report(node, *self._imu_rate(now_s))]
-        self._diagnostics_publisher.publish(to_diagnostic_array(reports, link.port, to_time(now_s)))
+        self._diagnostics_publisher.publish(to_diagnostic_array(reports, link.port, to_stamp(now_s)))
         self._publish_anchor_positions(pipeline)
 
     def _imu_rate(self, now_s: float):
@@ -330,7 +324,7 @@ class LpsDriverNode(LifecycleNode):
         ids = sorted(positions)
         constellation = AnchorConstellation(self._settings["anchors_frame_id"], tuple(ids),
                                             [positions[i] for i in ids], source="LPP")
-        self._anchors_publisher.publish(to_anchor_array(constellation, to_time(time.time())))
+        self._anchors_publisher.publish(to_anchor_array(constellation, to_stamp(time.time())))
         self._published_anchors = positions
 
 

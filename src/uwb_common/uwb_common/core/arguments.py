@@ -20,3 +20,13 @@ def topic_argument(text: str) -> str:
     if not text.strip():
         raise argparse.ArgumentTypeError(f"empty topic name {text!r}")
     return text
+
+
+def bounded(low: float, high: float, unit: str):
+    """argparse type: a number within [low, high] (NaN is not)."""
+    def parse(text: str) -> float:
+        value = float(text)  # a ValueError: argparse names the option and the text
+        if not low <= value <= high:
+            raise argparse.ArgumentTypeError(f"must be within {low:g}..{high:g} {unit}, got {text!r}")
+        return value
+    return parse

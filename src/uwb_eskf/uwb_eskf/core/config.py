@@ -15,7 +15,8 @@ from dataclasses import dataclass, field
 
 from uwb_common.core.anchors import MAX_ANCHOR_ID
 from uwb_common.core.errors import ConfigurationError
-from uwb_eskf.core.eskf import ImuNoise, Rectification
+from uwb_common.core.imu import ImuNoise
+from uwb_eskf.core.eskf import Rectification
 from uwb_eskf.core.noise import TdoaNoiseModel
 from uwb_eskf.core.still import RestLimits
 

@@ -39,26 +39,17 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from uwb_common.core.imu import GRAVITY_M_S2, ImuNoise
 from uwb_eskf.core.durations import STAMP_ROUNDING_S
 
-GRAVITY_M_S2 = 9.80665
 STATE_SIZE = 15  # the IMU error states; anchor biases follow them
 
 
-@dataclass(frozen=True)
-class ImuNoise:
-    """Continuous-time IMU noise densities; the per-step variance is density² · Δt."""
-
-    accel_noise_density: float  # m/s²/√Hz
-    gyro_noise_density: float  # rad/s/√Hz
-    accel_bias_random_walk: float  # m/s³/√Hz
-    gyro_bias_random_walk: float  # rad/s²/√Hz
-
-    def diagonal_per_second(self) -> np.ndarray:
-        """Q/Δt on the diagonal of the 15-state error covariance."""
-        blocks = (0.0, self.accel_noise_density, self.gyro_noise_density,
-                  self.accel_bias_random_walk, self.gyro_bias_random_walk)
-        return np.repeat(np.square(blocks), 3)
+def noise_diagonal_per_second(imu_noise: ImuNoise) -> np.ndarray:
+    """Q/Δt on the diagonal of the 15-state error covariance."""
+    blocks = (0.0, imu_noise.accel_noise_density, imu_noise.gyro_noise_density,
+              imu_noise.accel_bias_random_walk, imu_noise.gyro_bias_random_walk)
+    return np.repeat(np.square(blocks), 3)
 
 
 @dataclass(frozen=True)
@@ -165,7 +156,7 @@ class ErrorStateKalmanFilter:
         # Index of the first rectification state (None: none).
         self.rectification_index = None if rectification is None else STATE_SIZE + biases.count
         self.size = size = STATE_SIZE + biases.count + (0 if rectification is None else 3)
-        self._noise_per_second = np.concatenate([imu_noise.diagonal_per_second(), np.zeros(size - STATE_SIZE)])
+        self._noise_per_second = np.concatenate([noise_diagonal_per_second(imu_noise), np.zeros(size - STATE_SIZE)])
         if rectification is not None:
             self._noise_per_second[self.rectification_index:] = rectification.random_walk ** 2
         self._diagonal = slice(None, None, size + 1)

@@ -34,8 +34,8 @@ import math
 from collections import deque
 from typing import NamedTuple
 
+from uwb_common.core.imu import GRAVITY_M_S2
 from uwb_eskf.core.eskf import (
-    GRAVITY_M_S2,
     ErrorStateKalmanFilter,
     propagate_nominal,
     quaternion_multiply,

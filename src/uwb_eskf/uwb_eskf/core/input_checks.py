@@ -10,7 +10,7 @@ from __future__ import annotations
 import numpy as np
 
 from uwb_common.core.anchors import AnchorConstellation
-from uwb_eskf.core.eskf import GRAVITY_M_S2
+from uwb_common.core.imu import GRAVITY_M_S2
 from uwb_eskf.core.estimator import Phase, UwbImuEstimator
 
 # A rigid body's specific force has gravity's magnitude on average; in g it is ~1, in mg ~1000.

@@ -2,16 +2,9 @@
 
 from __future__ import annotations
 
-import math
 from typing import NamedTuple
 
 import numpy as np
-
-from uwb_eskf.core.eskf import GRAVITY_M_S2
-
-# Scale factors to SI of the IMU units that drivers and recordings use (UTIL: g and deg/s).
-ACCEL_UNITS_TO_M_S2 = {"m/s^2": 1.0, "g": GRAVITY_M_S2}
-GYRO_UNITS_TO_RAD_S = {"rad/s": 1.0, "deg/s": math.pi / 180.0}
 
 
 class ImuSample(NamedTuple):

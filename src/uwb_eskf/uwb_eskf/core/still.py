@@ -22,8 +22,8 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+from uwb_common.core.imu import GRAVITY_M_S2
 from uwb_eskf.core.durations import STAMP_ROUNDING_S
-from uwb_eskf.core.eskf import GRAVITY_M_S2
 
 Vector = tuple[float, float, float]
 

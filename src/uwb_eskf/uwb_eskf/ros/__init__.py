@@ -1,1 +1,1 @@
-"""The ROS shell of uwb_eskf: eskf_node and the bag player."""
+"""The ROS shell of uwb_eskf: eskf_node."""

@@ -39,12 +39,13 @@ from uwb_common.ros.node_main import spin_node
 from uwb_common.ros.parameters import declare_parameters
 from uwb_common.ros.paths import resolve_path
 from uwb_common.ros.qos import LATCHED
+from uwb_common.ros.stamps import to_stamp
 from uwb_eskf.core.estimator import UwbImuEstimator
 from uwb_eskf.core.health import HealthLimits, HealthMonitor
 from uwb_eskf.core.measurements import ImuSample, TdoaMeasurement
 from uwb_eskf.core.runner import EstimateOutput, MeasurementRunner
 from uwb_eskf.node_settings import PARAMETERS, settings_from
-from uwb_eskf.ros.messages import OutputMessages, pose_covariance_of, to_stamp
+from uwb_eskf.ros.messages import OutputMessages, pose_covariance_of
 from uwb_eskf.ros.wire_format import imu_fields, tdoa_fields
 from uwb_tdoa_msgs.msg import AnchorArray, Tdoa, TdoaInnovation
 from uwb_tdoa_msgs.srv import SetPose

@@ -8,17 +8,12 @@ from geometry_msgs.msg import PoseWithCovarianceStamped, TransformStamped
 from std_msgs.msg import Header
 from tf2_msgs.msg import TFMessage
 
-from uwb_common.core.time_stamps import split_seconds
+from uwb_common.ros.stamps import to_stamp
 from uwb_eskf.core.odometry import odometry_covariances
 from uwb_eskf.core.records import Innovation
 from uwb_eskf.core.runner import EstimateOutput
 from uwb_eskf.ros.wire_format import OdometryWriter
 from uwb_tdoa_msgs.msg import TdoaInnovation
-
-
-def to_stamp(time_s: float) -> Time:
-    seconds, nanoseconds = split_seconds(time_s)
-    return Time(sec=seconds, nanosec=nanoseconds)
 
 
 class OutputMessages:

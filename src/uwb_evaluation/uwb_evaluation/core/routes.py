@@ -6,7 +6,7 @@ quintic, corners are rounded by smoothing the polyline with a Gaussian along its
 (closed form, C∞, and the walker slows in them), the heading follows the path, and the hand
 bounces with the gait (vertical, at the step frequency) and sways (sideways, at half of it),
 both growing with the speed. Every quantity is a smooth function of time, so
-`uwb_eskf.core.imu_synthesis` gives the exact IMU of the motion.
+`uwb_common.simulation.imu_synthesis` gives the exact IMU of the motion.
 
 Routes come from an environment's sample sets of kind `trajectory`.
 """
@@ -19,8 +19,8 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.special import ndtr
 
-from uwb_eskf.core.eskf import ImuNoise
-from uwb_eskf.core.imu_synthesis import Motion, SynthesisedImu, sample_motion, synthesise_imu
+from uwb_common.core.imu import ImuNoise
+from uwb_common.simulation.imu_synthesis import Motion, SynthesisedImu, sample_motion, synthesise_imu
 from uwb_placement.core.environment import Environment, EnvironmentFileError
 from uwb_placement.core.samples import TrajectorySamples
 

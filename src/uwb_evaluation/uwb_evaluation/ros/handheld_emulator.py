@@ -41,12 +41,12 @@ from rclpy.qos import qos_profile_sensor_data
 from rclpy.signals import SignalHandlerOptions
 from sensor_msgs.msg import Imu
 
-from lps_driver.emulator.main import Lateness, bounded, paced, scenario_record
 from lps_driver.emulator.pty_device import PtyDevice
 from lps_driver.emulator.radio import RadioScenario, RadioWorld, Reception, positions_by_id
 from lps_driver.emulator.sniffer_node import SnifferNodeEmulator
+from lps_driver.emulator.timeline import Lateness, paced, scenario_record
 from uwb_common.core.anchors import AnchorConstellation, load_anchors
-from uwb_common.core.arguments import path_argument
+from uwb_common.core.arguments import bounded, path_argument
 from uwb_common.core.errors import ConfigurationError
 from uwb_common.core.output_files import check_writable
 from uwb_common.core.signals import SignalRequest

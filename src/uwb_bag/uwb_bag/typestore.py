@@ -6,6 +6,7 @@ import functools
 
 from rosbags.typesys import Stores, get_types_from_msg, get_typestore
 
+from uwb_common.core.time_stamps import split_seconds
 from uwb_common.ros.paths import resolve_path
 
 TDOA_TYPE = "uwb_tdoa_msgs/msg/Tdoa"
@@ -30,3 +31,10 @@ def project_typestore():
     typestore = get_typestore(Stores.ROS2_JAZZY)
     typestore.register(_project_types())
     return typestore
+
+
+def stamped_header(types, time_s: float, frame_id: str):
+    """A std_msgs/Header (rosbags message of `types`) stamped `time_s` seconds."""
+    seconds, nanoseconds = split_seconds(time_s)
+    stamp = types["builtin_interfaces/msg/Time"](sec=seconds, nanosec=nanoseconds)
+    return types["std_msgs/msg/Header"](stamp=stamp, frame_id=frame_id)

@@ -7,12 +7,11 @@ import numpy as np
 import pytest
 from rosbags.highlevel import AnyReader
 
+from uwb_bag.playback import BagPlayback
+from uwb_bag.reader import UTIL_LAYOUT, BagError, read_flight
+from uwb_bag.typestore import project_typestore
+from uwb_common.simulation.flight import FlightPlan
 from uwb_common.testing import executable_path
-from uwb_eskf.bag_io import UTIL_LAYOUT, BagError, read_flight
-from uwb_eskf.bag_playback import BagPlayback
-from uwb_eskf.core.config import EskfConfig
-from uwb_eskf.core.simulator import FlightPlan
-from uwb_eskf.typestore import project_typestore
 
 UTIL_MESSAGES = 15735 + 54964 + 15567  # 0426-traj1: TDOA, IMU, truth
 
@@ -23,9 +22,9 @@ def util_bag(util_data_dir):
 
 
 @pytest.fixture(scope="module")
-def project_bag(tmp_path_factory, simulate_with, write_project_bag):
+def project_bag(tmp_path_factory, simulate, write_project_bag):
     """A simulated flight long enough for its MCAP file to hold several chunks (1 MiB each)."""
-    flight = simulate_with(EskfConfig(), 61, plan=FlightPlan(duration_s=25.0, hold_s=1.0))
+    flight = simulate(61, plan=FlightPlan(duration_s=25.0, hold_s=1.0))
     return write_project_bag(tmp_path_factory.mktemp("project") / "bag", flight)
 
 
@@ -133,7 +132,7 @@ def test_an_mcap_chunk_that_loses_messages_silently_is_reported_as_damage(projec
 
 
 def run_play(*arguments):
-    return subprocess.run([str(executable_path("uwb_eskf", "play")), *map(str, arguments)], capture_output=True,
+    return subprocess.run([str(executable_path("uwb_bag", "play")), *map(str, arguments)], capture_output=True,
                           text=True, timeout=60)
 
 

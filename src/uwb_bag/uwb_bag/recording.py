@@ -1,6 +1,6 @@
 """What `record` writes: messages as received (CDR, never deserialised) into a ROS 2 MCAP bag.
 
-ROS-free: the node shell (`uwb_eskf.ros.record`) hands over each message's bytes with its
+ROS-free: the node shell (`uwb_bag.ros.record`) hands over each message's bytes with its
 receive time. The bag is the project's MCAP (`annotated_bag`: rosbags' rosbag2 layout, so
 `ros2 bag play`, rosbags' AnyReader, `play` and `replay` read it), written in a temporary
 directory beside the output and renamed when closed (`directory_written_atomically`): the
@@ -23,14 +23,14 @@ from rosbags.interfaces import Nodetype, Qos, QosDurability, QosHistory, QosLive
 from rosbags.typesys import get_types_from_msg
 from rosbags.typesys.base import TypesysError
 
+from uwb_bag.annotated_writer import AnnotatedBagWriter
+from uwb_bag.typestore import project_typestore
 from uwb_common.core.errors import ConfigurationError
 from uwb_common.core.output_files import check_writable, directory_written_atomically
 from uwb_common.ros.paths import resolve_path
-from uwb_eskf.annotated_bag import AnnotatedBagWriter
-from uwb_eskf.typestore import project_typestore
 
 # The MCAP metadata record in which the recorder describes its own subscriptions.
-RECORDING_METADATA = "uwb_eskf.record"
+RECORDING_METADATA = "uwb_bag.record"
 
 
 class RecordingError(Exception):

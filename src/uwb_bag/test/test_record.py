@@ -20,13 +20,13 @@ from rosbags.interfaces import QosDurability
 from rosbags.rosbag2 import StoragePlugin, Writer
 from sensor_msgs.msg import Imu
 
+from uwb_bag.play_summary import read_summary
+from uwb_bag.playback import BagPlayback
+from uwb_bag.recording import RecordedTopic, bag_recording
+from uwb_bag.ros.record import QUEUE_DEPTH, record_waiting
+from uwb_bag.typestore import project_typestore
 from uwb_common.core.anchors import load_anchors
 from uwb_common.testing import executable_path
-from uwb_eskf.bag_playback import BagPlayback
-from uwb_eskf.bag_recording import RecordedTopic, bag_recording
-from uwb_eskf.ros.play import read_summary
-from uwb_eskf.ros.record import QUEUE_DEPTH, record_waiting
-from uwb_eskf.typestore import project_typestore
 
 FLIGHT = "0426-traj1.bag"
 PLAYED_S = 4.0  # of the flight: the filter starts at 2.2 s, so the replays have estimates to compare
@@ -35,7 +35,7 @@ PLAYED_TOPICS = ("tdoa", "imu", "truth")
 
 
 def run_record(*arguments: str, timeout_s: float = 30.0) -> subprocess.CompletedProcess:
-    return subprocess.run([str(executable_path("uwb_eskf", "record")), *arguments], capture_output=True, text=True,
+    return subprocess.run([str(executable_path("uwb_bag", "record")), *arguments], capture_output=True, text=True,
                           stdin=subprocess.DEVNULL, timeout=timeout_s)
 
 
@@ -88,9 +88,9 @@ def test_every_message_play_publishes_is_recorded_as_its_cdr_and_replays_as_the_
     bag = tmp_path / "recorded"
     started_ns = time.time_ns()
     # --count ends the recording exactly when the last message is in; a lost one runs into --duration.
-    recorder = launch_node("uwb_eskf", "record", arguments=[str(bag), *PLAYED_TOPICS, "--qos", "reliable",
+    recorder = launch_node("uwb_bag", "record", arguments=[str(bag), *PLAYED_TOPICS, "--qos", "reliable",
                                                             "--count", str(len(records)), "--duration", "40"])
-    player = launch_node("uwb_eskf", "play", arguments=[
+    player = launch_node("uwb_bag", "play", arguments=[
         str(util_data_dir / FLIGHT), "--profile", "util", "--duration", str(PLAYED_S),
         *[argument for topic in PLAYED_TOPICS for argument in ("--wait-for", topic)]])
     assert player.wait(timeout_s=60) == 0, player.output()
@@ -134,8 +134,8 @@ def test_every_message_play_publishes_is_recorded_as_its_cdr_and_replays_as_the_
 def test_a_signal_mid_stream_stops_it_within_2_s_with_a_complete_bag(
         signal_number, launch_node, tmp_path, util_data_dir):
     bag = tmp_path / "recorded"
-    recorder = launch_node("uwb_eskf", "record", arguments=[str(bag), "imu", "tdoa"])
-    launch_node("uwb_eskf", "play", arguments=[str(util_data_dir / FLIGHT), "--profile", "util", "--loop",
+    recorder = launch_node("uwb_bag", "record", arguments=[str(bag), "imu", "tdoa"])
+    launch_node("uwb_bag", "play", arguments=[str(util_data_dir / FLIGHT), "--profile", "util", "--loop",
                                                "--topics", "/imu_data", "/tdoa_data",
                                                "--wait-for", "imu", "--wait-for", "tdoa"])
     recorder.wait_for_output("record: recording", timeout_s=20.0)
@@ -184,8 +184,8 @@ def test_a_stop_writes_what_arrived_but_still_waits_in_the_subscriptions(ros_pro
 def test_a_recorder_killed_outright_leaves_its_written_chunks_where_play_reads_them(
         launch_node, tmp_path, util_data_dir):
     bag = tmp_path / "recorded"
-    recorder = launch_node("uwb_eskf", "record", arguments=[str(bag), "imu", "tdoa"])
-    launch_node("uwb_eskf", "play", arguments=[str(util_data_dir / FLIGHT), "--profile", "util", "--loop",
+    recorder = launch_node("uwb_bag", "record", arguments=[str(bag), "imu", "tdoa"])
+    launch_node("uwb_bag", "play", arguments=[str(util_data_dir / FLIGHT), "--profile", "util", "--loop",
                                                "--topics", "/imu_data", "/tdoa_data",
                                                "--wait-for", "imu", "--wait-for", "tdoa"])
     recorder.wait_for_output("record: recording", timeout_s=20.0)
@@ -228,7 +228,7 @@ def test_auto_qos_receives_a_best_effort_publisher_that_reliable_does_not(ros_pr
     sent: list[Imu] = []
 
     def record_while_publishing(*arguments: str) -> tuple[int, str]:
-        recorder = subprocess.Popen([str(executable_path("uwb_eskf", "record")), *arguments],
+        recorder = subprocess.Popen([str(executable_path("uwb_bag", "record")), *arguments],
                                     stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
         deadline_s = time.monotonic() + 30.0
         while recorder.poll() is None and time.monotonic() < deadline_s:

@@ -19,7 +19,7 @@ from mcap.stream_reader import StreamReader
 from rosbags.interfaces import ConnectionExtRosbag2
 from rosbags.typesys import get_types_from_msg
 
-from uwb_eskf.typestore import project_typestore
+from uwb_bag.typestore import project_typestore
 
 
 class McapDamageError(RuntimeError):

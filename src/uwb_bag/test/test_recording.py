@@ -9,9 +9,8 @@ from mcap.reader import make_reader
 from rosbags.highlevel import AnyReader
 from rosbags.interfaces import QosDurability, QosReliability, QosTime
 
-from uwb_common.ros.paths import resolve_path
-from uwb_eskf.bag_playback import BagPlayback
-from uwb_eskf.bag_recording import (
+from uwb_bag.playback import BagPlayback
+from uwb_bag.recording import (
     RECORDING_METADATA,
     NothingRecorded,
     RecordedTopic,
@@ -23,7 +22,8 @@ from uwb_eskf.bag_recording import (
     summary_line,
     typestore_for,
 )
-from uwb_eskf.typestore import TDOA_TYPE, project_typestore
+from uwb_bag.typestore import TDOA_TYPE, project_typestore
+from uwb_common.ros.paths import resolve_path
 
 INFINITE_NS = 2 ** 63 - 1  # rmw's infinite duration
 IMU_TYPE, ANCHORS_TYPE = "sensor_msgs/msg/Imu", "uwb_tdoa_msgs/msg/AnchorArray"

@@ -11,10 +11,9 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.spatial.transform import Rotation
 
-from uwb_eskf.core.eskf import ImuNoise
-from uwb_eskf.core.imu_synthesis import sample_motion, synthesise_imu
+from uwb_common.core.imu import ImuNoise
+from uwb_common.simulation.imu_synthesis import sample_motion, synthesise_imu
 
 
 @dataclass(frozen=True)
@@ -143,16 +142,3 @@ def _simulate_tdoa(imu_time_s: np.ndarray, antenna_m: np.ndarray, anchors_m: dic
         diff[grounded] += rng.normal(0.0, spec.ground_error_std_m, grounded.sum())
     return np.column_stack([stamps, chosen, diff, np.zeros(len(stamps))])
 
-
-def state_error(flight: SimulatedFlight, index: int, filt) -> np.ndarray:
-    """15-dof error truth ⊖ estimate at truth sample `index` (δθ local: q_true = q ⊗ Exp(δθ))."""
-    estimate = Rotation.from_quat(filt.quaternion, scalar_first=True)
-    truth = Rotation.from_quat(flight.truth_quaternion[index], scalar_first=True)
-    attitude_error = (estimate.inv() * truth).as_rotvec()
-    return np.concatenate([
-        flight.truth_position_m[index] - filt.position_m,
-        flight.truth_velocity_m_s[index] - filt.velocity_m_s,
-        attitude_error,
-        flight.truth_accel_bias_m_s2[index] - filt.accel_bias_m_s2,
-        flight.truth_gyro_bias_rad_s[index] - filt.gyro_bias_rad_s,
-    ])

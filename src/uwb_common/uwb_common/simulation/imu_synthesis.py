@@ -14,7 +14,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.spatial.transform import Rotation
 
-from uwb_eskf.core.eskf import GRAVITY_M_S2, ImuNoise
+from uwb_common.core.imu import GRAVITY_M_S2, ImuNoise
 
 STEP_S = 1e-4  # central-difference step
 

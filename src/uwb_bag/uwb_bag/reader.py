@@ -22,7 +22,7 @@ import numpy as np
 from rosbags.highlevel import AnyReader, AnyReaderError
 from rosbags.typesys import Stores, get_typestore
 
-from uwb_eskf.core.measurements import ACCEL_UNITS_TO_M_S2, GYRO_UNITS_TO_RAD_S
+from uwb_common.core.imu import ACCEL_UNITS_TO_M_S2, GYRO_UNITS_TO_RAD_S
 
 
 class BagError(RuntimeError):
@@ -158,6 +158,20 @@ def read_topic_rows_and_log_times(path: pathlib.Path,
         rows, log_times = _read_rows(reader, wanted, source, None, None)
     return ({topic: np.array(rows[topic], dtype=float).reshape(-1, _ROW_WIDTHS[available[topic]]) for topic in topics},
             {topic: np.array(log_times[topic], dtype=np.int64) for topic in topics})
+
+
+def read_messages(path: pathlib.Path, topics: Sequence[str]) -> tuple[list, dict[str, int]]:
+    """(topic, log time ns, deserialised message) of `topics`' messages in recorded order, and
+    the bag's message count per topic (every topic it holds): for messages with no row layout
+    (diagnostics, say)."""
+    with _reader([pathlib.Path(path)], str(path)) as reader:
+        counts: dict[str, int] = {}
+        for connection in reader.connections:
+            counts[connection.topic] = counts.get(connection.topic, 0) + connection.msgcount
+        chosen = [connection for connection in reader.connections if connection.topic in topics]
+        messages = [(connection.topic, log_time_ns, reader.deserialize(raw, connection.msgtype))
+                    for connection, log_time_ns, raw in reader.messages(connections=chosen)]
+    return messages, counts
 
 
 def check_one_recording(readers) -> None:

@@ -30,9 +30,7 @@ from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.signals import SignalHandlerOptions
 
-from uwb_common.core.arguments import path_argument, topic_argument
-from uwb_common.core.signals import SignalRequest
-from uwb_eskf.bag_recording import (
+from uwb_bag.recording import (
     BagRecorder,
     NothingRecorded,
     RecordedTopic,
@@ -45,7 +43,9 @@ from uwb_eskf.bag_recording import (
     summary_line,
     typestore_for,
 )
-from uwb_eskf.ros.play import message_class
+from uwb_bag.ros.message_types import message_class
+from uwb_common.core.arguments import path_argument, topic_argument
+from uwb_common.core.signals import SignalRequest
 
 EXIT_NOTHING_RECORDED, EXIT_USAGE = 1, 2
 # Deep enough for 1 kHz to ride out 10 s of a recorder starved of CPU: with 1000, two live
@@ -152,7 +152,7 @@ def _record(node: Node, arguments: argparse.Namespace, stop: SignalRequest) -> i
                 node.destroy_subscription(subscription)
             counts = list(recorder.counts)
             recorder.metadata.update({
-                "recorder": "uwb_eskf record", "qos": arguments.qos, "stopped_by": stop.reason,
+                "recorder": "uwb_bag record", "qos": arguments.qos, "stopped_by": stop.reason,
                 "subscriptions": "; ".join(f"{t.name} {p.describe()}" for t, p in zip(topics, policies, strict=True)),
             })
     except NothingRecorded:

@@ -10,7 +10,9 @@ import rclpy
 from hypothesis import example, given, settings
 from hypothesis import strategies as st
 
+from uwb_bag.ros.play import main
 from uwb_common.core.ros_environment import require_loopback
+from uwb_common.simulation.flight import FlightPlan
 from uwb_common.testing.cli_fuzz import (
     BROKEN_INPUTS,
     InputPath,
@@ -25,19 +27,16 @@ from uwb_common.testing.cli_fuzz import (
     resolve_culprit,
     run_main,
 )
-from uwb_eskf.core.config import EskfConfig
-from uwb_eskf.core.simulator import FlightPlan
-from uwb_eskf.ros.play import main
 
 PLAN = FlightPlan(duration_s=3.0, hold_s=1.0)
 INPUT_NAMES = ("flight", "cut_flight", "flight/metadata.yaml")
 
 
 @pytest.fixture(scope="module")
-def inputs(tmp_path_factory, simulate_with, write_project_bag):
+def inputs(tmp_path_factory, simulate, write_project_bag):
     require_loopback()  # play publishes from this process
     directory = files_in(tmp_path_factory.mktemp("play_inputs"), dict(BROKEN_INPUTS))
-    write_project_bag(directory / "flight", simulate_with(EskfConfig(), 5, plan=PLAN))
+    write_project_bag(directory / "flight", simulate(5, plan=PLAN))
     shutil.copytree(directory / "flight", directory / "cut_flight")
     (mcap,) = (directory / "cut_flight").glob("*.mcap")
     mcap.write_bytes(mcap.read_bytes()[:mcap.stat().st_size // 2])

@@ -17,12 +17,9 @@ broke and exits 1.
 from __future__ import annotations
 
 import argparse
-import importlib
 import math
-import re
 import sys
 import time
-from dataclasses import dataclass
 
 import rclpy
 from rclpy.duration import Duration
@@ -32,12 +29,14 @@ from rclpy.node import Node
 from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rosgraph_msgs.msg import Clock
 
+from uwb_bag.play_summary import summary_line
+from uwb_bag.playback import BagPlayback, PlayedTopic
+from uwb_bag.reader import BagError
+from uwb_bag.ros.message_types import message_class
 from uwb_common.core.arguments import path_argument
 from uwb_common.core.signals import ignore_stop_signals, stop_on_first_signal
 from uwb_common.ros.node_main import init_rclpy, shutdown_rclpy
-from uwb_eskf.bag_io import BagError
-from uwb_eskf.bag_playback import BagPlayback, PlayedTopic
-from uwb_eskf.ros.messages import to_stamp
+from uwb_common.ros.stamps import to_stamp
 
 EXIT_DAMAGED, EXIT_USAGE = 1, 2
 # Keep-all: a keep-last writer overwrites what a lagging reader has not acknowledged yet.
@@ -55,15 +54,6 @@ MIN_RATE = 1e-3
 
 class UsageError(Exception):
     """A name the arguments give cannot be published or waited for; the message says which."""
-
-
-def message_class(msgtype: str):
-    """The rclpy class of 'pkg/msg/Name', or None when that package is not installed."""
-    package, _, name = msgtype.partition("/msg/")
-    try:
-        return getattr(importlib.import_module(f"{package}.msg"), name)
-    except (ImportError, AttributeError):
-        return None
 
 
 def parse_arguments(argv: list[str]) -> argparse.Namespace:
@@ -281,9 +271,7 @@ def _run(node: Node, playback: BagPlayback, arguments: argparse.Namespace) -> in
     wall_start_s = time.monotonic()
     unacknowledged = _play_until_done_or_interrupted(player, playback, arguments, start_ns, stop_ns)
     elapsed_s = time.monotonic() - wall_start_s
-    print(f"play: published {player.published} messages ({_per_topic(player.published_by_topic())}) in "
-          f"{elapsed_s:.1f} s ({player.late} more than 5 ms late, held back {player.held_back} times by a slow "
-          "subscriber)")
+    print(summary_line(player.published_by_topic(), elapsed_s, player.late, player.held_back))
     if unacknowledged:
         print(f"play: warning: a reliable subscriber of {', '.join(unacknowledged)} had not acknowledged everything "
               f"{DELIVERY_TIMEOUT_S:g} s after the end; it lacks the rest", file=sys.stderr)
@@ -291,33 +279,6 @@ def _run(node: Node, playback: BagPlayback, arguments: argparse.Namespace) -> in
         print(f"play: stopped: {playback.damage}", file=sys.stderr)
         return EXIT_DAMAGED
     return 0
-
-
-def _per_topic(counts: dict[str, int]) -> str:
-    return ", ".join(f"{name} {count}" for name, count in counts.items())
-
-
-@dataclass(frozen=True)
-class PlaySummary:
-    """What play's last line says, for a caller that ran it."""
-
-    published: dict[str, int]  # {topic: messages published on it}
-    elapsed_s: float  # from the first message to the end
-    held_back: int  # times a slow reliable subscriber held the player back
-
-
-_SUMMARY = re.compile(r"^play: published \d+ messages \(([^)]*)\) in ([\d.]+) s \(\d+ more than 5 ms late, "
-                      r"held back (\d+) times", re.MULTILINE)
-
-
-def read_summary(output: str) -> PlaySummary | None:
-    """The summary line in play's `output`; None without one (play did not get to the end)."""
-    match = _SUMMARY.search(output)
-    if match is None:
-        return None
-    counts, elapsed_s, held_back = match.groups()
-    published = {name: int(count) for name, count in (item.rsplit(" ", 1) for item in counts.split(", ") if item)}
-    return PlaySummary(published, float(elapsed_s), int(held_back))
 
 
 def _play_until_done_or_interrupted(player: Player, playback: BagPlayback, arguments: argparse.Namespace,

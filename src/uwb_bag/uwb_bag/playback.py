@@ -26,9 +26,9 @@ from rosbags.rosbag1 import ReaderError as Rosbag1ReaderError
 from rosbags.rosbag2 import ReaderError as Rosbag2ReaderError
 from rosbags.serde import SerdeError
 
-from uwb_eskf.bag_io import UTIL_LAYOUT, BagError, check_one_recording
-from uwb_eskf.mcap_recovery import McapDamageError, SequentialMcapReader, mcap_file_of
-from uwb_eskf.typestore import TDOA_TYPE, project_typestore
+from uwb_bag.mcap_recovery import McapDamageError, SequentialMcapReader, mcap_file_of
+from uwb_bag.reader import UTIL_LAYOUT, BagError, check_one_recording
+from uwb_bag.typestore import TDOA_TYPE, project_typestore
 
 IMU_TYPE = "sensor_msgs/msg/Imu"
 # What a damaged bag raises while its messages are read (the index read fine).

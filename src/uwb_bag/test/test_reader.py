@@ -5,8 +5,8 @@ import pytest
 from rosbags.convert import convert
 from rosbags.typesys import Stores, get_typestore
 
-from uwb_eskf.bag_io import UTIL_LAYOUT, BagError, project_layout, read_flight
-from uwb_eskf.core.simulator import FlightPlan
+from uwb_bag.reader import UTIL_LAYOUT, BagError, project_layout, read_flight
+from uwb_common.simulation.flight import FlightPlan
 
 LAYOUT = project_layout(truth_topic="/truth")
 SHORT = FlightPlan(duration_s=1.0)

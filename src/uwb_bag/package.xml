@@ -1,0 +1,28 @@
+<?xml version="1.0"?>
+<?xml-model href="http://download.ros.org/schema/package_format3.xsd" schematypens="http://www.w3.org/2001/XMLSchema"?>
+<package format="3">
+  <name>uwb_bag</name>
+  <version>0.1.0</version>
+  <description>Bags of the UWB TDOA stack: a ROS-free core that reads a flight's IMU, TDOA and truth from ROS 1 and ROS 2 bags, plays them at their log times, recovers damaged MCAP files and writes annotated bags; the play and record nodes on top.</description>
+  <maintainer email="maintainers@uwb-tdoa.org">UWB TDOA maintainers</maintainer>
+  <license>BSD-3-Clause</license>
+
+  <exec_depend>rclpy</exec_depend>
+  <exec_depend>builtin_interfaces</exec_depend>
+  <exec_depend>std_msgs</exec_depend>
+  <exec_depend>geometry_msgs</exec_depend>
+  <exec_depend>sensor_msgs</exec_depend>
+  <exec_depend>rosgraph_msgs</exec_depend>
+  <exec_depend>uwb_common</exec_depend>
+  <exec_depend>uwb_tdoa_msgs</exec_depend>
+  <exec_depend>ament_index_python</exec_depend>
+  <exec_depend>python3-numpy</exec_depend>
+  <!-- rosbags and mcap have no rosdep keys: pip install rosbags==0.11.9 mcap==1.6.0 (README) -->
+
+  <test_depend>python3-pytest</test_depend>
+  <test_depend>python3-hypothesis</test_depend>
+
+  <export>
+    <build_type>ament_python</build_type>
+  </export>
+</package>

@@ -1,0 +1,1 @@
+"""The ROS shell of uwb_bag: the play and record nodes."""
