@@ -57,7 +57,7 @@ def monte_carlo(config: EskfConfig, anchors: dict):
             while next_tdoa < len(tdoa) and tdoa[next_tdoa][0] <= t:
                 _, a, b, diff, _ = tdoa[next_tdoa]
                 innovation, variance, _ = filt.update_tdoa(anchors[int(a)], anchors[int(b)], diff, TDOA.std_m ** 2,
-                                                           1e9)
+                                                           rejection_threshold=1e9)
                 nis.append(innovation * innovation / variance)
                 next_tdoa += 1
             if k % CHECK_EVERY == 0:

@@ -35,6 +35,7 @@ from __future__ import annotations
 
 import math
 import operator
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -43,6 +44,24 @@ from uwb_common.core.imu import GRAVITY_M_S2, ImuNoise
 from uwb_eskf.core.durations import STAMP_ROUNDING_S
 
 STATE_SIZE = 15  # the IMU error states; anchor biases follow them
+
+
+class ErrorState:
+    """Where each IMU error state is in the error state (anchor biases and rectification
+    coefficients follow from STATE_SIZE on)."""
+
+    POSITION = slice(0, 3)  # δp, m
+    VELOCITY = slice(3, 6)  # δv, m/s
+    ATTITUDE = slice(6, 9)  # δθ, rad, local: q_true = q ⊗ Exp(δθ)
+    ACCEL_BIAS = slice(9, 12)  # δb_a, m/s²
+    GYRO_BIAS = slice(12, 15)  # δb_ω, rad/s
+    POSITION_VELOCITY = slice(0, 6)  # δp and δv: what a re-initialisation resets
+    POSE = (0, 1, 2, 6, 7, 8)  # δp and δθ: what a pose's covariance covers
+
+
+# A scalar measurement model: writes ∂h/∂δx into the filter's Jacobian row (all zeros on entry)
+# and returns the prediction h(x̂). A new sensor is one such function given to `update`.
+MeasurementModel = Callable[["ErrorStateKalmanFilter", np.ndarray], float]
 
 
 def noise_diagonal_per_second(imu_noise: ImuNoise) -> np.ndarray:
@@ -78,6 +97,13 @@ def quaternion_to_matrix(w: float, x: float, y: float, z: float) -> tuple[float,
     return (1 - 2 * (yy + zz), 2 * (xy - wz), 2 * (xz + wy),
             2 * (xy + wz), 1 - 2 * (xx + zz), 2 * (yz - wx),
             2 * (xz - wy), 2 * (yz + wx), 1 - 2 * (xx + yy))
+
+
+def lever_arm_in_world_m(quaternion: tuple[float, ...], lever_arm_m: tuple[float, float, float]) -> tuple[float, ...]:
+    """R l: the IMU → antenna lever arm (body frame, m) rotated into the world frame."""
+    r00, r01, r02, r10, r11, r12, r20, r21, r22 = quaternion_to_matrix(*quaternion)
+    lx, ly, lz = lever_arm_m
+    return (r00 * lx + r01 * ly + r02 * lz, r10 * lx + r11 * ly + r12 * lz, r20 * lx + r21 * ly + r22 * lz)
 
 
 def rotation_vector_to_quaternion(rx: float, ry: float, rz: float) -> tuple[float, float, float, float]:
@@ -180,8 +206,7 @@ class ErrorStateKalmanFilter:
     @property
     def covariance(self) -> np.ndarray:
         """The error covariance (size × size), propagated up to the last IMU sample."""
-        if self._pending_s > 0.0:
-            self._propagate_covariance()
+        self.bring_covariance_up_to_date()
         return self._covariance
 
     @property
@@ -229,6 +254,13 @@ class ErrorStateKalmanFilter:
         pending[5] += rz
         if self._pending_s >= self.covariance_period_s - STAMP_ROUNDING_S:
             self._propagate_covariance()
+
+    def antenna_position_m(self) -> tuple[float, float, float]:
+        """Where the UWB antenna is (world frame, m): p + R l. The TDOA model writes the same
+        sum out with the lag and keeps R for its Jacobian."""
+        arm = lever_arm_in_world_m(self.quaternion, self.lever_arm_m)
+        p = self.position_m
+        return (p[0] + arm[0], p[1] + arm[1], p[2] + arm[2])
 
     @property
     def accel_offset_m_s2(self) -> tuple[float, float, float] | list[float]:
@@ -293,59 +325,24 @@ class ErrorStateKalmanFilter:
         covariance *= 0.5
         self._clear_pending()
 
-    def update_tdoa(self, anchor_a_m, anchor_b_m, distance_diff_m: float, variance_m2: float,
-                    rejection_threshold: float, full_weight_threshold: float = math.inf, lag_s: float = 0.0,
-                    bias_a: int = -1, bias_b: int = -1) -> tuple[float, float, float]:
-        """Scalar update with d = ‖t − a_b‖ − ‖t − a_a‖ + β_b − β_a (a_a the reference anchor;
-        `bias_a`/`bias_b` index the anchors' biases, −1: none), measured `lag_s` before the
-        nominal state's time (negative: after it). Returns (innovation r m, its prior
-        variance S m², weight: 1 full, 0 rejected).
+    def update(self, model: MeasurementModel, measured: float, variance: float, *,
+               rejection_threshold: float = math.inf,
+               full_weight_threshold: float = math.inf) -> tuple[float, float, float]:
+        """Scalar update with a measurement `model` (see MeasurementModel), robustly weighted
+        (`robust_weight`) against the covariance as last propagated. Returns (innovation r, its
+        prior variance S, weight: 1 full, 0 rejected).
 
-        The antenna is moved back along the velocity by the lag (t = p + R l − v·lag), so a
-        TDOA that reaches a live node a few ms after the IMU sample of its stamp is fused where
-        the tag was when it was measured, as a replay in stamp order fuses it.
-        Robust weight of the Mahalanobis distance e = |r|/√S: full up to
-        `full_weight_threshold`, then (threshold/e)², rejected beyond `rejection_threshold`
-        (r²/S > threshold², the robot_localization `*_rejection_threshold` meaning). A weighted
-        update uses S/weight in place of S: an ordinary Kalman update with the measurement
-        variance raised to S/weight − HPHᵀ, so the covariance stays honest, and the pull of a
-        residual falls as 1/|r| beyond the threshold whatever P and R are (Cauchy-like; Zhao et
-        al., RA-L 2021, use Geman–McClure weights for the same end).
-        """
-        r00, r01, r02, r10, r11, r12, r20, r21, r22 = quaternion_to_matrix(*self.quaternion)
-        lx, ly, lz = self.lever_arm_m
-        p, v = self.position_m, self.velocity_m_s
-        tx = p[0] + r00 * lx + r01 * ly + r02 * lz - v[0] * lag_s
-        ty = p[1] + r10 * lx + r11 * ly + r12 * lz - v[1] * lag_s
-        tz = p[2] + r20 * lx + r21 * ly + r22 * lz - v[2] * lag_s
-        ax, ay, az = tx - anchor_a_m[0], ty - anchor_a_m[1], tz - anchor_a_m[2]
-        bx, by, bz = tx - anchor_b_m[0], ty - anchor_b_m[1], tz - anchor_b_m[2]
-        range_a = math.sqrt(ax * ax + ay * ay + az * az)
-        range_b = math.sqrt(bx * bx + by * by + bz * bz)
-        predicted = range_b - range_a
-        jacobian = self._jacobian  # 1×n H with its non-zeros written in place
-        if bias_a >= 0:
-            predicted += self.anchor_bias_m[bias_b] - self.anchor_bias_m[bias_a]
-            jacobian[STATE_SIZE + bias_a], jacobian[STATE_SIZE + bias_b] = -1.0, 1.0
-        innovation = distance_diff_m - predicted
-        gx, gy, gz = bx / range_b - ax / range_a, by / range_b - ay / range_a, bz / range_b - az / range_a
-        # ∂d/∂δθ = -(Rᵀg)ᵀ[l]× = (l × Rᵀg)ᵀ
-        wx = r00 * gx + r10 * gy + r20 * gz
-        wy = r01 * gx + r11 * gy + r21 * gz
-        wz = r02 * gx + r12 * gy + r22 * gz
-        jacobian[0], jacobian[1], jacobian[2] = gx, gy, gz
-        jacobian[3], jacobian[4], jacobian[5] = -lag_s * gx, -lag_s * gy, -lag_s * gz
-        jacobian[6], jacobian[7], jacobian[8] = ly * wz - lz * wy, lz * wx - lx * wz, lx * wy - ly * wx
+        A weighted update uses S/weight in place of S: an ordinary Kalman update with the
+        measurement variance raised to S/weight − HPHᵀ, so the covariance stays honest, and the
+        pull of a residual falls as 1/|r| beyond the threshold whatever P and R are
+        (Cauchy-like; Zhao et al., RA-L 2021, use Geman–McClure weights for the same end)."""
+        jacobian = self._jacobian
+        innovation = measured - model(self, jacobian)
         covariance = self._covariance
         p_ht = covariance @ jacobian
-        state_variance = float(jacobian @ p_ht)
-        innovation_variance = state_variance + variance_m2
-        squared_distance = innovation * innovation / innovation_variance
-        weight = 1.0
-        if squared_distance > rejection_threshold * rejection_threshold:
-            weight = 0.0
-        elif squared_distance > full_weight_threshold * full_weight_threshold:
-            weight = full_weight_threshold * full_weight_threshold / squared_distance
+        innovation_variance = float(jacobian @ p_ht) + variance
+        weight = robust_weight(innovation * innovation / innovation_variance, full_weight_threshold,
+                               rejection_threshold)
         if weight > 0.0:
             scale = weight / innovation_variance  # 1 / (S / weight)
             # P − P Hᵀ H P · scale: the outer product of one vector is exactly symmetric.
@@ -353,31 +350,34 @@ class ErrorStateKalmanFilter:
             downdate *= scale
             covariance -= downdate
             self._inject((p_ht * (innovation * scale)).tolist())
-        if bias_a >= 0:
-            jacobian[STATE_SIZE + bias_a] = jacobian[STATE_SIZE + bias_b] = 0.0
+        jacobian[:] = 0.0
         return innovation, innovation_variance, weight
+
+    def update_tdoa(self, anchor_a_m, anchor_b_m, distance_diff_m: float, variance_m2: float, *,
+                    rejection_threshold: float, full_weight_threshold: float = math.inf, lag_s: float = 0.0,
+                    bias_a: int | None = None, bias_b: int | None = None) -> tuple[float, float, float]:
+        """`update` with the TDOA model (`tdoa_model`) of a distance difference (m)."""
+        return self.update(tdoa_model(anchor_a_m, anchor_b_m, lag_s, bias_a, bias_b), distance_diff_m, variance_m2,
+                           rejection_threshold=rejection_threshold, full_weight_threshold=full_weight_threshold)
 
     def update_zero_velocity(self, variance_m2_s2: float) -> None:
         """Three scalar updates of v = 0 (a pseudo-measurement while at rest), ungated."""
+        self.bring_covariance_up_to_date()
         for axis in range(3):
-            self._update_state_directly(3 + axis, -self.velocity_m_s[axis], variance_m2_s2)
+            self.update(state_model(ErrorState.VELOCITY.start + axis, self.velocity_m_s[axis]), 0.0, variance_m2_s2)
 
     def update_zero_rate(self, mean_rate_rad_s, variance_rad2_s2: float) -> None:
         """Three scalar updates of the gyro bias from the mean rate of an at-rest block (the
         true rate is zero there, so the gyro reads its bias)."""
+        self.bring_covariance_up_to_date()
         for axis in range(3):
-            self._update_state_directly(12 + axis, mean_rate_rad_s[axis] - self.gyro_bias_rad_s[axis],
-                                        variance_rad2_s2)
+            index = ErrorState.GYRO_BIAS.start + axis
+            self.update(state_model(index, self.gyro_bias_rad_s[axis]), mean_rate_rad_s[axis], variance_rad2_s2)
 
-    def _update_state_directly(self, index: int, innovation: float, variance: float) -> None:
-        """Scalar update of a measurement of one error state (H a unit vector)."""
-        covariance = self.covariance
-        p_ht = covariance[:, index].copy()
-        innovation_variance = p_ht[index] + variance
-        downdate = np.outer(p_ht, p_ht)
-        downdate /= innovation_variance
-        covariance -= downdate
-        self._inject((p_ht * (innovation / innovation_variance)).tolist())
+    def bring_covariance_up_to_date(self) -> None:
+        """Propagate the covariance over the IMU samples it has not been propagated over yet."""
+        if self._pending_s > 0.0:
+            self._propagate_covariance()
 
     def widen(self, states: slice, min_variance) -> None:
         """Raise the variances of `states` to at least `min_variance` (one value, or one per
@@ -396,13 +396,70 @@ class ErrorStateKalmanFilter:
             self.velocity_m_s[axis] += dx[3 + axis]
             self.accel_bias_m_s2[axis] += dx[9 + axis]
             self.gyro_bias_rad_s[axis] += dx[12 + axis]
-        self.quaternion = quaternion_multiply(self.quaternion, rotation_vector_to_quaternion(*dx[6:9]))
+        self.quaternion = quaternion_multiply(self.quaternion, rotation_vector_to_quaternion(*dx[ErrorState.ATTITUDE]))
         count = self._biases.count
         if count:
             self.anchor_bias_m = list(map(operator.add, self.anchor_bias_m, dx[STATE_SIZE:STATE_SIZE + count]))
         index = self.rectification_index
         if index is not None:
             self.rectification = list(map(operator.add, self.rectification, dx[index:index + 3]))
+
+
+def robust_weight(squared_distance: float, full_weight_threshold: float, rejection_threshold: float) -> float:
+    """Weight of an update by its squared Mahalanobis distance e² = r²/S: full up to
+    `full_weight_threshold`, then (threshold/e)², 0 (rejected) beyond `rejection_threshold`
+    (r²/S > threshold², the robot_localization `*_rejection_threshold` meaning)."""
+    if squared_distance > rejection_threshold * rejection_threshold:
+        return 0.0
+    if squared_distance > full_weight_threshold * full_weight_threshold:
+        return full_weight_threshold * full_weight_threshold / squared_distance
+    return 1.0
+
+
+def tdoa_model(anchor_a_m, anchor_b_m, lag_s: float = 0.0, bias_a: int | None = None,
+               bias_b: int | None = None) -> MeasurementModel:
+    """d = ‖t − a_b‖ − ‖t − a_a‖ + β_b − β_a (a_a the reference anchor; `bias_a`/`bias_b` index
+    the anchors' bias states, None: none), measured `lag_s` before the nominal state's time
+    (negative: after it).
+
+    The antenna is moved back along the velocity by the lag (t = p + R l − v·lag), so a TDOA
+    that reaches a live node a few ms after the IMU sample of its stamp is fused where the tag
+    was when it was measured, as a replay in stamp order fuses it."""
+    def predict(filt: ErrorStateKalmanFilter, jacobian: np.ndarray) -> float:
+        r00, r01, r02, r10, r11, r12, r20, r21, r22 = quaternion_to_matrix(*filt.quaternion)
+        lx, ly, lz = filt.lever_arm_m
+        p, v = filt.position_m, filt.velocity_m_s
+        tx = p[0] + r00 * lx + r01 * ly + r02 * lz - v[0] * lag_s
+        ty = p[1] + r10 * lx + r11 * ly + r12 * lz - v[1] * lag_s
+        tz = p[2] + r20 * lx + r21 * ly + r22 * lz - v[2] * lag_s
+        ax, ay, az = tx - anchor_a_m[0], ty - anchor_a_m[1], tz - anchor_a_m[2]
+        bx, by, bz = tx - anchor_b_m[0], ty - anchor_b_m[1], tz - anchor_b_m[2]
+        range_a = math.sqrt(ax * ax + ay * ay + az * az)
+        range_b = math.sqrt(bx * bx + by * by + bz * bz)
+        predicted = range_b - range_a
+        if bias_a is not None:
+            predicted += filt.anchor_bias_m[bias_b] - filt.anchor_bias_m[bias_a]
+            jacobian[STATE_SIZE + bias_a], jacobian[STATE_SIZE + bias_b] = -1.0, 1.0
+        gx, gy, gz = bx / range_b - ax / range_a, by / range_b - ay / range_a, bz / range_b - az / range_a
+        # ∂d/∂δθ = -(Rᵀg)ᵀ[l]× = (l × Rᵀg)ᵀ
+        wx = r00 * gx + r10 * gy + r20 * gz
+        wy = r01 * gx + r11 * gy + r21 * gz
+        wz = r02 * gx + r12 * gy + r22 * gz
+        jacobian[0], jacobian[1], jacobian[2] = gx, gy, gz
+        jacobian[3], jacobian[4], jacobian[5] = -lag_s * gx, -lag_s * gy, -lag_s * gz
+        jacobian[6], jacobian[7], jacobian[8] = ly * wz - lz * wy, lz * wx - lx * wz, lx * wy - ly * wx
+        return predicted
+
+    return predict
+
+
+def state_model(index: int, value: float) -> MeasurementModel:
+    """A direct measurement of error state `index`, whose nominal value is `value`: H a unit vector."""
+    def predict(filt: ErrorStateKalmanFilter, jacobian: np.ndarray) -> float:
+        jacobian[index] = 1.0
+        return value
+
+    return predict
 
 
 def _changing_transition_entries(size: int, rectification_index: int | None) -> np.ndarray:

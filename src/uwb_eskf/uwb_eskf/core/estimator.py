@@ -36,7 +36,14 @@ import numpy as np
 from uwb_common.core.anchors import AnchorConstellation
 from uwb_eskf.core.config import EskfConfig
 from uwb_eskf.core.disagreement import Culprit, Sighting, judge_drift
-from uwb_eskf.core.eskf import STATE_SIZE, AnchorBiases, ErrorStateKalmanFilter, quaternion_to_matrix
+from uwb_eskf.core.eskf import (
+    STATE_SIZE,
+    AnchorBiases,
+    ErrorState,
+    ErrorStateKalmanFilter,
+    lever_arm_in_world_m,
+    quaternion_to_matrix,
+)
 from uwb_eskf.core.fixes import FixScheduler
 from uwb_eskf.core.input_gate import ImuVerdict, InputGate
 from uwb_eskf.core.levelling import AttitudeBootstrap
@@ -65,9 +72,9 @@ class UwbImuEstimator:
         self._fixes = FixScheduler(config, self._gate.anchor_position)
         self._lockout = LockoutMonitor(config)
         self._unfused = FusionWatch(config.max_unfused_s)
-        # Index of each anchor's bias state (−1 for all: no bias states).
+        # Index of each anchor's bias state (None for all: no bias states).
         with_biases = config.anchor_bias_std_m > 0
-        self._bias_index = {anchor: index if with_biases else -1 for index, anchor in enumerate(anchors.ids)}
+        self._bias_index = {anchor: index if with_biases else None for index, anchor in enumerate(anchors.ids)}
         self._anchor_biases = (AnchorBiases(len(anchors.ids), config.anchor_bias_std_m,
                                             config.anchor_bias_time_constant_s) if with_biases else None)
         # The state's antenna position (time s, m) after each IMU block: what earlier fixes are compared with.
@@ -137,7 +144,7 @@ class UwbImuEstimator:
         pose_covariance_local = to_local @ covariance @ to_local.T
         accel_bias, gyro_bias = self._bias_estimates()
         full = self._initial_covariance()
-        full[np.ix_([0, 1, 2, 6, 7, 8], [0, 1, 2, 6, 7, 8])] = pose_covariance_local
+        full[np.ix_(ErrorState.POSE, ErrorState.POSE)] = pose_covariance_local
         self.filter.reset(position, (0.0, 0.0, 0.0), attitude, accel_bias, gyro_bias, full)
         self._enter_tracking()
         self._record("set_pose requested", f"state set to position {np.round(position, 3).tolist()} m")
@@ -218,9 +225,9 @@ class UwbImuEstimator:
         pair = (anchor_a, anchor_b)
         variance = self.noise.variance_m2(anchor_a, anchor_b, variance_m2)
         innovation_m, innovation_variance_m2, weight = self.filter.update_tdoa(
-            position_a, position_b, distance_diff_m, variance, config.tdoa_rejection_threshold,
-            config.tdoa_full_weight_threshold, self._gate.last_imu_s - time_s, self._bias_index[anchor_a],
-            self._bias_index[anchor_b])
+            position_a, position_b, distance_diff_m, variance, rejection_threshold=config.tdoa_rejection_threshold,
+            full_weight_threshold=config.tdoa_full_weight_threshold, lag_s=self._gate.last_imu_s - time_s,
+            bias_a=self._bias_index[anchor_a], bias_b=self._bias_index[anchor_b])
         counters = self.counters
         if weight > 0.0:
             counters.tdoa_accepted += 1
@@ -267,7 +274,7 @@ class UwbImuEstimator:
         drift_m_s = (newest.disagreement_m - earlier.disagreement_m) / (newest.time_s - earlier.time_s)
         self._reset_position(fix, np.array(self.filter.velocity_m_s) + drift_m_s)
         bias_std = self.config.recovery_accel_bias_std_m_s2
-        self.filter.widen(slice(9, 12), bias_std * bias_std)
+        self.filter.widen(ErrorState.ACCEL_BIAS, bias_std * bias_std)
         return f"velocity from the drift, accelerometer bias std widened to {bias_std:g} m/s²"
 
     def _sighting(self, time_s: float, fix: PositionFix) -> Sighting:
@@ -293,25 +300,26 @@ class UwbImuEstimator:
             self._reset_position(fix, (0.0, 0.0, 0.0))
             self._record(cause, "position re-initialised from multilateration")
         else:
-            self.filter.widen(slice(0, 6), self.config.recovery_std_m ** 2)
+            self.filter.widen(ErrorState.POSITION_VELOCITY, self.config.recovery_std_m ** 2)
             self._record(cause, f"no fix explains the data: position/velocity covariance widened to "
                                 f"{self.config.recovery_std_m:g} m, m/s std")
         self._unfused.restart(time_s)
 
     def _antenna_position(self) -> np.ndarray:
-        r = np.array(quaternion_to_matrix(*self.filter.quaternion)).reshape(3, 3)
-        return np.array(self.filter.position_m) + r @ np.array(self.config.lever_arm_m)
+        return np.array(self.filter.antenna_position_m())
 
     def _disagreement(self, fix: PositionFix) -> float:
         """Mahalanobis distance between the fix and the state's antenna position."""
         difference = fix.position_m - self._antenna_position()
-        combined = self._position_covariance_of(fix) + self.filter.propagated_covariance[:3, :3]
+        position = ErrorState.POSITION
+        combined = self._position_covariance_of(fix) + self.filter.propagated_covariance[position, position]
         return float(np.sqrt(difference @ np.linalg.solve(combined, difference)))
 
     # ------------------------------------------------------------------ (re)initialisation
     def _start_tracking(self, time_s: float, fix: PositionFix) -> None:
         covariance = self._initial_covariance()
-        covariance[:3, :3] = self._position_covariance_of(fix)
+        position = ErrorState.POSITION
+        covariance[position, position] = self._position_covariance_of(fix)
         attitude = self._bootstrap.attitude
         self.filter.reset(self._position_of_imu(fix, attitude), (0.0, 0.0, 0.0), attitude,
                           (0.0, 0.0, 0.0), self._bootstrap.gyro_bias_rad_s, covariance)
@@ -353,11 +361,12 @@ class UwbImuEstimator:
         std); attitude and biases keep their estimates."""
         filt = self.filter
         covariance = filt.covariance
-        kept = covariance[6:, 6:].copy()
+        position, velocity, rest = ErrorState.POSITION, ErrorState.VELOCITY, slice(ErrorState.ATTITUDE.start, None)
+        kept = covariance[rest, rest].copy()
         covariance[:] = 0.0
-        covariance[6:, 6:] = kept
-        covariance[:3, :3] = self._position_covariance_of(fix)
-        covariance[3:6, 3:6] = np.eye(3) * self.config.initial_velocity_std_m_s ** 2
+        covariance[rest, rest] = kept
+        covariance[position, position] = self._position_covariance_of(fix)
+        covariance[velocity, velocity] = np.eye(3) * self.config.initial_velocity_std_m_s ** 2
         before_m = self._antenna_position()
         filt.position_m = list(self._position_of_imu(fix, filt.quaternion))
         filt.velocity_m_s = [float(value) for value in velocity_m_s]
@@ -382,10 +391,8 @@ class UwbImuEstimator:
 
     def _position_of_imu(self, fix: PositionFix, attitude) -> tuple[float, float, float]:
         """The fix locates the antenna; the state is the IMU: subtract R l."""
-        r = quaternion_to_matrix(*attitude)
-        lx, ly, lz = self.config.lever_arm_m
-        return tuple(float(fix.position_m[i] - (r[3 * i] * lx + r[3 * i + 1] * ly + r[3 * i + 2] * lz))
-                     for i in range(3))
+        arm = lever_arm_in_world_m(attitude, self.config.lever_arm_m)
+        return tuple(float(fix.position_m[i] - arm[i]) for i in range(3))
 
 
 _EARLIER_WINDOWS = 3  # the earlier fix's window ends this many fix windows before the newest's

@@ -26,6 +26,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from uwb_common.core.status import ERROR, OK, WARN, StatusReport
+from uwb_eskf.core.eskf import ErrorState
 from uwb_eskf.core.estimator import Phase, UwbImuEstimator
 from uwb_eskf.core.records import Counters
 
@@ -212,7 +213,8 @@ class HealthMonitor:
             values.update({"last recovery at (s)": f"{last.time_s:.3f}", "last recovery cause": last.cause,
                            "last recovery action": last.action})
         if estimator.phase is Phase.TRACKING:
-            std_m = math.sqrt(max(float(np.trace(estimator.filter.propagated_covariance[:3, :3])), 0.0))
+            position = ErrorState.POSITION
+            std_m = math.sqrt(max(float(np.trace(estimator.filter.propagated_covariance[position, position])), 0.0))
             values["position std (m)"] = f"{std_m:.3f}"
         new = recoveries[self._reported_recoveries:]
         self._reported_recoveries = len(recoveries)

@@ -12,10 +12,9 @@ from typing import NamedTuple
 
 import numpy as np
 
-from uwb_eskf.core.eskf import quaternion_to_matrix
+from uwb_eskf.core.eskf import ErrorState, quaternion_to_matrix
 
-# Rows/columns of (δp, δθ) in the 15-state error covariance: the pose covariance.
-_POSE_STATES = np.ix_([0, 1, 2, 6, 7, 8], [0, 1, 2, 6, 7, 8])
+_POSE_STATES = np.ix_(ErrorState.POSE, ErrorState.POSE)
 
 
 class OdometryCovariances(NamedTuple):
@@ -31,6 +30,7 @@ def odometry_covariances(quaternion, velocity_m_s, covariance: np.ndarray) -> Od
     to_world[3:, 3:] = rotation
     pose = to_world @ covariance[_POSE_STATES] @ to_world.T
     twist = np.zeros((6, 6))
-    twist[:3, :3] = rotation.T @ covariance[3:6, 3:6] @ rotation
-    twist[3:, 3:] = covariance[12:15, 12:15]
+    velocity, gyro_bias = ErrorState.VELOCITY, ErrorState.GYRO_BIAS
+    twist[:3, :3] = rotation.T @ covariance[velocity, velocity] @ rotation
+    twist[3:, 3:] = covariance[gyro_bias, gyro_bias]
     return OdometryCovariances(pose, twist, rotation.T @ np.asarray(velocity_m_s, dtype=float))
