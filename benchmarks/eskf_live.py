@@ -259,11 +259,9 @@ def replay_innovations(imu: np.ndarray, tdoa: np.ndarray, published: dict, node_
     measurements += [TdoaMeasurement(sec + nanosec * 1e-9, int(tdoa[row, 1]), int(tdoa[row, 2]), float(tdoa[row, 3]))
                      for sec, nanosec, row in published["sent_tdoa"]]
     measurements.sort(key=lambda m: (m.time_s, type(m) is not ImuSample))  # stamp order, IMU first at equal stamps
-    estimator = UwbImuEstimator(config, load_anchors(node_parameters["anchors_file"]))
-    for _ in MeasurementRunner(estimator, PUBLISH_RATE_HZ).run(measurements):
-        pass
+    runner = MeasurementRunner(UwbImuEstimator(config, load_anchors(node_parameters["anchors_file"])), PUBLISH_RATE_HZ)
     rows = []
-    for innovation in estimator.drain_innovations():
+    for innovation in (innovation for step in runner.run(measurements) for innovation in step.innovations):
         stamp = to_stamp(innovation.time_s)
         rows.append((stamp.sec, stamp.nanosec, innovation.anchor_a, innovation.anchor_b, innovation.innovation_m))
     return np.array(rows, dtype=float).reshape(-1, 5)

@@ -70,7 +70,8 @@ def feed():
     def run(estimator, flight):
         runner = MeasurementRunner(estimator, output_rate_hz=1e9)
         positions = np.full((len(flight.imu), 3), np.nan)
-        for output in runner.run(in_arrival_order(flight.imu, flight.tdoa)):
+        for output in (output for step in runner.run(in_arrival_order(flight.imu, flight.tdoa))
+                       for output in step.outputs):
             positions[np.searchsorted(flight.imu[:, 0], output.time_s)] = output.position_m
         return positions
 

@@ -34,7 +34,7 @@ def tracked(estimator, flight):
     """(position error, position covariance, anchor biases) of every output after SCORED_FROM_S."""
     runner = MeasurementRunner(estimator, 1e9)
     for measurement in in_arrival_order(flight.imu, flight.tdoa):
-        for output in runner.add(measurement):  # the filter's biases are those of this output
+        for output in runner.add(measurement).outputs:  # the filter's biases are those of this output
             k = np.searchsorted(flight.imu[:, 0], output.time_s)
             if flight.truth_time_s[k] >= SCORED_FROM_S:
                 yield (np.subtract(output.position_m, flight.truth_position_m[k]), output.covariance[:3, :3],

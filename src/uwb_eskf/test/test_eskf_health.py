@@ -8,6 +8,7 @@ from uwb_common.core.status import ERROR, OK, WARN
 from uwb_common.simulation.flight import FlightPlan
 from uwb_eskf.core.estimator import Phase, UwbImuEstimator
 from uwb_eskf.core.health import HealthLimits, HealthMonitor
+from uwb_eskf.core.measurements import ImuSample, TdoaMeasurement
 
 LIMITS = HealthLimits(expected_imu_rate_hz=420.0, expected_tdoa_rate_hz=100.0, output_rate_hz=420.0,
                       sensor_timeout_s=2.0, max_output_lag_s=0.25, behind_output_rate_hz=10.0)
@@ -75,7 +76,7 @@ def test_non_finite_imu_samples_are_reported_as_skipped(tracking_estimator):
     monitor = HealthMonitor(LIMITS, 0.0)
     feed_inputs(monitor, 0.0, 1.0)
     t = tracking_estimator.time_s
-    tracking_estimator.process_imu(t + 0.001, (math.nan, 0.0, 9.8), (0.0, 0.0, 0.0))
+    tracking_estimator.process_imu(ImuSample(t + 0.001, (math.nan, 0.0, 9.8), (0.0, 0.0, 0.0)))
     imu = report(monitor.reports(1.0, tracking_estimator), "imu")
     assert imu.level == WARN and imu.message == "1 IMU sample(s) with NaN/Inf skipped"
     assert imu.values["non-finite samples"] == "1"
@@ -86,7 +87,7 @@ def test_tdoa_from_unknown_anchors_is_reported_by_anchor_once(tracking_estimator
     feed_inputs(monitor, 0.0, 1.0)
     t = tracking_estimator.time_s
     for _ in range(3):
-        tracking_estimator.process_tdoa(t, 0, 42, 0.5)
+        tracking_estimator.process_tdoa(TdoaMeasurement(t, 0, 42, 0.5))
     tdoa = report(monitor.reports(1.0, tracking_estimator), "tdoa")
     assert tdoa.level == WARN and "anchors not in the constellation skipped: 42 (3×)" in tdoa.message
     feed_inputs(monitor, 1.0, 1.0)
@@ -102,6 +103,7 @@ def test_rejections_are_counted_per_anchor_pair(tracking_estimator):
 def test_a_recovery_is_reported_with_its_cause_and_action(tracking_estimator):
     monitor = HealthMonitor(LIMITS, 0.0)
     tracking_estimator.reset("reset service called")
+    monitor.recoveries_recorded(tracking_estimator.recoveries[-1:])  # as the node passes on a Step's
     estimator = report(monitor.reports(1.0, tracking_estimator), "estimator")
     assert estimator.level == WARN and "reset service called: estimator reset" in estimator.message
     assert estimator.values["last recovery cause"] == "reset service called"
@@ -114,7 +116,7 @@ def test_phases_before_tracking_say_what_the_estimator_waits_for(config, anchors
 
 
 def test_without_an_estimator_the_report_says_why(config):
-    estimator = report(HealthMonitor(LIMITS, 0.0).reports(1.0, None, "no anchors yet"), "estimator")
+    estimator = report(HealthMonitor(LIMITS, 0.0).reports(1.0, None, waiting_for="no anchors yet"), "estimator")
     assert estimator.level == WARN and estimator.message == "not started: no anchors yet"
 
 
@@ -158,7 +160,7 @@ def test_reports_carry_the_node_name(tracking_estimator):
 def test_an_imu_time_jump_is_a_warning(tracking_estimator):
     monitor = HealthMonitor(LIMITS, 0.0)
     feed_inputs(monitor, 0.0, 1.0)
-    tracking_estimator.process_imu(tracking_estimator.time_s - 30.0, (0.0, 0.0, 9.8), (0.0, 0.0, 0.0))
+    tracking_estimator.process_imu(ImuSample(tracking_estimator.time_s - 30.0, (0.0, 0.0, 9.8), (0.0, 0.0, 0.0)))
     imu = report(monitor.reports(1.0, tracking_estimator), "imu")
     assert imu.level == WARN and imu.message.startswith("1 IMU time jump(s)")
 

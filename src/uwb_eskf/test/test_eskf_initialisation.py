@@ -9,6 +9,7 @@ from scipy.spatial.transform import Rotation
 
 from uwb_common.simulation.flight import FlightPlan, TdoaSpec
 from uwb_eskf.core.estimator import Phase, UwbImuEstimator
+from uwb_eskf.core.measurements import ImuSample
 
 GROUND_CORRUPTED = TdoaSpec(ground_error_std_m=2.0)
 
@@ -16,7 +17,7 @@ GROUND_CORRUPTED = TdoaSpec(ground_error_std_m=2.0)
 def test_no_tracking_before_the_imu_has_been_still(config, anchors):
     estimator = UwbImuEstimator(config, anchors)
     for k in range(200):
-        estimator.process_imu(k * 0.005, (3.0 * math.sin(k), 0.0, 9.0), (0.5, 0.0, 0.0))
+        estimator.process_imu(ImuSample(k * 0.005, (3.0 * math.sin(k), 0.0, 9.0), (0.5, 0.0, 0.0)))
     assert estimator.phase is Phase.LEVELLING
 
 

@@ -125,11 +125,11 @@ def test_tdoa_delivered_late_is_fused_at_its_stamp_and_the_odometry_does_not_wai
     estimator = UwbImuEstimator(load_config(config_dir / "eskf.yaml"),
                                 load_anchors(config_dir / "anchors" / "util_0426.yaml"))
     played = read_flight([bag], project_layout())
-    tracked = [output.time_s for output in MeasurementRunner(estimator, 420.0).run(
-        in_arrival_order(played.imu, played.tdoa))]  # in stamp order: the replay
+    steps = list(MeasurementRunner(estimator, 420.0).run(in_arrival_order(played.imu, played.tdoa)))  # the replay
+    tracked = [output.time_s for step in steps for output in step.outputs]
     # The TDOA stamped after the last IMU sample wait for the next one; the rest, the backlog of
     # a node the machine let fall behind included, are fused once the IMU has gone silent.
-    replayed = estimator.drain_innovations()
+    replayed = [innovation for step in steps for innovation in step.innovations]
     taken = sum(innovation.time_s <= played.imu[-1, 0] for innovation in replayed)
     probe.ros.spin_until(lambda: len(innovations) >= taken, 30.0, "the updates")
     probe.ros.spin_for(0.5)  # and no more
@@ -158,7 +158,7 @@ def test_waiting_for_stamp_order_tdoa_delivered_late_gives_the_replays_outputs(
     played = read_flight([bag], project_layout())  # the stamps as the node reads them, sec + nanosec
     # In stamp order; the samples after the last TDOA stay held, as in the node: none comes to release them.
     expected = [output for measurement in in_arrival_order(played.imu, played.tdoa)
-                for output in runner.add(measurement)]
+                for output in runner.add(measurement).outputs]
     probe.ros.spin_until(lambda: len(probe.odometry) >= len(expected), 30.0, "every output")  # a backlog too
     probe.ros.spin_for(0.5)  # and no more
     assert len(expected) > 500

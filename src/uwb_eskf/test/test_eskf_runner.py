@@ -18,9 +18,17 @@ from uwb_eskf.core.runner import BACKLOG_PER_SAMPLE, FORECAST_STEPS_PER_SAMPLE, 
 PLAN = FlightPlan(duration_s=6.0, hold_s=1.0)
 
 
+def outputs_in(steps) -> list:
+    return [output for step in steps for output in step.outputs]
+
+
+def innovations_in(steps) -> list:
+    return [innovation for step in steps for innovation in step.innovations]
+
+
 def outputs_of(config, anchors, flight, rate_hz):
     runner = MeasurementRunner(UwbImuEstimator(config, anchors), rate_hz)
-    return list(runner.run(in_arrival_order(flight.imu, flight.tdoa)))
+    return outputs_in(runner.run(in_arrival_order(flight.imu, flight.tdoa)))
 
 
 def with_jitter(flight, rate_hz, jitter_s, seed=0):
@@ -47,11 +55,11 @@ def test_an_imu_at_the_output_rate_gives_an_output_after_every_sample_despite_ji
     runner = MeasurementRunner(UwbImuEstimator(config, anchors), 420.0, forecast=True)
     outputs = tracked = 0
     for measurement in in_arrival_order(flight.imu, flight.tdoa):
-        released = runner.add(measurement)
+        released = runner.add(measurement).outputs
         if isinstance(measurement, ImuSample) and runner.estimator.phase is Phase.TRACKING:
             tracked += 1
             outputs += len(released)
-        assert not runner.work_off_backlog()  # its samples had their outputs
+        assert not runner.work_off_backlog().outputs  # its samples had their outputs
     assert tracked > 1000 and outputs == tracked
 
 
@@ -68,9 +76,9 @@ def test_outputs_stop_while_the_estimator_is_not_tracking(config, anchors, simul
     runner = MeasurementRunner(UwbImuEstimator(config, anchors), 100.0)
     measurements = in_arrival_order(flight.imu, flight.tdoa)
     half = len(measurements) // 2
-    assert any(runner.add(m) for m in measurements[:half])
+    assert any(runner.add(m).outputs for m in measurements[:half])
     runner.estimator.reset("test")
-    assert not any(runner.add(m) for m in measurements[half:half + 50])
+    assert not any(runner.add(m).outputs for m in measurements[half:half + 50])
 
 
 def delivered_late(measurements, kind, delay_s):
@@ -84,10 +92,10 @@ def test_without_a_history_a_tdoa_arriving_after_the_imu_moved_on_is_fused_with_
     config = dataclasses.replace(config, history_length_s=0.0)
     in_order = outputs_of(config, anchors, flight, 100.0)
     runner = MeasurementRunner(UwbImuEstimator(config, anchors), 100.0)
-    live = {o.time_s: o.position_m for o in runner.run(delivered_late(in_arrival_order(flight.imu, flight.tdoa),
-                                                                       TdoaMeasurement, 0.003))}
+    live = {o.time_s: o.position_m for o in outputs_in(runner.run(
+        delivered_late(in_arrival_order(flight.imu, flight.tdoa), TdoaMeasurement, 0.003)))}
     assert runner.estimator.counters.tdoa_stale == 0
-    assert runner.estimator.counters.out_of_stamp_order > 0
+    assert runner.counters().out_of_stamp_order > 0
     differences = [np.linalg.norm(np.subtract(o.position_m, live[o.time_s])) for o in in_order if o.time_s in live]
     assert len(differences) > 0.9 * len(in_order)
     assert 0.0 < np.sqrt(np.mean(np.square(differences))) < 0.01
@@ -100,8 +108,8 @@ def test_within_the_history_the_estimate_is_the_in_order_one_whichever_stream_is
     windowed = dataclasses.replace(config, history_length_s=0.03)
     in_order = outputs_of(windowed, anchors, flight, 100.0)
     runner = MeasurementRunner(UwbImuEstimator(windowed, anchors), 100.0)
-    delivered = list(runner.run(delivered_late(in_arrival_order(flight.imu, flight.tdoa), late, 0.02)))
-    assert runner.estimator.counters.out_of_stamp_order == 0
+    delivered = outputs_in(runner.run(delivered_late(in_arrival_order(flight.imu, flight.tdoa), late, 0.02)))
+    assert runner.counters().out_of_stamp_order == 0
     assert [o.time_s for o in delivered] == [o.time_s for o in in_order]
     assert all(a.state == b.state for a, b in zip(delivered, in_order, strict=True))
 
@@ -114,34 +122,43 @@ def test_flushing_the_history_outputs_the_samples_it_held(config, anchors, simul
     last_tdoa_s = flight.imu[-1, 0] - 1.0
     measurements = [m for m in in_arrival_order(flight.imu, flight.tdoa)
                     if isinstance(m, ImuSample) or m.time_s < last_tdoa_s]
-    outputs = [output for m in measurements for output in runner.add(m)]
-    held = runner.flush()
+    outputs = [output for m in measurements for output in runner.add(m).outputs]
+    held = runner.flush().outputs
     within_window = flight.imu[flight.imu[:, 0] > flight.imu[-1, 0] - window_s, 0]
     assert [o.time_s for o in held] == within_window.tolist()
     assert outputs[-1].time_s < held[0].time_s
 
 
-def forecast_run(config, anchors, measurements, rate_hz=420.0):
-    """A live node's runner over `measurements`: (outputs with the measurement count at each, runner)."""
+@dataclasses.dataclass
+class LiveRun:
+    """A live node's runner after `forecast_run`."""
+
+    outputs: list  # (the measurement count when it came, output)
+    runner: MeasurementRunner
+    innovations: list  # every update its steps carried
+
+
+def forecast_run(config, anchors, measurements, rate_hz=420.0) -> LiveRun:
     runner = MeasurementRunner(UwbImuEstimator(config, anchors), rate_hz, forecast=True)
-    outputs = []
+    run = LiveRun([], runner, [])
     for index, measurement in enumerate(measurements):
-        outputs.extend((index, output) for output in runner.add(measurement) + runner.work_off_backlog())
-    return outputs, runner
+        for step in (runner.add(measurement), runner.work_off_backlog()):
+            run.outputs.extend((index, output) for output in step.outputs)
+            run.innovations.extend(step.innovations)
+    return run
 
 
 def stamp_order_innovations(config, anchors, flight):
-    estimator = UwbImuEstimator(config, anchors)
-    list(MeasurementRunner(estimator, 420.0).run(in_arrival_order(flight.imu, flight.tdoa)))
-    return estimator.drain_innovations()
+    return innovations_in(MeasurementRunner(UwbImuEstimator(config, anchors), 420.0).run(
+        in_arrival_order(flight.imu, flight.tdoa)))
 
 
 def test_with_a_forecast_a_lagging_tdoa_stream_delays_no_output(config, anchors, simulate):
     """TDOA delivered 0.3 s late: each IMU sample still gets its output as it arrives."""
     flight = simulate(48, plan=PLAN)
-    on_time, _ = forecast_run(config, anchors, in_arrival_order(flight.imu, flight.tdoa))
+    on_time = forecast_run(config, anchors, in_arrival_order(flight.imu, flight.tdoa)).outputs
     late = delivered_late(in_arrival_order(flight.imu, flight.tdoa), TdoaMeasurement, 0.3)
-    delivered, _ = forecast_run(config, anchors, late)
+    delivered = forecast_run(config, anchors, late).outputs
     arrived_imu = {}  # IMU stamp -> how many measurements had arrived with it
     for index, measurement in enumerate(late):
         if isinstance(measurement, ImuSample):
@@ -155,9 +172,9 @@ def test_each_output_says_how_far_past_the_fused_tdoa_it_was_forecast(config, an
     """TDOA 0.3 s late: the outputs are forecast over the IMU held for them, 0.3 s and the few
     samples before the next TDOA; on time over those few alone (up to 15 ms here)."""
     flight = simulate(48, plan=PLAN)
-    on_time, _ = forecast_run(config, anchors, in_arrival_order(flight.imu, flight.tdoa))
-    late, _ = forecast_run(config, anchors,
-                           delivered_late(in_arrival_order(flight.imu, flight.tdoa), TdoaMeasurement, 0.3))
+    on_time = forecast_run(config, anchors, in_arrival_order(flight.imu, flight.tdoa)).outputs
+    late = forecast_run(config, anchors,
+                        delivered_late(in_arrival_order(flight.imu, flight.tdoa), TdoaMeasurement, 0.3)).outputs
     assert max(output.forecast_s for _, output in on_time) < 0.05
     steady = [output.forecast_s for _, output in late if output.time_s > late[0][1].time_s + 0.5]
     assert 0.3 <= np.median(steady) < 0.35
@@ -167,10 +184,10 @@ def test_with_a_forecast_the_estimate_is_the_stamp_order_one_at_every_tdoa(confi
     """Every update of the late stream is made on the replay's state: equal innovations."""
     flight = simulate(49, plan=PLAN)
     late = delivered_late(in_arrival_order(flight.imu, flight.tdoa), TdoaMeasurement, 0.3)
-    _, runner = forecast_run(config, anchors, late)
-    runner.flush()
-    assert runner.estimator.counters.tdoa_stale == 0
-    assert runner.estimator.drain_innovations() == stamp_order_innovations(config, anchors, flight)
+    run = forecast_run(config, anchors, late)
+    run.innovations.extend(run.runner.flush().innovations)
+    assert run.runner.estimator.counters.tdoa_stale == 0
+    assert run.innovations == stamp_order_innovations(config, anchors, flight)
 
 
 def test_a_node_behind_adding_imu_ahead_of_waiting_tdoa_while_it_may_keeps_the_stamp_order(config, anchors,
@@ -183,13 +200,14 @@ def test_a_node_behind_adding_imu_ahead_of_waiting_tdoa_while_it_may_keeps_the_s
     late = delivered_late(in_arrival_order(flight.imu, flight.tdoa), TdoaMeasurement, 0.3)
     waiting = {kind: deque(m for m in late if type(m) is kind) for kind in (ImuSample, TdoaMeasurement)}
     runner = MeasurementRunner(UwbImuEstimator(config, anchors), 420.0, forecast=True)
+    steps = []
     while waiting[ImuSample] or waiting[TdoaMeasurement]:
         imu_first = waiting[ImuSample] and (runner.may_add_imu_ahead() or not waiting[TdoaMeasurement])
-        runner.add(waiting[ImuSample if imu_first else TdoaMeasurement].popleft())
-        runner.work_off_backlog()
-    runner.flush()
+        steps.append(runner.add(waiting[ImuSample if imu_first else TdoaMeasurement].popleft()))
+        steps.append(runner.work_off_backlog())
+    steps.append(runner.flush())
     assert runner.estimator.counters.tdoa_stale == 0
-    assert runner.estimator.drain_innovations() == stamp_order_innovations(config, anchors, flight)
+    assert innovations_in(steps) == stamp_order_innovations(config, anchors, flight)
 
 
 def test_with_a_forecast_the_outputs_after_a_stall_are_the_stamp_order_ones_again(config, anchors, simulate):
@@ -201,8 +219,8 @@ def test_with_a_forecast_the_outputs_after_a_stall_are_the_stamp_order_ones_agai
     in_order = in_arrival_order(flight.imu, flight.tdoa)
     late = sorted(in_order, key=lambda m: max(m.time_s, stall_s[1]) if isinstance(m, TdoaMeasurement)
                   and stall_s[0] <= m.time_s < stall_s[1] else m.time_s)
-    delivered = {output.time_s: output for _, output in forecast_run(config, anchors, late)[0]}
-    replayed = {output.time_s: output for _, output in forecast_run(config, anchors, in_order)[0]}
+    delivered = {output.time_s: output for _, output in forecast_run(config, anchors, late).outputs}
+    replayed = {output.time_s: output for _, output in forecast_run(config, anchors, in_order).outputs}
     during = [t for t in replayed if stall_s[0] + 0.05 < t < stall_s[1]]
     after = [t for t in replayed if t > stall_s[1] + 0.2]
     assert during and after
@@ -216,10 +234,10 @@ def test_with_a_forecast_outputs_go_on_after_the_stamps_jump_back(config, anchor
     """A looped recording: the second lap is tracked and output like the first."""
     flight = simulate(52, plan=PLAN)
     lap = in_arrival_order(flight.imu, flight.tdoa)
-    outputs, runner = forecast_run(config, anchors, lap + lap)
-    first_lap = [output for index, output in outputs if index < len(lap)]
-    second_lap = [output for index, output in outputs if index >= len(lap)]
-    assert runner.estimator.counters.imu_time_jumps == 1
+    run = forecast_run(config, anchors, lap + lap)
+    first_lap = [output for index, output in run.outputs if index < len(lap)]
+    second_lap = [output for index, output in run.outputs if index >= len(lap)]
+    assert run.runner.estimator.counters.imu_time_jumps == 1
     assert len(second_lap) > 0.8 * len(first_lap) > 0
 
 
@@ -231,28 +249,28 @@ def test_with_a_forecast_a_late_burst_is_worked_off_a_few_measurements_per_imu_s
     late = sorted(in_order, key=lambda m: 3.5 if isinstance(m, TdoaMeasurement) and 3.0 <= m.time_s < 3.5
                   else m.time_s)
     runner = MeasurementRunner(UwbImuEstimator(config, anchors), 420.0, forecast=True)
-    counters, taken = runner.estimator.counters, []
+    counters, taken, steps = runner.estimator.counters, [], []
     for measurement in late:
         before = counters.imu + counters.tdoa
-        runner.add(measurement)
-        runner.work_off_backlog()
+        steps.append(runner.add(measurement))
+        steps.append(runner.work_off_backlog())
         taken.append(counters.imu + counters.tdoa - before)
-    runner.flush()
+    steps.append(runner.flush())
     assert max(taken) == BACKLOG_PER_SAMPLE
-    assert runner.estimator.drain_innovations() == stamp_order_innovations(config, anchors, flight)
+    assert innovations_in(steps) == stamp_order_innovations(config, anchors, flight)
 
 
 def test_with_a_forecast_what_the_backlog_holds_when_the_imu_stops_is_fused_at_once(config, anchors, simulate):
     """TDOA 0.3 s late: those delivered after the last IMU sample wait in the backlog for a
     share that no sample comes to take; worked off whole, they make the stamp-order updates."""
     flight = simulate(54, plan=PLAN)
-    _, runner = forecast_run(config, anchors,
-                             delivered_late(in_arrival_order(flight.imu, flight.tdoa), TdoaMeasurement, 0.3))
-    waiting = len(runner.estimator.innovations)
-    runner.work_off_whole_backlog()
+    run = forecast_run(config, anchors,
+                       delivered_late(in_arrival_order(flight.imu, flight.tdoa), TdoaMeasurement, 0.3))
+    made = len(run.innovations)
+    run.innovations.extend(run.runner.work_off_whole_backlog().innovations)
     replayed = [i for i in stamp_order_innovations(config, anchors, flight) if i.time_s <= flight.imu[-1, 0]]
-    assert len(replayed) > waiting + 20
-    assert runner.estimator.drain_innovations() == replayed
+    assert len(replayed) > made + 20
+    assert run.innovations == replayed
 
 
 def test_with_a_forecast_the_backlogs_updates_wait_until_the_samples_output_is_returned(
@@ -263,9 +281,9 @@ def test_with_a_forecast_the_backlogs_updates_wait_until_the_samples_output_is_r
     counters, deferred = runner.estimator.counters, 0
     for measurement in late:
         before = counters.imu + counters.tdoa
-        outputs = runner.add(measurement)
+        outputs = runner.add(measurement).outputs
         if outputs and counters.imu + counters.tdoa == before:  # a forecast output, nothing taken yet
-            assert not runner.work_off_backlog()
+            assert not runner.work_off_backlog().outputs
             deferred += counters.imu + counters.tdoa > before
         else:
             runner.work_off_backlog()
@@ -301,8 +319,8 @@ def test_with_a_forecast_a_lagging_stream_costs_about_three_steps_per_sample_wha
     steps = []
     monkeypatch.setattr(forecast, "propagate_nominal", lambda *args: steps.append(1) or propagate_nominal(*args))
     flight = simulate(55, plan=PLAN)
-    outputs, _ = forecast_run(config, anchors, delivered_late(in_arrival_order(flight.imu, flight.tdoa),
-                                                              TdoaMeasurement, 0.3))
+    outputs = forecast_run(config, anchors, delivered_late(in_arrival_order(flight.imu, flight.tdoa),
+                                                           TdoaMeasurement, 0.3)).outputs
     assert len(outputs) > 900
     assert len(steps) < 3.5 * len(flight.imu)
 
@@ -319,7 +337,7 @@ def test_with_a_forecast_each_output_is_the_estimators_state_now_carried_over_th
     for measurement in delivered_late(in_arrival_order(flight.imu, flight.tdoa), TdoaMeasurement, 0.3):
         estimator = runner.estimator
         before = copy.deepcopy(estimator.filter), estimator.time_s, list(runner._not_taken())
-        outputs = runner.add(measurement)
+        outputs = runner.add(measurement).outputs
         if outputs and outputs[0].forecast_s > 0.25 and outputs[0].time_s > 2.0:
             filt, time_s, not_taken = before
             for sample in [m for m in not_taken if type(m) is ImuSample] + [measurement]:
@@ -356,8 +374,8 @@ def test_with_a_forecast_samples_output_one_after_another_get_each_their_share_a
 def test_a_tdoa_later_than_the_history_is_counted_stale(config, anchors, simulate):
     flight = simulate(51, plan=PLAN)
     config = dataclasses.replace(config, history_length_s=0.1)
-    _, runner = forecast_run(config, anchors,
-                             delivered_late(in_arrival_order(flight.imu, flight.tdoa), TdoaMeasurement, 0.3))
+    runner = forecast_run(config, anchors,
+                          delivered_late(in_arrival_order(flight.imu, flight.tdoa), TdoaMeasurement, 0.3)).runner
     assert runner.estimator.counters.tdoa_stale > 0.9 * len(flight.tdoa)
 
 

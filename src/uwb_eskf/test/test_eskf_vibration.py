@@ -46,7 +46,7 @@ def fly(config, anchors, flight):
     estimator = UwbImuEstimator(config, anchors)
     runner = MeasurementRunner(estimator, output_rate_hz=1e9)
     times, positions, quaternions = [], [], []
-    for output in runner.run(in_arrival_order(flight.imu, flight.tdoa)):
+    for output in (output for step in runner.run(in_arrival_order(flight.imu, flight.tdoa)) for output in step.outputs):
         times.append(output.time_s)
         positions.append(output.position_m)
         quaternions.append(output.quaternion)

@@ -30,7 +30,7 @@ from uwb_eskf.core.input_checks import no_estimate_reason, recording_problems
 from uwb_eskf.core.measurements import recorded_stream
 from uwb_eskf.core.metrics import evaluate
 from uwb_eskf.core.records import Innovation
-from uwb_eskf.core.runner import EstimateOutput, MeasurementRunner
+from uwb_eskf.core.runner import MeasurementRunner, Step
 from uwb_eskf.node_settings import SHELL_PARAMETER_NAMES
 from uwb_eskf.output_bag import RunDescription, write_estimate_bag
 
@@ -75,14 +75,13 @@ def run_estimator(flight: Flight, estimator: UwbImuEstimator,
     outputs, arrivals_ns = [], []
     innovations, innovation_arrivals_ns = [], []
 
-    def collect(released: list[EstimateOutput], arrival_ns: int) -> None:
-        if released:
-            outputs.extend(released)
-            arrivals_ns.extend([arrival_ns] * len(released))
-        if estimator.innovations:
-            updates = estimator.drain_innovations()
-            innovations.extend(updates)
-            innovation_arrivals_ns.extend([arrival_ns] * len(updates))
+    def collect(step: Step, arrival_ns: int) -> None:
+        if step.outputs:
+            outputs.extend(step.outputs)
+            arrivals_ns.extend([arrival_ns] * len(step.outputs))
+        if step.innovations:
+            innovations.extend(step.innovations)
+            innovation_arrivals_ns.extend([arrival_ns] * len(step.innovations))
 
     arrival_ns = 0
     for arrival_ns, measurement in recorded_stream(flight.imu, flight.tdoa, flight.imu_arrival_ns,

@@ -27,6 +27,7 @@ until the consumer drains it (`drain_innovations`), so a live node's memory stay
 
 from __future__ import annotations
 
+import copy
 import enum
 import math
 from collections import deque
@@ -48,7 +49,7 @@ from uwb_eskf.core.fixes import FixScheduler
 from uwb_eskf.core.input_gate import ImuVerdict, InputGate
 from uwb_eskf.core.levelling import AttitudeBootstrap
 from uwb_eskf.core.lockout import FusionWatch, LockoutMonitor
-from uwb_eskf.core.measurements import TdoaMeasurement
+from uwb_eskf.core.measurements import ImuSample, TdoaMeasurement
 from uwb_eskf.core.multilateration import PositionFix
 from uwb_eskf.core.records import Counters, Innovation, RecoveryEvent
 from uwb_eskf.core.still import ImuBlock, ImuBlocks
@@ -106,6 +107,10 @@ class UwbImuEstimator:
         """The longest stretch in tracking without a fused TDOA while four or more pairs arrived."""
         return self._unfused.longest
 
+    def snapshot(self) -> Counters:
+        """The counts as of now (a copy: later input does not change it)."""
+        return copy.deepcopy(self.counters)
+
     def drain_innovations(self) -> list[Innovation]:
         """The innovations since the last drain (oldest first); the estimator forgets them."""
         drained, self.innovations = self.innovations, []
@@ -150,10 +155,10 @@ class UwbImuEstimator:
         self._record("set_pose requested", f"state set to position {np.round(position, 3).tolist()} m")
 
     # ---------------------------------------------------------------------- IMU
-    def process_imu(self, time_s: float, accel_m_s2: tuple[float, float, float],
-                    gyro_rad_s: tuple[float, float, float]) -> bool:
+    def process_imu(self, sample: ImuSample) -> bool:
         """Propagate with one IMU sample; False when the sample was counted and skipped."""
-        verdict, dt_s = self._gate.check_imu(time_s, accel_m_s2, gyro_rad_s)
+        _, accel_m_s2, gyro_rad_s, _ = sample
+        verdict, dt_s = self._gate.check_imu(sample.time_s, accel_m_s2, gyro_rad_s)
         if verdict is ImuVerdict.USE:
             if self.phase is Phase.TRACKING:
                 self.filter.predict(accel_m_s2, gyro_rad_s, dt_s)
@@ -202,10 +207,9 @@ class UwbImuEstimator:
             self.counters.zero_velocity_updates += 1
 
     # --------------------------------------------------------------------- TDOA
-    def process_tdoa(self, time_s: float, anchor_a: int, anchor_b: int, distance_diff_m: float,
-                     variance_m2: float = 0.0) -> bool:
+    def process_tdoa(self, measurement: TdoaMeasurement) -> bool:
         """Use one TDOA measurement; False when it was counted and skipped."""
-        measurement = TdoaMeasurement(time_s, anchor_a, anchor_b, distance_diff_m, variance_m2)
+        time_s = measurement.time_s
         anchors = self._gate.check_tdoa(measurement)
         if anchors is None:
             return False

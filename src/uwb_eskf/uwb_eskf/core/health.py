@@ -19,8 +19,8 @@ with the host's wall clock and mean something only when the stamps are wall-cloc
 
 from __future__ import annotations
 
-import copy
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -28,7 +28,7 @@ import numpy as np
 from uwb_common.core.status import ERROR, OK, WARN, StatusReport
 from uwb_eskf.core.eskf import ErrorState
 from uwb_eskf.core.estimator import Phase, UwbImuEstimator
-from uwb_eskf.core.records import Counters
+from uwb_eskf.core.records import Counters, RecoveryEvent
 
 # A rate below this share of the expected one is a warning.
 RATE_TOLERANCE = 0.8
@@ -61,6 +61,7 @@ class _Period:
         self.forecast_s: list[float] = []
         self.thinned = 0
         self.largest_lag_s = 0.0  # of the outputs thinned
+        self.recoveries: list[RecoveryEvent] = []  # recorded in the period (Step.recoveries)
 
 
 class HealthMonitor:
@@ -79,7 +80,6 @@ class HealthMonitor:
         self._thinned = 0
         self._last_published_behind_s = -math.inf
         self._seen = Counters()  # the estimator's counts at the last report
-        self._reported_recoveries = 0
 
     def imu_received(self, now_s: float) -> None:
         self._period.imu += 1
@@ -125,23 +125,29 @@ class HealthMonitor:
         period.processing_s.append(processing_s)
         period.stamp_age_s.append(stamp_age_s)
 
+    def recoveries_recorded(self, events: Sequence[RecoveryEvent]) -> None:
+        """Recoveries a Step carried: the estimator report names the period's."""
+        self._period.recoveries.extend(events)
+
     def estimator_replaced(self) -> None:
         """A new estimator (new anchors): its counts start from zero."""
         self._seen = Counters()
-        self._reported_recoveries = 0
 
-    def reports(self, now_s: float, estimator: UwbImuEstimator | None, waiting_for: str = "") -> list[StatusReport]:
-        """The period's reports; a new period starts. `waiting_for` says why there is no
-        estimator yet (no anchors)."""
+    def reports(self, now_s: float, estimator: UwbImuEstimator | None, counters: Counters | None = None, *,
+                waiting_for: str = "") -> list[StatusReport]:
+        """The period's reports; a new period starts. `counters`: the whole path's (a
+        MeasurementRunner's), by default the estimator's snapshot; `waiting_for` says why there
+        is no estimator yet (no anchors)."""
         period, duration_s = self._period, max(now_s - self._period_start_s, 1e-9)
         self._period, self._period_start_s = _Period(), now_s
-        counters = estimator.counters if estimator is not None else Counters()
-        seen, self._seen = self._seen, copy.deepcopy(counters)
+        if counters is None:
+            counters = estimator.snapshot() if estimator is not None else Counters()
+        seen, self._seen = self._seen, counters
         imu_rate_hz, tdoa_rate_hz = period.imu / duration_s, period.tdoa / duration_s
         return [
             self._imu_report(now_s, imu_rate_hz, counters, seen),
             self._tdoa_report(now_s, tdoa_rate_hz, counters, seen),
-            self._estimator_report(estimator, waiting_for),
+            self._estimator_report(estimator, waiting_for, period.recoveries),
             self._output_report(period, duration_s, imu_rate_hz, estimator),
         ]
 
@@ -201,7 +207,8 @@ class HealthMonitor:
         return since_s if since_s > self.limits.sensor_timeout_s else None
 
     # ------------------------------------------------------------------- estimator
-    def _estimator_report(self, estimator: UwbImuEstimator | None, waiting_for: str) -> StatusReport:
+    def _estimator_report(self, estimator: UwbImuEstimator | None, waiting_for: str,
+                          new: Sequence[RecoveryEvent]) -> StatusReport:
         name = f"{self._name}: estimator"
         if estimator is None:
             return StatusReport(name, WARN, f"not started: {waiting_for}", {"phase": "waiting"})
@@ -216,8 +223,6 @@ class HealthMonitor:
             position = ErrorState.POSITION
             std_m = math.sqrt(max(float(np.trace(estimator.filter.propagated_covariance[position, position])), 0.0))
             values["position std (m)"] = f"{std_m:.3f}"
-        new = recoveries[self._reported_recoveries:]
-        self._reported_recoveries = len(recoveries)
         if new:
             described = "; ".join(f"at {event.time_s:.2f} s {event.cause}: {event.action}" for event in new[-3:])
             return StatusReport(name, WARN, f"{len(new)} recovery event(s): {described}", values)

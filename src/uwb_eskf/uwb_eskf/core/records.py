@@ -69,7 +69,9 @@ class Counters:
     tdoa_stale: int = 0
     tdoa_ahead_of_imu: int = 0
     tdoa_before_tracking: int = 0
-    out_of_stamp_order: int = 0  # either stream, delivered further apart than history_length_s (StampOrder)
+    # Either stream delivered further apart than history_length_s: StampOrder's count, which
+    # MeasurementRunner.counters() fills in (0 in the estimator's own).
+    out_of_stamp_order: int = 0
     tdoa_accepted: int = 0  # fused, at any weight
     tdoa_full_weight: int = 0
     tdoa_rejected: int = 0

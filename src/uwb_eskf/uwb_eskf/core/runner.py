@@ -3,9 +3,11 @@
 `MeasurementRunner` takes measurements as they arrive (a replay in the order they were
 recorded, `in_arrival_order`; a live node as its callbacks receive them), puts them in stamp
 order within the estimator's `history_length_s` (`StampOrder`), hands them to a
-`UwbImuEstimator`, and returns an `EstimateOutput` after an IMU sample whenever one is due at
-`output_rate_hz`; so a flight replayed and the same flight played into the node give the same
-estimate, whichever of the node's two subscriptions a loaded machine serves first.
+`UwbImuEstimator`, and returns a `Step`: an `EstimateOutput` after each IMU sample whenever one
+is due at `output_rate_hz`, the TDOA updates made and the recoveries recorded. The node and
+`replay` only map a Step to messages or rows; so a flight replayed and the same flight played
+into the node give the same estimate, whichever of the node's two subscriptions a loaded
+machine serves first.
 
 When the TDOA stream lags, the IMU samples after its newest stamp are held for it. With
 `forecast` (a live node), each of them gets its output at once, the state carried over the
@@ -46,10 +48,11 @@ changes nothing: the estimate does not depend on the output rate.
 
 from __future__ import annotations
 
+import dataclasses
 import itertools
 import math
 from collections import deque
-from collections.abc import Iterable, Iterator
+from collections.abc import Iterable, Iterator, Sequence
 from typing import NamedTuple
 
 import numpy as np
@@ -58,6 +61,7 @@ from uwb_eskf.core.eskf import STATE_SIZE
 from uwb_eskf.core.estimator import Phase, UwbImuEstimator
 from uwb_eskf.core.forecast import DeadReckoning, Forecast, ForecastRebuild
 from uwb_eskf.core.measurements import ImuSample, Measurement
+from uwb_eskf.core.records import Counters, Innovation, RecoveryEvent
 from uwb_eskf.core.stamp_order import StampOrder
 
 Vector = tuple[float, float, float]
@@ -86,13 +90,21 @@ class EstimateOutput(NamedTuple):
                 *self.gyro_bias_rad_s)
 
 
+class Step(NamedTuple):
+    """What taking a measurement (or working off held ones) led to, each oldest first."""
+
+    outputs: Sequence[EstimateOutput]  # the estimates due
+    innovations: Sequence[Innovation]  # every TDOA update made
+    recoveries: Sequence[RecoveryEvent]  # recoveries, resets and set poses recorded since the last step
+
+
 class MeasurementRunner:
     def __init__(self, estimator: UwbImuEstimator, output_rate_hz: float, forecast: bool = False) -> None:
         if not (output_rate_hz > 0 and math.isfinite(output_rate_hz)):
             raise ValueError(f"output rate must be a finite number > 0 Hz, got {output_rate_hz!r}")
         self.estimator = estimator
         config = estimator.config
-        self._order = StampOrder(config.history_length_s, estimator.counters)
+        self._order = StampOrder(config.history_length_s)
         self._forecasts = forecast and config.history_length_s > 0
         self._forecast: Forecast | None = None  # the one serving
         self._rebuild: ForecastRebuild | None = None  # the next forecast, being built
@@ -109,23 +121,38 @@ class MeasurementRunner:
         self._period_s = 1.0 / output_rate_hz
         self._next_output_s = -math.inf
         self._last_imu_s: float | None = None
+        self._recoveries_stepped = 0  # of the estimator's recoveries, those a Step has carried
 
-    def add(self, measurement: Measurement) -> list[EstimateOutput]:
+    def add(self, measurement: Measurement) -> Step:
         """Take one measurement as it arrives; the outputs due after the samples it released
         (usually none or one; more after the other stream stalled, unless forecast)."""
         released = self._order.push(measurement)
         if not self._forecasts:
-            return self._process(released)
+            return self._step(self._process(released))
         backlog = self._backlog
         backlog.extend(released)
         if type(measurement) is not ImuSample:
-            return []
+            return self._step(())
         if len(backlog) <= BACKLOG_PER_SAMPLE and released and released[-1] is measurement:
             self._dead_reckoning = None  # it would skip the samples the estimator takes here
-            return self._process(self._take_from_backlog())  # on time: the estimator's own output
+            return self._step(self._process(self._take_from_backlog()))  # on time: the estimator's own output
         output = self._forecast_output(measurement)  # held for the TDOA stream, or behind the backlog
         self._shares_due += 1
-        return [] if output is None else [output]
+        return self._step(() if output is None else (output,))
+
+    def _step(self, outputs: Sequence[EstimateOutput]) -> Step:
+        """The outputs with what the estimator has recorded since the last step."""
+        estimator = self.estimator
+        innovations = estimator.drain_innovations() if estimator.innovations else ()
+        recoveries = estimator.recoveries
+        new_recoveries = ()
+        if len(recoveries) > self._recoveries_stepped:
+            new_recoveries, self._recoveries_stepped = recoveries[self._recoveries_stepped:], len(recoveries)
+        return Step(outputs, innovations, new_recoveries)
+
+    def counters(self) -> Counters:
+        """What the estimator and the stamp ordering counted, as of now (a copy)."""
+        return dataclasses.replace(self.estimator.snapshot(), out_of_stamp_order=self._order.out_of_stamp_order)
 
     @property
     def forecasts(self) -> bool:
@@ -140,13 +167,13 @@ class MeasurementRunner:
         and they would find the estimator past them."""
         return self._order.imu_lead_s + self.estimator.config.imu_gap_s < self._order.window_s
 
-    def work_off_backlog(self) -> list[EstimateOutput]:
+    def work_off_backlog(self) -> Step:
         """Once the outputs that `add` returned are out (those of every sample waiting, for a
         live node): per IMU sample forecast since the last call, its share of the new forecast's
         steps and of the backlog (none of its own outputs: its samples had theirs)."""
         shares, self._shares_due = self._shares_due, 0
         if not shares:
-            return []
+            return self._step(())
         outputs = self._process(self._take_from_backlog(shares * BACKLOG_PER_SAMPLE))
         sample, self._rebuild_due_after = self._rebuild_due_after, None
         if self._forecast is not None and self.estimator.phase is Phase.TRACKING:
@@ -155,36 +182,39 @@ class MeasurementRunner:
                 self._refresh_dead_reckoning()  # so that the next output costs one step
             if sample is not None:
                 self._advance_rebuild(sample, shares * FORECAST_STEPS_PER_SAMPLE)
-        return outputs
+        return self._step(outputs)
 
     def _take_from_backlog(self, count: int = BACKLOG_PER_SAMPLE) -> list[Measurement]:
         backlog = self._backlog
         return [backlog.popleft() for _ in range(min(len(backlog), count))]
 
-    def work_off_whole_backlog(self) -> list[EstimateOutput]:
+    def work_off_whole_backlog(self) -> Step:
         """All of the backlog at once: for when no IMU sample comes to take its share (the IMU
         stopped, a recording ended), so that no output waits behind it."""
+        return self._step(self._process(self._whole_backlog()))
+
+    def flush(self) -> Step:
+        """Process what the backlog and the history still hold (the end of a recording)."""
+        return self._step(self._process(self._whole_backlog()) + self._process(self._order.drain()))
+
+    def _whole_backlog(self) -> list[Measurement]:
         backlog, self._backlog = list(self._backlog), deque()
         self._shares_due = 0
-        return self._process(backlog)
+        return backlog
 
-    def flush(self) -> list[EstimateOutput]:
-        """Process what the backlog and the history still hold (the end of a recording)."""
-        return self.work_off_whole_backlog() + self._process(self._order.drain())
-
-    def run(self, measurements: Iterable[Measurement]) -> Iterator[EstimateOutput]:
-        """The outputs of a whole recording (or stream), in order."""
+    def run(self, measurements: Iterable[Measurement]) -> Iterator[Step]:
+        """The steps of a whole recording (or stream), in order."""
         for measurement in measurements:
-            yield from self.add(measurement)
-            yield from self.work_off_backlog()
-        yield from self.flush()
+            yield self.add(measurement)
+            yield self.work_off_backlog()
+        yield self.flush()
 
     def _process(self, measurements: list[Measurement]) -> list[EstimateOutput]:
         outputs = []
         estimator = self.estimator
         for measurement in measurements:
             if type(measurement) is ImuSample:
-                estimator.process_imu(measurement.time_s, measurement.accel_m_s2, measurement.gyro_rad_s)
+                estimator.process_imu(measurement)
                 # A forecast sample had its output when it arrived (held samples leave in order).
                 forecast_samples = self._forecast_samples
                 if forecast_samples and forecast_samples[0] is measurement:
@@ -194,7 +224,7 @@ class MeasurementRunner:
                     if output is not None:
                         outputs.append(output)
             else:
-                estimator.process_tdoa(*measurement)
+                estimator.process_tdoa(measurement)
         return outputs
 
     def _forecast_output(self, sample: ImuSample) -> EstimateOutput | None:

@@ -23,7 +23,6 @@ import math
 from collections import deque
 
 from uwb_eskf.core.measurements import ImuSample, Measurement, TdoaMeasurement
-from uwb_eskf.core.records import Counters
 
 
 def _precedes(earlier: Measurement, earlier_epoch: int, later: Measurement, later_epoch: int) -> bool:
@@ -35,7 +34,7 @@ def _precedes(earlier: Measurement, earlier_epoch: int, later: Measurement, late
 
 
 class StampOrder:
-    def __init__(self, window_s: float, counters: Counters) -> None:
+    def __init__(self, window_s: float) -> None:
         if not (0.0 <= window_s < math.inf):
             raise ValueError(f"history length must be a finite number ≥ 0 s, got {window_s!r}")
         self.window_s = window_s
@@ -44,7 +43,7 @@ class StampOrder:
         self._epoch = {ImuSample: 0, TdoaMeasurement: 0}  # per stream: its jumps back by more than the window
         self._arrived_s = {ImuSample: -math.inf, TdoaMeasurement: -math.inf}  # per stream: the newest stamp
         self._last_imu_s = self._last_tdoa_s = -math.inf  # stamps of the last released of each stream
-        self._counters = counters  # counts `out_of_stamp_order`
+        self.out_of_stamp_order = 0  # measurements released after the other stream went past them
 
     @property
     def held(self) -> deque[Measurement]:
@@ -108,9 +107,9 @@ class StampOrder:
         time_s = measurement.time_s
         if type(measurement) is ImuSample:
             if time_s <= self._last_tdoa_s:
-                self._counters.out_of_stamp_order += 1
+                self.out_of_stamp_order += 1
             self._last_imu_s = time_s
         else:
             if time_s < self._last_imu_s:
-                self._counters.out_of_stamp_order += 1
+                self.out_of_stamp_order += 1
             self._last_tdoa_s = time_s

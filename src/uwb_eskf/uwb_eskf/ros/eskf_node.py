@@ -43,7 +43,7 @@ from uwb_common.ros.stamps import to_stamp
 from uwb_eskf.core.estimator import UwbImuEstimator
 from uwb_eskf.core.health import HealthLimits, HealthMonitor
 from uwb_eskf.core.measurements import ImuSample, TdoaMeasurement
-from uwb_eskf.core.runner import EstimateOutput, MeasurementRunner
+from uwb_eskf.core.runner import MeasurementRunner, Step
 from uwb_eskf.node_settings import PARAMETERS, settings_from
 from uwb_eskf.ros.messages import OutputMessages, pose_covariance_of
 from uwb_eskf.ros.wire_format import imu_fields, tdoa_fields
@@ -84,7 +84,6 @@ class EskfNode(Node):
         settings = self._settings
         self._runner: MeasurementRunner | None = None
         self._anchors: AnchorConstellation | None = None
-        self._logged_recoveries = 0
         self._health = HealthMonitor(HealthLimits(settings.expected_imu_rate_hz, settings.expected_tdoa_rate_hz,
                                                   settings.publish_rate_hz, settings.sensor_timeout_s,
                                                   settings.max_output_lag_s, settings.behind_output_rate_hz),
@@ -139,7 +138,6 @@ class EskfNode(Node):
         self._anchors = anchors
         self._runner = MeasurementRunner(UwbImuEstimator(self._config, anchors), self._settings.publish_rate_hz,
                                          forecast=not self._settings.wait_for_stamp_order)
-        self._logged_recoveries = 0
         self._health.estimator_replaced()
         self.get_logger().info(f"{len(anchors)} anchors from {anchors.source}: estimator started")
 
@@ -229,11 +227,11 @@ class EskfNode(Node):
         handle(taken[0])
         return True
 
-    def _publish(self, outputs: list[EstimateOutput], received_s: float) -> None:
-        """The outputs a message released, each stamped with its IMU sample's own stamp, and the
-        innovations of the TDOA it released."""
+    def _publish(self, step: Step, received_s: float) -> None:
+        """What a message led to: the outputs, each stamped with its IMU sample's own stamp, the
+        innovations of the TDOA it released, the recoveries (logged, and in the diagnostics)."""
         health = self._health
-        for output in outputs:
+        for output in step.outputs:
             if not health.publish_now(time.monotonic(), time.time() - output.time_s):
                 continue
             seconds, nanoseconds = output.stamp
@@ -247,15 +245,15 @@ class EskfNode(Node):
             published_s = time.monotonic()
             health.output_published(published_s, published_s - received_s, time.time() - output.time_s,
                                     output.forecast_s)
-        estimator = self._runner.estimator
-        if not estimator.innovations:
-            return
-        innovations = estimator.drain_innovations()
-        if self._subscribed["innovations"]:
+        if step.innovations and self._subscribed["innovations"]:
             message = self._messages.innovation
-            for innovation in innovations:
+            for innovation in step.innovations:
                 self._messages.fill_innovation(innovation)
                 self._innovation_publisher.publish(message)
+        if step.recoveries:
+            health.recoveries_recorded(step.recoveries)
+            for event in step.recoveries:
+                self.get_logger().warning(f"at {event.time_s:.3f} s {event.cause}: {event.action}")
 
     # -------------------------------------------------------------------- services
     def _on_reset(self, request: Trigger.Request, response: Trigger.Response) -> Trigger.Response:
@@ -290,15 +288,14 @@ class EskfNode(Node):
     # ----------------------------------------------------------------- diagnostics
     def _publish_diagnostics(self) -> None:
         now_s = time.monotonic()
-        estimator = None if self._runner is None else self._runner.estimator
-        waiting_for = "" if estimator is not None else "no anchors yet: waiting for the latched `anchors` topic"
-        reports = self._health.reports(now_s, estimator, waiting_for)
+        runner = self._runner
+        if runner is None:
+            reports = self._health.reports(now_s, None,
+                                           waiting_for="no anchors yet: waiting for the latched `anchors` topic")
+        else:
+            reports = self._health.reports(now_s, runner.estimator, runner.counters())
         self._diagnostics_publisher.publish(
             to_diagnostic_array(reports, self.get_fully_qualified_name(), to_stamp(time.time())))
-        if estimator is not None:
-            for event in estimator.recoveries[self._logged_recoveries:]:
-                self.get_logger().warning(f"at {event.time_s:.3f} s {event.cause}: {event.action}")
-            self._logged_recoveries = len(estimator.recoveries)
 
 
 def _steady_garbage_collection(node: EskfNode) -> None:
