@@ -98,6 +98,9 @@ class Step(NamedTuple):
     recoveries: Sequence[RecoveryEvent]  # recoveries, resets and set poses recorded since the last step
 
 
+_NOTHING = Step((), (), ())
+
+
 class MeasurementRunner:
     def __init__(self, estimator: UwbImuEstimator, output_rate_hz: float, forecast: bool = False) -> None:
         if not (output_rate_hz > 0 and math.isfinite(output_rate_hz)):
@@ -143,11 +146,12 @@ class MeasurementRunner:
     def _step(self, outputs: Sequence[EstimateOutput]) -> Step:
         """The outputs with what the estimator has recorded since the last step."""
         estimator = self.estimator
-        innovations = estimator.drain_innovations() if estimator.innovations else ()
         recoveries = estimator.recoveries
-        new_recoveries = ()
-        if len(recoveries) > self._recoveries_stepped:
-            new_recoveries, self._recoveries_stepped = recoveries[self._recoveries_stepped:], len(recoveries)
+        if not estimator.innovations and len(recoveries) == self._recoveries_stepped:
+            return Step(outputs, (), ()) if outputs else _NOTHING  # most IMU samples between TDOA
+        innovations = estimator.drain_innovations() if estimator.innovations else ()
+        new_recoveries = recoveries[self._recoveries_stepped:]
+        self._recoveries_stepped = len(recoveries)
         return Step(outputs, innovations, new_recoveries)
 
     def counters(self) -> Counters:
