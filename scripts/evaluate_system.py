@@ -34,8 +34,9 @@ import numpy as np
 
 from uwb_bag.reader import UTIL_LAYOUT, BagError
 from uwb_common.core.anchors import load_anchors
-from uwb_common.core.arguments import path_argument
+from uwb_common.core.arguments import path_argument, positive_integer, positive_number
 from uwb_common.core.errors import ConfigurationError
+from uwb_common.core.exit_codes import EXIT_FAILED, EXIT_INTERRUPTED, EXIT_USAGE
 from uwb_common.core.output_files import check_writable, write_text_atomically
 from uwb_common.core.ros_environment import enforce_loopback_environment
 from uwb_common.core.yaml_files import read_node_parameters
@@ -76,20 +77,6 @@ DESIGN_SAMPLES = "all_routes"
 # One handheld at the ESKF's publish rate; five at a lower IMU rate, so that five drivers, five
 # filters, five recorders and the emulator fit two cores (measured: 1.3 cores at 200 Hz, 2.4 at 420).
 HANDHELD_IMU_RATE_HZ, AGENTS_IMU_RATE_HZ = 420.0, 200.0
-EXIT_FAILED, EXIT_BAD_INPUT, EXIT_INTERRUPTED = 1, 2, 130
-
-
-def _positive(kind):
-    def parse(text: str):
-        try:
-            value = kind(text)
-        except ValueError:
-            raise argparse.ArgumentTypeError(f"not a number: {text}") from None
-        if not value > 0 or not np.isfinite(value):
-            raise argparse.ArgumentTypeError(f"must be a finite number > 0, got {text}")
-        return value
-
-    return parse
 
 
 def parse_arguments(argv: list[str] | None) -> argparse.Namespace:
@@ -110,8 +97,8 @@ def parse_arguments(argv: list[str] | None) -> argparse.Namespace:
                         help=f"a subset of {', '.join(FLIGHTS)}")
     parser.add_argument("--parts", nargs="+", default=PARTS, choices=PARTS,
                         help="which parts to run (the report is always written)")
-    parser.add_argument("--rate", type=_positive(float), default=RATE, help="bag seconds per wall second")
-    parser.add_argument("--concurrency", type=_positive(int), default=CONCURRENCY,
+    parser.add_argument("--rate", type=positive_number, default=RATE, help="bag seconds per wall second")
+    parser.add_argument("--concurrency", type=positive_integer, default=CONCURRENCY,
                         help="flights through the graph at a time")
     return parser.parse_args(argv)
 
@@ -344,7 +331,7 @@ def main(argv: list[str] | None = None) -> int:
         job = Job(arguments)
     except ConfigurationError as error:
         print(f"{PROG}: {error}", file=sys.stderr)
-        return EXIT_BAD_INPUT
+        return EXIT_USAGE
     enforce_loopback_environment()  # and a ROS domain of its own, inherited by every node it starts
     # SIGTERM as Ctrl-C: every part stops the processes it started.
     signal.signal(signal.SIGTERM, signal.default_int_handler)

@@ -23,6 +23,7 @@ from uwb_bag.reader import BagError, TopicLayout
 from uwb_common.core.anchors import load_anchors
 from uwb_common.core.arguments import path_argument
 from uwb_common.core.errors import ConfigurationError
+from uwb_common.core.exit_codes import EXIT_FAILED, EXIT_USAGE
 from uwb_common.core.output_files import (
     check_writable,
     directory_written_atomically,
@@ -32,7 +33,6 @@ from uwb_common.core.output_files import (
 from uwb_common.ros.paths import resolve_path
 from uwb_eskf.offline import RecordingMismatchError, add_recording_arguments, load_config, recording_layout, replay
 
-EXIT_NO_RESULT, EXIT_BAD_INPUT = 1, 2
 UNITS_HINT = ("--profile util reads UTIL's g and deg/s; --imu-accel-unit and --imu-gyro-unit set other units; "
               "--anchors must be the recording's constellation in metres")
 READ_WORKERS = 4  # at most: a Pi 4 has four cores
@@ -55,10 +55,10 @@ def main(argv: list[str] | None = None) -> int:
     arguments, layout = parse_arguments(argv)
     if not (arguments.output_rate_hz > 0 and math.isfinite(arguments.output_rate_hz)):
         print("replay: --output-rate-hz must be > 0", file=sys.stderr)
-        return EXIT_BAD_INPUT
+        return EXIT_USAGE
     if arguments.output.exists():
         print(f"replay: output {arguments.output} exists; choose a new directory", file=sys.stderr)
-        return EXIT_BAD_INPUT
+        return EXIT_USAGE
     try:
         # Every output can be written, or nothing starts; the bag appears only when complete.
         for what, path in (("--output", arguments.output), ("--report", arguments.report),
@@ -80,17 +80,17 @@ def main(argv: list[str] | None = None) -> int:
                             flight.truth, anchors)
     except RecordingMismatchError as error:
         print(f"replay: {error} ({UNITS_HINT})", file=sys.stderr)
-        return EXIT_BAD_INPUT
+        return EXIT_USAGE
     except (ConfigurationError, BagError) as error:
         print(f"replay: {error}", file=sys.stderr)
-        return EXIT_BAD_INPUT
+        return EXIT_USAGE
     except OSError as error:  # the disk filled up or went away during the run: nothing partial is left
         print(f"replay: cannot write {error.filename or arguments.output}: {error.strerror}", file=sys.stderr)
-        return EXIT_BAD_INPUT
+        return EXIT_USAGE
     _print_summary(report)
     if "no_estimate_reason" in report:
         print(f"replay: no estimate: {report['no_estimate_reason']}", file=sys.stderr)
-        return EXIT_NO_RESULT
+        return EXIT_FAILED
     return 0
 
 

@@ -36,8 +36,9 @@ import yaml
 
 from uwb_bag.reader import BagError, TopicLayout
 from uwb_common.core.anchors import AnchorConstellation, load_anchors
-from uwb_common.core.arguments import path_argument
+from uwb_common.core.arguments import path_argument, positive_integer
 from uwb_common.core.errors import ConfigurationError
+from uwb_common.core.exit_codes import EXIT_FAILED, EXIT_INTERRUPTED, EXIT_USAGE
 from uwb_common.core.output_files import check_writable
 from uwb_common.core.yaml_files import read_node_parameters
 from uwb_common.ros.paths import resolve_path
@@ -53,7 +54,6 @@ from uwb_placement.core.environment import Environment, load_environment
 
 PROG = "uwb-evaluate"
 DASK_CONNECT_TIMEOUT_S = 3
-EXIT_RUN_FAILED, EXIT_BAD_INPUT, EXIT_INTERRUPTED = 1, 2, 130
 
 
 @dataclass(frozen=True)
@@ -104,16 +104,6 @@ def run_name(bag: pathlib.Path) -> str:
     return bag.stem if bag.is_file() else bag.name
 
 
-def _positive_int(text: str) -> int:
-    try:
-        value = int(text)
-    except ValueError:
-        value = 0
-    if value < 1:
-        raise argparse.ArgumentTypeError(f"must be a whole number ≥ 1, got {text!r}")
-    return value
-
-
 
 def _override(text: str) -> tuple[str, object]:
     name, equals, value = text.partition("=")
@@ -139,7 +129,7 @@ def parse_arguments(argv: Sequence[str] | None) -> tuple[argparse.Namespace, Top
     parser.add_argument("--set", type=_override, action="append", default=[], metavar="NAME=VALUE",
                         dest="overrides", help="override an ESKF parameter of --params (repeatable)")
     where = parser.add_mutually_exclusive_group()
-    where.add_argument("--jobs", type=_positive_int, default=os.cpu_count() or 1,
+    where.add_argument("--jobs", type=positive_integer, default=os.cpu_count() or 1,
                        help="bags evaluated at once on this machine (default: the CPU count)")
     where.add_argument("--dask", metavar="ADDRESS", help="evaluate on this Dask scheduler (e.g. tcp://host:8786)")
     parser.add_argument("--output-dir", required=True, type=path_argument, help="where the report is written")
@@ -278,20 +268,20 @@ def main(argv: Sequence[str] | None = None) -> int:
                                  notes={f"{name} failed": reason for name, reason in failed.items()})
     except ConfigurationError as error:
         print(f"{PROG}: {error}", file=sys.stderr)
-        return EXIT_BAD_INPUT
+        return EXIT_USAGE
     except OSError as error:  # the disk filled up or went away: the report is written whole or not at all
         print(f"{PROG}: cannot write {error.filename or arguments.output_dir}: {error.strerror}", file=sys.stderr)
-        return EXIT_BAD_INPUT
+        return EXIT_USAGE
     except KeyboardInterrupt:  # Ctrl-C, or SIGTERM (routed here above)
         print(f"{PROG}: interrupted; no report written", file=sys.stderr)
         return EXIT_INTERRUPTED
     if not judgements:
         print(f"{PROG}: every run failed; no report written", file=sys.stderr)
-        return EXIT_RUN_FAILED
+        return EXIT_FAILED
     print(f"report: {index}")
     if failed:
         print(f"{PROG}: {len(failed)} of {len(arguments.bags)} run(s) failed: {', '.join(failed)}", file=sys.stderr)
-        return EXIT_RUN_FAILED
+        return EXIT_FAILED
     return 0
 
 

@@ -66,7 +66,7 @@ def test_optimize_for_several_routes_reports_each_and_the_searches_spread(tmp_pa
 @pytest.mark.parametrize(
     ("arguments", "message"),
     [(["--pairs", "0-9"], "names anchor 9"), (["--pairs", "ring", "--samples", "nowhere"], "no sample set 'nowhere'"),
-     (["--pairs", "ring", "--resolution", "inf"], "must be a finite number, got inf")],
+     (["--pairs", "ring", "--resolution", "inf"], "must be a finite number, got 'inf'")],
 )
 def test_bad_input_exits_2_with_the_reason(tmp_path, environments_dir, util_data_dir, arguments, message):
     result = run_placement("evaluate", "--environment", environments_dir / "util_arena.yaml",

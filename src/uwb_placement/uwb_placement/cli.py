@@ -35,7 +35,8 @@ from dataclasses import asdict, replace
 import numpy as np
 
 from uwb_common.core.anchors import AnchorConstellation, anchors_yaml, load_anchors
-from uwb_common.core.arguments import path_argument
+from uwb_common.core.arguments import finite_number, path_argument, positive_number
+from uwb_common.core.exit_codes import EXIT_INTERRUPTED, EXIT_USAGE
 from uwb_common.core.output_files import check_writable, write_text_atomically, written_atomically
 from uwb_common.core.signals import stop_on_first_signal
 from uwb_placement.arguments import sigma_argument
@@ -47,9 +48,6 @@ from uwb_placement.core.pairs import PAIR_SET_KINDS, pair_indices, pairs_for
 from uwb_placement.core.samples import SampleSelection
 from uwb_placement.core.workload import admit, describe_duration
 
-EXIT_BAD_INPUT = 2
-EXIT_INTERRUPTED = 130  # 128 + SIGINT, as a shell reports Ctrl-C
-
 
 def _region(text: str) -> tuple[float, float, float, float]:
     try:
@@ -59,20 +57,6 @@ def _region(text: str) -> tuple[float, float, float, float]:
     if len(values) != 4 or not (math.isfinite(sum(values)) and values[0] < values[1] and values[2] < values[3]):
         raise argparse.ArgumentTypeError(f"expected XMIN,XMAX,YMIN,YMAX (m) with min < max, got '{text}'")
     return values
-
-
-def _finite(text: str) -> float:
-    value = float(text)
-    if not math.isfinite(value):
-        raise argparse.ArgumentTypeError(f"must be a finite number, got {text}")
-    return value
-
-
-def _positive(text: str) -> float:
-    value = _finite(text)
-    if not value > 0:
-        raise argparse.ArgumentTypeError(f"must be > 0, got {text}")
-    return value
 
 
 def _integer(low: int, high: int | None = None):
@@ -101,8 +85,9 @@ def build_parser() -> argparse.ArgumentParser:
         command = commands.add_parser(name, help=help_text)
         command.add_argument("--environment", required=True, type=path_argument, help="environment YAML")
         command.add_argument("--sigma", type=sigma_argument, default=0.1, help="LOS TDOA noise std (m), default 0.1")
-        command.add_argument("--height", type=_finite, default=1.5, help="heatmap height (m), default 1.5")
-        command.add_argument("--resolution", type=_positive, default=0.1, help="heatmap cell size (m), default 0.1")
+        command.add_argument("--height", type=finite_number, default=1.5, help="heatmap height (m), default 1.5")
+        command.add_argument("--resolution", type=positive_number, default=0.1,
+                             help="heatmap cell size (m), default 0.1")
         command.add_argument("--region", type=_region, help="heatmap region XMIN,XMAX,YMIN,YMAX (default: rooms)")
         command.add_argument("--samples", help="sample set(s) of the environment, NAME or NAME[:WEIGHT],... "
                                                "(default: its default_samples)")
@@ -115,12 +100,13 @@ def build_parser() -> argparse.ArgumentParser:
                                  help="use the uniform CRB (adds the bias gradient) instead of Tr J⁻¹ + ‖b‖²")
         else:
             command.add_argument("--pairs", choices=PAIR_SET_KINDS, default="disjoint", help="pair set kind")
-            command.add_argument("--target", type=_positive, default=0.20, help="target mean bound (m), default 0.20")
+            command.add_argument("--target", type=positive_number, default=0.20,
+                                 help="target mean bound (m), default 0.20")
             command.add_argument("--max-anchors", type=int, default=16, help="most anchors to use, default 16")
             command.add_argument("--restarts", type=_integer(0, MAX_RESTARTS), default=OptimizerSettings.restarts,
                                  help=f"random starts searched per anchor count (0..{MAX_RESTARTS}), default "
                                       f"{OptimizerSettings.restarts}")
-            command.add_argument("--budget-s", type=_positive,
+            command.add_argument("--budget-s", type=positive_number,
                                  help="wall-clock time the search may take (s); searches still running then end "
                                       f"with their best so far (default {OptimizerSettings.budget_s:g}, at most "
                                       "--max-duration-s)")
@@ -130,7 +116,7 @@ def build_parser() -> argparse.ArgumentParser:
             command.add_argument("--output", required=True, type=path_argument, help="anchor YAML to write")
             command.add_argument("--max-memory-mb", type=_integer(1), help="refuse a run estimated to need more "
                                  "(default: 80%% of the memory available)")
-            command.add_argument("--max-duration-s", type=_positive, default=3600.0,
+            command.add_argument("--max-duration-s", type=positive_number, default=3600.0,
                                  help="refuse a run estimated to take at least this long here (default 3600)")
     return parser
 
@@ -261,10 +247,10 @@ def main(argv: list[str] | None = None) -> int:
         write_text_atomically(arguments.report, json.dumps(report, indent=2) + "\n")
     except ValueError as error:  # ConfigurationError, PairSpecError and numeric refusals
         print(f"placement {arguments.command}: {error}", file=sys.stderr)
-        return EXIT_BAD_INPUT
+        return EXIT_USAGE
     except OSError as error:  # the disk filled up or went away during the work
         print(f"placement {arguments.command}: cannot write {error.filename}: {error.strerror}", file=sys.stderr)
-        return EXIT_BAD_INPUT
+        return EXIT_USAGE
     except KeyboardInterrupt:  # Ctrl-C or SIGTERM (the first; later ones are ignored): outputs are whole or absent
         print(f"placement {arguments.command}: interrupted; nothing written", file=sys.stderr)
         return EXIT_INTERRUPTED

@@ -21,8 +21,9 @@ from lps_driver.emulator.radio import CircleTrajectory, RadioScenario, RadioWorl
 from lps_driver.emulator.sniffer_node import SnifferNodeEmulator
 from lps_driver.emulator.timeline import paced, reception_record, scenario_record
 from uwb_common.core.anchors import load_anchors
-from uwb_common.core.arguments import bounded, path_argument
+from uwb_common.core.arguments import bounded, path_argument, positive_duration
 from uwb_common.core.errors import ConfigurationError
+from uwb_common.core.exit_codes import EXIT_USAGE
 from uwb_common.core.output_files import check_writable
 from uwb_common.core.signals import SignalRequest
 
@@ -31,13 +32,6 @@ from uwb_common.core.signals import SignalRequest
 # 1e16 m out is heard a year later: the emulator just waits).
 MAX_PPM = 1000.0
 MAX_DISTANCE_M = 1000.0
-
-
-def duration(text: str) -> float:
-    value = float(text)
-    if not value > 0:  # inf is allowed: until interrupted
-        raise argparse.ArgumentTypeError(f"must be > 0 s, got {text!r}")
-    return value
 
 
 def nlos_bias(text: str) -> tuple[int, float]:
@@ -63,7 +57,7 @@ def parse_arguments(argv: list[str] | None) -> argparse.Namespace:
                         help="path the driver opens (a symlink to the pty)")
     parser.add_argument("--anchors", required=True, type=path_argument, help="anchor constellation YAML")
     parser.add_argument("--protocol", choices=("tdoa2", "tdoa3"), default="tdoa2")
-    parser.add_argument("--duration-s", type=duration, default=3600.0)
+    parser.add_argument("--duration-s", type=positive_duration, default=3600.0)  # inf: until interrupted
     parser.add_argument("--truth", type=path_argument, help="write the truth (JSON lines) here")
     distance, ppm = bounded(0.0, MAX_DISTANCE_M, "m"), bounded(-MAX_PPM, MAX_PPM, "ppm")
     parser.add_argument("--radius-m", type=distance, default=1.0, help="radius of the tag's circle")
@@ -122,7 +116,7 @@ def main(argv: list[str] | None = None) -> int:
         world = build_world(args)
     except (ConfigurationError, ValueError) as error:
         print(f"lps_emulator: {error}", file=sys.stderr)
-        return 2
+        return EXIT_USAGE
     # SIGINT/SIGTERM end the real-time loop at its next wait; SIGUSR1 unplugs and replugs.
     stop, replug = SignalRequest().listen(), SignalRequest().listen([signal.SIGUSR1])
     device = PtyDevice(args.link)

@@ -34,11 +34,11 @@ from uwb_bag.playback import BagPlayback, PlayedTopic
 from uwb_bag.reader import BagError
 from uwb_bag.ros.message_types import message_class
 from uwb_common.core.arguments import path_argument
+from uwb_common.core.exit_codes import EXIT_FAILED, EXIT_USAGE
 from uwb_common.core.signals import ignore_stop_signals, stop_on_first_signal
 from uwb_common.ros.node_main import init_rclpy, shutdown_rclpy
 from uwb_common.ros.stamps import to_stamp
 
-EXIT_DAMAGED, EXIT_USAGE = 1, 2
 # Keep-all: a keep-last writer overwrites what a lagging reader has not acknowledged yet.
 PUBLISHER_QOS = QoSProfile(history=HistoryPolicy.KEEP_ALL, reliability=ReliabilityPolicy.RELIABLE)
 # At its end the player waits up to this long (s) for its reliable subscribers to acknowledge
@@ -277,7 +277,7 @@ def _run(node: Node, playback: BagPlayback, arguments: argparse.Namespace) -> in
               f"{DELIVERY_TIMEOUT_S:g} s after the end; it lacks the rest", file=sys.stderr)
     if playback.damage is not None:
         print(f"play: stopped: {playback.damage}", file=sys.stderr)
-        return EXIT_DAMAGED
+        return EXIT_FAILED
     return 0
 
 

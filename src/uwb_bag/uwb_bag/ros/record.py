@@ -45,9 +45,9 @@ from uwb_bag.recording import (
 )
 from uwb_bag.ros.message_types import message_class
 from uwb_common.core.arguments import path_argument, topic_argument
+from uwb_common.core.exit_codes import EXIT_FAILED, EXIT_USAGE
 from uwb_common.core.signals import SignalRequest
 
-EXIT_NOTHING_RECORDED, EXIT_USAGE = 1, 2
 # Deep enough for 1 kHz to ride out 10 s of a recorder starved of CPU: with 1000, two live
 # flights side by side on 2 cores lost 124-150 TDOA in one recording of eight, twice; with
 # 10,000 none in a run of eight.
@@ -120,7 +120,7 @@ def _record(node: Node, arguments: argparse.Namespace, stop: SignalRequest) -> i
     publishers = _wait_for_publishers(node, names, arguments.wait_timeout, stop)
     if publishers is None:
         print(f"record: stopped by {stop.reason} while waiting for publishers; nothing recorded", file=sys.stderr)
-        return EXIT_NOTHING_RECORDED
+        return EXIT_FAILED
     topics, message_classes, policies = [], [], []
     for name in names:
         topic, message_type = _recorded_topic(name, publishers[name])
@@ -158,7 +158,7 @@ def _record(node: Node, arguments: argparse.Namespace, stop: SignalRequest) -> i
     except NothingRecorded:
         print(f"record: nothing arrived on {', '.join(names)} in {elapsed_s:.1f} s (stopped by {stop.reason}); "
               "no bag written", file=sys.stderr)
-        return EXIT_NOTHING_RECORDED
+        return EXIT_FAILED
     except OSError as error:  # the disk filled up or went away: the partial bag is removed
         print(f"record: cannot write {error.filename or arguments.output}: {error.strerror or error}; "
               "nothing kept", file=sys.stderr)

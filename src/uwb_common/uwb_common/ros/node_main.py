@@ -13,9 +13,9 @@ from rclpy.node import Node
 from rclpy.signals import SignalHandlerOptions
 
 from uwb_common.core.errors import ConfigurationError
+from uwb_common.core.exit_codes import EXIT_USAGE
 from uwb_common.core.signals import SignalRequest, ignore_stop_signals, stop_on_first_signal, stop_signals_deferred
 
-EXIT_CONFIGURATION_ERROR = 2
 # spin_once in a loop instead of spin(): rclpy 7.1's EventsExecutor.spin() busy-waits at 100%
 # of a core and never sees Ctrl-C, its spin_once(timeout) sleeps; and the loop re-checks
 # the context at least this often (s) whatever the executor.
@@ -48,10 +48,10 @@ def spin_node(make_node: Callable[[], Node], args: list[str] | None = None,
             return 0
     except _rclpy.RCLError as error:  # a params file missing or not valid YAML, an incomplete --ros-args option
         print(f"configuration error: cannot start: {_first_line(error)}", file=sys.stderr)
-        return EXIT_CONFIGURATION_ERROR
+        return EXIT_USAGE
     except _rclpy.UnknownROSArgsError as error:  # not an RCLError: e.g. `--ros-args bogus`
         print(f"configuration error: cannot start: unknown --ros-args argument(s) {error}", file=sys.stderr)
-        return EXIT_CONFIGURATION_ERROR
+        return EXIT_USAGE
     node = None
     executor = None
     try:
@@ -76,7 +76,7 @@ def spin_node(make_node: Callable[[], Node], args: list[str] | None = None,
                 executor.spin_once(timeout_sec=_SPIN_TIMEOUT_S)
         except ConfigurationError as error:
             print(f"configuration error: {error}", file=sys.stderr)
-            return EXIT_CONFIGURATION_ERROR
+            return EXIT_USAGE
     except (KeyboardInterrupt, ExternalShutdownException):
         pass  # also a stop that came while a configuration error was printed
     finally:

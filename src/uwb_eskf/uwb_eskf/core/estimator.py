@@ -21,8 +21,9 @@ Feed IMU samples and TDOA measurements in arrival order (`process_imu`, `process
   position/velocity covariance so that the data get in again.
 
 Every recovery, reset and set pose is recorded with its cause in `recoveries`; bad input is
-counted in `counters` (`InputGate`) and never raises. `innovations` collects every update
-until the consumer drains it (`drain_innovations`), so a live node's memory stays flat.
+counted in `counters` (`InputGate`; `snapshot` copies them) and never raises. `innovations`
+collects every update until the runner drains it into its `Step` (`drain_innovations`), so a
+live node's memory stays flat.
 """
 
 from __future__ import annotations

@@ -48,6 +48,7 @@ from lps_driver.emulator.timeline import Lateness, paced, scenario_record
 from uwb_common.core.anchors import AnchorConstellation, load_anchors
 from uwb_common.core.arguments import bounded, path_argument
 from uwb_common.core.errors import ConfigurationError
+from uwb_common.core.exit_codes import EXIT_FAILED, EXIT_USAGE
 from uwb_common.core.output_files import check_writable
 from uwb_common.core.signals import SignalRequest
 from uwb_common.core.time_stamps import split_seconds
@@ -262,10 +263,10 @@ def main(argv: list[str] | None = None) -> int:
         agents = build_agents(args)
     except (ConfigurationError, ValueError) as error:
         print(f"handheld_emulator: {error}", file=sys.stderr)
-        return 2
+        return EXIT_USAGE
     except KeyboardInterrupt:  # Ctrl-C while the receptions are computed (seconds)
         print(INTERRUPTED, file=sys.stderr)
-        return 1
+        return EXIT_FAILED
     stop = SignalRequest().listen()  # SIGINT/SIGTERM: the walk ends at its next wait
     rclpy.init(args=argv, signal_handler_options=SignalHandlerOptions.NO)
     node = rclpy.create_node("handheld_emulator")
@@ -287,7 +288,7 @@ def main(argv: list[str] | None = None) -> int:
                 return 0
         if stop.is_set():
             print(INTERRUPTED, file=sys.stderr)
-        return 1
+        return EXIT_FAILED
     finally:
         for agent in agents:
             if agent.sniffer is not None:

@@ -25,14 +25,14 @@ from rclpy.node import Node
 from rclpy.signals import SignalHandlerOptions
 
 from uwb_common.core.anchors import AnchorConstellation, anchors_yaml, load_anchors
-from uwb_common.core.arguments import path_argument
+from uwb_common.core.arguments import path_argument, positive_duration, positive_number
 from uwb_common.core.errors import ConfigurationError
+from uwb_common.core.exit_codes import EXIT_FAILED, EXIT_INTERRUPTED, EXIT_USAGE
 from uwb_common.core.output_files import check_writable, write_text_atomically
 from uwb_tdoa_msgs.action import OptimizePlacement
 from uwb_tdoa_msgs.msg import Anchor
 from uwb_tdoa_msgs.srv import EvaluatePlacement
 
-EXIT_FAILED, EXIT_USAGE, EXIT_INTERRUPTED = 1, 2, 130
 _SPIN_S = 0.1
 _CANCEL_WAIT_S = 1.5  # the server answers a cancel within a fraction of a second
 
@@ -144,29 +144,22 @@ def run_optimize(client: PlannerClient, arguments: argparse.Namespace) -> int:
     return 0
 
 
-def positive(text: str) -> float:
-    value = float(text)
-    if not value > 0:  # NaN too
-        raise argparse.ArgumentTypeError(f"must be > 0, got {text!r}")
-    return value
-
-
 def parse_arguments(argv: list[str]) -> argparse.Namespace:
     parser = argparse.ArgumentParser(prog="placement_client", description=__doc__.split("\n\n")[0])
-    parser.add_argument("--timeout-s", type=positive, default=10.0, help="how long to wait for placement_node")
+    parser.add_argument("--timeout-s", type=positive_duration, default=10.0, help="how long to wait for placement_node")
     commands = parser.add_subparsers(dest="command", required=True)
     evaluate = commands.add_parser("evaluate", help="the bound of a layout")
     evaluate.add_argument("--environment", required=True, help="a name, path or package:// of an environment")
     evaluate.add_argument("--anchors", required=True, type=path_argument, help="anchors YAML")
     evaluate.add_argument("--pairs", default="disjoint", help="disjoint | ring | all | 0-1,2-3")
-    evaluate.add_argument("--sigma", type=positive, default=0.1, help="LOS TDOA noise std (m)")
+    evaluate.add_argument("--sigma", type=positive_number, default=0.1, help="LOS TDOA noise std (m)")
     optimize = commands.add_parser("optimize", help="a layout for a target mean bound")
     optimize.add_argument("--environment", required=True, help="a name, path or package:// of an environment")
-    optimize.add_argument("--target", type=positive, default=0.2, help="target mean bound (m)")
+    optimize.add_argument("--target", type=positive_number, default=0.2, help="target mean bound (m)")
     optimize.add_argument("--max-anchors", type=int, choices=range(4, 256), default=16, metavar="4..255")
     optimize.add_argument("--seed", type=int, default=0)
     optimize.add_argument("--output", type=path_argument, help="write the layout here (anchors YAML)")
-    optimize.add_argument("--max-wait-s", type=positive, default=900.0, help="cancel the goal after this long")
+    optimize.add_argument("--max-wait-s", type=positive_duration, default=900.0, help="cancel the goal after this long")
     return parser.parse_args(argv)
 
 
