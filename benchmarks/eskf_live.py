@@ -47,7 +47,7 @@ import numpy as np
 
 from uwb_bag.reader import UTIL_LAYOUT, read_flight
 from uwb_common.core.ros_environment import enforce_loopback_environment
-from uwb_common.processes import BusyProcesses, NodeProcess, write_params_file
+from uwb_common.processes import BusyProcesses, NodeProcess, cpu_seconds, rss_mib, write_params_file
 
 REPO_ROOT = pathlib.Path(__file__).resolve().parents[1]
 FLIGHT = "0426-traj2.bag"
@@ -201,19 +201,6 @@ def publish(imu: np.ndarray, tdoa: np.ndarray, duration_s: float, on_second=None
 
 
 # ------------------------------------------------------------------------ measurements
-def cpu_seconds(pid: int, tid: int | None = None) -> float:
-    path = f"/proc/{pid}/task/{tid}/stat" if tid else f"/proc/{pid}/stat"
-    fields = pathlib.Path(path).read_text().rsplit(")", 1)[1].split()
-    return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
-
-
-def rss_mib(pid: int) -> float:
-    for line in pathlib.Path(f"/proc/{pid}/status").read_text().splitlines():
-        if line.startswith("VmRSS:"):
-            return int(line.split()[1]) / 1024
-    raise RuntimeError(f"no VmRSS for {pid}")
-
-
 def percentiles_ms(values_s: np.ndarray) -> dict:
     if values_s.size == 0:
         return {"p50": None, "p99": None, "max": None}

@@ -85,16 +85,10 @@ def throughput(protocol: str, duration_s: float = 30.0, repeats: int = 3) -> dic
     }
 
 
-def cpu_seconds(pid: int) -> float:
-    """User + system CPU of one process so far (from /proc)."""
-    fields = pathlib.Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
-    return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
-
-
 def node_cpu(protocol: str, warm_up_s: float = 4.0, measure_s: float = 15.0) -> dict:
     from rclpy.qos import qos_profile_sensor_data  # rclpy only after the loopback environment is set
 
-    from uwb_common.processes import executable_path
+    from uwb_common.processes import cpu_seconds, executable_path
     from uwb_common.testing.probe import RosProbe
     from uwb_tdoa_msgs.msg import Tdoa
 

@@ -29,13 +29,13 @@ import sys
 import time
 
 import numpy as np
-from eskf_live import cpu_seconds, percentiles_ms, publish, rss_mib
+from eskf_live import percentiles_ms, publish
 from rosbags.highlevel import AnyReader
 
 from uwb_bag.reader import UTIL_LAYOUT, read_flight
 from uwb_bag.typestore import project_typestore
 from uwb_common.core.ros_environment import enforce_loopback_environment
-from uwb_common.processes import NodeProcess
+from uwb_common.processes import NodeProcess, cpu_seconds, rss_mib
 
 REPO_ROOT = pathlib.Path(__file__).resolve().parents[1]
 FLIGHT = "0426-traj2.bag"

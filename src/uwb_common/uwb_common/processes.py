@@ -12,6 +12,7 @@ import time
 from collections.abc import Mapping, Sequence
 from typing import Any
 
+import psutil
 import yaml
 from ament_index_python.packages import get_package_prefix
 
@@ -140,6 +141,36 @@ class ProcessLauncher:
         """The last started first: a recorder or a node before what feeds it."""
         for process in reversed(self.processes):
             process.stop()
+
+
+def cpu_seconds(pid: int, thread_id: int | None = None) -> float:
+    """User + system CPU (s) that process `pid`, or its thread `thread_id`, has used so far."""
+    process = psutil.Process(pid)
+    if thread_id is None:
+        times = process.cpu_times()
+        return times.user + times.system
+    thread = next(thread for thread in process.threads() if thread.id == thread_id)
+    return thread.user_time + thread.system_time
+
+
+def rss_mib(pid: int) -> float:
+    """The resident memory of process `pid` (MiB)."""
+    return psutil.Process(pid).memory_info().rss / 2 ** 20
+
+
+def cpu_seconds_by_process_group() -> dict[int, float]:
+    """User + system CPU (s) of every live process, summed per process group (a NodeProcess's
+    pid: its session's leader and whatever it re-executed); one pass over the processes."""
+    totals: dict[int, float] = {}
+    for process in psutil.process_iter(["cpu_times"]):
+        times = process.info["cpu_times"]
+        try:
+            group = os.getpgid(process.pid)
+        except ProcessLookupError:  # gone meanwhile
+            continue
+        if times is not None:
+            totals[group] = totals.get(group, 0.0) + times.user + times.system
+    return totals
 
 
 def set_own_niceness(niceness: int) -> None:

@@ -29,7 +29,6 @@ from __future__ import annotations
 
 import json
 import math
-import os
 import pathlib
 import re
 import threading
@@ -44,7 +43,7 @@ import yaml
 from uwb_bag.reader import read_topic_rows_and_log_times
 from uwb_common.core.anchors import AnchorConstellation, load_anchors
 from uwb_common.core.output_files import remove_previous_recording
-from uwb_common.processes import NodeProcess
+from uwb_common.processes import NodeProcess, cpu_seconds_by_process_group
 from uwb_evaluation.core.judgement import BoundSetup, RunJudgement, Track, judge_run
 from uwb_evaluation.core.routes import route_from_environment
 from uwb_evaluation.ros.diagnostics_watch import DiagnosticsWatch
@@ -66,7 +65,6 @@ MAX_MISSED_INPUT_SHARE = 0.01
 # TDOA, is IMU dead reckoning over TDOA still queued: more than this share of it, and the RMSE is
 # that of the forecasts, not the filter's.
 MAX_LATE_OUTPUT_SHARE = 0.05
-CLOCK_TICKS_PER_S = os.sysconf("SC_CLK_TCK")
 
 # (package, executable, parameters=None, params_files=(), ros_arguments=(), arguments=()) -> NodeProcess
 Launch = Callable[..., NodeProcess]
@@ -256,7 +254,7 @@ def _walk(environment, design: Design, routes: Sequence[str], params_files: tupl
           work_dir: pathlib.Path, launch: Launch, imu_rate_hz: float, hold_s: float, emulator: NodeProcess,
           watches: list[DiagnosticsWatch]) -> DeploymentResult:
     """The graph of every agent, the walk, each filter's counters once it has settled, the judgement."""
-    started_s, cpu_before_s = time.monotonic(), _cpu_seconds_by_group()  # the emulator's reception work
+    started_s, cpu_before_s = time.monotonic(), cpu_seconds_by_process_group()  # the emulator's reception work
     eskf_file, driver_file = params_files
     recorders, processes = [], {"handheld_emulator": [emulator]}
     for index, route in enumerate(routes):
@@ -346,25 +344,11 @@ def _wait_measuring_cpu(emulator: NodeProcess, processes: dict[str, list[NodePro
         if time.monotonic() > deadline:
             raise DeploymentError(f"handheld_emulator still running after {timeout_s:.0f} s")
         elapsed_s = time.monotonic() - started_s
-        cpu_s = _cpu_seconds_by_group()  # one pass over /proc: one per process cost a quarter of a core
+        cpu_s = cpu_seconds_by_process_group()  # one pass: one per process cost a quarter of a core
         share = {name: [(cpu_s.get(process.pid, 0.0) - cpu_before_s.get(process.pid, 0.0)) / elapsed_s
                         for process in group]
                  for name, group in processes.items()}
         time.sleep(CPU_SAMPLE_PERIOD_S)
     return share
-
-
-def _cpu_seconds_by_group() -> dict[int, float]:
-    """User + system CPU s of every live process, summed per process group (a NodeProcess's
-    pid: its session's leader and whatever it re-executed)."""
-    ticks: dict[int, int] = {}
-    for stat in pathlib.Path("/proc").glob("[0-9]*/stat"):
-        try:
-            fields = stat.read_text().rsplit(")", 1)[1].split()
-        except (OSError, IndexError):
-            continue  # gone meanwhile
-        group = int(fields[2])  # the process group (field 5 of stat)
-        ticks[group] = ticks.get(group, 0) + int(fields[11]) + int(fields[12])  # utime, stime
-    return {group: count / CLOCK_TICKS_PER_S for group, count in ticks.items()}
 
 
