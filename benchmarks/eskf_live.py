@@ -37,17 +37,17 @@ import json
 import multiprocessing
 import os
 import pathlib
-import platform
 import signal
 import sys
 import threading
 import time
 
 import numpy as np
+from measured_process import SteadySampler, own_core, pin, write_document
 
 from uwb_bag.reader import UTIL_LAYOUT, read_flight
 from uwb_common.core.ros_environment import enforce_loopback_environment
-from uwb_common.processes import BusyProcesses, NodeProcess, cpu_seconds, rss_mib, write_params_file
+from uwb_common.processes import BusyProcesses, NodeProcess, write_params_file
 
 REPO_ROOT = pathlib.Path(__file__).resolve().parents[1]
 FLIGHT = "0426-traj2.bag"
@@ -294,20 +294,18 @@ def run(name: str, imu: np.ndarray, tdoa: np.ndarray, duration_s: float, work_di
     node = NodeProcess("uwb_eskf", "eskf_node", work_dir / f"{name}.log",
                        params_files=[REPO_ROOT / "config" / "eskf.yaml", params])
     pid = node.pid
-    if node_cores and not busy:
-        os.sched_setaffinity(pid, node_cores)
-        os.sched_setaffinity(0, other_cores)
+    if not busy:
+        pin(pid, node_cores, other_cores)
     context = multiprocessing.get_context("spawn")
     ready, stop = context.Event(), context.Event()
     results_path = str(work_dir / f"{name}_received")
     receiver = context.Process(target=receive, args=(results_path, ready, stop, None if busy else other_cores))
     receiver.start()
     ready.wait(30)
-    samples = {}
+    samples, sampler = {}, SteadySampler(pid, WARM_UP_S)
 
     def on_second(offset_s: float) -> None:
-        if "start" not in samples and offset_s >= WARM_UP_S:
-            samples["start"] = (time.monotonic(), cpu_seconds(pid), cpu_seconds(pid, pid), rss_mib(pid))
+        sampler.at_second(offset_s)
         if stall_s and "stalled" not in samples and offset_s >= duration_s / 2:
             samples["stalled"] = offset_s  # a CPU hiccup: the node gets none for stall_s, its inputs queue
             os.killpg(pid, signal.SIGSTOP)
@@ -315,12 +313,11 @@ def run(name: str, imu: np.ndarray, tdoa: np.ndarray, duration_s: float, work_di
 
     with BusyProcesses(busy):
         published = publish(imu, tdoa, duration_s, on_second, reliable=reliable, tdoa_max_delay_s=tdoa_max_delay_s)
-        samples["end"] = (time.monotonic(), cpu_seconds(pid), cpu_seconds(pid, pid), rss_mib(pid))
+        sampler.finish()
         time.sleep(2.0 if busy or stall_s else 0.0)  # a node behind real time to catch up, and say so
     stop.set()
     receiver.join(30)
     node.stop()
-    (wall_0, cpu_0, thread_0, rss_0), (wall_1, cpu_1, thread_1, rss_1) = samples["start"], samples["end"]
     received = np.load(results_path + ".npz")
     diagnostics = json.loads(pathlib.Path(results_path + ".json").read_text())
     node_counts = {part: diagnostics["last"].get(f"/eskf_node: {part}", {}) for part in ("imu", "tdoa", "output")}
@@ -340,11 +337,7 @@ def run(name: str, imu: np.ndarray, tdoa: np.ndarray, duration_s: float, work_di
         "odometry_lost": node_published - len(stamps),
         "latency_publication_to_publication_ms": node_latency_ms(diagnostics["output"]),
         "latency_publication_to_receipt_ms": percentiles_ms(receipts[steady] - stamps[steady]),
-        "process_cpu_share": (cpu_1 - cpu_0) / (wall_1 - wall_0),
-        "executor_cpu_share": (thread_1 - thread_0) / (wall_1 - wall_0),
-        "rss_mib_after_warm_up": rss_0,
-        "rss_mib_at_end": rss_1,
-        "measured_over_s": wall_1 - wall_0,
+        **sampler.figures(main_thread="executor"),
         "node_cores": sorted(node_cores or []) if not busy else [],
         "tdoa_max_delay_s": tdoa_max_delay_s, "busy_processes": busy, "stall_s": stall_s,
         "behind_real_time": behind_periods(diagnostics["output"]),
@@ -429,9 +422,7 @@ def main(argv: list[str] | None = None) -> int:
     arguments = parser.parse_args(argv)
     enforce_loopback_environment()
     flight = read_flight([arguments.data_dir / FLIGHT], UTIL_LAYOUT)
-    cores = sorted(os.sched_getaffinity(0))
-    pinned = len(cores) >= 2 and not arguments.share_cores
-    node_cores, other_cores = ({cores[-1]}, set(cores[:-1])) if pinned else (None, None)
+    node_cores, other_cores = own_core(share=arguments.share_cores)
     work_dir = REPO_ROOT / "out" / "benchmarks" / "eskf_live"
     work_dir.mkdir(parents=True, exist_ok=True)
     load_before = os.getloadavg()
@@ -445,12 +436,7 @@ def main(argv: list[str] | None = None) -> int:
         figures["meets_target"] = verdict(figures)
         results[name] = figures
         print(summary_line(name, figures), flush=True)
-    document = {"flight": FLIGHT, "runs": results, "targets": TARGETS, "load_average_before": load_before,
-                "load_average_after": os.getloadavg(), "cpu_count": os.cpu_count(), "python": sys.version.split()[0],
-                "platform": platform.platform()}
-    arguments.json.parent.mkdir(parents=True, exist_ok=True)
-    arguments.json.write_text(json.dumps(document, indent=2) + "\n")
-    met = {name: all(figures["meets_target"].values()) for name, figures in results.items()}
+    document, met = write_document(arguments.json, {"flight": FLIGHT}, results, TARGETS, load_before)
     print(f"load average before {load_before}, after {document['load_average_after']}; targets met: {met}; "
           f"written {arguments.json}")
     return 0

@@ -18,10 +18,8 @@ rosbags reads back as many messages as the recorder reported.
 from __future__ import annotations
 
 import argparse
-import json
 import os
 import pathlib
-import platform
 import re
 import shutil
 import signal
@@ -30,12 +28,13 @@ import time
 
 import numpy as np
 from eskf_live import percentiles_ms, publish
+from measured_process import SteadySampler, own_core, pin, write_document
 from rosbags.highlevel import AnyReader
 
 from uwb_bag.reader import UTIL_LAYOUT, read_flight
 from uwb_bag.typestore import project_typestore
 from uwb_common.core.ros_environment import enforce_loopback_environment
-from uwb_common.processes import NodeProcess, cpu_seconds, rss_mib
+from uwb_common.processes import NodeProcess
 
 REPO_ROOT = pathlib.Path(__file__).resolve().parents[1]
 FLIGHT = "0426-traj2.bag"
@@ -60,18 +59,10 @@ def run(name: str, imu: np.ndarray, tdoa: np.ndarray, duration_s: float, reliabl
     bag = work_dir / f"{name}_bag"
     shutil.rmtree(bag, ignore_errors=True)
     recorder = NodeProcess("uwb_bag", "record", work_dir / f"{name}.log", arguments=[str(bag), "/imu", "/tdoa"])
-    pid = recorder.pid
-    if recorder_cores:
-        os.sched_setaffinity(pid, recorder_cores)
-        os.sched_setaffinity(0, other_cores)
-    samples = {}
-
-    def on_second(offset_s: float) -> None:
-        if "start" not in samples and offset_s >= WARM_UP_S:
-            samples["start"] = (time.monotonic(), cpu_seconds(pid), cpu_seconds(pid, pid), rss_mib(pid))
-
-    published = publish(imu, tdoa, duration_s, on_second, reliable=reliable)
-    samples["end"] = (time.monotonic(), cpu_seconds(pid), cpu_seconds(pid, pid), rss_mib(pid))
+    pin(recorder.pid, recorder_cores, other_cores)
+    sampler = SteadySampler(recorder.pid, WARM_UP_S)
+    published = publish(imu, tdoa, duration_s, sampler.at_second, reliable=reliable)
+    sampler.finish()
     time.sleep(0.5)  # the last messages reach the bag
     signalled_s = time.monotonic()
     recorder.send_signal(signal.SIGINT)
@@ -84,7 +75,6 @@ def run(name: str, imu: np.ndarray, tdoa: np.ndarray, duration_s: float, reliabl
         raise RuntimeError(f"record exited {returncode}; its output:\n{output}")
     recorded = {"imu": int(match.group(2)), "tdoa": int(match.group(3))}
     read_counts, lags_s = read_back(bag)
-    (wall_0, cpu_0, thread_0, rss_0), (wall_1, cpu_1, thread_1, rss_1) = samples["start"], samples["end"]
     return {
         "publisher_qos": "reliable" if reliable else "sensor (best effort)",
         "published": published,
@@ -92,13 +82,9 @@ def run(name: str, imu: np.ndarray, tdoa: np.ndarray, duration_s: float, reliabl
         "dropped": {topic: published[topic] - recorded[topic] for topic in recorded},
         "bag_read_back_matches": read_counts == {f"/{topic}": count for topic, count in recorded.items()},
         "log_time_lag_ms": percentiles_ms(lags_s),
-        "process_cpu_share": (cpu_1 - cpu_0) / (wall_1 - wall_0),
-        "main_thread_cpu_share": (thread_1 - thread_0) / (wall_1 - wall_0),
-        "rss_mib_after_warm_up": rss_0,
-        "rss_mib_at_end": rss_1,
+        **sampler.figures(main_thread="main_thread"),
         "stop_s": stop_s,
         "bag_mib": sum(path.stat().st_size for path in bag.iterdir()) / 2 ** 20,
-        "measured_over_s": wall_1 - wall_0,
         "recorder_cores": sorted(recorder_cores or []),
     }
 
@@ -131,8 +117,7 @@ def main(argv: list[str] | None = None) -> int:
     arguments = parser.parse_args(argv)
     enforce_loopback_environment()
     flight = read_flight([arguments.data_dir / FLIGHT], UTIL_LAYOUT)
-    cores = sorted(os.sched_getaffinity(0))
-    recorder_cores, other_cores = ({cores[-1]}, set(cores[:-1])) if len(cores) >= 2 else (None, None)
+    recorder_cores, other_cores = own_core()
     work_dir = REPO_ROOT / "out" / "benchmarks" / "record"
     work_dir.mkdir(parents=True, exist_ok=True)
     load_before = os.getloadavg()
@@ -143,14 +128,9 @@ def main(argv: list[str] | None = None) -> int:
         figures["meets_target"] = verdict(figures)
         results[name] = figures
         print(summary_line(name, figures), flush=True)
-    document = {"flight": FLIGHT, "imu_rate_hz": round(len(flight.imu) / (flight.imu[-1, 0] - flight.imu[0, 0]), 1),
-                "tdoa_rate_hz": round(len(flight.tdoa) / (flight.tdoa[-1, 0] - flight.tdoa[0, 0]), 1),
-                "runs": results, "targets": TARGETS, "load_average_before": load_before,
-                "load_average_after": os.getloadavg(), "cpu_count": os.cpu_count(), "python": sys.version.split()[0],
-                "platform": platform.platform()}
-    arguments.json.parent.mkdir(parents=True, exist_ok=True)
-    arguments.json.write_text(json.dumps(document, indent=2) + "\n")
-    met = {name: all(figures["meets_target"].values()) for name, figures in results.items()}
+    head = {"flight": FLIGHT, "imu_rate_hz": round(len(flight.imu) / (flight.imu[-1, 0] - flight.imu[0, 0]), 1),
+            "tdoa_rate_hz": round(len(flight.tdoa) / (flight.tdoa[-1, 0] - flight.tdoa[0, 0]), 1)}
+    document, met = write_document(arguments.json, head, results, TARGETS, load_before)
     print(f"IMU {document['imu_rate_hz']} Hz, TDOA {document['tdoa_rate_hz']} Hz; load average before {load_before}, "
           f"after {document['load_average_after']}; targets met: {met}; written {arguments.json}")
     return 0
