@@ -152,6 +152,6 @@ def test_imu_rate_in_diagnostics_starts_afresh_after_cleanup_and_configure(tmp_p
 
 
 def test_i2c_address_outside_the_chip_choices_is_refused_in_hex(tmp_path, model):
-    with pytest.raises(ConfigurationError, match="i2c_address' = 80: choose 0x6a or 0x6b"), \
+    with pytest.raises(ConfigurationError, match="i2c_address' = 80: choose one of 0x6a, 0x6b"), \
             running_driver(tmp_path, model, i2c_address=0x50):
         pass

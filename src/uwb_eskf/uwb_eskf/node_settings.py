@@ -9,36 +9,27 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 from uwb_common.core.imu import ACCEL_UNITS_TO_M_S2, GYRO_UNITS_TO_RAD_S
-from uwb_common.core.parameter_spec import ParameterSpec
+from uwb_common.core.parameter_spec import ParameterSpec, not_empty, one_of
 from uwb_eskf.core.config import PARAMETER_RULES, EskfConfig, ParameterRule
-
-
-def _not_empty(value: str) -> str | None:
-    return None if value.strip() else "must not be empty"
-
-
-def _one_of(choices):
-    return lambda value: None if value in choices else f"choose one of {', '.join(sorted(choices))}"
-
 
 SHELL_PARAMETERS = (
     ParameterSpec("anchors_file", "", "Anchor constellation YAML (a path or package://pkg/path); empty: take the "
                   "constellation from the latched `anchors` topic (anchor_publisher).", read_only=True),
     ParameterSpec("publish_rate_hz", 420.0, "Rate of `odometry` and `pose` (Hz), published from the IMU callback "
                   "whenever 1/rate has passed: at most the IMU rate.", float_range=(1.0, 5000.0), read_only=True),
-    ParameterSpec("map_frame", "map", "header.frame_id of the outputs: the anchors' frame.", validator=_not_empty,
+    ParameterSpec("map_frame", "map", "header.frame_id of the outputs: the anchors' frame.", validator=not_empty(),
                   read_only=True),
     ParameterSpec("base_link_frame", "base_link", "child_frame_id of the outputs: the IMU's body frame.",
-                  validator=_not_empty, read_only=True),
+                  validator=not_empty(), read_only=True),
     ParameterSpec("publish_tf", False,
                   "Publish map_frame → base_link_frame on /tf (tf2_msgs/TFMessage) with every odometry.",
                   read_only=True),
     ParameterSpec("publish_innovations", True, "Publish every TDOA update on `innovations` (TdoaInnovation).",
                   read_only=True),
     ParameterSpec("imu_accel_unit", "m/s^2", "Unit of the IMU's linear_acceleration: m/s^2 (sensor_msgs) or g.",
-                  validator=_one_of(ACCEL_UNITS_TO_M_S2), read_only=True),
+                  validator=one_of(sorted(ACCEL_UNITS_TO_M_S2)), read_only=True),
     ParameterSpec("imu_gyro_unit", "rad/s", "Unit of the IMU's angular_velocity: rad/s (sensor_msgs) or deg/s.",
-                  validator=_one_of(GYRO_UNITS_TO_RAD_S), read_only=True),
+                  validator=one_of(sorted(GYRO_UNITS_TO_RAD_S)), read_only=True),
     ParameterSpec("expected_imu_rate_hz", 476.0, "IMU rate /diagnostics expects (Hz); under 80% of it warns.",
                   float_range=(1.0, 10000.0), read_only=True),
     ParameterSpec("expected_tdoa_rate_hz", 100.0, "TDOA rate /diagnostics expects (Hz); under 80% of it warns.",
@@ -69,14 +60,11 @@ def _config_spec(rule: ParameterRule) -> ParameterSpec:
             integer_range = (int(rule.low), int(rule.high))
         elif isinstance(rule.default, float):
             float_range = (rule.low, rule.high)
-    element_type = None
-    if isinstance(rule.default, tuple) and not rule.default:
-        element_type = int if rule.name.endswith("_pairs") else float
     description = rule.description + (f" Range ({rule.low:g}, {rule.high:g}]." if rule.above_low and float_range
                                        else "")
     return ParameterSpec(rule.name, list(rule.default) if isinstance(rule.default, tuple) else rule.default,
                          description, float_range=float_range, integer_range=integer_range,
-                         validator=rule.check, read_only=True, element_type=element_type)
+                         validator=rule.check, read_only=True, element_type=rule.element_type)
 
 
 PARAMETERS = (*SHELL_PARAMETERS, *(_config_spec(rule) for rule in PARAMETER_RULES.values()))

@@ -28,7 +28,7 @@ from lps_driver.core.sniffer_pipeline import SnifferPipeline
 from lps_driver.core.tdoa_engine import TdoaEngine
 from uwb_common.core.anchors import AnchorConstellation, load_anchors
 from uwb_common.core.errors import ConfigurationError
-from uwb_common.core.parameter_spec import ParameterSpec
+from uwb_common.core.parameter_spec import ParameterSpec, not_empty, one_of
 from uwb_common.ros.anchor_msgs import to_anchor_array
 from uwb_common.ros.diagnostics import to_diagnostic_array
 from uwb_common.ros.node_main import spin_node
@@ -41,24 +41,12 @@ from uwb_tdoa_msgs.msg import AnchorArray, Tdoa
 IMU_SOURCES = ("lsm9ds1", "none")
 
 
-def _one_of(choices):
-    return lambda value: None if value in choices else f"choose one of {sorted(choices)}"
-
-
-def _one_of_i2c_addresses(choices):
-    return lambda value: None if value in choices else "choose " + " or ".join(f"0x{a:02x}" for a in choices)
-
-
-def _not_empty(value: str) -> str | None:
-    return None if value.strip() else "must not be empty"
-
-
 PARAMETERS = (
-    ParameterSpec("port", "/dev/ttyACM0", "Serial port of the LPS node (USB CDC ACM).", validator=_not_empty,
+    ParameterSpec("port", "/dev/ttyACM0", "Serial port of the LPS node (USB CDC ACM).", validator=not_empty(),
                   read_only=True),
     ParameterSpec("autostart", True, "Configure and activate at start-up (false: wait for a lifecycle manager).",
                   read_only=True),
-    ParameterSpec("tdoa_frame_id", "uwb_tag", "header.frame_id of the Tdoa messages.", validator=_not_empty,
+    ParameterSpec("tdoa_frame_id", "uwb_tag", "header.frame_id of the Tdoa messages.", validator=not_empty(),
                   read_only=True),
     ParameterSpec("tdoa_variance_m2", 0.0, "Variance published with each TDOA (m²); 0 lets the consumer decide.",
                   float_range=(0.0, 100.0), read_only=True),
@@ -80,19 +68,19 @@ PARAMETERS = (
     ParameterSpec("publish_anchor_positions", False, "Publish LPP anchor positions heard on air on `anchors`.",
                   read_only=True),
     ParameterSpec("anchors_frame_id", "map", "Frame of the anchor positions the anchors announce.",
-                  validator=_not_empty, read_only=True),
+                  validator=not_empty(), read_only=True),
     ParameterSpec("imu_source", "lsm9ds1", "lsm9ds1, or none when another node publishes the IMU.",
-                  validator=_one_of(IMU_SOURCES), read_only=True),
-    ParameterSpec("imu_frame_id", "imu_link", "header.frame_id of the Imu messages.", validator=_not_empty,
+                  validator=one_of(IMU_SOURCES), read_only=True),
+    ParameterSpec("imu_frame_id", "imu_link", "header.frame_id of the Imu messages.", validator=not_empty(),
                   read_only=True),
     ParameterSpec("i2c_bus", 1, "I2C bus number (/dev/i2c-N).", integer_range=(0, 255), read_only=True),
     ParameterSpec("i2c_address", 0x6B, "LSM9DS1 accelerometer/gyroscope address (0x6B or 0x6A).",
-                  validator=_one_of_i2c_addresses((0x6A, 0x6B)), read_only=True),
-    ParameterSpec("imu_rate_hz", 476.0, "LSM9DS1 output data rate (Hz).", validator=_one_of(tuple(ODR_CODES_HZ)),
+                  validator=one_of((0x6A, 0x6B), show=lambda address: f"0x{address:02x}"), read_only=True),
+    ParameterSpec("imu_rate_hz", 476.0, "LSM9DS1 output data rate (Hz).", validator=one_of(sorted(ODR_CODES_HZ)),
                   read_only=True),
-    ParameterSpec("imu_accel_range_g", 4, "Accelerometer full scale (±g).", validator=_one_of(tuple(ACCEL_SCALES_G)),
+    ParameterSpec("imu_accel_range_g", 4, "Accelerometer full scale (±g).", validator=one_of(sorted(ACCEL_SCALES_G)),
                   read_only=True),
-    ParameterSpec("imu_gyro_range_dps", 500, "Gyroscope full scale (±°/s).", validator=_one_of(tuple(GYRO_SCALES_DPS)),
+    ParameterSpec("imu_gyro_range_dps", 500, "Gyroscope full scale (±°/s).", validator=one_of(sorted(GYRO_SCALES_DPS)),
                   read_only=True),
     ParameterSpec("imu_accel_noise_stddev_m_s2", 0.02, "Accelerometer white noise per sample (m/s²).",
                   float_range=(0.0, 10.0), read_only=True),

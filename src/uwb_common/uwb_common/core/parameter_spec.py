@@ -24,10 +24,22 @@ class ParameterSpec:
     integer_range: tuple[int, int] | None = None
     validator: Validator | None = None
     read_only: bool = False
-    # The element type (int or float) of a list parameter whose default is empty: ROS cannot
-    # tell an empty integer array from an empty double array.
+    # The element type (int or float) of a list parameter: ROS cannot tell an empty integer
+    # array from an empty double array.
     element_type: type | None = None
 
     def check(self, value: Any) -> str | None:
         """None when `value` is acceptable, else the reason."""
         return None if self.validator is None else self.validator(value)
+
+
+def not_empty(reason: str = "must not be empty") -> Validator:
+    """A string parameter that must hold more than white space; `reason` says what it names."""
+    return lambda value: None if value.strip() else reason
+
+
+def one_of(choices, show: Callable[[Any], str] = str) -> Validator:
+    """A parameter that takes one of `choices` (in their order), each written by `show`."""
+    choices = tuple(choices)
+    listed = ", ".join(show(choice) for choice in choices)
+    return lambda value: None if value in choices else f"choose one of {listed}"

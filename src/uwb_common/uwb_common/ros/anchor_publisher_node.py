@@ -11,7 +11,7 @@ from rclpy.node import Node
 from visualization_msgs.msg import MarkerArray
 
 from uwb_common.core.anchors import load_anchors
-from uwb_common.core.parameter_spec import ParameterSpec
+from uwb_common.core.parameter_spec import ParameterSpec, not_empty
 from uwb_common.ros.anchor_msgs import to_anchor_array, to_anchor_markers
 from uwb_common.ros.node_main import spin_node
 from uwb_common.ros.parameters import declare_parameters
@@ -19,16 +19,11 @@ from uwb_common.ros.paths import resolve_path
 from uwb_common.ros.qos import LATCHED
 from uwb_tdoa_msgs.msg import AnchorArray
 
-
-def _non_empty_path(value: str) -> str | None:
-    return None if value.strip() else "must name an anchor constellation YAML file"
-
-
 PARAMETERS = (
     ParameterSpec(
         "anchors_file", "",
         "Anchor constellation YAML (frame_id + anchors with id and position in m): a path or package://pkg/path.",
-        validator=_non_empty_path, read_only=True,
+        validator=not_empty("must name an anchor constellation YAML file"), read_only=True,
     ),
     ParameterSpec("marker_scale_m", 0.2, "Diameter of the anchor spheres in RViz (m).", float_range=(0.01, 2.0)),
 )

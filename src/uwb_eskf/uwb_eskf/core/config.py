@@ -24,11 +24,13 @@ PARAMS_FILE_NODE = "eskf_node"
 MAX_ORDERED_PAIRS = (MAX_ANCHOR_ID + 1) * MAX_ANCHOR_ID
 
 
-def _parameter(default, description: str, low=None, high=None, *, above_low: bool = False):
+def _parameter(default, description: str, low=None, high=None, *, above_low: bool = False,
+               anchor_pairs: bool = False):
     """A field with its description (units included) and its range [low, high] (or (low,
-    high] with `above_low`), for the node's parameter descriptors and for validation."""
+    high] with `above_low`), for the node's parameter descriptors and for validation;
+    `anchor_pairs`: a flat list of anchor ids [a0, b0, a1, b1, ...]."""
     return field(default=default, metadata={"description": description, "low": low, "high": high,
-                                            "above_low": above_low})
+                                            "above_low": above_low, "anchor_pairs": anchor_pairs})
 
 
 _POSITIVE = {"low": 0.0, "above_low": True}
@@ -58,11 +60,13 @@ class EskfConfig:
     tdoa_std_m: float = _parameter(0.1, "TDOA standard deviation when no other rule applies (m).", high=10.0,
                                    **_POSITIVE)
     nominal_pairs: tuple[int, ...] = _parameter(
-        (), "Nominal pair set Γ, flat [a0, b0, a1, b1, ...]; pairs outside it get outside_nominal_variance_m2.")
+        (), "Nominal pair set Γ, flat [a0, b0, a1, b1, ...]; pairs outside it get outside_nominal_variance_m2.",
+        anchor_pairs=True)
     outside_nominal_variance_m2: float = _parameter(0.025, "TDOA variance of pairs outside nominal_pairs (m²).",
                                                     high=100.0, **_POSITIVE)
     tdoa_std_override_pairs: tuple[int, ...] = _parameter(
-        (), "Pairs with their own TDOA std, flat [a0, b0, ...]; one tdoa_std_override_m per pair.")
+        (), "Pairs with their own TDOA std, flat [a0, b0, ...]; one tdoa_std_override_m per pair.",
+        anchor_pairs=True)
     tdoa_std_override_m: tuple[float, ...] = _parameter((), "TDOA std of each tdoa_std_override_pairs pair (m).",
                                                         high=10.0, **_POSITIVE)
     tdoa_rejection_threshold: float = _parameter(
@@ -228,14 +232,22 @@ class ParameterRule:
     low: float | None
     high: float | None
     above_low: bool
+    anchor_pairs: bool
+
+    @property
+    def element_type(self) -> type | None:
+        """The type of a list parameter's items (int for anchor pairs), None for a scalar."""
+        if not isinstance(self.default, tuple):
+            return None
+        return int if self.anchor_pairs else float
 
     def check(self, value: object) -> str | None:
         """None when `value` is acceptable on its own, else the reason it is not."""
-        reason = _type_reason(self.name, value, self.default)
+        reason = _type_reason(self, value)
         if reason is not None:
             return reason
         values = value if isinstance(value, (tuple, list)) else (value,)
-        if isinstance(value, bool) or self.name in _PAIR_LISTS or (self.low is None and self.high is None):
+        if isinstance(value, bool) or self.anchor_pairs or (self.low is None and self.high is None):
             return None
         for item in values:
             if self.low is not None and (item <= self.low if self.above_low else item < self.low):
@@ -247,7 +259,7 @@ class ParameterRule:
 
 PARAMETER_RULES: dict[str, ParameterRule] = {
     f.name: ParameterRule(f.name, f.default, f.metadata["description"], f.metadata["low"], f.metadata["high"],
-                          f.metadata["above_low"])
+                          f.metadata["above_low"], f.metadata["anchor_pairs"])
     for f in dataclasses.fields(EskfConfig)}
 
 
@@ -255,7 +267,7 @@ def _pairs(flat: Sequence[int]) -> list[tuple[int, int]]:
     return [(flat[k], flat[k + 1]) for k in range(0, len(flat), 2)]
 
 
-_PAIR_LISTS = ("nominal_pairs", "tdoa_std_override_pairs")
+_PAIR_LISTS = tuple(rule.name for rule in PARAMETER_RULES.values() if rule.anchor_pairs)
 
 
 def _validate(config: EskfConfig) -> None:
@@ -278,16 +290,17 @@ def _validate(config: EskfConfig) -> None:
             f"'tdoa_std_override_m' has {len(config.tdoa_std_override_m)} values for {n_pairs} pairs")
 
 
-def _type_reason(name: str, value: object, default: object) -> str | None:
+def _type_reason(rule: ParameterRule, value: object) -> str | None:
     """None when the value has the default's type: a bool, an int, a finite number, or a
     list of finite numbers (anchor ids 0..255 in the pair lists); else what it must be."""
+    default = rule.default
     if isinstance(default, bool):
         return None if isinstance(value, bool) else f"must be true or false, got {value!r}"
     if isinstance(default, int):
         return None if isinstance(value, int) and not isinstance(value, bool) else f"must be an integer, got {value!r}"
     if isinstance(default, float):
         return None if _is_finite_number(value) else f"must be a finite number, got {value!r}"
-    if name in _PAIR_LISTS:
+    if rule.anchor_pairs:
         if isinstance(value, (tuple, list)) and all(_is_anchor_id(item) for item in value):
             return None
         return f"must be a flat list of anchor ids 0..{MAX_ANCHOR_ID}, got {value!r}"

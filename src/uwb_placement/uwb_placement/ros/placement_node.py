@@ -32,7 +32,7 @@ from visualization_msgs.msg import Marker, MarkerArray
 
 from uwb_common.core.anchors import AnchorConstellation
 from uwb_common.core.errors import ConfigurationError
-from uwb_common.core.parameter_spec import ParameterSpec
+from uwb_common.core.parameter_spec import ParameterSpec, not_empty, one_of
 from uwb_common.ros.anchor_msgs import from_anchor_array, to_anchor_array, to_anchor_markers
 from uwb_common.ros.node_main import spin_node
 from uwb_common.ros.parameters import declare_parameters
@@ -65,22 +65,14 @@ class GoalStoppedError(Exception):
 _FEEDBACK_PERIOD_S = 0.25
 
 
-def _non_empty(value: str) -> str | None:
-    return None if value.strip() else "must name a directory of environment YAML files"
-
-
-def _pair_kind(value: str) -> str | None:
-    return None if value in PAIR_SET_KINDS else f"must be one of {', '.join(PAIR_SET_KINDS)}"
-
-
 PARAMETERS = (
     ParameterSpec("environments_directory", "package://uwb_placement/config/environments",
                   "Directory of environment YAML files that requests name (path or package://pkg/path).",
-                  validator=_non_empty, read_only=True),
+                  validator=not_empty("must name a directory of environment YAML files"), read_only=True),
     ParameterSpec("sigma_m", 0.1, "LOS TDOA noise std (m) for requests that leave sigma at 0.",
                   float_range=(1e-3, 2.0)),
     ParameterSpec("pair_kind", "disjoint", "Optimizer pair set for requests that leave pairs empty.",
-                  validator=_pair_kind),
+                  validator=one_of(PAIR_SET_KINDS)),
     ParameterSpec("heatmap_resolution_m", 0.1, "Heatmap cell size (m) for requests that leave it at 0.",
                   float_range=(0.01, 5.0)),
     ParameterSpec("max_heatmap_cells", 250_000, "Largest heatmap a request may ask for (cells).",
