@@ -22,7 +22,6 @@ import argparse
 import dataclasses
 import json
 import pathlib
-import signal
 import subprocess
 import sys
 import time
@@ -35,8 +34,9 @@ import numpy as np
 from uwb_bag.reader import UTIL_LAYOUT, BagError
 from uwb_common.core.anchors import load_anchors
 from uwb_common.core.arguments import path_argument, positive_integer, positive_number
+from uwb_common.core.command import run_command
 from uwb_common.core.errors import ConfigurationError
-from uwb_common.core.exit_codes import EXIT_FAILED, EXIT_INTERRUPTED, EXIT_USAGE
+from uwb_common.core.exit_codes import EXIT_FAILED
 from uwb_common.core.output_files import check_writable, write_text_atomically
 from uwb_common.core.ros_environment import enforce_loopback_environment
 from uwb_common.core.yaml_files import read_node_parameters
@@ -325,46 +325,42 @@ def _failure_reasons(summary: dict) -> list[str]:
 def main(argv: list[str] | None = None) -> int:
     arguments = parse_arguments(argv)
     summary_path = arguments.output_dir / "summary.json"
-    try:
-        check_writable(summary_path, "summary")
-        check_report_directory(arguments.output_dir / "report")
-        job = Job(arguments)
-    except ConfigurationError as error:
-        print(f"{PROG}: {error}", file=sys.stderr)
-        return EXIT_USAGE
+    return run_command(PROG, lambda: evaluate(arguments, summary_path), output=summary_path,
+                       interrupted=f"{summary_path} not written")
+
+
+def evaluate(arguments: argparse.Namespace, summary_path: pathlib.Path) -> int:
+    """Every part asked for, the report and the summary; a part that fails is reported and the others still run."""
+    check_writable(summary_path, "summary")
+    check_report_directory(arguments.output_dir / "report")
+    job = Job(arguments)
     enforce_loopback_environment()  # and a ROS domain of its own, inherited by every node it starts
-    # SIGTERM as Ctrl-C: every part stops the processes it started.
-    signal.signal(signal.SIGTERM, signal.default_int_handler)
     started_s = time.monotonic()
     summary, judgements, layouts, failed = {}, [], [], []
-    try:
-        for part, (key, title, section) in enumerate(SECTIONS, start=1):
-            if key not in arguments.parts:
-                continue
-            try:
-                result = section(job, part, title)
-            except (BagError, ConfigurationError, DeploymentError, OSError) as error:
-                summary[title] = {"error": str(error)}
-                progress(part, title, f"failed: {error}")
-                failed.append(title)
-                continue
-            summary[title] = result.entries
-            judgements += result.judgements
-            layouts += result.layouts
-            failed += [f"{title}: {name}" for name, entry in result.entries.items() if "error" in entry]
-        report_part = len(SECTIONS) + 1
-        try:  # with what it lacks, and why
-            index = write_report(arguments.output_dir / "report", judgements, layouts,
-                                 title="UWB TDOA localisation: system evaluation",
-                                 notes={"σ of the UTIL flights' bound": f"{job.sigma_m:g} m (the filter's tdoa_std_m)"},
-                                 failures=_failure_reasons(summary))
-            progress(report_part, "report", str(index))
-        except (ValueError, ConfigurationError) as error:
-            progress(report_part, "report", f"failed: {error}")
-            failed.append("report")
-    except KeyboardInterrupt:
-        print(f"{PROG}: interrupted; {summary_path} not written", file=sys.stderr)
-        return EXIT_INTERRUPTED
+    for part, (key, title, section) in enumerate(SECTIONS, start=1):
+        if key not in arguments.parts:
+            continue
+        try:
+            result = section(job, part, title)
+        except (BagError, ConfigurationError, DeploymentError, OSError) as error:
+            summary[title] = {"error": str(error)}
+            progress(part, title, f"failed: {error}")
+            failed.append(title)
+            continue
+        summary[title] = result.entries
+        judgements += result.judgements
+        layouts += result.layouts
+        failed += [f"{title}: {name}" for name, entry in result.entries.items() if "error" in entry]
+    report_part = len(SECTIONS) + 1
+    try:  # with what it lacks, and why
+        index = write_report(arguments.output_dir / "report", judgements, layouts,
+                             title="UWB TDOA localisation: system evaluation",
+                             notes={"σ of the UTIL flights' bound": f"{job.sigma_m:g} m (the filter's tdoa_std_m)"},
+                             failures=_failure_reasons(summary))
+        progress(report_part, "report", str(index))
+    except (ValueError, ConfigurationError) as error:
+        progress(report_part, "report", f"failed: {error}")
+        failed.append("report")
     summary["wall_time_s"] = time.monotonic() - started_s
     write_text_atomically(summary_path, json.dumps(summary, indent=2, default=float) + "\n")
     print(f"summary {summary_path} ({summary['wall_time_s']:.0f} s)")

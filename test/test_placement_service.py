@@ -156,7 +156,7 @@ def test_bad_parameter_stops_the_node_with_the_reason(launch_node, config_dir):
     node = launch_node("uwb_placement", "placement_node", params_files=[config_dir / "placement.yaml"],
                        parameters={"pair_kind": "triangle"})
     assert node.wait(timeout_s=20) == 2
-    assert "parameter 'pair_kind' = 'triangle': must be one of disjoint, ring, all" in node.output()
+    assert "parameter 'pair_kind' = 'triangle': choose one of disjoint, ring, all" in node.output()
 
 
 def test_evaluations_are_answered_while_an_optimization_runs_and_a_cancel_stops_it(

@@ -23,6 +23,7 @@ from rosbags.highlevel import AnyReader, AnyReaderError
 from rosbags.typesys import Stores, get_typestore
 
 from uwb_common.core.imu import ACCEL_UNITS_TO_M_S2, GYRO_UNITS_TO_RAD_S
+from uwb_common.core.signals import as_worker_process
 
 
 class BagError(RuntimeError):
@@ -127,7 +128,7 @@ def read_flight(paths: Sequence[str | pathlib.Path], layout: TopicLayout, worker
             return _flight_of(*_read_rows(reader, wanted, source, None, None), layout)
         edges = np.linspace(reader.start_time, reader.end_time + 1, workers + 1).round().astype(int).tolist()
     windows = [(paths, layout, source, start, stop) for start, stop in itertools.pairwise(edges)]
-    with multiprocessing.get_context("fork").Pool(workers) as pool:
+    with multiprocessing.get_context("fork").Pool(workers, initializer=as_worker_process) as pool:
         parts = pool.starmap(_read_window, windows)
     rows, log_times = ({topic: np.concatenate([part[k][topic] for part in parts]) for topic in parts[0][k]}
                        for k in (0, 1))

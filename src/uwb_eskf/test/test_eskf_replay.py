@@ -2,10 +2,14 @@
 
 import dataclasses
 import json
+import os
+import signal
 import subprocess
+import time
 from types import SimpleNamespace
 
 import numpy as np
+import psutil
 import pytest
 import yaml
 from mcap.reader import make_reader
@@ -272,3 +276,31 @@ def test_installed_replay_localises_a_real_flight(tmp_path, util_data_dir, confi
     assert figures["diverged"] is False
     assert figures["rmse_motion_m"] <= 0.35 and figures["p95_error_m"] <= 0.7
 
+
+
+def test_ctrl_c_twice_while_reading_stops_replay_within_2_s_saying_so_and_writing_nothing(
+        tmp_path, util_data_dir, config_dir):
+    output, bag = tmp_path / "out", util_data_dir / "0426-traj5.bag"
+    process = subprocess.Popen(
+        [executable_path("uwb_eskf", "replay"), str(bag), "--profile", "util",
+         "--anchors", str(util_data_dir / "anchors_0426.yaml"), "--params", str(config_dir / "eskf.yaml"),
+         "--output", str(output), "--report", str(tmp_path / "report.json")],
+        stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, start_new_session=True)
+    try:
+        replay = psutil.Process(process.pid)
+        deadline_s = time.monotonic() + 30
+        while (str(bag.resolve()) not in (file.path for file in replay.open_files())
+               and time.monotonic() < deadline_s):
+            time.sleep(0.02)  # until it reads the bag
+        for _ in range(2):  # a terminal's Ctrl-C reaches the whole process group, often twice
+            os.killpg(process.pid, signal.SIGINT)
+            time.sleep(0.05)
+        started_s = time.monotonic()
+        _, stderr = process.communicate(timeout=10)
+        assert time.monotonic() - started_s < 2.0
+        assert process.returncode == 130
+        assert stderr.splitlines() == [f"replay: interrupted; {output} not written"]
+        assert list(tmp_path.iterdir()) == []
+    finally:
+        process.kill()
+        process.wait()

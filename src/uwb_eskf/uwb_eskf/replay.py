@@ -15,15 +15,15 @@ from __future__ import annotations
 
 import argparse
 import json
-import math
 import os
 import sys
 
 from uwb_bag.reader import BagError, TopicLayout
 from uwb_common.core.anchors import load_anchors
-from uwb_common.core.arguments import path_argument
+from uwb_common.core.arguments import path_argument, positive_number
+from uwb_common.core.command import run_command
 from uwb_common.core.errors import ConfigurationError
-from uwb_common.core.exit_codes import EXIT_FAILED, EXIT_USAGE
+from uwb_common.core.exit_codes import EXIT_FAILED
 from uwb_common.core.output_files import (
     check_writable,
     directory_written_atomically,
@@ -45,7 +45,8 @@ def parse_arguments(argv: list[str] | None) -> tuple[argparse.Namespace, TopicLa
     parser.add_argument("--output", required=True, type=path_argument, help="output ROS 2 bag directory (MCAP)")
     parser.add_argument("--report", required=True, type=path_argument, help="JSON report path")
     parser.add_argument("--plot", type=path_argument, help="PNG: trajectory over the anchors, error with ±3σ")
-    parser.add_argument("--output-rate-hz", type=float, default=100.0, help="estimate rate in the output bag")
+    parser.add_argument("--output-rate-hz", type=positive_number, default=100.0,
+                        help="estimate rate in the output bag (Hz)")
     parser.add_argument("--child-frame-id", default="base_link")
     arguments = parser.parse_args(argv)
     return arguments, recording_layout(parser, arguments)
@@ -53,40 +54,33 @@ def parse_arguments(argv: list[str] | None) -> tuple[argparse.Namespace, TopicLa
 
 def main(argv: list[str] | None = None) -> int:
     arguments, layout = parse_arguments(argv)
-    if not (arguments.output_rate_hz > 0 and math.isfinite(arguments.output_rate_hz)):
-        print("replay: --output-rate-hz must be > 0", file=sys.stderr)
-        return EXIT_USAGE
+    return run_command("replay", lambda: _replay(arguments, layout), usage_errors=(ConfigurationError, BagError),
+                       output=arguments.output, interrupted=f"{arguments.output} not written")
+
+
+def _replay(arguments: argparse.Namespace, layout: TopicLayout) -> int:
     if arguments.output.exists():
-        print(f"replay: output {arguments.output} exists; choose a new directory", file=sys.stderr)
-        return EXIT_USAGE
+        raise ConfigurationError(f"output {arguments.output} exists; choose a new directory")
+    # Every output can be written, or nothing starts; the bag appears only when complete.
+    for what, path in (("--output", arguments.output), ("--report", arguments.report), ("--plot", arguments.plot)):
+        if path is not None:
+            check_writable(path, what)
+    anchors = load_anchors(arguments.anchors)
+    config = load_config(resolve_path(arguments.params))
     try:
-        # Every output can be written, or nothing starts; the bag appears only when complete.
-        for what, path in (("--output", arguments.output), ("--report", arguments.report),
-                           ("--plot", arguments.plot)):
-            if path is not None:
-                check_writable(path, what)
-        anchors = load_anchors(arguments.anchors)
-        config = load_config(resolve_path(arguments.params))
         with directory_written_atomically(arguments.output) as partial_bag:
             report, trajectory, flight = replay(arguments.bags, anchors, config, layout, partial_bag,
                                                 arguments.output_rate_hz, arguments.child_frame_id,
                                                 read_workers=_fork_safe_workers(), output_name=arguments.output.name)
-        write_text_atomically(arguments.report, json.dumps(report, indent=2) + "\n")
-        if arguments.plot is not None and len(trajectory.time_s):
-            from uwb_eskf.plot import plot_replay  # matplotlib is imported only when a plot is asked for
-
-            with written_atomically(arguments.plot) as plot:
-                plot_replay(plot, trajectory.time_s, trajectory.state[:, :3], trajectory.covariance[:, :3, :3],
-                            flight.truth, anchors)
     except RecordingMismatchError as error:
-        print(f"replay: {error} ({UNITS_HINT})", file=sys.stderr)
-        return EXIT_USAGE
-    except (ConfigurationError, BagError) as error:
-        print(f"replay: {error}", file=sys.stderr)
-        return EXIT_USAGE
-    except OSError as error:  # the disk filled up or went away during the run: nothing partial is left
-        print(f"replay: cannot write {error.filename or arguments.output}: {error.strerror}", file=sys.stderr)
-        return EXIT_USAGE
+        raise ConfigurationError(f"{error} ({UNITS_HINT})") from None
+    write_text_atomically(arguments.report, json.dumps(report, indent=2) + "\n")
+    if arguments.plot is not None and len(trajectory.time_s):
+        from uwb_eskf.plot import plot_replay  # matplotlib is imported only when a plot is asked for
+
+        with written_atomically(arguments.plot) as plot:
+            plot_replay(plot, trajectory.time_s, trajectory.state[:, :3], trajectory.covariance[:, :3, :3],
+                        flight.truth, anchors)
     _print_summary(report)
     if "no_estimate_reason" in report:
         print(f"replay: no estimate: {report['no_estimate_reason']}", file=sys.stderr)

@@ -37,8 +37,9 @@ import yaml
 from uwb_bag.reader import BagError, TopicLayout
 from uwb_common.core.anchors import AnchorConstellation, load_anchors
 from uwb_common.core.arguments import path_argument, positive_integer
+from uwb_common.core.command import run_command
 from uwb_common.core.errors import ConfigurationError
-from uwb_common.core.exit_codes import EXIT_FAILED, EXIT_INTERRUPTED, EXIT_USAGE
+from uwb_common.core.exit_codes import EXIT_FAILED
 from uwb_common.core.output_files import check_writable
 from uwb_common.core.yaml_files import read_node_parameters
 from uwb_common.ros.paths import resolve_path
@@ -253,31 +254,25 @@ def describe(judgement: RunJudgement) -> str:
 
 def main(argv: Sequence[str] | None = None) -> int:
     arguments, layout = parse_arguments(argv)
-    signal.signal(signal.SIGTERM, signal.default_int_handler)
-    try:
-        check_bags(arguments.bags)
-        check_writable(arguments.output_dir / REPORT_JSON, "--output-dir")
-        check_report_directory(arguments.output_dir)
-        setup = load_setup(arguments, layout)
-        workers = (dask_cluster(arguments.dask) if arguments.dask is not None
-                   else local_pool(min(arguments.jobs, len(arguments.bags))))
-        with workers as submit_and_wait:
-            judgements, failed = evaluate_all(arguments.bags, setup, submit_and_wait)
-        if judgements:
-            index = write_report(arguments.output_dir, judgements, title=f"{PROG}: {len(judgements)} run(s)",
-                                 notes={f"{name} failed": reason for name, reason in failed.items()})
-    except ConfigurationError as error:
-        print(f"{PROG}: {error}", file=sys.stderr)
-        return EXIT_USAGE
-    except OSError as error:  # the disk filled up or went away: the report is written whole or not at all
-        print(f"{PROG}: cannot write {error.filename or arguments.output_dir}: {error.strerror}", file=sys.stderr)
-        return EXIT_USAGE
-    except KeyboardInterrupt:  # Ctrl-C, or SIGTERM (routed here above)
-        print(f"{PROG}: interrupted; no report written", file=sys.stderr)
-        return EXIT_INTERRUPTED
+    return run_command(PROG, lambda: _evaluate(arguments, layout), output=arguments.output_dir,
+                       interrupted="no report written")
+
+
+def _evaluate(arguments: argparse.Namespace, layout: TopicLayout) -> int:
+    check_bags(arguments.bags)
+    check_writable(arguments.output_dir / REPORT_JSON, "--output-dir")
+    check_report_directory(arguments.output_dir)
+    setup = load_setup(arguments, layout)
+    workers = (dask_cluster(arguments.dask) if arguments.dask is not None
+               else local_pool(min(arguments.jobs, len(arguments.bags))))
+    with workers as submit_and_wait:
+        judgements, failed = evaluate_all(arguments.bags, setup, submit_and_wait)
     if not judgements:
         print(f"{PROG}: every run failed; no report written", file=sys.stderr)
         return EXIT_FAILED
+    # The report is written whole or not at all.
+    index = write_report(arguments.output_dir, judgements, title=f"{PROG}: {len(judgements)} run(s)",
+                         notes={f"{name} failed": reason for name, reason in failed.items()})
     print(f"report: {index}")
     if failed:
         print(f"{PROG}: {len(failed)} of {len(arguments.bags)} run(s) failed: {', '.join(failed)}", file=sys.stderr)

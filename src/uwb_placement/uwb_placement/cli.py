@@ -36,9 +36,8 @@ import numpy as np
 
 from uwb_common.core.anchors import AnchorConstellation, anchors_yaml, load_anchors
 from uwb_common.core.arguments import finite_number, path_argument, positive_number
-from uwb_common.core.exit_codes import EXIT_INTERRUPTED, EXIT_USAGE
+from uwb_common.core.command import run_command
 from uwb_common.core.output_files import check_writable, write_text_atomically, written_atomically
-from uwb_common.core.signals import stop_on_first_signal
 from uwb_placement.arguments import sigma_argument
 from uwb_placement.core.bound import evaluate_bound, summarise
 from uwb_placement.core.environment import load_environment
@@ -238,22 +237,16 @@ def _print_outcome(result: PlacementResult) -> None:
 
 def main(argv: list[str] | None = None) -> int:
     arguments = build_parser().parse_args(argv)
-    stop_on_first_signal()
-    try:
-        # Every output is checked before the work and written whole (or not at all).
-        for what, path in _outputs(arguments):
-            check_writable(path, what)
-        report = _evaluate(arguments) if arguments.command == "evaluate" else _optimize(arguments)
-        write_text_atomically(arguments.report, json.dumps(report, indent=2) + "\n")
-    except ValueError as error:  # ConfigurationError, PairSpecError and numeric refusals
-        print(f"placement {arguments.command}: {error}", file=sys.stderr)
-        return EXIT_USAGE
-    except OSError as error:  # the disk filled up or went away during the work
-        print(f"placement {arguments.command}: cannot write {error.filename}: {error.strerror}", file=sys.stderr)
-        return EXIT_USAGE
-    except KeyboardInterrupt:  # Ctrl-C or SIGTERM (the first; later ones are ignored): outputs are whole or absent
-        print(f"placement {arguments.command}: interrupted; nothing written", file=sys.stderr)
-        return EXIT_INTERRUPTED
+    # ValueError: ConfigurationError, PairSpecError and numeric refusals.
+    return run_command(f"placement {arguments.command}", lambda: _run(arguments), usage_errors=(ValueError,))
+
+
+def _run(arguments: argparse.Namespace) -> int:
+    # Every output is checked before the work and written whole (or not at all).
+    for what, path in _outputs(arguments):
+        check_writable(path, what)
+    report = _evaluate(arguments) if arguments.command == "evaluate" else _optimize(arguments)
+    write_text_atomically(arguments.report, json.dumps(report, indent=2) + "\n")
     mean = report["mean_rmse_m"]
     verdict = "no point is observable with these pairs" if mean is None else f"mean bound {mean:.4f} m"
     print(f"{verdict}; report written to {arguments.report}")
