@@ -1,35 +1,34 @@
 """The installed `record` over DDS: what the installed `play` publishes from a real UTIL flight
-arrives whole and replays as the source does; signals, QoS matching and refusals."""
+arrives whole, byte for byte; signals, QoS matching and refusals (that the recording replays as
+its source does: test/test_record_replay.py)."""
 
 from __future__ import annotations
 
-import json
 import pathlib
 import re
 import signal
 import subprocess
 import time
 
-import numpy as np
 import pytest
 from rclpy.duration import Duration
 from rclpy.qos import QoSProfile, ReliabilityPolicy, qos_profile_sensor_data
 from rclpy.serialization import deserialize_message
 from rosbags.highlevel import AnyReader
 from rosbags.interfaces import QosDurability
-from rosbags.rosbag2 import StoragePlugin, Writer
 from sensor_msgs.msg import Imu
 
 from uwb_bag.play_summary import read_summary
 from uwb_bag.playback import BagPlayback
 from uwb_bag.recording import RecordedTopic, bag_recording
 from uwb_bag.ros.record import QUEUE_DEPTH, record_waiting
+from uwb_bag.testing import played_records
 from uwb_bag.typestore import project_typestore
 from uwb_common.core.anchors import load_anchors
 from uwb_common.testing import executable_path
 
 FLIGHT = "0426-traj1.bag"
-PLAYED_S = 4.0  # of the flight: the filter starts at 2.2 s, so the replays have estimates to compare
+PLAYED_S = 4.0  # of the flight
 STOP_LIMIT_S = 2.0
 PLAYED_TOPICS = ("tdoa", "imu", "truth")
 
@@ -41,12 +40,7 @@ def run_record(*arguments: str, timeout_s: float = 30.0) -> subprocess.Completed
 
 def source_window(util_data_dir: pathlib.Path, duration_s: float) -> tuple[dict[str, list[bytes]], list]:
     """What `play --profile util --duration S` publishes: {topic: [CDR, ...]} and (log time, topic, CDR)."""
-    playback = BagPlayback([util_data_dir / FLIGHT], "util")
-    try:
-        records = [(log_time_ns, f"/{playback.topics[index].name}", data) for log_time_ns, index, data in
-                   playback.messages(playback.start_ns, playback.start_ns + round(duration_s * 1e9))]
-    finally:
-        playback.close()
+    records = played_records([util_data_dir / FLIGHT], "util", duration_s)
     by_topic: dict[str, list[bytes]] = {}
     for _, topic, data in records:
         by_topic.setdefault(topic, []).append(data)
@@ -64,25 +58,7 @@ def recorded(bag: pathlib.Path) -> tuple[dict[str, list[bytes]], list[int], dict
         return by_topic, log_times, {connection.topic: connection for connection in reader.connections}
 
 
-def replayed(bag: pathlib.Path, output: pathlib.Path, util_data_dir: pathlib.Path) -> tuple[dict, np.ndarray]:
-    """The replay report of a project-profile bag and its estimate's (stamp, x, y, z) rows."""
-    result = subprocess.run([str(executable_path("uwb_eskf", "replay")), str(bag), "--anchors",
-                             str(util_data_dir / "anchors_0426.yaml"), "--truth-topic", "/truth", "--output",
-                             str(output / "estimate"), "--report", str(output / "report.json")],
-                            capture_output=True, text=True, timeout=60)
-    assert result.returncode == 0, result.stdout + result.stderr
-    with AnyReader([output / "estimate"], default_typestore=project_typestore()) as reader:
-        connections = [connection for connection in reader.connections if connection.topic == "/eskf/odometry"]
-        rows = []
-        for connection, _, raw in reader.messages(connections=connections):
-            odometry = reader.deserialize(raw, connection.msgtype)
-            position = odometry.pose.pose.position
-            rows.append((odometry.header.stamp.sec + odometry.header.stamp.nanosec * 1e-9,
-                         position.x, position.y, position.z))
-    return json.loads((output / "report.json").read_text()), np.array(rows)
-
-
-def test_every_message_play_publishes_is_recorded_as_its_cdr_and_replays_as_the_source(
+def test_every_message_play_publishes_is_recorded_as_its_cdr(
         launch_node, tmp_path, util_data_dir):
     expected, records = source_window(util_data_dir, PLAYED_S)
     bag = tmp_path / "recorded"
@@ -112,22 +88,6 @@ def test_every_message_play_publishes_is_recorded_as_its_cdr_and_replays_as_the_
     assert started_ns < log_times[0] and log_times[-1] < time.time_ns()  # receive times on the system clock
     # At the flight's pace: the recording spans the played seconds (less what play spent waiting).
     assert (log_times[-1] - log_times[0]) * 1e-9 == pytest.approx(PLAYED_S, abs=0.3)
-
-    # The source's window as a project-profile bag, at its own log times, replayed the same way.
-    source = tmp_path / "source"
-    typestore = project_typestore()
-    with Writer(source, version=9, storage_plugin=StoragePlugin.MCAP) as writer:
-        source_connections = {topic: writer.add_connection(topic, connection.msgtype, typestore=typestore)
-                              for topic, connection in connections.items()}
-        for log_time_ns, topic, data in records:
-            writer.write(source_connections[topic], log_time_ns, data)
-    report_recorded, estimate_recorded = replayed(bag, tmp_path / "replay_recorded", util_data_dir)
-    report_source, estimate_source = replayed(source, tmp_path / "replay_source", util_data_dir)
-    for key in ("n_imu", "n_tdoa", "n_tdoa_accepted", "n_tdoa_rejected", "n_estimates", "initialised_at_s",
-                "rmse_m", "recovery_events"):
-        assert report_recorded[key] == report_source[key], key
-    assert len(estimate_recorded) > 50
-    assert np.array_equal(estimate_recorded, estimate_source)
 
 
 @pytest.mark.parametrize("signal_number", [signal.SIGINT, signal.SIGTERM], ids=["SIGINT", "SIGTERM"])

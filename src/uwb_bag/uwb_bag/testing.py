@@ -1,7 +1,8 @@
 """Test helpers of uwb_bag for every package's tests (a pytest plugin: the root conftest loads it).
 
 `write_project_bag` writes a simulated flight (uwb_common.simulation.flight) as a ROS 2 bag with
-the project's topics, with the defects a reader must handle on request.
+the project's topics, with the defects a reader must handle on request; `played_records` is
+what `play` publishes of a recording, to compare a recording of it with.
 """
 
 import numpy as np
@@ -9,11 +10,21 @@ import pytest
 from rosbags.rosbag2 import StoragePlugin, Writer
 from rosbags.typesys import Stores, get_types_from_msg, get_typestore
 
-from uwb_bag.playback import IMU_TYPE
+from uwb_bag.playback import IMU_TYPE, BagPlayback
 from uwb_bag.typestore import TDOA_TYPE, stamped_header, uwb_tdoa_msgs_definition
 
 POSE_TYPE = "geometry_msgs/msg/PoseStamped"
 POSE_WITH_COVARIANCE_TYPE = "geometry_msgs/msg/PoseWithCovarianceStamped"
+
+
+def played_records(bags, profile: str, duration_s: float) -> list[tuple[int, str, bytes]]:
+    """(log time ns, topic, CDR) of what `play BAGS --profile PROFILE --duration S` publishes."""
+    playback = BagPlayback(bags, profile)
+    try:
+        return [(log_time_ns, f"/{playback.topics[index].name}", bytes(data)) for log_time_ns, index, data in
+                playback.messages(playback.start_ns, playback.start_ns + round(duration_s * 1e9))]
+    finally:
+        playback.close()
 
 
 @pytest.fixture(scope="session")
