@@ -87,14 +87,6 @@ def test_message_lacking_a_needed_field_is_refused(tmp_path, simulate, write_pro
         read_flight([bag], LAYOUT)
 
 
-def test_reading_in_forked_workers_gives_the_same_flight(util_data_dir):
-    bag = util_data_dir / "0426-traj5.bag"
-    alone, in_workers = read_flight([bag], UTIL_LAYOUT), read_flight([bag], UTIL_LAYOUT, workers=3)
-    assert np.array_equal(alone.imu, in_workers.imu)
-    assert np.array_equal(alone.tdoa, in_workers.tdoa)
-    assert np.array_equal(alone.truth, in_workers.truth)
-
-
 def test_parts_of_a_split_recording_read_as_the_whole(tmp_path, simulate, write_project_bag):
     flight = simulate(0, plan=SHORT)
     whole = read_flight([write_project_bag(tmp_path / "whole", flight)], LAYOUT)

@@ -1,8 +1,8 @@
 """Read flights from ROS 1 `.bag` and ROS 2 (sqlite3 / MCAP) bags into plain arrays.
 
-rosbags reads and deserialises every message (≈6 µs each); only the fields the replay
-needs are kept, as rows of floats, with the log time each message was recorded at (its
-arrival: a replay feeds the estimator in that order, as the live node was fed).
+rosbags reads the messages; only the fields the replay needs are kept, as rows of floats,
+decoded in bulk from the serialised bytes (`columns`), with the log time each message was
+recorded at (its arrival: a replay feeds the estimator in that order, as the live node was fed).
 
 Several bags are one recording split by `rosbag record --split`: refused when they are not
 (they overlap in time, or a pause lies between them), since merging two flights gives a
@@ -13,17 +13,17 @@ from __future__ import annotations
 
 import contextlib
 import itertools
-import multiprocessing
 import pathlib
 from collections.abc import Sequence
 from dataclasses import dataclass
+from operator import attrgetter
 
 import numpy as np
 from rosbags.highlevel import AnyReader, AnyReaderError
 from rosbags.typesys import Stores, get_typestore
 
+from uwb_bag.columns import bulk_columns
 from uwb_common.core.imu import ACCEL_UNITS_TO_M_S2, GYRO_UNITS_TO_RAD_S
-from uwb_common.core.signals import as_worker_process
 
 
 class BagError(RuntimeError):
@@ -70,52 +70,21 @@ class Flight:
     truth_arrival_ns: np.ndarray | None = None  # (k,) int64
 
 
-def _imu_row(msg) -> tuple[float, ...]:
-    a, w = msg.linear_acceleration, msg.angular_velocity
-    return (_msg_stamp(msg), a.x, a.y, a.z, w.x, w.y, w.z)
+# message type → the fields of its row after the stamp (s), in order; None: a column of zeros
+# (cf_msgs' Tdoa carries no variance: the consumer's configured noise).
+STAMP_FIELDS = ("header.stamp.sec", "header.stamp.nanosec")
+_IMU_TYPES = {"sensor_msgs/msg/Imu": ("linear_acceleration.x", "linear_acceleration.y", "linear_acceleration.z",
+                                      "angular_velocity.x", "angular_velocity.y", "angular_velocity.z")}
+_TDOA_TYPES = {"cf_msgs/msg/Tdoa": ("idA", "idB", "data", None),
+               "uwb_tdoa_msgs/msg/Tdoa": ("anchor_a", "anchor_b", "distance_diff", "variance")}
+_POSE_WITH_COVARIANCE = ("pose.pose.position.x", "pose.pose.position.y", "pose.pose.position.z")
+_TRUTH_TYPES = {"geometry_msgs/msg/PoseWithCovarianceStamped": _POSE_WITH_COVARIANCE,
+                "geometry_msgs/msg/PoseStamped": ("pose.position.x", "pose.position.y", "pose.position.z")}
+_ROW_TYPES = {**_IMU_TYPES, **_TDOA_TYPES, **_TRUTH_TYPES, "nav_msgs/msg/Odometry": _POSE_WITH_COVARIANCE}
 
 
-def _cf_tdoa_row(msg) -> tuple[float, ...]:
-    return (_msg_stamp(msg), msg.idA, msg.idB, msg.data, 0.0)
-
-
-def _uwb_tdoa_row(msg) -> tuple[float, ...]:
-    return (_msg_stamp(msg), msg.anchor_a, msg.anchor_b, msg.distance_diff, msg.variance)
-
-
-def _pose_row(msg) -> tuple[float, ...]:
-    position = msg.pose.position
-    return (_msg_stamp(msg), position.x, position.y, position.z)
-
-
-def _pose_with_covariance_row(msg) -> tuple[float, ...]:
-    position = msg.pose.pose.position
-    return (_msg_stamp(msg), position.x, position.y, position.z)
-
-
-def _msg_stamp(msg) -> float:
-    return msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9
-
-
-# message type → the row kept from a deserialised message
-_IMU_TYPES = {"sensor_msgs/msg/Imu": _imu_row}
-_TDOA_TYPES = {"cf_msgs/msg/Tdoa": _cf_tdoa_row, "uwb_tdoa_msgs/msg/Tdoa": _uwb_tdoa_row}
-_TRUTH_TYPES = {"geometry_msgs/msg/PoseWithCovarianceStamped": _pose_with_covariance_row,
-                "geometry_msgs/msg/PoseStamped": _pose_row}
-# Anything read_topic_rows reads: an estimate (Odometry) gives the same rows as the truth.
-_ROW_TYPES = {**_IMU_TYPES, **_TDOA_TYPES, **_TRUTH_TYPES, "nav_msgs/msg/Odometry": _pose_with_covariance_row}
-_ROW_WIDTHS = {**dict.fromkeys(_IMU_TYPES, 7), **dict.fromkeys(_TDOA_TYPES, 5), **dict.fromkeys(_TRUTH_TYPES, 4),
-               "nav_msgs/msg/Odometry": 4}
-
-
-def read_flight(paths: Sequence[str | pathlib.Path], layout: TopicLayout, workers: int = 1) -> Flight:
-    """All IMU, TDOA and (when the layout names one and it is present) truth messages.
-
-    With `workers` > 1 the recording's time span is cut into that many windows, each
-    deserialised in a forked process (rosbags spends ≈ 10 µs on each message: most of a
-    replay's reading time). Only for a process without threads of its own (a CLI): forking
-    one that runs DDS threads can deadlock the child.
-    """
+def read_flight(paths: Sequence[str | pathlib.Path], layout: TopicLayout) -> Flight:
+    """All IMU, TDOA and (when the layout names one and it is present) truth messages."""
     paths = [pathlib.Path(path) for path in paths]
     missing = [str(path) for path in paths if not path.exists()]
     if missing:
@@ -123,15 +92,7 @@ def read_flight(paths: Sequence[str | pathlib.Path], layout: TopicLayout, worker
     source = ", ".join(map(str, paths))
     with _reader(paths, source) as reader:
         check_one_recording(reader.readers)
-        wanted = _wanted_topics(reader, layout, source)
-        if workers <= 1:
-            return _flight_of(*_read_rows(reader, wanted, source, None, None), layout)
-        edges = np.linspace(reader.start_time, reader.end_time + 1, workers + 1).round().astype(int).tolist()
-    windows = [(paths, layout, source, start, stop) for start, stop in itertools.pairwise(edges)]
-    with multiprocessing.get_context("fork").Pool(workers, initializer=as_worker_process) as pool:
-        parts = pool.starmap(_read_window, windows)
-    rows, log_times = ({topic: np.concatenate([part[k][topic] for part in parts]) for topic in parts[0][k]}
-                       for k in (0, 1))
+        rows, log_times = _read_rows(reader, _wanted_topics(reader, layout, source), source)
     return _flight_of(rows, log_times, layout)
 
 
@@ -156,9 +117,7 @@ def read_topic_rows_and_log_times(path: pathlib.Path,
         if unreadable:
             raise BagError(f"{source}: no rows are read from {', '.join(unreadable)}")
         wanted = {topic: {available[topic]: _ROW_TYPES[available[topic]]} for topic in topics}
-        rows, log_times = _read_rows(reader, wanted, source, None, None)
-    return ({topic: np.array(rows[topic], dtype=float).reshape(-1, _ROW_WIDTHS[available[topic]]) for topic in topics},
-            {topic: np.array(log_times[topic], dtype=np.int64) for topic in topics})
+        return _read_rows(reader, wanted, source)
 
 
 def read_messages(path: pathlib.Path, topics: Sequence[str]) -> tuple[list, dict[str, int]]:
@@ -202,16 +161,6 @@ def _reader(paths: list[pathlib.Path], source: str):
         raise BagError(f"cannot read {source}: {error}") from None
 
 
-def _read_window(paths, layout: TopicLayout, source: str, start: int, stop: int):
-    """The rows and log times of [start, stop) ns as arrays (in a worker process: arrays
-    travel back faster than lists of tuples)."""
-    with _reader(paths, source) as reader:
-        rows, log_times = _read_rows(reader, _wanted_topics(reader, layout, source), source, start, stop)
-    width = {layout.imu_topic: 7, layout.tdoa_topic: 5, layout.truth_topic: 4}
-    return ({topic: np.array(values, dtype=float).reshape(-1, width[topic]) for topic, values in rows.items()},
-            {topic: np.array(values, dtype=np.int64) for topic, values in log_times.items()})
-
-
 def _wanted_topics(reader: AnyReader, layout: TopicLayout, source: str) -> dict[str, dict]:
     """Topic → {message type → row function}; BagError when the bag lacks or mistypes one."""
     available = {connection.topic: connection.msgtype for connection in reader.connections}
@@ -229,35 +178,53 @@ def _wanted_topics(reader: AnyReader, layout: TopicLayout, source: str) -> dict[
     return wanted
 
 
-def _read_rows(reader: AnyReader, wanted: dict[str, dict], source: str, start: int | None,
-               stop: int | None) -> tuple[dict[str, list], dict[str, list]]:
-    """Per topic: the rows, and the log times (ns) they were recorded at."""
+def _read_rows(reader: AnyReader, wanted: dict[str, dict],
+               source: str) -> tuple[dict[str, np.ndarray], dict[str, np.ndarray]]:
+    """Per topic: the rows (stamp s, then its type's fields), and the log times (ns, int64)
+    they were recorded at."""
     connections = [connection for connection in reader.connections if connection.topic in wanted]
-    rows: dict[str, list] = {topic: [] for topic in wanted}
+    raws: dict[str, list] = {topic: [] for topic in wanted}
     log_times: dict[str, list] = {topic: [] for topic in wanted}
-    deserialize = reader.deserialize
-    for connection, log_time_ns, raw in reader.messages(connections=connections, start=start, stop=stop):
-        message = deserialize(raw, connection.msgtype)
-        try:
-            row = wanted[connection.topic][connection.msgtype](message)
-        except AttributeError as error:
-            # The bag's own definition of the type lacks a field the replay reads.
-            raise BagError(f"{source}: {connection.topic} ({connection.msgtype}) lacks a field the replay needs: "
-                           f"{error}") from None
-        rows[connection.topic].append(row)
+    for connection, log_time_ns, raw in reader.messages(connections=connections):
+        raws[connection.topic].append(raw)
         log_times[connection.topic].append(log_time_ns)
-    return rows, log_times
+    msgtypes = {topic: {connection.msgtype for connection in connections if connection.topic == topic}
+                for topic in wanted}
+    rows = {}
+    for topic, types in wanted.items():
+        if len(msgtypes[topic]) > 1:
+            raise BagError(f"{source}: topic {topic} has several types: {', '.join(sorted(msgtypes[topic]))}")
+        msgtype = msgtypes[topic].pop()
+        rows[topic] = _rows(reader, raws[topic], topic, msgtype, types[msgtype], source)
+    return rows, {topic: np.array(times, dtype=np.int64) for topic, times in log_times.items()}
+
+
+def _rows(reader: AnyReader, raws: list, topic: str, msgtype: str, fields: tuple, source: str) -> np.ndarray:
+    """The rows of one topic's messages: read in bulk from their bytes where their layout is
+    fixed (`columns`), else deserialised one by one; both ways give the same numbers."""
+    wanted = [*STAMP_FIELDS, *(field for field in fields if field is not None)]
+    try:
+        columns = bulk_columns(raws, reader.typestore.fielddefs, msgtype, wanted, cdr=reader.is2)
+        if columns is None:
+            messages = [reader.deserialize(raw, msgtype) for raw in raws]
+            columns = {field: np.array([attrgetter(field)(message) for message in messages], dtype=float)
+                       for field in wanted}
+    except (KeyError, AttributeError) as error:
+        # The bag's own definition of the type lacks a field the replay reads.
+        raise BagError(f"{source}: {topic} ({msgtype}) lacks a field the replay needs: {error}") from None
+    stamp_s = columns[STAMP_FIELDS[0]] + columns[STAMP_FIELDS[1]] * 1e-9
+    zeros = np.zeros(len(raws))
+    return np.column_stack([stamp_s, *(zeros if field is None else columns[field] for field in fields)])
 
 
 def _flight_of(rows: dict, log_times: dict, layout: TopicLayout) -> Flight:
     """The flight of rows and log times (ns) per topic (lists or arrays)."""
-    imu = np.array(rows[layout.imu_topic], dtype=float).reshape(-1, 7)
+    imu = rows[layout.imu_topic]
     imu[:, 1:4] *= layout.accel_scale
     imu[:, 4:7] *= layout.gyro_scale
-    tdoa = np.array(rows[layout.tdoa_topic], dtype=float).reshape(-1, 5)
+    tdoa = rows[layout.tdoa_topic]
     truth = truth_arrival_ns = None
     if len(rows.get(layout.truth_topic, ())):
-        truth = np.array(rows[layout.truth_topic], dtype=float).reshape(-1, 4)
-        truth_arrival_ns = np.asarray(log_times[layout.truth_topic], dtype=np.int64)
-    return Flight(imu, tdoa, truth, np.asarray(log_times[layout.imu_topic], dtype=np.int64),
-                  np.asarray(log_times[layout.tdoa_topic], dtype=np.int64), truth_arrival_ns)
+        truth = rows[layout.truth_topic]
+        truth_arrival_ns = log_times[layout.truth_topic]
+    return Flight(imu, tdoa, truth, log_times[layout.imu_topic], log_times[layout.tdoa_topic], truth_arrival_ns)

@@ -176,13 +176,13 @@ def _duration_s(flight: Flight) -> float:
 
 def replay(bags: list[pathlib.Path], anchors: AnchorConstellation, config: EskfConfig, layout: TopicLayout,
            output: pathlib.Path | None, output_rate_hz: float, child_frame_id: str,
-           read_workers: int = 1, output_name: str | None = None) -> tuple[dict, Trajectory, Flight]:
-    """Read (in `read_workers` processes: see read_flight), estimate, and write the output
+           output_name: str | None = None) -> tuple[dict, Trajectory, Flight]:
+    """Read, estimate, and write the output
     bag (its .mcap named `output_name`, default the directory's); the report's wall time
     covers all three."""
     with _cyclic_gc_paused():
         stage_ends_s = [time.perf_counter()]
-        flight = read_flight(bags, layout, read_workers)
+        flight = read_flight(bags, layout)
         problems = recording_problems(flight.imu, flight.tdoa, flight.truth, anchors)
         if problems:
             raise RecordingMismatchError("; ".join(problems))

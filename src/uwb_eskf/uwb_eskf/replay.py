@@ -15,7 +15,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import os
 import sys
 
 from uwb_bag.reader import BagError, TopicLayout
@@ -35,7 +34,6 @@ from uwb_eskf.offline import RecordingMismatchError, add_recording_arguments, lo
 
 UNITS_HINT = ("--profile util reads UTIL's g and deg/s; --imu-accel-unit and --imu-gyro-unit set other units; "
               "--anchors must be the recording's constellation in metres")
-READ_WORKERS = 4  # at most: a Pi 4 has four cores
 
 
 def parse_arguments(argv: list[str] | None) -> tuple[argparse.Namespace, TopicLayout]:
@@ -71,7 +69,7 @@ def _replay(arguments: argparse.Namespace, layout: TopicLayout) -> int:
         with directory_written_atomically(arguments.output) as partial_bag:
             report, trajectory, flight = replay(arguments.bags, anchors, config, layout, partial_bag,
                                                 arguments.output_rate_hz, arguments.child_frame_id,
-                                                read_workers=_fork_safe_workers(), output_name=arguments.output.name)
+                                                output_name=arguments.output.name)
     except RecordingMismatchError as error:
         raise ConfigurationError(f"{error} ({UNITS_HINT})") from None
     write_text_atomically(arguments.report, json.dumps(report, indent=2) + "\n")
@@ -86,17 +84,6 @@ def _replay(arguments: argparse.Namespace, layout: TopicLayout) -> int:
         print(f"replay: no estimate: {report['no_estimate_reason']}", file=sys.stderr)
         return EXIT_FAILED
     return 0
-
-
-def _fork_safe_workers() -> int:
-    """Workers to read the bag in: up to READ_WORKERS cores, but forking only a process with a
-    single thread (the CLI; not a test process with DDS threads, whose locks a child could
-    inherit held)."""
-    try:
-        single_threaded = len(os.listdir("/proc/self/task")) == 1
-    except OSError:
-        single_threaded = False
-    return min(READ_WORKERS, os.cpu_count() or 1) if single_threaded else 1
 
 
 def _print_summary(report: dict) -> None:

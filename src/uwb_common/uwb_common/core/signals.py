@@ -51,13 +51,6 @@ def stop_on_first_signal() -> None:
         signal.signal(signal_number, _interrupt_once)
 
 
-def as_worker_process() -> None:
-    """A pool worker's signals: Ctrl-C, which reaches the whole process group, is ignored (the
-    parent handles it and ends the pool); SIGTERM, by which the pool ends it, ends it at once."""
-    signal.signal(signal.SIGINT, signal.SIG_IGN)
-    signal.signal(signal.SIGTERM, signal.SIG_DFL)
-
-
 @contextlib.contextmanager
 def stop_signals_deferred():
     """SIGINT and SIGTERM held back while the block runs and delivered at its end: a
