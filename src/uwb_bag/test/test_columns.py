@@ -1,4 +1,5 @@
-"""Fields read in bulk from serialised messages equal what rosbags deserialises, field by field:
+"""Fields read in bulk from serialised messages equal what rosbags deserialises, field by field, and
+messages serialised in bulk are the bytes rosbags serialises:
 ROS 1 (the real UTIL flights) and CDR (every string length, so every alignment); layouts it
 cannot read are left to rosbags."""
 
@@ -10,7 +11,7 @@ from rosbags.highlevel import AnyReader
 from rosbags.rosbag2 import StoragePlugin, Writer
 from rosbags.typesys import Stores, get_types_from_msg, get_typestore
 
-from uwb_bag.columns import bulk_columns
+from uwb_bag.columns import bulk_columns, bulk_serialised
 from uwb_bag.reader import read_topic_rows
 from uwb_bag.typestore import TDOA_TYPE, project_typestore
 
@@ -95,3 +96,33 @@ def test_a_bag_whose_tdoa_type_holds_a_sequence_still_reads_every_message(tmp_pa
             writer.write(connection, k * 1_000_000_000, typestore.serialize_cdr(message, TDOA_TYPE))
     rows = read_topic_rows(tmp_path / "bag", ["/tdoa"])["/tdoa"]
     assert rows.tolist() == [[float(k), 0.0, float(k), 0.5 * k, 0.0] for k in range(1, 6)]
+
+
+def test_messages_serialised_in_bulk_are_the_bytes_rosbags_serialises():
+    typestore = project_typestore()
+    messages = [tdoa_message(typestore, "uwb_tag", k) for k in range(20)]
+    columns = deserialised_columns(messages, TDOA_FIELDS)
+    rows = bulk_serialised(bytes(typestore.serialize_cdr(messages[0], TDOA_TYPE)), typestore.fielddefs, TDOA_TYPE,
+                           columns, cdr=True)
+    assert [row.tobytes() for row in rows] == [bytes(typestore.serialize_cdr(m, TDOA_TYPE)) for m in messages]
+
+
+def test_an_array_field_is_serialised_in_bulk_row_by_row():
+    typestore = project_typestore()
+    types = typestore.types
+    covariances = np.arange(3 * 36, dtype=float).reshape(3, 36)
+
+    def pose(covariance):
+        header = types["std_msgs/msg/Header"](stamp=types["builtin_interfaces/msg/Time"](sec=1, nanosec=2),
+                                              frame_id="map")
+        return types["geometry_msgs/msg/PoseWithCovarianceStamped"](
+            header=header, pose=types["geometry_msgs/msg/PoseWithCovariance"](
+                pose=types["geometry_msgs/msg/Pose"](position=types["geometry_msgs/msg/Point"](x=1.0, y=2.0, z=3.0),
+                                                     orientation=types["geometry_msgs/msg/Quaternion"](
+                                                         x=0.0, y=0.0, z=0.0, w=1.0)),
+                covariance=covariance))
+
+    msgtype = "geometry_msgs/msg/PoseWithCovarianceStamped"
+    rows = bulk_serialised(bytes(typestore.serialize_cdr(pose(np.zeros(36)), msgtype)), typestore.fielddefs, msgtype,
+                           {"pose.covariance": covariances}, cdr=True)
+    assert [row.tobytes() for row in rows] == [bytes(typestore.serialize_cdr(pose(c), msgtype)) for c in covariances]

@@ -1,6 +1,7 @@
 """Write the estimate and the filter's innovations as a ROS 2 bag (MCAP) `ros2 bag play` accepts.
 
-Messages are built and serialised by rosbags (≈10 µs each, ≈0.2 s for a flight).
+Messages are serialised in bulk (`uwb_bag.columns`): every field written as a column into
+copies of one message serialised by rosbags, the same bytes rosbags writes message by message.
 """
 
 from __future__ import annotations
@@ -12,7 +13,9 @@ from dataclasses import dataclass
 import numpy as np
 
 from uwb_bag.annotated_writer import AnnotatedBagWriter
+from uwb_bag.columns import bulk_serialised
 from uwb_bag.typestore import INNOVATION_TYPE, project_typestore, stamped_header
+from uwb_common.core.time_stamps import split_seconds
 from uwb_eskf.core.odometry import odometry_covariances
 from uwb_eskf.core.records import Innovation
 
@@ -37,19 +40,18 @@ def write_estimate_bag(path: pathlib.Path, trajectory, innovations: Sequence[Inn
     `file_stem` names the .mcap (default: the directory's name; a bag written under a
     temporary name and renamed when complete gives its final name)."""
     typestore = project_typestore()
-    messages = _MessageBuilder(typestore, frame_id, child_frame_id)
-    records = [(arrival_ns, ODOMETRY_TYPE, messages.odometry(time_s, state, covariance, rate))
-               for arrival_ns, time_s, state, covariance, rate in zip(
-                   trajectory.arrival_ns.tolist(), trajectory.time_s.tolist(), trajectory.state,
-                   trajectory.covariance, trajectory.rate_rad_s, strict=True)]
-    records.extend((arrival_ns, INNOVATION_TYPE, messages.innovation(innovation))
-                   for arrival_ns, innovation in zip(innovation_arrivals_ns.tolist(), innovations, strict=True))
-    records.sort(key=lambda record: record[0])
+    serialised = {ODOMETRY_TYPE: _odometry_messages(typestore, trajectory, frame_id, child_frame_id),
+                  INNOVATION_TYPE: _innovation_messages(typestore, innovations, frame_id)}
+    arrivals_ns = np.concatenate([np.asarray(trajectory.arrival_ns, dtype=np.int64),
+                                  np.asarray(innovation_arrivals_ns, dtype=np.int64)])
+    messages = [*((ODOMETRY_TYPE, row) for row in serialised[ODOMETRY_TYPE]),
+                *((INNOVATION_TYPE, row) for row in serialised[INNOVATION_TYPE])]
     with AnnotatedBagWriter(path, file_stem) as writer:
         connections = {ODOMETRY_TYPE: writer.add_connection(estimate_topic, ODOMETRY_TYPE, typestore=typestore),
                        INNOVATION_TYPE: writer.add_connection(innovation_topic, INNOVATION_TYPE, typestore=typestore)}
-        for arrival_ns, msgtype, message in records:
-            writer.write(connections[msgtype], arrival_ns, typestore.serialize_cdr(message, msgtype))
+        for index in np.argsort(arrivals_ns, kind="stable").tolist():  # the odometry first at equal times
+            msgtype, data = messages[index]
+            writer.write(connections[msgtype], int(arrivals_ns[index]), data)
         if description is not None:
             for name, values in description.metadata.items():
                 writer.storage.add_metadata(name, values)
@@ -57,42 +59,62 @@ def write_estimate_bag(path: pathlib.Path, trajectory, innovations: Sequence[Inn
                 writer.storage.add_attachment(name, media_type, data)
 
 
-class _MessageBuilder:
-    """rosbags message objects of the output topics."""
+def _stamp_columns(times_s) -> dict[str, list[int]]:
+    seconds, nanoseconds = zip(*map(split_seconds, times_s), strict=True) if len(times_s) else ((), ())
+    return {"header.stamp.sec": seconds, "header.stamp.nanosec": nanoseconds}
 
-    def __init__(self, typestore, frame_id: str, child_frame_id: str) -> None:
-        self._types = typestore.types
-        self._frame_id, self._child_frame_id = frame_id, child_frame_id
 
-    def _header(self, time_s: float):
-        return stamped_header(self._types, time_s, self._frame_id)
+def _serialised(typestore, template, msgtype: str, columns: dict) -> list[bytes]:
+    """The messages of `columns` (one row each), serialised in bulk on `template`'s layout."""
+    if not len(columns["header.stamp.sec"]):
+        return []
+    rows = bulk_serialised(bytes(typestore.serialize_cdr(template, msgtype)), typestore.fielddefs, msgtype,
+                           columns, cdr=True)
+    return [row.tobytes() for row in rows]
 
-    def innovation(self, innovation: Innovation):
-        return self._types[INNOVATION_TYPE](
-            header=self._header(innovation.time_s), anchor_a=innovation.anchor_a, anchor_b=innovation.anchor_b,
-            innovation=innovation.innovation_m, innovation_variance=innovation.innovation_variance_m2,
-            mahalanobis_distance=innovation.mahalanobis_distance, accepted=bool(innovation.accepted),
-            weight=float(innovation.weight),
-        )
 
-    def odometry(self, time_s: float, state: np.ndarray, covariance: np.ndarray, rate_rad_s: np.ndarray):
-        """nav_msgs/Odometry in the frames it defines (`odometry_covariances`)."""
-        types = self._types
-        vector, point = types["geometry_msgs/msg/Vector3"], types["geometry_msgs/msg/Point"]
-        p, v, q = state[0:3], state[3:6], state[6:10]
-        pose_covariance, twist_covariance, body_velocity = odometry_covariances(q, v, covariance)
-        pose = types["geometry_msgs/msg/Pose"](
-            position=point(x=float(p[0]), y=float(p[1]), z=float(p[2])),
-            orientation=types["geometry_msgs/msg/Quaternion"](x=float(q[1]), y=float(q[2]), z=float(q[3]),
-                                                              w=float(q[0])),
-        )
-        twist = types["geometry_msgs/msg/Twist"](
-            linear=vector(x=float(body_velocity[0]), y=float(body_velocity[1]), z=float(body_velocity[2])),
-            angular=vector(x=float(rate_rad_s[0]), y=float(rate_rad_s[1]), z=float(rate_rad_s[2])),
-        )
-        return types[ODOMETRY_TYPE](
-            header=self._header(time_s), child_frame_id=self._child_frame_id,
-            pose=types["geometry_msgs/msg/PoseWithCovariance"](
-                pose=pose, covariance=pose_covariance.reshape(-1)),
-            twist=types["geometry_msgs/msg/TwistWithCovariance"](twist=twist, covariance=twist_covariance.reshape(-1)),
-        )
+def _odometry_messages(typestore, trajectory, frame_id: str, child_frame_id: str) -> list[bytes]:
+    """nav_msgs/Odometry in the frames it defines (`odometry_covariances`), serialised."""
+    covariances = [odometry_covariances(state[6:10], state[3:6], covariance)
+                   for state, covariance in zip(trajectory.state, trajectory.covariance, strict=True)]
+    state = np.asarray(trajectory.state).reshape(-1, 16)
+    body_velocity = np.array([c.body_velocity_m_s for c in covariances]).reshape(-1, 3)
+    rate = np.asarray(trajectory.rate_rad_s).reshape(-1, 3)
+    columns = {
+        **_stamp_columns(trajectory.time_s.tolist()),
+        **{f"pose.pose.position.{axis}": state[:, k] for k, axis in enumerate("xyz")},
+        **{f"pose.pose.orientation.{axis}": state[:, 6 + k] for k, axis in enumerate("wxyz")},
+        "pose.covariance": np.array([c.pose for c in covariances]).reshape(-1, 36),
+        **{f"twist.twist.linear.{axis}": body_velocity[:, k] for k, axis in enumerate("xyz")},
+        **{f"twist.twist.angular.{axis}": rate[:, k] for k, axis in enumerate("xyz")},
+        "twist.covariance": np.array([c.twist for c in covariances]).reshape(-1, 36),
+    }
+    types = typestore.types
+    template = types[ODOMETRY_TYPE](
+        header=stamped_header(types, 0.0, frame_id), child_frame_id=child_frame_id,
+        pose=types["geometry_msgs/msg/PoseWithCovariance"](pose=types["geometry_msgs/msg/Pose"](
+            position=types["geometry_msgs/msg/Point"](x=0.0, y=0.0, z=0.0),
+            orientation=types["geometry_msgs/msg/Quaternion"](x=0.0, y=0.0, z=0.0, w=1.0)),
+            covariance=np.zeros(36)),
+        twist=types["geometry_msgs/msg/TwistWithCovariance"](twist=types["geometry_msgs/msg/Twist"](
+            linear=types["geometry_msgs/msg/Vector3"](x=0.0, y=0.0, z=0.0),
+            angular=types["geometry_msgs/msg/Vector3"](x=0.0, y=0.0, z=0.0)), covariance=np.zeros(36)))
+    return _serialised(typestore, template, ODOMETRY_TYPE, columns)
+
+
+def _innovation_messages(typestore, innovations: Sequence[Innovation], frame_id: str) -> list[bytes]:
+    """uwb_tdoa_msgs/TdoaInnovation of every update, serialised."""
+    columns = {
+        **_stamp_columns([innovation.time_s for innovation in innovations]),
+        "anchor_a": [innovation.anchor_a for innovation in innovations],
+        "anchor_b": [innovation.anchor_b for innovation in innovations],
+        "innovation": [innovation.innovation_m for innovation in innovations],
+        "innovation_variance": [innovation.innovation_variance_m2 for innovation in innovations],
+        "mahalanobis_distance": [innovation.mahalanobis_distance for innovation in innovations],
+        "accepted": [bool(innovation.accepted) for innovation in innovations],
+        "weight": [float(innovation.weight) for innovation in innovations],
+    }
+    template = typestore.types[INNOVATION_TYPE](
+        header=stamped_header(typestore.types, 0.0, frame_id), anchor_a=0, anchor_b=0, innovation=0.0,
+        innovation_variance=0.0, mahalanobis_distance=0.0, accepted=False, weight=0.0)
+    return _serialised(typestore, template, INNOVATION_TYPE, columns)
