@@ -12,6 +12,10 @@ stretch in tracking without a fused TDOA while four or more pairs arrived (with 
 the recoveries with their causes; the installed `replay` timed as a whole process
 (interpreter start to exit, best of `--repeats`) and the filter alone in IMU steps/s. The
 machine's load average is recorded because the development machines are shared.
+
+`--baseline WORKSPACE` (another checkout of this project, set up: its `env.sh` sourced once)
+times that workspace's installed `replay` too, alternately with this one's on each flight:
+the side-by-side figure of a speed change, on the same machine at the same time.
 """
 
 from __future__ import annotations
@@ -40,20 +44,49 @@ TARGETS = {"rmse_motion_m_max": 0.32, "rmse_motion_m_mean_per_day": 0.25, "rmse_
 OUTPUT_RATE_HZ = 100.0
 
 
-def process_time_s(bag: pathlib.Path, anchors_path: pathlib.Path, params: pathlib.Path) -> float:
-    """Wall time of the installed replay on `bag`, from process start to exit."""
-    with tempfile.TemporaryDirectory() as scratch:
-        start = time.perf_counter()
-        subprocess.run([str(executable_path("uwb_eskf", "replay")), str(bag), "--profile", "util", "--anchors",
-                        str(anchors_path), "--params", str(params), "--output", f"{scratch}/estimate", "--report",
-                        f"{scratch}/report.json"], check=True, capture_output=True)
-        return time.perf_counter() - start
+class Workspace:
+    """An installed `replay`, the environment its workspace's `env.sh` gives, and its own copy
+    of a params file of this workspace (a baseline may not know a newer parameter)."""
+
+    def __init__(self, root: pathlib.Path | None = None) -> None:
+        self.root = root or REPO_ROOT
+        if root is None:  # this one, in the environment this benchmark runs in
+            self.replay, self.environment = executable_path("uwb_eskf", "replay"), None
+            return
+        self.replay = root / "install" / "uwb_eskf" / "lib" / "uwb_eskf" / "replay"
+        # A shell of its own: nothing of this workspace's paths may reach its processes.
+        path = os.pathsep.join(entry for entry in os.environ["PATH"].split(os.pathsep)
+                               if not entry.startswith(str(REPO_ROOT)))
+        shell = subprocess.run(["bash", "-c", "source env.sh >/dev/null 2>&1 && env -0"], cwd=root,
+                               env={"HOME": os.environ["HOME"], "PATH": path}, capture_output=True, check=True)
+        self.environment = dict(item.split("=", 1) for item in shell.stdout.decode().split("\0") if "=" in item)
+        if not self.replay.is_file():
+            raise SystemExit(f"--baseline {root}: no installed replay at {self.replay}")
+
+    def process_time_s(self, bag: pathlib.Path, anchors_path: pathlib.Path, params: pathlib.Path) -> float:
+        """Wall time of the installed replay on `bag`, from process start to exit."""
+        if params.is_relative_to(REPO_ROOT):
+            params = self.root / params.relative_to(REPO_ROOT)
+        with tempfile.TemporaryDirectory() as scratch:
+            start = time.perf_counter()
+            run = subprocess.run([str(self.replay), str(bag), "--profile", "util", "--anchors", str(anchors_path),
+                                  "--params", str(params), "--output", f"{scratch}/estimate", "--report",
+                                  f"{scratch}/report.json"], capture_output=True, text=True, env=self.environment)
+            elapsed_s = time.perf_counter() - start
+        if run.returncode != 0:
+            raise SystemExit(f"{self.replay} failed on {bag.name}: {run.stderr.strip()}")
+        return elapsed_s
 
 
-def benchmark_flight(bag: pathlib.Path, anchors_path: pathlib.Path, params: pathlib.Path, repeats: int) -> dict:
+def benchmark_flight(bag: pathlib.Path, anchors_path: pathlib.Path, params: pathlib.Path, repeats: int,
+                     baseline: Workspace | None) -> dict:
     anchors, config = load_anchors(anchors_path), load_config(params)
     report, _, _ = replay([bag], anchors, config, UTIL_LAYOUT, None, OUTPUT_RATE_HZ, "base_link")
-    process_times_s = [process_time_s(bag, anchors_path, params) for _ in range(repeats)]
+    this, process_times_s, baseline_times_s = Workspace(), [], []
+    for _ in range(repeats):  # alternately, so that a change in the machine's load meets both
+        process_times_s.append(this.process_time_s(bag, anchors_path, params))
+        if baseline is not None:
+            baseline_times_s.append(baseline.process_time_s(bag, anchors_path, params))
     flight = read_flight([bag], UTIL_LAYOUT)
     filter_times_s = []
     for _ in range(repeats):
@@ -61,7 +94,11 @@ def benchmark_flight(bag: pathlib.Path, anchors_path: pathlib.Path, params: path
         start = time.perf_counter()
         run_estimator(flight, estimator, OUTPUT_RATE_HZ)
         filter_times_s.append(time.perf_counter() - start)
+    side_by_side = {} if baseline is None else {
+        "baseline_process_wall_time_s": min(baseline_times_s), "baseline_process_wall_times_s_all": baseline_times_s,
+        "process_speedup_over_baseline": min(baseline_times_s) / min(process_times_s)}
     return {
+        **side_by_side,
         "rmse_motion_m": report["rmse_motion_m"],
         "rmse_whole_m": report["rmse_m"],
         "p95_error_m": report["p95_error_m"],
@@ -114,22 +151,29 @@ def table_row(name: str, figures: dict) -> str:
             f" {figures['nis']['mean_full_weight']:>9.2f}"
             f" {unfused_text:>16} {len(figures['recovery_events']):>11} {figures['zero_velocity_updates']:>8}"
             f" {figures['realtime_factor']:>9.0f}x"
-            f" {figures['filter_imu_steps_per_s']:>15,.0f}")
+            f" {figures['filter_imu_steps_per_s']:>15,.0f}"
+            + (f"  {figures['process_speedup_over_baseline']:.2f}× baseline's process"
+               if "process_speedup_over_baseline" in figures else ""))
 
 
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--data-dir", type=pathlib.Path, default=DATA_DIR)
-    parser.add_argument("--params", type=pathlib.Path, default=REPO_ROOT / "config" / "eskf.yaml")
+    parser.add_argument("--params", type=pathlib.Path, default=REPO_ROOT / "config" / "eskf.yaml",
+                        help="a baseline reads its own file of the same path in its workspace")
     parser.add_argument("--repeats", type=int, default=3)
     parser.add_argument("--json", type=pathlib.Path, default=REPO_ROOT / "out" / "benchmarks" / "eskf_replay.json")
+    parser.add_argument("--baseline", type=pathlib.Path, metavar="WORKSPACE",
+                        help="another checkout, set up, whose installed replay is timed beside this one's")
     arguments = parser.parse_args(argv)
+    arguments.params = arguments.params.resolve()
+    baseline = None if arguments.baseline is None else Workspace(arguments.baseline.resolve())
     load_before = os.getloadavg()
     results = {}
     print(TABLE_HEADER)
     for name in FLIGHTS:
         figures = benchmark_flight(arguments.data_dir / f"{name}.bag", anchors_path(arguments.data_dir, name),
-                                   arguments.params, arguments.repeats)
+                                   arguments.params, arguments.repeats, baseline)
         figures["meets_target"] = verdict(figures)
         results[name] = figures
         print(table_row(name, figures), flush=True)
@@ -146,7 +190,9 @@ def main(argv: list[str] | None = None) -> int:
     document = {
         "flights": results, "summary": summary, "targets": TARGETS,
         "all_targets_met": summary_met and all(all(f["meets_target"].values()) for f in results.values()),
-        "params": str(arguments.params), "repeats": arguments.repeats, "load_average_before": load_before,
+        "params": str(arguments.params), "repeats": arguments.repeats,
+        "baseline": None if arguments.baseline is None else _described(arguments.baseline),
+        "load_average_before": load_before,
         "load_average_after": os.getloadavg(), "cpu_count": os.cpu_count(), "python": sys.version.split()[0],
         "platform": platform.platform(),
     }
@@ -157,6 +203,12 @@ def main(argv: list[str] | None = None) -> int:
           f"mean RMSE whole {summary['rmse_whole_m_mean']:.3f} m; load average before {load_before}, after "
           f"{document['load_average_after']}; all targets met: {document['all_targets_met']}; written {arguments.json}")
     return 0
+
+
+def _described(workspace: pathlib.Path) -> dict:
+    """The baseline's path and commit."""
+    commit = subprocess.run(["git", "-C", str(workspace), "rev-parse", "HEAD"], capture_output=True, text=True)
+    return {"path": str(workspace), "commit": commit.stdout.strip() or None}
 
 
 if __name__ == "__main__":
