@@ -5,15 +5,18 @@ arrays, and every published Odometry back from one: at 1 kHz in and 2 × 420 Hz 
 costs more of a core than the filter itself (measured: ~6% for the IMU alone here, three
 times that on a Pi 4). So eskf_node subscribes to `imu` and `tdoa` with `raw=True` and reads
 only the fields it uses, and publishes `odometry` and `pose` as bytes written into a
-template: fixed offsets after the header's variable-length frame_id (CDR aligns each field
-to its size, counted from the end of the 4-byte encapsulation header). Input that is not
-little-endian plain CDR goes through rclpy's own deserialisation. `test_eskf_wire_format`
-checks every reader and writer against rclpy's serialisation on random messages.
+template. Where each field lies comes from the type's definition (`uwb_bag.columns.FieldLayout`,
+which reads and writes bags in bulk the same way), worked out once per length of the
+header's frame_id. Input that is not little-endian plain CDR goes through rclpy's own
+deserialisation. `test_eskf_wire_format` checks every reader and writer against rclpy's
+serialisation on random messages.
 """
 
 from __future__ import annotations
 
+import functools
 import struct
+from collections.abc import Sequence
 
 import numpy as np
 from geometry_msgs.msg import PoseWithCovarianceStamped
@@ -22,34 +25,48 @@ from rclpy.serialization import deserialize_message, serialize_message
 from sensor_msgs.msg import Imu
 from std_msgs.msg import Header
 
+from uwb_bag.columns import CDR_LITTLE_ENDIAN, FieldLayout
+from uwb_bag.typestore import TDOA_TYPE, project_typestore
 from uwb_tdoa_msgs.msg import Tdoa
 
-_CDR_LE = b"\x00\x01"
+_CDR_LE = bytes(CDR_LITTLE_ENDIAN)
 _STAMP = struct.Struct("<iI")  # builtin_interfaces/Time: sec, nanosec
-_LENGTH = struct.Struct("<I")
-_VECTOR = struct.Struct("<3d")
-_PAIR = struct.Struct("<BB")
-_TWO_DOUBLES = struct.Struct("<2d")
-_ENCAPSULATION = 4  # bytes before the message; CDR alignment counts from here
-_FRAME_ID_LENGTH_AT = _ENCAPSULATION + _STAMP.size
-# sensor_msgs/Imu after its header: orientation (4 d), its covariance (9 d), angular_velocity
-# (3 d), its covariance (9 d), linear_acceleration (3 d).
-_IMU_ANGULAR_VELOCITY_AT = 8 * (4 + 9)
-_IMU_LINEAR_ACCELERATION_AT = 8 * (4 + 9 + 3 + 9)
+_FRAME_ID_LENGTH = struct.Struct("<I")
+_FRAME_ID_LENGTH_AT = 4 + _STAMP.size  # after the encapsulation header and the stamp
 
 
-def _after_header(data: bytes) -> int:
-    """Offset of the first field after std_msgs/Header (past frame_id's characters and NUL)."""
-    return _FRAME_ID_LENGTH_AT + _LENGTH.size + _LENGTH.unpack_from(data, _FRAME_ID_LENGTH_AT)[0]
+@functools.cache
+def _fielddefs():
+    return project_typestore().fielddefs
 
 
-def _aligned(offset: int, size: int) -> int:
-    return offset + (-(offset - _ENCAPSULATION)) % size
+def _layout(msgtype: str, data: bytes | bytearray) -> FieldLayout:
+    return FieldLayout(_fielddefs(), msgtype, np.frombuffer(data, dtype=np.uint8), cdr=True)
 
 
-def _stamp_s(data: bytes) -> float:
-    seconds, nanoseconds = _STAMP.unpack_from(data, _ENCAPSULATION)
-    return seconds + nanoseconds * 1e-9
+class _FieldReader:
+    """Runs of fields of a type whose one string is its header's frame_id, read from CDR bytes:
+    each (first field's path, struct format of the run) at the offset the definition gives for
+    the message's frame_id length."""
+
+    def __init__(self, msgtype: str, runs: Sequence[tuple[str, str]]) -> None:
+        self._msgtype = msgtype
+        self._runs = [(path, struct.Struct("<" + fmt)) for path, fmt in runs]
+        self._by_frame_id_length: dict[int, list[tuple[int, struct.Struct]]] = {}
+
+    def read(self, data: bytes) -> list[tuple]:
+        length = _FRAME_ID_LENGTH.unpack_from(data, _FRAME_ID_LENGTH_AT)[0]
+        runs = self._by_frame_id_length.get(length)
+        if runs is None:
+            offsets = _layout(self._msgtype, data).offsets
+            runs = self._by_frame_id_length[length] = [(offsets[path][0], run) for path, run in self._runs]
+        return [run.unpack_from(data, offset) for offset, run in runs]
+
+
+_IMU = _FieldReader("sensor_msgs/msg/Imu", [("header.stamp.sec", "iI"), ("linear_acceleration.x", "3d"),
+                                            ("angular_velocity.x", "3d")])
+_TDOA = _FieldReader(TDOA_TYPE, [("header.stamp.sec", "iI"), ("anchor_a", "B"), ("anchor_b", "B"),
+                                 ("distance_diff", "d"), ("variance", "d")])
 
 
 def imu_fields(data: bytes) -> tuple[int, int, tuple[float, float, float], tuple[float, float, float]]:
@@ -59,9 +76,8 @@ def imu_fields(data: bytes) -> tuple[int, int, tuple[float, float, float], tuple
         message = deserialize_message(data, Imu)
         stamp, a, w = message.header.stamp, message.linear_acceleration, message.angular_velocity
         return stamp.sec, stamp.nanosec, (a.x, a.y, a.z), (w.x, w.y, w.z)
-    body = _aligned(_after_header(data), 8)
-    return (*_STAMP.unpack_from(data, _ENCAPSULATION), _VECTOR.unpack_from(data, body + _IMU_LINEAR_ACCELERATION_AT),
-            _VECTOR.unpack_from(data, body + _IMU_ANGULAR_VELOCITY_AT))
+    (seconds, nanoseconds), accel, gyro = _IMU.read(data)
+    return seconds, nanoseconds, accel, gyro
 
 
 def tdoa_fields(data: bytes) -> tuple[float, int, int, float, float]:
@@ -71,10 +87,16 @@ def tdoa_fields(data: bytes) -> tuple[float, int, int, float, float]:
         stamp = message.header.stamp
         return (stamp.sec + stamp.nanosec * 1e-9, message.anchor_a, message.anchor_b, message.distance_diff,
                 message.variance)
-    anchors_at = _after_header(data)
-    anchor_a, anchor_b = _PAIR.unpack_from(data, anchors_at)
-    distance_diff, variance = _TWO_DOUBLES.unpack_from(data, _aligned(anchors_at + 2, 8))
-    return _stamp_s(data), anchor_a, anchor_b, distance_diff, variance
+    (seconds, nanoseconds), (anchor_a,), (anchor_b,), (distance_diff,), (variance,) = _TDOA.read(data)
+    return seconds + nanoseconds * 1e-9, anchor_a, anchor_b, distance_diff, variance
+
+
+def _doubles(layout: FieldLayout, first: str, last: str, count: int, template: bytearray) -> np.ndarray:
+    """The `count` doubles from field `first` to array field `last` of `template`, in place."""
+    start, end = layout.offsets[first][0], layout.offsets[last][0] + 8 * layout.offsets[last][2]
+    if end - start != 8 * count:
+        raise ValueError(f"{first} … {last} are not {count} consecutive doubles")
+    return np.frombuffer(template, "<f8", count, start)
 
 
 class OdometryWriter:
@@ -90,11 +112,14 @@ class OdometryWriter:
         header = Header(frame_id=frame_id)
         self._odometry = bytearray(serialize_message(Odometry(header=header, child_frame_id=child_frame_id)))
         self._pose = bytearray(serialize_message(PoseWithCovarianceStamped(header=header)))
-        child_at = _aligned(_after_header(self._odometry), 4)
-        odometry_doubles_at = _aligned(child_at + _LENGTH.size + _LENGTH.unpack_from(self._odometry, child_at)[0], 8)
-        self._odometry_doubles = np.frombuffer(self._odometry, "<f8", self._ODOMETRY_DOUBLES, odometry_doubles_at)
-        self._pose_doubles = np.frombuffer(self._pose, "<f8", self._POSE_DOUBLES,
-                                           _aligned(_after_header(self._pose), 8))
+        odometry = _layout("nav_msgs/msg/Odometry", self._odometry)
+        pose = _layout("geometry_msgs/msg/PoseWithCovarianceStamped", self._pose)
+        self._odometry_stamp_at = odometry.offsets["header.stamp.sec"][0]
+        self._pose_stamp_at = pose.offsets["header.stamp.sec"][0]
+        self._odometry_doubles = _doubles(odometry, "pose.pose.position.x", "twist.covariance",
+                                          self._ODOMETRY_DOUBLES, self._odometry)
+        self._pose_doubles = _doubles(pose, "pose.pose.position.x", "pose.covariance", self._POSE_DOUBLES,
+                                      self._pose)
 
     def write(self, seconds: int, nanoseconds: int, position, quaternion_xyzw, pose_covariance: np.ndarray,
               linear, angular, twist_covariance: np.ndarray) -> tuple[bytes, bytes]:
@@ -107,6 +132,6 @@ class OdometryWriter:
         doubles[46:49] = angular
         doubles[49:85] = twist_covariance.reshape(-1)
         self._pose_doubles[:] = doubles[:self._POSE_DOUBLES]
-        _STAMP.pack_into(self._odometry, _ENCAPSULATION, seconds, nanoseconds)
-        _STAMP.pack_into(self._pose, _ENCAPSULATION, seconds, nanoseconds)
+        _STAMP.pack_into(self._odometry, self._odometry_stamp_at, seconds, nanoseconds)
+        _STAMP.pack_into(self._pose, self._pose_stamp_at, seconds, nanoseconds)
         return bytes(self._odometry), bytes(self._pose)
