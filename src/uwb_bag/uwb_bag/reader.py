@@ -72,7 +72,7 @@ class Flight:
 
 # message type → the fields of its row after the stamp (s), in order; None: a column of zeros
 # (cf_msgs' Tdoa carries no variance: the consumer's configured noise).
-STAMP_FIELDS = ("header.stamp.sec", "header.stamp.nanosec")
+_STAMP_FIELDS = ("header.stamp.sec", "header.stamp.nanosec")
 _IMU_TYPES = {"sensor_msgs/msg/Imu": ("linear_acceleration.x", "linear_acceleration.y", "linear_acceleration.z",
                                       "angular_velocity.x", "angular_velocity.y", "angular_velocity.z")}
 _TDOA_TYPES = {"cf_msgs/msg/Tdoa": ("idA", "idB", "data", None),
@@ -80,6 +80,7 @@ _TDOA_TYPES = {"cf_msgs/msg/Tdoa": ("idA", "idB", "data", None),
 _POSE_WITH_COVARIANCE = ("pose.pose.position.x", "pose.pose.position.y", "pose.pose.position.z")
 _TRUTH_TYPES = {"geometry_msgs/msg/PoseWithCovarianceStamped": _POSE_WITH_COVARIANCE,
                 "geometry_msgs/msg/PoseStamped": ("pose.position.x", "pose.position.y", "pose.position.z")}
+# Anything read_topic_rows reads: an estimate (Odometry) gives the same rows as the truth.
 _ROW_TYPES = {**_IMU_TYPES, **_TDOA_TYPES, **_TRUTH_TYPES, "nav_msgs/msg/Odometry": _POSE_WITH_COVARIANCE}
 
 
@@ -162,7 +163,7 @@ def _reader(paths: list[pathlib.Path], source: str):
 
 
 def _wanted_topics(reader: AnyReader, layout: TopicLayout, source: str) -> dict[str, dict]:
-    """Topic → {message type → row function}; BagError when the bag lacks or mistypes one."""
+    """Topic → {message type → its row's fields}; BagError when the bag lacks or mistypes one."""
     available = {connection.topic: connection.msgtype for connection in reader.connections}
     listing = ", ".join(f"{topic} ({msgtype})" for topic, msgtype in sorted(available.items())) or "nothing"
     wanted = {layout.imu_topic: _IMU_TYPES, layout.tdoa_topic: _TDOA_TYPES}
@@ -202,7 +203,7 @@ def _read_rows(reader: AnyReader, wanted: dict[str, dict],
 def _rows(reader: AnyReader, raws: list, topic: str, msgtype: str, fields: tuple, source: str) -> np.ndarray:
     """The rows of one topic's messages: read in bulk from their bytes where their layout is
     fixed (`columns`), else deserialised one by one; both ways give the same numbers."""
-    wanted = [*STAMP_FIELDS, *(field for field in fields if field is not None)]
+    wanted = [*_STAMP_FIELDS, *(field for field in fields if field is not None)]
     try:
         columns = bulk_columns(raws, reader.typestore.fielddefs, msgtype, wanted, cdr=reader.is2)
         if columns is None:
@@ -212,13 +213,13 @@ def _rows(reader: AnyReader, raws: list, topic: str, msgtype: str, fields: tuple
     except (KeyError, AttributeError) as error:
         # The bag's own definition of the type lacks a field the replay reads.
         raise BagError(f"{source}: {topic} ({msgtype}) lacks a field the replay needs: {error}") from None
-    stamp_s = columns[STAMP_FIELDS[0]] + columns[STAMP_FIELDS[1]] * 1e-9
+    stamp_s = columns[_STAMP_FIELDS[0]] + columns[_STAMP_FIELDS[1]] * 1e-9
     zeros = np.zeros(len(raws))
     return np.column_stack([stamp_s, *(zeros if field is None else columns[field] for field in fields)])
 
 
 def _flight_of(rows: dict, log_times: dict, layout: TopicLayout) -> Flight:
-    """The flight of rows and log times (ns) per topic (lists or arrays)."""
+    """The flight of the rows and log times (ns) of each topic."""
     imu = rows[layout.imu_topic]
     imu[:, 1:4] *= layout.accel_scale
     imu[:, 4:7] *= layout.gyro_scale
