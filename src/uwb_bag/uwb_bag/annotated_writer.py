@@ -29,7 +29,7 @@ class AnnotatedMcapStorage:
         self.path = path / f"{file_stem or path.name}.mcap"
         self._file = self.path.open("xb")
         self._mcap = McapFileWriter(self._file, compression=CompressionType.NONE)
-        self._mcap.start(profile="ros2", library=f"uwb_eskf with mcap {version('mcap')}")
+        self._mcap.start(profile="ros2", library=f"uwb_bag with mcap {version('mcap')}")
         self._schema_ids: dict[str, int] = {}
         self._channel_ids: dict[int, int] = {}
         self._metadata: list[tuple[str, dict[str, str]]] = []
