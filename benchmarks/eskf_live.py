@@ -8,7 +8,9 @@ the wall clock just before it is published, as lps_driver_node stamps them; the 
 eskf_node; and a receiver process that records each odometry's receipt. With two or more
 cores the node gets a core of its own (sched_setaffinity) and the other two share the rest;
 `--share-cores` lets every process run on every core (the node's DDS threads then need not
-wait for its executor). `--runs` picks some of the runs below.
+wait for its executor). `--runs` picks some of the runs below. `--baseline WORKSPACE` runs
+another checkout's installed eskf_node through each run too, right after this one's, and
+prints the ratio of their CPU (`workspaces.py`).
 
 Per run it prints and writes: output rate and largest gap, IMU/TDOA dropped (published minus
 what the node counted), odometry lost (the node's count minus the receipts), latency from
@@ -44,6 +46,7 @@ import time
 
 import numpy as np
 from measured_process import SteadySampler, own_core, pin, write_document
+from workspaces import Workspace
 
 from uwb_bag.reader import UTIL_LAYOUT, read_flight
 from uwb_common.core.ros_environment import enforce_loopback_environment
@@ -279,7 +282,8 @@ def behind_periods(output_reports: list[dict]) -> dict:
 
 
 def run(name: str, imu: np.ndarray, tdoa: np.ndarray, duration_s: float, work_dir: pathlib.Path,
-        node_cores, other_cores, tdoa_max_delay_s: float = 0.0, busy: int = 0, stall_s: float = 0.0) -> dict:
+        node_cores, other_cores, tdoa_max_delay_s: float = 0.0, busy: int = 0, stall_s: float = 0.0,
+        workspace: Workspace | None = None) -> dict:
     # Reliable costs the node's DDS acknowledgements: until 2026-12-21 the late-TDOA run was
     # reliable too, and 4-5% of its odometry came later than 1 ms against 1.5-2.9% best effort.
     reliable = bool(busy or stall_s)
@@ -290,9 +294,17 @@ def run(name: str, imu: np.ndarray, tdoa: np.ndarray, duration_s: float, work_di
         # A delay of up to 1 s, plus its delivery, within the history.
         "history_length_s": 1.5 if tdoa_max_delay_s else 1.0,
         **({"qos_overrides": {"/imu": lossless, "/tdoa": lossless}} if reliable else {})}
+    config = REPO_ROOT / "config" / "eskf.yaml"
+    if workspace is not None:  # what it knows of them: a baseline refuses a parameter newer than itself
+        node_parameters = workspace.known_parameters(config, "eskf_node", node_parameters)
     params = write_params_file(work_dir / f"{name}.params.yaml", node_parameters)
-    node = NodeProcess("uwb_eskf", "eskf_node", work_dir / f"{name}.log",
-                       params_files=[REPO_ROOT / "config" / "eskf.yaml", params])
+    if workspace is None:
+        node = NodeProcess("uwb_eskf", "eskf_node", work_dir / f"{name}.log", params_files=[config, params])
+    else:
+        node = NodeProcess("uwb_eskf", "eskf_node", work_dir / f"{name}.baseline.log",
+                           params_files=[workspace.config(config), params],
+                           installed_at=workspace.executable("uwb_eskf", "eskf_node"),
+                           environment=workspace.environment())
     pid = node.pid
     if not busy:
         pin(pid, node_cores, other_cores)
@@ -419,8 +431,12 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--share-cores", action="store_true",
                         help="every process on every core (default: the node on a core of its own)")
     parser.add_argument("--json", type=pathlib.Path, default=REPO_ROOT / "out" / "benchmarks" / "eskf_live.json")
+    parser.add_argument("--baseline", type=pathlib.Path, metavar="WORKSPACE",
+                        help="another checkout, set up, whose installed eskf_node runs each run too, right after this "
+                             "one's (workspaces.py)")
     arguments = parser.parse_args(argv)
     enforce_loopback_environment()
+    baseline = None if arguments.baseline is None else Workspace(arguments.baseline)
     flight = read_flight([arguments.data_dir / FLIGHT], UTIL_LAYOUT)
     node_cores, other_cores = own_core(share=arguments.share_cores)
     work_dir = REPO_ROOT / "out" / "benchmarks" / "eskf_live"
@@ -432,11 +448,19 @@ def main(argv: list[str] | None = None) -> int:
             ("imu_1khz_tdoa_late", flight.imu, arguments.duration_s, {"tdoa_max_delay_s": 1.0}),
             ("imu_1khz_busy", flight.imu, arguments.duration_s, {"busy": arguments.busy, "stall_s": arguments.stall_s}))
     for name, imu, duration_s, conditions in (run_ for run_ in runs if run_[0] in arguments.runs):
-        figures = run(name, imu, flight.tdoa, duration_s, work_dir, node_cores, other_cores, **conditions)
-        figures["meets_target"] = verdict(figures)
-        results[name] = figures
-        print(summary_line(name, figures), flush=True)
-    document, met = write_document(arguments.json, {"flight": FLIGHT}, results, TARGETS, load_before)
+        for workspace in (None,) if baseline is None else (None, baseline):
+            label = name if workspace is None else f"{name} (baseline)"
+            figures = run(name, imu, flight.tdoa, duration_s, work_dir, node_cores, other_cores, **conditions,
+                          workspace=workspace)
+            figures["meets_target"] = verdict(figures)
+            results[label] = figures
+            print(summary_line(label, figures), flush=True)
+        if baseline is not None:
+            ratio = results[name]["process_cpu_share"] / results[f"{name} (baseline)"]["process_cpu_share"]
+            results[name]["process_cpu_share_to_baseline"] = ratio
+            print(f"{name}: process CPU {ratio:.2f}× the baseline's", flush=True)
+    head = {"flight": FLIGHT, "baseline": None if baseline is None else baseline.described()}
+    document, met = write_document(arguments.json, head, results, TARGETS, load_before)
     print(f"load average before {load_before}, after {document['load_average_after']}; targets met: {met}; "
           f"written {arguments.json}")
     return 0

@@ -13,9 +13,8 @@ the recoveries with their causes; the installed `replay` timed as a whole proces
 (interpreter start to exit, best of `--repeats`) and the filter alone in IMU steps/s. The
 machine's load average is recorded because the development machines are shared.
 
-`--baseline WORKSPACE` (another checkout of this project, set up: its `env.sh` sourced once)
-times that workspace's installed `replay` too, alternately with this one's on each flight:
-the side-by-side figure of a speed change, on the same machine at the same time.
+`--baseline WORKSPACE` (another checkout of this project, set up: `workspaces.py`) times that
+workspace's installed `replay` too, alternately with this one's on each flight.
 """
 
 from __future__ import annotations
@@ -31,6 +30,7 @@ import tempfile
 import time
 
 from util_flights import DATA_DIR, FLIGHTS, FLIGHTS_BY_DAY, REPO_ROOT, anchors_path
+from workspaces import Workspace
 
 from uwb_bag.reader import UTIL_LAYOUT, read_flight
 from uwb_common.core.anchors import load_anchors
@@ -44,49 +44,34 @@ TARGETS = {"rmse_motion_m_max": 0.32, "rmse_motion_m_mean_per_day": 0.25, "rmse_
 OUTPUT_RATE_HZ = 100.0
 
 
-class Workspace:
-    """An installed `replay`, the environment its workspace's `env.sh` gives, and its own copy
-    of a params file of this workspace (a baseline may not know a newer parameter)."""
-
-    def __init__(self, root: pathlib.Path | None = None) -> None:
-        self.root = root or REPO_ROOT
-        if root is None:  # this one, in the environment this benchmark runs in
-            self.replay, self.environment = executable_path("uwb_eskf", "replay"), None
-            return
-        self.replay = root / "install" / "uwb_eskf" / "lib" / "uwb_eskf" / "replay"
-        # A shell of its own: nothing of this workspace's paths may reach its processes.
-        path = os.pathsep.join(entry for entry in os.environ["PATH"].split(os.pathsep)
-                               if not entry.startswith(str(REPO_ROOT)))
-        shell = subprocess.run(["bash", "-c", "source env.sh >/dev/null 2>&1 && env -0"], cwd=root,
-                               env={"HOME": os.environ["HOME"], "PATH": path}, capture_output=True, check=True)
-        self.environment = dict(item.split("=", 1) for item in shell.stdout.decode().split("\0") if "=" in item)
-        if not self.replay.is_file():
-            raise SystemExit(f"--baseline {root}: no installed replay at {self.replay}")
-
-    def process_time_s(self, bag: pathlib.Path, anchors_path: pathlib.Path, params: pathlib.Path) -> float:
-        """Wall time of the installed replay on `bag`, from process start to exit."""
-        if params.is_relative_to(REPO_ROOT):
-            params = self.root / params.relative_to(REPO_ROOT)
-        with tempfile.TemporaryDirectory() as scratch:
-            start = time.perf_counter()
-            run = subprocess.run([str(self.replay), str(bag), "--profile", "util", "--anchors", str(anchors_path),
-                                  "--params", str(params), "--output", f"{scratch}/estimate", "--report",
-                                  f"{scratch}/report.json"], capture_output=True, text=True, env=self.environment)
-            elapsed_s = time.perf_counter() - start
-        if run.returncode != 0:
-            raise SystemExit(f"{self.replay} failed on {bag.name}: {run.stderr.strip()}")
-        return elapsed_s
+def process_time_s(bag: pathlib.Path, anchors_path: pathlib.Path, params: pathlib.Path,
+                   workspace: Workspace | None = None) -> float:
+    """Wall time of the installed replay on `bag`, from process start to exit: this workspace's,
+    or `workspace`'s (with its copy of `params`)."""
+    replay_path, environment = executable_path("uwb_eskf", "replay"), None
+    if workspace is not None:
+        replay_path, environment, params = (workspace.executable("uwb_eskf", "replay"), workspace.environment(),
+                                            workspace.config(params))
+    with tempfile.TemporaryDirectory() as scratch:
+        start = time.perf_counter()
+        run = subprocess.run([str(replay_path), str(bag), "--profile", "util", "--anchors", str(anchors_path),
+                              "--params", str(params), "--output", f"{scratch}/estimate", "--report",
+                              f"{scratch}/report.json"], capture_output=True, text=True, env=environment)
+        elapsed_s = time.perf_counter() - start
+    if run.returncode != 0:
+        raise SystemExit(f"{replay_path} failed on {bag.name}: {run.stderr.strip()}")
+    return elapsed_s
 
 
 def benchmark_flight(bag: pathlib.Path, anchors_path: pathlib.Path, params: pathlib.Path, repeats: int,
                      baseline: Workspace | None) -> dict:
     anchors, config = load_anchors(anchors_path), load_config(params)
     report, _, _ = replay([bag], anchors, config, UTIL_LAYOUT, None, OUTPUT_RATE_HZ, "base_link")
-    this, process_times_s, baseline_times_s = Workspace(), [], []
+    process_times_s, baseline_times_s = [], []
     for _ in range(repeats):  # alternately, so that a change in the machine's load meets both
-        process_times_s.append(this.process_time_s(bag, anchors_path, params))
+        process_times_s.append(process_time_s(bag, anchors_path, params))
         if baseline is not None:
-            baseline_times_s.append(baseline.process_time_s(bag, anchors_path, params))
+            baseline_times_s.append(process_time_s(bag, anchors_path, params, baseline))
     flight = read_flight([bag], UTIL_LAYOUT)
     filter_times_s = []
     for _ in range(repeats):
@@ -167,7 +152,7 @@ def main(argv: list[str] | None = None) -> int:
                         help="another checkout, set up, whose installed replay is timed beside this one's")
     arguments = parser.parse_args(argv)
     arguments.params = arguments.params.resolve()
-    baseline = None if arguments.baseline is None else Workspace(arguments.baseline.resolve())
+    baseline = None if arguments.baseline is None else Workspace(arguments.baseline)
     load_before = os.getloadavg()
     results = {}
     print(TABLE_HEADER)
@@ -191,7 +176,7 @@ def main(argv: list[str] | None = None) -> int:
         "flights": results, "summary": summary, "targets": TARGETS,
         "all_targets_met": summary_met and all(all(f["meets_target"].values()) for f in results.values()),
         "params": str(arguments.params), "repeats": arguments.repeats,
-        "baseline": None if arguments.baseline is None else _described(arguments.baseline),
+        "baseline": None if baseline is None else baseline.described(),
         "load_average_before": load_before,
         "load_average_after": os.getloadavg(), "cpu_count": os.cpu_count(), "python": sys.version.split()[0],
         "platform": platform.platform(),
@@ -203,12 +188,6 @@ def main(argv: list[str] | None = None) -> int:
           f"mean RMSE whole {summary['rmse_whole_m_mean']:.3f} m; load average before {load_before}, after "
           f"{document['load_average_after']}; all targets met: {document['all_targets_met']}; written {arguments.json}")
     return 0
-
-
-def _described(workspace: pathlib.Path) -> dict:
-    """The baseline's path and commit."""
-    commit = subprocess.run(["git", "-C", str(workspace), "rev-parse", "HEAD"], capture_output=True, text=True)
-    return {"path": str(workspace), "commit": commit.stdout.strip() or None}
 
 
 if __name__ == "__main__":

@@ -52,9 +52,14 @@ class NodeProcess:
         params_files: Sequence[pathlib.Path] = (),
         ros_arguments: Sequence[str] = (),
         arguments: Sequence[str] = (),
+        *,
+        installed_at: pathlib.Path | None = None,
+        environment: Mapping[str, str] | None = None,
     ) -> None:
+        """`installed_at`: the executable's path, when it is not where this environment's ament
+        index puts it (another workspace's, run in its `environment`; default: this process's)."""
         require_loopback()
-        command = [str(executable_path(package, executable)), *arguments, "--ros-args"]
+        command = [str(installed_at or executable_path(package, executable)), *arguments, "--ros-args"]
         for params_file in params_files:
             command += ["--params-file", str(params_file)]
         command += list(ros_arguments)
@@ -64,7 +69,7 @@ class NodeProcess:
         # A session of its own so that stop() reaches the re-executed interpreter too.
         self._process = subprocess.Popen(
             command, stdout=self._log, stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL,
-            start_new_session=True, env=dict(os.environ, PYTHONUNBUFFERED="1"),
+            start_new_session=True, env=dict(os.environ if environment is None else environment, PYTHONUNBUFFERED="1"),
         )
 
     @property
