@@ -10,8 +10,10 @@ from nav_msgs.msg import Odometry
 from rclpy.serialization import deserialize_message, serialize_message
 from sensor_msgs.msg import Imu
 
-from uwb_eskf.ros.wire_format import OdometryWriter, imu_fields, tdoa_fields
-from uwb_tdoa_msgs.msg import Tdoa
+from uwb_common.core.time_stamps import split_seconds
+from uwb_eskf.core.records import Innovation
+from uwb_eskf.ros.wire_format import InnovationWriter, OdometryWriter, imu_fields, tdoa_fields
+from uwb_tdoa_msgs.msg import Tdoa, TdoaInnovation
 
 finite = st.floats(allow_nan=False, allow_infinity=False, width=64)
 frame_ids = st.text(alphabet="abcdefghijklmnopqrstuvwxyz_/0123456789", max_size=24)
@@ -81,3 +83,18 @@ def test_each_write_is_independent_of_the_last():
     first, _ = writer.write(1, 2, (1.0, 2.0, 3.0), (0.0, 0.0, 0.0, 1.0), np.eye(6), (0.0,) * 3, (0.0,) * 3, np.eye(6))
     writer.write(5, 6, (9.0, 9.0, 9.0), (0.0, 0.0, 0.0, 1.0), np.eye(6), (0.0,) * 3, (0.0,) * 3, np.eye(6))
     assert deserialize_message(first, Odometry).pose.pose.position.x == 1.0
+
+
+@settings(max_examples=200, deadline=None)
+@given(frame_ids, st.floats(0.0, 2e9), st.integers(0, 255), st.integers(0, 255), finite,
+       st.floats(1e-12, 1e6), st.sampled_from([0.0, 0.25, 1.0]))
+def test_written_innovation_reads_back_in_rclpy_as_written(frame_id, time_s, anchor_a, anchor_b, innovation_m,
+                                                           variance_m2, weight):
+    innovation = Innovation(time_s, anchor_a, anchor_b, innovation_m, variance_m2, weight)
+    message = deserialize_message(InnovationWriter(frame_id).write(innovation), TdoaInnovation)
+    assert (message.header.frame_id, message.header.stamp.sec, message.header.stamp.nanosec) == (
+        frame_id, *split_seconds(time_s))
+    assert (message.anchor_a, message.anchor_b, message.innovation, message.innovation_variance) == (
+        anchor_a, anchor_b, innovation_m, variance_m2)
+    assert message.mahalanobis_distance == innovation.mahalanobis_distance
+    assert (message.accepted, message.weight) == (weight > 0.0, weight)

@@ -246,10 +246,9 @@ class EskfNode(Node):
             health.output_published(published_s, published_s - received_s, time.time() - output.time_s,
                                     output.forecast_s)
         if step.innovations and self._subscribed["innovations"]:
-            message = self._messages.innovation
+            serialised, publish = self._messages.innovation, self._innovation_publisher.publish
             for innovation in step.innovations:
-                self._messages.fill_innovation(innovation)
-                self._innovation_publisher.publish(message)
+                publish(serialised(innovation))
         if step.recoveries:
             health.recoveries_recorded(step.recoveries)
             for event in step.recoveries:

@@ -1,4 +1,4 @@
-"""The estimator's outputs as ROS messages: odometry and pose as bytes, TF and innovations in place."""
+"""The estimator's outputs as ROS messages: odometry, pose and innovations as bytes, TF in place."""
 
 from __future__ import annotations
 
@@ -8,24 +8,21 @@ from geometry_msgs.msg import PoseWithCovarianceStamped, TransformStamped
 from std_msgs.msg import Header
 from tf2_msgs.msg import TFMessage
 
-from uwb_common.ros.stamps import to_stamp
 from uwb_eskf.core.odometry import odometry_covariances
-from uwb_eskf.core.records import Innovation
 from uwb_eskf.core.runner import EstimateOutput
-from uwb_eskf.ros.wire_format import OdometryWriter
-from uwb_tdoa_msgs.msg import TdoaInnovation
+from uwb_eskf.ros.wire_format import InnovationWriter, OdometryWriter
 
 
 class OutputMessages:
     """One output as `odometry` and `pose` bytes (OdometryWriter) and, for `/tf`, a TFMessage of
-    one transform; innovations in one TdoaInnovation rewritten in place (publishing serialises a
-    message at once, so one object per topic serves every output)."""
+    one transform rewritten in place (publishing serialises a message at once, so one object
+    serves every output); each innovation as bytes (InnovationWriter)."""
 
     def __init__(self, map_frame: str, base_link_frame: str) -> None:
         self._writer = OdometryWriter(map_frame, base_link_frame)
         self.transforms = TFMessage(transforms=[TransformStamped(header=Header(frame_id=map_frame),
                                                                  child_frame_id=base_link_frame)])
-        self.innovation = TdoaInnovation(header=Header(frame_id=map_frame))
+        self.innovation = InnovationWriter(map_frame).write
 
     def serialise(self, output: EstimateOutput, seconds: int, nanoseconds: int) -> tuple[bytes, bytes]:
         """(Odometry, PoseWithCovarianceStamped) of `output`, stamped (seconds, nanoseconds)."""
@@ -40,14 +37,6 @@ class OutputMessages:
         translation, rotation = transform.transform.translation, transform.transform.rotation
         translation.x, translation.y, translation.z = output.position_m
         rotation.w, rotation.x, rotation.y, rotation.z = output.quaternion
-
-    def fill_innovation(self, innovation: Innovation) -> None:
-        message = self.innovation
-        message.header.stamp = to_stamp(innovation.time_s)
-        message.anchor_a, message.anchor_b = innovation.anchor_a, innovation.anchor_b
-        message.innovation, message.innovation_variance = innovation.innovation_m, innovation.innovation_variance_m2
-        message.mahalanobis_distance, message.accepted = innovation.mahalanobis_distance, bool(innovation.accepted)
-        message.weight = float(innovation.weight)
 
 
 def pose_covariance_of(message: PoseWithCovarianceStamped) -> np.ndarray:

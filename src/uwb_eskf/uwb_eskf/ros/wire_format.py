@@ -1,15 +1,17 @@
-"""The node's hot-path messages in their serialised (CDR) form: IMU and TDOA in, odometry out.
+"""The node's hot-path messages in their serialised (CDR) form: IMU and TDOA in, odometry,
+pose and innovations out.
 
 rclpy turns every received sensor_msgs/Imu into a Python object with three numpy covariance
 arrays, and every published Odometry back from one: at 1 kHz in and 2 × 420 Hz out that
 costs more of a core than the filter itself (measured: ~6% for the IMU alone here, three
-times that on a Pi 4). So eskf_node subscribes to `imu` and `tdoa` with `raw=True` and reads
-only the fields it uses, and publishes `odometry` and `pose` as bytes written into a
-template. Where each field lies comes from the type's definition (`uwb_bag.columns.FieldLayout`,
-which reads and writes bags in bulk the same way), worked out once per length of the
-header's frame_id. Input that is not little-endian plain CDR goes through rclpy's own
-deserialisation. `test_eskf_wire_format` checks every reader and writer against rclpy's
-serialisation on random messages.
+times that on a Pi 4; an innovation took 8-10 µs of CPU to publish as a message object, 5-6 µs
+as bytes, 2026-12-25). So eskf_node subscribes to `imu`
+and `tdoa` with `raw=True` and reads only the fields it uses, and publishes its outputs as
+bytes written into a template. Where each field lies comes from the type's definition
+(`uwb_bag.columns.FieldLayout`, which reads and writes bags in bulk the same way), worked out
+once per length of the header's frame_id. Input that is not little-endian plain CDR goes
+through rclpy's own deserialisation. `test_eskf_wire_format` checks every reader and writer
+against rclpy's serialisation on random messages.
 """
 
 from __future__ import annotations
@@ -26,8 +28,10 @@ from sensor_msgs.msg import Imu
 from std_msgs.msg import Header
 
 from uwb_bag.columns import CDR_LITTLE_ENDIAN, FieldLayout
-from uwb_bag.typestore import TDOA_TYPE, project_typestore
-from uwb_tdoa_msgs.msg import Tdoa
+from uwb_bag.typestore import INNOVATION_TYPE, TDOA_TYPE, project_typestore
+from uwb_common.core.time_stamps import split_seconds
+from uwb_eskf.core.records import Innovation
+from uwb_tdoa_msgs.msg import Tdoa, TdoaInnovation
 
 _CDR_LE = bytes(CDR_LITTLE_ENDIAN)
 _STAMP = struct.Struct("<iI")  # builtin_interfaces/Time: sec, nanosec
@@ -135,3 +139,27 @@ class OdometryWriter:
         _STAMP.pack_into(self._odometry, self._odometry_stamp_at, seconds, nanoseconds)
         _STAMP.pack_into(self._pose, self._pose_stamp_at, seconds, nanoseconds)
         return bytes(self._odometry), bytes(self._pose)
+
+
+class InnovationWriter:
+    """uwb_tdoa_msgs/TdoaInnovation as CDR, for a fixed frame id: each update overwrites the
+    stamp and the fields of a template rclpy serialised once."""
+
+    _FIELDS = (("anchor_a", "B"), ("anchor_b", "B"), ("innovation", "d"), ("innovation_variance", "d"),
+               ("mahalanobis_distance", "d"), ("accepted", "?"), ("weight", "d"))
+
+    def __init__(self, frame_id: str) -> None:
+        self._message = bytearray(serialize_message(TdoaInnovation(header=Header(frame_id=frame_id))))
+        offsets = _layout(INNOVATION_TYPE, self._message).offsets
+        self._stamp_at = offsets["header.stamp.sec"][0]
+        self._fields = [(offsets[name][0], struct.Struct("<" + fmt)) for name, fmt in self._FIELDS]
+
+    def write(self, innovation: Innovation) -> bytes:
+        message = self._message
+        _STAMP.pack_into(message, self._stamp_at, *split_seconds(innovation.time_s))
+        values = (innovation.anchor_a, innovation.anchor_b, innovation.innovation_m,
+                  innovation.innovation_variance_m2, innovation.mahalanobis_distance, innovation.accepted,
+                  float(innovation.weight))
+        for (offset, field), value in zip(self._fields, values, strict=True):
+            field.pack_into(message, offset, value)
+        return bytes(message)
